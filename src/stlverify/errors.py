@@ -15,6 +15,7 @@ __all__ = [
     "SignalError",
     "ModelError",
     "SizeError",
+    "OutputError",
 ]
 
 
@@ -123,6 +124,11 @@ class SizeError(StlVerifyError, MemoryError):
             f"{what} would need {format_bytes(needed)}, over the memory budget of "
             f"{format_bytes(budget)}"
         )
+
+
+class OutputError(StlVerifyError, ValueError):
+    """An output path that must not or cannot be written: a device, a FIFO, a socket, a folder
+    where a file was expected, a missing or unwritable folder; nothing has been written."""
 
 
 def format_bytes(n: int) -> str:
