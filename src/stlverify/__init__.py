@@ -44,6 +44,17 @@ _EXPORTS = {
     "SignalError": "stlverify.errors",
     "ModelError": "stlverify.errors",
     "SizeError": "stlverify.errors",
+    "OutputError": "stlverify.errors",
+    "UsageError": "stlverify.errors",
+    "PolicyError": "stlverify.errors",
+    "LearningError": "stlverify.errors",
+    "ScheduleError": "stlverify.errors",
+    "RolloutError": "stlverify.errors",
+    "LinearProgramError": "stlverify.errors",
+    "LinearProgramSizeError": "stlverify.errors",
+    "EnvError": "stlverify.errors",
+    "PlotError": "stlverify.errors",
+    "SweepError": "stlverify.errors",
 }
 
 __all__ = ["__version__", *_EXPORTS]

@@ -19,17 +19,13 @@ from typing import Any, NoReturn
 import numpy as np
 
 from stlverify import __version__
-from stlverify.errors import ParseError, SignalError, StlVerifyError
+from stlverify.errors import ParseError, SignalError, StlVerifyError, UsageError
 
 __all__ = ["main", "read_signal_csv"]
 
 EXIT_OK = 0
 EXIT_INTERNAL = 1
 EXIT_USAGE = 2
-
-
-class UsageError(StlVerifyError):
-    """Bad command-line usage; reported in one line with exit status 2."""
 
 
 class _Parser(argparse.ArgumentParser):

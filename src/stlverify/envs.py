@@ -59,7 +59,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from stlverify.errors import StlVerifyError
+from stlverify.errors import EnvError
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.monitors import ExactMonitor
@@ -88,10 +88,6 @@ CASE_STUDY_1 = "F[0,6] G[0,1] (x>4 & y>4)"
 CASE_STUDY_1_INITIAL = "1.5,1.5"
 
 _MEMORIES = ("fmdp", "tau")
-
-
-class EnvError(StlVerifyError, ValueError):
-    """A bad argument to an environment, or a call out of order (step before reset)."""
 
 
 class _ProductEnv(gymnasium.Env):

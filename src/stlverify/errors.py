@@ -16,6 +16,16 @@ __all__ = [
     "ModelError",
     "SizeError",
     "OutputError",
+    "UsageError",
+    "PolicyError",
+    "LearningError",
+    "ScheduleError",
+    "RolloutError",
+    "LinearProgramError",
+    "LinearProgramSizeError",
+    "EnvError",
+    "PlotError",
+    "SweepError",
 ]
 
 
@@ -129,6 +139,77 @@ class SizeError(StlVerifyError, MemoryError):
 class OutputError(StlVerifyError, ValueError):
     """An output path that must not or cannot be written: a device, a FIFO, a socket, a folder
     where a file was expected, a missing or unwritable folder; nothing has been written."""
+
+
+class UsageError(StlVerifyError):
+    """Bad command-line usage; reported in one line with exit status 2."""
+
+
+class PolicyError(StlVerifyError, ValueError):
+    """A policy table that does not fit the model and formula it is applied to."""
+
+
+class LearningError(StlVerifyError, ValueError):
+    """A bad argument to a learner: product, episodes, β, γ, reward form."""
+
+
+class ScheduleError(StlVerifyError, ValueError):
+    """A schedule with bad parameters, or values outside the range its use allows."""
+
+
+class RolloutError(StlVerifyError, ValueError):
+    """Roll-out parameters that make no sense: no trajectories, a confidence outside (0, 1)."""
+
+
+class LinearProgramError(StlVerifyError, RuntimeError):
+    """The LP solver is unknown, not installed, or did not find the optimum.
+
+    Attributes
+    ----------
+    status : str or None
+        The solver's status (cvxpy's name for it), when it returned one.
+    """
+
+    def __init__(self, message: str, status: str | None = None) -> None:
+        self.status = status
+        super().__init__(message)
+
+
+class LinearProgramSizeError(SizeError):
+    """An unrolled product with more states than a linear program is built for.
+
+    Attributes
+    ----------
+    n_states : int
+        The states the program would have.
+    max_states : int
+        The limit.
+    """
+
+    def __init__(self, what: str, n_states: int, max_states: int) -> None:
+        self.what = what
+        self.n_states = n_states
+        self.max_states = max_states
+        # counted in states, not bytes: the limit is the solver's, not the memory budget
+        self.needed = n_states
+        self.budget = max_states
+        StlVerifyError.__init__(
+            self,
+            f"{what} would have {n_states} states, over the linear program limit of "
+            f"{max_states} (max_states); backward induction (method='backward') handles it",
+        )
+
+
+class EnvError(StlVerifyError, ValueError):
+    """A bad argument to an environment, or a call out of order (step before reset)."""
+
+
+class PlotError(StlVerifyError, ValueError):
+    """Data a figure cannot show: a trajectory off the grid, probabilities outside [0, 1]."""
+
+
+class SweepError(StlVerifyError, ValueError):
+    """A bad run or sweep parameter, an unreadable journal, or a run that failed in a worker."""
 
 
 def format_bytes(n: int) -> str:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from stlverify.errors import StlVerifyError
+from stlverify.errors import PlotError
 from stlverify.files import write_atomically
 from stlverify.mdp.gridworld import GridWorld
 
@@ -39,10 +39,6 @@ REGION_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564
                   "#7f7f7f", "#bcbd22", "#17becf")
 #: Shading of region cells.
 REGION_ALPHA = 0.35
-
-
-class PlotError(StlVerifyError, ValueError):
-    """Data a figure cannot show: a trajectory off the grid, probabilities outside [0, 1]."""
 
 
 # ---------------------------------------------------------------------------------------------

@@ -12,16 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stlverify.errors import StlVerifyError
+from stlverify.errors import PolicyError
 
 __all__ = ["Policy", "MEMORIES"]
 
 #: The memories a policy may read.
 MEMORIES = ("exact", "flags", "tau")
-
-
-class PolicyError(StlVerifyError, ValueError):
-    """A policy table that does not fit the model and formula it is applied to."""
 
 
 @dataclass(frozen=True, eq=False)

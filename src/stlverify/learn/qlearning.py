@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stlverify.errors import SizeError, StlVerifyError
+from stlverify.errors import LearningError, SizeError
 from stlverify.learn.kernels import (
     UNIFORMS_PER_STEP,
     build_tables,
@@ -56,10 +56,6 @@ TWIN_CHUNK_UPDATES = 1 << 14
 #: Runs of at least this many updates show a progress bar (when ``progress=True``).
 PROGRESS_FROM = 50_000_000
 TWIN_PROGRESS_FROM = 200_000
-
-
-class LearningError(StlVerifyError, ValueError):
-    """A bad argument to a learner: product, episodes, β, γ, reward form."""
 
 
 @dataclass(frozen=True, eq=False)

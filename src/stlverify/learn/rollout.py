@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import binomtest
 
-from stlverify.errors import SizeError, StlVerifyError
+from stlverify.errors import RolloutError, SizeError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor
 from stlverify.policy import Policy, PolicyError
@@ -31,10 +31,6 @@ __all__ = ["INTERVALS", "RolloutError", "RolloutResult", "rollout", "sample_traj
 
 #: Interval methods: Wilson's score interval and Clopper–Pearson's (``"exact"``).
 INTERVALS = ("wilson", "exact")
-
-
-class RolloutError(StlVerifyError, ValueError):
-    """Roll-out parameters that make no sense: no trajectories, a confidence outside (0, 1)."""
 
 
 @dataclass(frozen=True, eq=False)

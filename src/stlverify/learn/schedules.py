@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stlverify.errors import StlVerifyError
+from stlverify.errors import ScheduleError
 
 __all__ = [
     "ScheduleError",
@@ -32,10 +32,6 @@ __all__ = [
     "learning_rates",
     "exploration_rates",
 ]
-
-
-class ScheduleError(StlVerifyError, ValueError):
-    """A schedule with bad parameters, or values outside the range its use allows."""
 
 
 def _real(value: object, what: str) -> float:
@@ -246,7 +242,7 @@ def learning_rates(schedule: float | Schedule, episodes: int) -> np.ndarray:
     >>> learning_rates(Exponential(0.95, scale=2.0), 3)
     Traceback (most recent call last):
     ...
-    stlverify.learn.schedules.ScheduleError: learning_rate: expected values in (0, 1], got 1.9 ...
+    stlverify.errors.ScheduleError: learning_rate: expected values in (0, 1], got 1.9 ...
     """
     schedule = as_schedule(schedule, "learning_rate")
     values = schedule.values(episodes)
@@ -274,7 +270,7 @@ def exploration_rates(schedule: float | Schedule, episodes: int) -> np.ndarray:
     >>> exploration_rates(1.5, 2)
     Traceback (most recent call last):
     ...
-    stlverify.learn.schedules.ScheduleError: epsilon: expected values in [0, 1], got 1.5 ...
+    stlverify.errors.ScheduleError: epsilon: expected values in [0, 1], got 1.5 ...
     """
     schedule = as_schedule(schedule, "epsilon")
     values = schedule.values(episodes)

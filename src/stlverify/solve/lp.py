@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from stlverify.errors import SizeError, StlVerifyError
+from stlverify.errors import LinearProgramError, LinearProgramSizeError, StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
 from stlverify.policy import Policy
@@ -133,45 +133,6 @@ def _silence_highs_banner() -> None:
         os.dup2(saved, 1)
         os.close(saved)
         os.close(devnull)
-
-
-class LinearProgramError(StlVerifyError, RuntimeError):
-    """The LP solver is unknown, not installed, or did not find the optimum.
-
-    Attributes
-    ----------
-    status : str or None
-        The solver's status (cvxpy's name for it), when it returned one.
-    """
-
-    def __init__(self, message: str, status: str | None = None) -> None:
-        self.status = status
-        super().__init__(message)
-
-
-class LinearProgramSizeError(SizeError):
-    """An unrolled product with more states than a linear program is built for.
-
-    Attributes
-    ----------
-    n_states : int
-        The states the program would have.
-    max_states : int
-        The limit.
-    """
-
-    def __init__(self, what: str, n_states: int, max_states: int) -> None:
-        self.what = what
-        self.n_states = n_states
-        self.max_states = max_states
-        # counted in states, not bytes: the limit is the solver's, not the memory budget
-        self.needed = n_states
-        self.budget = max_states
-        StlVerifyError.__init__(
-            self,
-            f"{what} would have {n_states} states, over the linear program limit of "
-            f"{max_states} (max_states); backward induction (method='backward') handles it",
-        )
 
 
 def max_satisfaction_lp(
