@@ -14,6 +14,7 @@ theme:
 
 nav:
   - Home: index.md
+  - Semantics (normative): semantics.md
   - The language: stl.md
   - Models, monitors and products: models.md
   - Exact answers: solve.md

@@ -9,7 +9,7 @@ stay (counterclockwise from north). A move goes as intended with probability ``p
 (0.93); the rest slips, by default split evenly over the two directions 45 degrees either side
 of the intended one and staying put (0.07 / 3 each, the paper's "0.023"). A move that would
 leave the grid leaves the agent where it is. ``stay`` is deterministic. All of this is
-configurable; these are the paper's defaults (DESIGN §1).
+configurable; these are the paper's defaults (docs/semantics.md, "The paper's grid world").
 """
 
 from __future__ import annotations
@@ -75,9 +75,9 @@ class GridWorld(MDP):
         ``stay`` keeps it with probability ``p_intended`` and moves it to each of the eight
         neighbouring cells with probability ``(1 - p_intended) / 8``.
     infeasible : {"outcome", "action"}
-        What leaving the grid does. ``"outcome"`` (default, DESIGN §1): each outcome that would
-        leave the grid (intended or slipped) leaves the agent where it is instead, so its
-        probability adds to staying. ``"action"``: an action whose *intended* move would leave
+        What leaving the grid does. ``"outcome"`` (default; docs/semantics.md, "The paper's
+        grid world"): each outcome that would leave the grid (intended or slipped) leaves the
+        agent where it is instead, so its probability adds to staying. ``"action"``: an action whose *intended* move would leave
         the grid keeps the agent in place with probability 1 (the paper's "the resulting state
         after taking an infeasible action is the current state", read literally); slips
         from feasible actions that would leave the grid still stay.

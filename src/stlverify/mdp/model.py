@@ -26,7 +26,7 @@ from stlverify.errors import ModelError
 
 __all__ = ["MDP", "ROW_SUM_TOLERANCE"]
 
-#: How far a row of a transition matrix may sum from 1 (absolute), DESIGN §3.
+#: How far a row of a transition matrix may sum from 1 (absolute); docs/semantics.md, "Model files".
 ROW_SUM_TOLERANCE = 1e-9
 _TOLERANCE_TEXT = "1e-9"
 

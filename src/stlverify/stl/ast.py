@@ -65,7 +65,7 @@ class Formula:
 
     @property
     def horizon(self) -> int:
-        """Number of steps after time t the formula reads (Dokhanchi et al.; DESIGN §1)."""
+        """Number of steps after time t the formula reads (Dokhanchi et al.; docs/semantics.md, "Horizon")."""
         return horizon(self)
 
     def children(self) -> tuple[Formula, ...]:
@@ -353,7 +353,7 @@ def horizon(formula: Formula) -> int:
     """Steps after t that `formula` reads: ``hrz(F[a,b] φ) = b + hrz(φ)``, 0 for predicates.
 
     Boolean connectives take the maximum of their operands; ``U[a,b]`` counts as ``b`` plus
-    the larger operand horizon (DESIGN §1, after Dokhanchi et al. 2014).
+    the larger operand horizon (docs/semantics.md, "Horizon", after Dokhanchi et al. 2014).
 
     Examples
     --------
