@@ -526,6 +526,162 @@ class MDP:
             values.flags.writeable = False
         self._signal = MappingProxyType(self._valuations)
 
+    # ----------------------------------------------------------------------------------------
+    # networkx
+
+    def to_networkx(self) -> Any:
+        """The MDP as a ``networkx.MultiDiGraph``: states as nodes, one edge per ``P_a[s, s'] > 0``.
+
+        Node ``s`` (the state index) has the attribute ``valuation``, a dict variable -> value,
+        and ``name`` if the states are named. Edge ``(s, s', key=action name)`` has the
+        attributes ``action`` (the name) and ``probability``. The graph attributes ``actions``,
+        ``variables`` (both lists, in order) and ``initial`` (a state or None) complete it, so
+        that :meth:`from_networkx` gives back an equal MDP.
+
+        Returns
+        -------
+        networkx.MultiDiGraph
+
+        Examples
+        --------
+        >>> mdp = MDP([[[0.25, 0.75], [0.0, 1.0]]], {"x": [0.0, 1.0]}, actions=["go"], initial=0)
+        >>> graph = mdp.to_networkx()
+        >>> sorted(graph.edges(keys=True, data="probability"))
+        [(0, 0, 'go', 0.25), (0, 1, 'go', 0.75), (1, 1, 'go', 1.0)]
+        >>> graph.nodes[1], graph.graph["initial"]
+        ({'valuation': {'x': 1.0}}, 0)
+        >>> MDP.from_networkx(graph) == mdp
+        True
+        """
+        import networkx as nx
+
+        graph = nx.MultiDiGraph(
+            actions=list(self._actions), variables=list(self._valuations), initial=self._initial
+        )
+        columns = {name: values.tolist() for name, values in self._valuations.items()}
+        names = self._state_names
+        graph.add_nodes_from(
+            (s, {"valuation": {name: values[s] for name, values in columns.items()}}
+             | ({} if names is None else {"name": names[s]}))
+            for s in range(self.n_states)
+        )
+        for name, matrix in zip(self._actions, self._transitions):
+            entries = matrix.tocoo()
+            graph.add_edges_from(
+                (s, t, name, {"action": name, "probability": p})
+                for s, t, p in zip(entries.row.tolist(), entries.col.tolist(),
+                                   entries.data.tolist())
+            )
+        return graph
+
+    @classmethod
+    def from_networkx(cls, graph: Any) -> MDP:
+        """Build an MDP from a directed networkx graph, such as :meth:`to_networkx` makes.
+
+        Each edge is one transition probability: its ``probability`` attribute, under the
+        action named by its ``action`` attribute (in a multigraph the edge key stands in when
+        there is none). Nodes carry a ``valuation`` dict (variable -> value) and optionally a
+        ``name``. If the nodes are the integers ``0 … S−1`` they are the state indices;
+        otherwise states are numbered in the graph's node order and, unless every node has a
+        ``name``, named ``str(node)``. The graph attributes ``actions`` and ``variables`` fix
+        the orders (default: order of first appearance) and ``initial``, a node, the initial
+        state.
+
+        Parameters
+        ----------
+        graph : networkx.DiGraph or networkx.MultiDiGraph
+
+        Returns
+        -------
+        MDP
+            A plain :class:`MDP`, whatever class it is called on.
+
+        Raises
+        ------
+        ModelError
+            For an undirected graph, a missing attribute (naming the node or edge), or anything
+            :meth:`from_transitions` refuses, such as a row not summing to 1.
+
+        Examples
+        --------
+        >>> import networkx as nx
+        >>> graph = nx.MultiDiGraph(initial="home")
+        >>> graph.add_node("home", valuation={"x": 0.0})
+        >>> graph.add_node("away", valuation={"x": 1.0})
+        >>> for u, v, p in [("home", "away", 0.5), ("home", "home", 0.5), ("away", "away", 1.0)]:
+        ...     _ = graph.add_edge(u, v, action="go", probability=p)
+        >>> mdp = MDP.from_networkx(graph)
+        >>> mdp.state_names, mdp.initial, mdp.transitions[0].toarray().tolist()
+        (('home', 'away'), 0, [[0.5, 0.5], [0.0, 1.0]])
+        """
+        import networkx as nx
+
+        if not isinstance(graph, nx.DiGraph):
+            raise ModelError(
+                "graph: expected a networkx DiGraph or MultiDiGraph, got "
+                f"{type(graph).__name__}"
+            )
+        nodes = list(graph.nodes)
+        if not nodes:
+            raise ModelError("graph: expected at least one node, got none")
+        by_index = all(_is_integer(node) for node in nodes) and set(nodes) == set(
+            range(len(nodes))
+        )
+        index = {node: (int(node) if by_index else s) for s, node in enumerate(nodes)}
+        order = sorted(nodes, key=index.__getitem__)
+        names = [graph.nodes[node].get("name") for node in order]
+        if all(name is None for name in names):
+            state_names = None if by_index else [str(node) for node in order]
+        elif any(name is None for name in names):
+            missing = order[names.index(None)]
+            raise ModelError(f"node {missing!r}: no 'name', while other nodes have one")
+        else:
+            state_names = names
+        valuation_of = {}
+        for node in order:
+            valuation = graph.nodes[node].get("valuation", {})
+            if not isinstance(valuation, Mapping):
+                raise ModelError(
+                    f"node {node!r}: expected a 'valuation' dict variable -> value, "
+                    f"got {_describe(valuation)}"
+                )
+            valuation_of[node] = valuation
+        variables = graph.graph.get("variables")
+        if variables is None:
+            variables = list(dict.fromkeys(v for node in order for v in valuation_of[node]))
+        valuations = {}
+        for name in variables:
+            for node in order:
+                if name not in valuation_of[node]:
+                    raise ModelError(f"node {node!r}: no value of variable {name!r}")
+            valuations[name] = [valuation_of[node][name] for node in order]
+        multigraph = graph.is_multigraph()
+        entries = []
+        edges = graph.edges(keys=True, data=True) if multigraph else graph.edges(data=True)
+        for edge in edges:
+            u, v, data = edge[0], edge[1], edge[-1]
+            action = data.get("action", edge[2] if multigraph else None)
+            if action is None:
+                raise ModelError(f"edge {edge[:-1]!r}: no 'action'")
+            if "probability" not in data:
+                raise ModelError(f"edge {edge[:-1]!r}: no 'probability'")
+            entries.append((index[u], action, index[v], data["probability"]))
+        actions = graph.graph.get("actions")
+        if actions is None:
+            actions = list(dict.fromkeys(action for _, action, _, _ in entries))
+            if not actions:
+                raise ModelError("graph: expected edges with actions, got no edges")
+        action_names = _check_action_names(actions, len(actions))
+        matrices = _matrices_from_entries(len(nodes), action_names, entries, "edges")
+        initial = graph.graph.get("initial")
+        if initial is not None:
+            if initial not in index:
+                raise ModelError(f"graph: initial state {initial!r} is not a node")
+            initial = index[initial]
+        mdp = MDP.__new__(MDP)
+        mdp._setup(matrices, valuations, action_names, initial, state_names)
+        return mdp
+
 
 # --------------------------------------------------------------------------------------------
 # Validation helpers (shared with stlverify.mdp.io and stlverify.mdp.gridworld)
