@@ -36,7 +36,7 @@ nav:
       - Figures: api/plot.md
       - Storm: api/storm.md
       - Hypothesis strategies: api/strategies.md
-      - Errors and files: api/errors.md
+      - Errors, validation and files: api/errors.md
 
 # Every link, anchor and nav entry is checked; with `strict` any of these fails the build.
 validation:

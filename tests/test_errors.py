@@ -14,7 +14,7 @@ import sys
 import pytest
 
 import stlverify
-import stlverify.errors as errors
+from stlverify import errors
 
 
 def _modules():

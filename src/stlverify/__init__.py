@@ -45,6 +45,7 @@ _EXPORTS = {
     "ModelError": "stlverify.errors",
     "SizeError": "stlverify.errors",
     "OutputError": "stlverify.errors",
+    "ArgumentError": "stlverify.errors",
     "UsageError": "stlverify.errors",
     "PolicyError": "stlverify.errors",
     "LearningError": "stlverify.errors",

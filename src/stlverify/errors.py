@@ -16,6 +16,7 @@ __all__ = [
     "ModelError",
     "SizeError",
     "OutputError",
+    "ArgumentError",
     "UsageError",
     "PolicyError",
     "LearningError",
@@ -139,6 +140,11 @@ class SizeError(StlVerifyError, MemoryError):
 class OutputError(StlVerifyError, ValueError):
     """An output path that must not or cannot be written: a device, a FIFO, a socket, a folder
     where a file was expected, a missing or unwritable folder; nothing has been written."""
+
+
+class ArgumentError(StlVerifyError, ValueError):
+    """A bad argument value: a count, a real number, β, a probability or a seed
+    (:mod:`stlverify.validation`)."""
 
 
 class UsageError(StlVerifyError):

@@ -77,9 +77,10 @@ class GridWorld(MDP):
     infeasible : {"outcome", "action"}
         What leaving the grid does. ``"outcome"`` (default; docs/semantics.md, "The paper's
         grid world"): each outcome that would leave the grid (intended or slipped) leaves the
-        agent where it is instead, so its probability adds to staying. ``"action"``: an action whose *intended* move would leave
-        the grid keeps the agent in place with probability 1 (the paper's "the resulting state
-        after taking an infeasible action is the current state", read literally); slips
+        agent where it is instead, so its probability adds to staying. ``"action"``: an
+        action whose *intended* move would leave the grid keeps the agent in place with
+        probability 1 (the paper's "the resulting state after taking an infeasible action is
+        the current state", read literally); slips
         from feasible actions that would leave the grid still stay.
     actions : sequence of str, optional
         A subset of :data:`ACTIONS` to offer, in the order given; default all nine.

@@ -65,7 +65,7 @@ class Formula:
 
     @property
     def horizon(self) -> int:
-        """Number of steps after time t the formula reads (Dokhanchi et al.; docs/semantics.md, "Horizon")."""
+        """Steps after time t the formula reads (docs/semantics.md, "Horizon")."""
         return horizon(self)
 
     def children(self) -> tuple[Formula, ...]:
