@@ -12,7 +12,7 @@ from stlverify.errors import SizeError, StlVerifyError
 from stlverify.graphs import monitor_graph, product_graph
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
-from stlverify.monitors import ExactMonitor, FlagMonitor
+from stlverify.monitors import ExactMonitor, FlagMonitor, JointMonitor
 from stlverify.product import FlagMDP, TauMDP, exact_product
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
@@ -193,3 +193,30 @@ def test_one_state_chain_product_graph():
     # flag 0 at the start, then 1 for ever
     assert sorted(graph.edges(keys=True, data="probability")) == [
         ((0, 0), (0, 1), "a0", 1.0), ((0, 1), (0, 1), "a0", 1.0)]
+
+
+def test_joint_monitor_graph_is_the_pairs_of_its_two_automata():
+    spec = parse("F[0,5] (F[1,3] x > 1 & G[0,2] y > 1)")
+    reader, judge = FlagMonitor(spec), ExactMonitor(spec)
+    graph = monitor_graph(JointMonitor(reader, judge))
+    first, second = monitor_graph(reader), monitor_graph(judge)
+    # plain BFS on pairs, each component moving in its own automaton under the same label
+    step = {}
+    for automaton, table in ((first, {}), (second, {})):
+        for m, target, key in automaton.edges(keys=True):
+            table[m, key] = target
+        step[automaton is first] = table
+    start = (reader.initial, judge.initial)
+    seen, queue = {start}, deque([start])
+    while queue:
+        r, j = queue.popleft()
+        for key in ("00", "01", "10", "11"):
+            after = (step[True][r, key], step[False][j, key])
+            if after not in seen:
+                seen.add(after)
+                queue.append(after)
+    assert set(graph.nodes) == {r * judge.n_states + j for r, j in seen}
+    # the joint verdict is the judge's
+    judge_sat = {(m, key): sat for m, _, key, sat in second.edges(keys=True, data="sat")}
+    for m, _, key, sat in graph.edges(keys=True, data="sat"):
+        assert sat == judge_sat[m % judge.n_states, key]

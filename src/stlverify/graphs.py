@@ -113,6 +113,7 @@ def product_graph(
         isinstance(horizon, bool) or not isinstance(horizon, int | np.integer) or horizon < 0
     ):
         raise StlVerifyError(f"horizon: expected None or an integer >= 0, got {horizon!r}")
+    horizon = None if horizon is None else int(horizon)
     if isinstance(product, Product):
         moves, n_states = _product_moves(product), product.n_states
     elif isinstance(product, TauMDP):
