@@ -9,7 +9,7 @@ stay (counterclockwise from north). A move goes as intended with probability ``p
 (0.93); the rest slips, by default split evenly over the two directions 45 degrees either side
 of the intended one and staying put (0.07 / 3 each, the paper's "0.023"). A move that would
 leave the grid leaves the agent where it is. ``stay`` is deterministic. All of this is
-configurable; these are the paper's defaults (DESIGN §1).
+configurable; these are the paper's defaults (docs/semantics.md, "The paper's grid world").
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from stlverify.errors import ModelError, SizeError
-from stlverify.mdp.model import MDP, _describe, _format_number
+from stlverify.mdp.model import MDP, describe, format_number
 
 __all__ = ["ACTIONS", "DEFAULT_SLIP", "MEMORY_BUDGET", "MOVES", "GridWorld"]
 
@@ -75,12 +75,12 @@ class GridWorld(MDP):
         ``stay`` keeps it with probability ``p_intended`` and moves it to each of the eight
         neighbouring cells with probability ``(1 - p_intended) / 8``.
     infeasible : {"outcome", "action"}
-        What leaving the grid does. ``"outcome"`` (default, DESIGN §1): each outcome that would
-        leave the grid (intended or slipped) leaves the agent where it is instead, so its
-        probability adds to staying. ``"action"``: an action whose *intended* move would leave
-        the grid keeps the agent in place with probability 1 (the paper's "the resulting state
-        after taking an infeasible action is the current state", read literally); slips
-        from feasible actions that would leave the grid still stay.
+        What leaving the grid does (docs/semantics.md, "The paper's grid world").
+        ``"outcome"`` (default): each outcome that would leave the grid (intended or slipped)
+        leaves the agent where it is instead, so its probability adds to staying. ``"action"``: an
+        action whose *intended* move would leave the grid keeps the agent in place with probability
+        1 (the paper's "the resulting state after taking an infeasible action is the current
+        state", read literally); slips from feasible actions that would leave the grid still stay.
     actions : sequence of str, optional
         A subset of :data:`ACTIONS` to offer, in the order given; default all nine.
     initial : int, optional
@@ -142,18 +142,18 @@ class GridWorld(MDP):
             or not (0 <= p_intended <= 1)
         ):
             raise ModelError(
-                f"p_intended: expected a probability in [0, 1], got {_describe(p_intended)}"
+                f"p_intended: expected a probability in [0, 1], got {describe(p_intended)}"
             )
         self._p_intended = float(p_intended)
         self._slip = _slip_probabilities(DEFAULT_SLIP if slip is None else slip, self._p_intended)
         if not isinstance(stay_deterministic, bool):
             raise ModelError(
-                f"stay_deterministic: expected True or False, got {_describe(stay_deterministic)}"
+                f"stay_deterministic: expected True or False, got {describe(stay_deterministic)}"
             )
         self._stay_deterministic = stay_deterministic
         if infeasible not in ("outcome", "action"):
             raise ModelError(
-                f"infeasible: expected 'outcome' or 'action', got {_describe(infeasible)}"
+                f"infeasible: expected 'outcome' or 'action', got {describe(infeasible)}"
             )
         self._infeasible = infeasible
         action_names = _check_actions(actions)
@@ -175,7 +175,7 @@ class GridWorld(MDP):
         else:
             raise ModelError(
                 "memory_budget: expected a positive number of bytes, got "
-                f"{_describe(memory_budget)}"
+                f"{describe(memory_budget)}"
             )
         if needed > budget:
             raise SizeError(
@@ -297,7 +297,7 @@ class GridWorld(MDP):
         """
         for value, size, what in ((col, self._nx, "column"), (row, self._ny, "row")):
             if not isinstance(value, numbers.Integral) or isinstance(value, bool):
-                raise ModelError(f"{what}: expected an integer, got {_describe(value)}")
+                raise ModelError(f"{what}: expected an integer, got {describe(value)}")
             if not 0 <= value < size:
                 raise ModelError(f"{what} {value} out of range 0..{size - 1}")
         return int(row) * self._nx + int(col)
@@ -311,7 +311,7 @@ class GridWorld(MDP):
         (5, 2)
         """
         if not isinstance(state, numbers.Integral) or isinstance(state, bool):
-            raise ModelError(f"state: expected an integer, got {_describe(state)}")
+            raise ModelError(f"state: expected an integer, got {describe(state)}")
         if not 0 <= state < self.n_states:
             raise ModelError(f"state {state} out of range 0..{self.n_states - 1}")
         row, col = divmod(int(state), self._nx)
@@ -345,8 +345,8 @@ class GridWorld(MDP):
                 or isinstance(value, bool)
                 or not math.isfinite(value)
             ):
-                raise ModelError(f"point: {what} must be a finite number, got {_describe(value)}")
-        point = f"({_format_number(x)}, {_format_number(y)})"
+                raise ModelError(f"point: {what} must be a finite number, got {describe(value)}")
+        point = f"({format_number(x)}, {format_number(y)})"
         if not (0 < x < self._nx and 0 < y < self._ny):
             raise ModelError(
                 f"point {point} is not strictly inside the {self._nx}x{self._ny} grid "
@@ -356,7 +356,7 @@ class GridWorld(MDP):
             if float(value).is_integer():
                 raise ModelError(
                     f"point {point} lies on an edge between cells ({what} = "
-                    f"{_format_number(value)}); give a point strictly inside one cell, such as "
+                    f"{format_number(value)}); give a point strictly inside one cell, such as "
                     f"its centre (col + 0.5, row + 0.5)"
                 )
         return math.floor(y) * self._nx + math.floor(x)
@@ -364,14 +364,14 @@ class GridWorld(MDP):
     def __repr__(self) -> str:
         return (
             f"GridWorld(nx={self._nx}, ny={self._ny}, "
-            f"p_intended={_format_number(self._p_intended)}, "
+            f"p_intended={format_number(self._p_intended)}, "
             f"n_states={self.n_states}, n_actions={self.n_actions}, initial={self.initial})"
         )
 
 
 def _check_size(value: Any, what: str) -> int:
     if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < 1:
-        raise ModelError(f"{what}: expected a positive number of cells, got {_describe(value)}")
+        raise ModelError(f"{what}: expected a positive number of cells, got {describe(value)}")
     return int(value)
 
 
@@ -380,12 +380,12 @@ def _check_actions(actions: Sequence[str] | None) -> tuple[str, ...]:
         return ACTIONS
     if isinstance(actions, str) or not isinstance(actions, Sequence) or not actions:
         raise ModelError(
-            f"actions: expected a non-empty list of action names, got {_describe(actions)}"
+            f"actions: expected a non-empty list of action names, got {describe(actions)}"
         )
     for i, name in enumerate(actions):
         if name not in ACTIONS:
             raise ModelError(
-                f"actions[{i}]: unknown grid action {_describe(name)}, expected one of "
+                f"actions[{i}]: unknown grid action {describe(name)}, expected one of "
                 f"{', '.join(ACTIONS)}"
             )
         if name in actions[:i]:
@@ -398,7 +398,7 @@ def _slip_probabilities(
 ) -> dict[int | str, float]:
     """Normalise slip weights to probabilities summing to ``1 - p_intended``."""
     if not isinstance(slip, Mapping):
-        raise ModelError(f"slip: expected a mapping rotation -> weight, got {_describe(slip)}")
+        raise ModelError(f"slip: expected a mapping rotation -> weight, got {describe(slip)}")
     weights: dict[int | str, float] = {}
     for key, weight in slip.items():
         if key == "stay":
@@ -414,7 +414,7 @@ def _slip_probabilities(
                 rotation = 180
         else:
             raise ModelError(
-                f"slip: {_describe(key)} is not a slip outcome; expected 'stay' or a nonzero "
+                f"slip: {describe(key)} is not a slip outcome; expected 'stay' or a nonzero "
                 f"multiple of 45 degrees"
             )
         if (
@@ -423,7 +423,7 @@ def _slip_probabilities(
             or not (math.isfinite(weight) and weight >= 0)
         ):
             raise ModelError(
-                f"slip[{key!r}]: expected a non-negative weight, got {_describe(weight)}"
+                f"slip[{key!r}]: expected a non-negative weight, got {describe(weight)}"
             )
         if rotation in weights:
             raise ModelError(f"slip: {key!r} is the same outcome as another key")

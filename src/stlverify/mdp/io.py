@@ -1,4 +1,4 @@
-"""Model files: reading and writing MDPs as JSON (DESIGN §3).
+"""Model files: reading and writing MDPs as JSON (docs/semantics.md, "Model files").
 
 The JSON format is one object::
 
@@ -18,7 +18,7 @@ unique strings, one per state). Anything else is refused with a
 For model checkers, :func:`export_drn` writes Storm's explicit DRN format (read back by
 :func:`read_drn`) and :func:`export_prism` PRISM's explicit ``.tra``/``.sta``/``.lab`` files.
 Both take the state labels as a mapping name -> Boolean array, so that this module knows
-nothing of formulas; :mod:`stlverify.unrolled` supplies the labels of Problem 1.
+nothing of formulas; :mod:`stlverify.solve.unrolled` supplies the labels of Problem 1.
 """
 
 from __future__ import annotations
@@ -36,17 +36,15 @@ import scipy.sparse as sp
 
 from stlverify.errors import ModelError
 from stlverify.files import write_atomically
-from stlverify.mdp.model import (
-    MDP,
-    _check_action_names,
-    _check_state_index,
-    _check_state_names,
-    _describe,
-    _format_number,
-    _is_integer,
-    _is_real,
-    _matrices_from_entries,
-)
+from stlverify.mdp.model import MDP
+from stlverify.mdp.model import check_action_names as _check_action_names
+from stlverify.mdp.model import check_state_index as _check_state_index
+from stlverify.mdp.model import check_state_names as _check_state_names
+from stlverify.mdp.model import describe as _describe
+from stlverify.mdp.model import format_number as _format_number
+from stlverify.mdp.model import is_integer as _is_integer
+from stlverify.mdp.model import is_real as _is_real
+from stlverify.mdp.model import matrices_from_entries as _matrices_from_entries
 
 __all__ = [
     "ExportCounts",
@@ -213,9 +211,7 @@ def model_from_dict(obj: Mapping[str, Any]) -> MDP:
     if state_names is not None and not _is_list(state_names):
         raise ModelError(f"state_names: expected a list of names, got {_json_type(state_names)}")
     _check_state_names(state_names, n_states)
-    mdp = MDP.__new__(MDP)
-    mdp._setup(matrices, valuations, action_names, initial, state_names)
-    return mdp
+    return MDP.from_checked(matrices, valuations, action_names, initial, state_names)
 
 
 def model_to_dict(mdp: MDP) -> dict[str, Any]:

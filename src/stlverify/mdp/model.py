@@ -26,7 +26,7 @@ from stlverify.errors import ModelError
 
 __all__ = ["MDP", "ROW_SUM_TOLERANCE"]
 
-#: How far a row of a transition matrix may sum from 1 (absolute), DESIGN §3.
+#: How far a row of a transition matrix may sum from 1 (absolute), docs/semantics.md, "Model files".
 ROW_SUM_TOLERANCE = 1e-9
 _TOLERANCE_TEXT = "1e-9"
 
@@ -108,7 +108,7 @@ class MDP:
     ) -> None:
         """Validate and store freshly converted CSR matrices (owned by this object from now on)."""
         n_states = matrices[0].shape[0]
-        action_names = _check_action_names(actions, len(matrices))
+        action_names = check_action_names(actions, len(matrices))
         _check_probabilities(matrices, action_names)
         for matrix in matrices:
             matrix.eliminate_zeros()
@@ -118,8 +118,8 @@ class MDP:
         self._action_index = {name: a for a, name in enumerate(action_names)}
         self._valuations = _check_valuations(valuations, n_states)
         self._signal = MappingProxyType(self._valuations)
-        self._state_names = _check_state_names(state_names, n_states)
-        self._initial = _check_state_index(initial, n_states, "initial state", optional=True)
+        self._state_names = check_state_names(state_names, n_states)
+        self._initial = check_state_index(initial, n_states, "initial state", optional=True)
         self._adjacency: sp.csr_matrix | None = None
         self._cumulative: list[np.ndarray | None] = [None] * len(matrices)
 
@@ -219,16 +219,45 @@ class MDP:
         """
         n_states = _check_count(n_states, "n_states")
         if isinstance(actions, numbers.Integral) and not isinstance(actions, bool):
-            action_names = _check_action_names(None, _check_count(actions, "actions"))
+            action_names = check_action_names(None, _check_count(actions, "actions"))
         else:
             if isinstance(actions, str) or not isinstance(actions, Sequence):
                 raise ModelError(
                     f"actions: expected a number of actions or a list of names, got {actions!r}"
                 )
-            action_names = _check_action_names(actions, len(actions))
-        matrices = _matrices_from_entries(n_states, action_names, entries, "entries")
-        mdp = MDP.__new__(MDP)
-        mdp._setup(matrices, valuations, action_names, initial, state_names)
+            action_names = check_action_names(actions, len(actions))
+        matrices = matrices_from_entries(n_states, action_names, entries, "entries")
+        return MDP.from_checked(matrices, valuations, action_names, initial, state_names)
+
+    @classmethod
+    def from_checked(
+        cls,
+        matrices: list[sp.csr_matrix],
+        valuations: Mapping[str, Any],
+        actions: tuple[str, ...],
+        initial: int | None = None,
+        state_names: Sequence[str] | None = None,
+    ) -> MDP:
+        """An MDP from CSR matrices already converted (by :func:`matrices_from_entries`).
+
+        The model readers' way in: the matrices are taken as they are, not copied or
+        converted again; everything else is checked as by :class:`MDP`.
+
+        Parameters
+        ----------
+        matrices : list of scipy.sparse.csr_matrix, each ``(S, S)``
+            One per action, float64, as :func:`matrices_from_entries` returns them.
+        valuations, initial, state_names
+            As for :class:`MDP`.
+        actions : tuple of str
+            Checked action names (:func:`check_action_names`).
+
+        Returns
+        -------
+        MDP
+        """
+        mdp = cls.__new__(cls)
+        mdp._setup(matrices, valuations, actions, initial, state_names)
         return mdp
 
     # ----------------------------------------------------------------------------------------
@@ -385,7 +414,7 @@ class MDP:
         >>> MDP([[[0.0, 1.0], [1.0, 0.0]]], {}).with_initial(1).initial
         1
         """
-        _check_state_index(initial, self.n_states, "initial state", optional=True)
+        check_state_index(initial, self.n_states, "initial state", optional=True)
         other = copy.copy(self)
         other._initial = None if initial is None else operator.index(initial)
         return other
@@ -528,10 +557,10 @@ class MDP:
 
 
 # --------------------------------------------------------------------------------------------
-# Validation helpers (shared with stlverify.mdp.io and stlverify.mdp.gridworld)
+# Validation helpers, public for stlverify.mdp.io and stlverify.mdp.gridworld (not in __all__)
 
 
-def _format_number(value: float) -> str:
+def format_number(value: float) -> str:
     """Shortest text that reads back as `value`, without a trailing ``.0`` for whole numbers."""
     value = float(value)
     if value.is_integer():
@@ -539,34 +568,34 @@ def _format_number(value: float) -> str:
     return repr(value)
 
 
-def _describe(value: Any, limit: int = 60) -> str:
+def describe(value: Any, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _is_integer(value: Any) -> bool:
+def is_integer(value: Any) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
-def _is_real(value: Any) -> bool:
+def is_real(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
 def _check_count(value: Any, what: str) -> int:
-    if not _is_integer(value) or value < 1:
-        raise ModelError(f"{what}: expected a positive integer, got {_describe(value)}")
+    if not is_integer(value) or value < 1:
+        raise ModelError(f"{what}: expected a positive integer, got {describe(value)}")
     return int(value)
 
 
 def _check_index(value: Any, size: int, what: str) -> int:
-    if not _is_integer(value):
-        raise ModelError(f"{what}: expected an integer index, got {_describe(value)}")
+    if not is_integer(value):
+        raise ModelError(f"{what}: expected an integer index, got {describe(value)}")
     if not 0 <= value < size:
         raise ModelError(f"{what} {int(value)} out of range 0..{size - 1}")
     return int(value)
 
 
-def _check_state_index(value: Any, n_states: int, what: str, optional: bool) -> int | None:
+def check_state_index(value: Any, n_states: int, what: str, optional: bool) -> int | None:
     if value is None and optional:
         return None
     return _check_index(value, n_states, what)
@@ -581,7 +610,7 @@ def _as_real_array(value: Any, what: str) -> np.ndarray:
         try:
             array = array.astype(np.float64)
         except (ValueError, TypeError):
-            raise ModelError(f"{what}: expected real numbers, got {_describe(value)}") from None
+            raise ModelError(f"{what}: expected real numbers, got {describe(value)}") from None
     elif array.dtype.kind not in "biuf":
         raise ModelError(f"{what}: expected real numbers, got an array of {array.dtype}")
     return array.astype(np.float64, copy=False)
@@ -598,7 +627,7 @@ def _convert_transitions(transitions: Any) -> list[sp.csr_matrix]:
         transitions = list(transitions)
     elif isinstance(transitions, (str, bytes, Mapping)) or not isinstance(transitions, Sequence):
         raise ModelError(
-            f"transitions: expected a sequence of (S, S) matrices, got {_describe(transitions)}"
+            f"transitions: expected a sequence of (S, S) matrices, got {describe(transitions)}"
         )
     if len(transitions) == 0:
         raise ModelError("transitions: expected at least one action, got none")
@@ -628,11 +657,11 @@ def _convert_transitions(transitions: Any) -> list[sp.csr_matrix]:
     return matrices
 
 
-def _check_action_names(actions: Sequence[str] | None, n_actions: int) -> tuple[str, ...]:
+def check_action_names(actions: Sequence[str] | None, n_actions: int) -> tuple[str, ...]:
     if actions is None:
         return tuple(f"a{a}" for a in range(n_actions))
     if isinstance(actions, str) or not isinstance(actions, Sequence):
-        raise ModelError(f"actions: expected a list of names, got {_describe(actions)}")
+        raise ModelError(f"actions: expected a list of names, got {describe(actions)}")
     if len(actions) != n_actions:
         raise ModelError(
             f"actions: expected {n_actions} action names (one per transition matrix), "
@@ -641,7 +670,7 @@ def _check_action_names(actions: Sequence[str] | None, n_actions: int) -> tuple[
     seen: dict[str, int] = {}
     for a, name in enumerate(actions):
         if not isinstance(name, str) or not name:
-            raise ModelError(f"actions[{a}]: expected a non-empty string, got {_describe(name)}")
+            raise ModelError(f"actions[{a}]: expected a non-empty string, got {describe(name)}")
         if name in seen:
             raise ModelError(
                 f"actions[{a}]: duplicate action name {name!r} (also actions[{seen[name]}])"
@@ -670,7 +699,7 @@ def _check_probabilities(matrices: list[sp.csr_matrix], actions: tuple[str, ...]
         if entry_row is not None and (first_row is None or entry_row <= first_row):
             value = float(data[first_entry])
             which = (
-                f"probability {_format_number(value)} of (state {entry_row}, action "
+                f"probability {format_number(value)} of (state {entry_row}, action "
                 f"{actions[a]!r}, next state {int(matrix.indices[first_entry])})"
             )
             if not math.isfinite(value):
@@ -690,13 +719,13 @@ def _check_probabilities(matrices: list[sp.csr_matrix], actions: tuple[str, ...]
 def _check_valuations(valuations: Any, n_states: int) -> dict[str, np.ndarray]:
     if not isinstance(valuations, Mapping):
         raise ModelError(
-            f"valuations: expected a mapping variable -> values, got {_describe(valuations)}"
+            f"valuations: expected a mapping variable -> values, got {describe(valuations)}"
         )
     checked = {}
     for name, values in valuations.items():
         if not isinstance(name, str) or not name:
             raise ModelError(
-                f"valuations: expected non-empty variable names, got {_describe(name)}"
+                f"valuations: expected non-empty variable names, got {describe(name)}"
             )
         array = _as_real_array(values, f"valuation {name!r}")
         if array.shape != (n_states,):
@@ -716,18 +745,18 @@ def _check_valuations(valuations: Any, n_states: int) -> dict[str, np.ndarray]:
     return checked
 
 
-def _check_state_names(state_names: Any, n_states: int) -> tuple[str, ...] | None:
+def check_state_names(state_names: Any, n_states: int) -> tuple[str, ...] | None:
     if state_names is None:
         return None
     if isinstance(state_names, str) or not isinstance(state_names, Sequence):
-        raise ModelError(f"state_names: expected a list of names, got {_describe(state_names)}")
+        raise ModelError(f"state_names: expected a list of names, got {describe(state_names)}")
     if len(state_names) != n_states:
         raise ModelError(f"state_names: expected {n_states} names, got {len(state_names)}")
     seen: dict[str, int] = {}
     for s, name in enumerate(state_names):
         if not isinstance(name, str) or not name:
             raise ModelError(
-                f"state_names[{s}]: expected a non-empty string, got {_describe(name)}"
+                f"state_names[{s}]: expected a non-empty string, got {describe(name)}"
             )
         if name in seen:
             raise ModelError(
@@ -737,7 +766,7 @@ def _check_state_names(state_names: Any, n_states: int) -> tuple[str, ...] | Non
     return tuple(state_names)
 
 
-def _matrices_from_entries(
+def matrices_from_entries(
     n_states: int, actions: tuple[str, ...], entries: Iterable[Any], where: str
 ) -> list[sp.csr_matrix]:
     """CSR matrices from ``(state, action, next_state, probability)`` entries.
@@ -748,7 +777,7 @@ def _matrices_from_entries(
     if isinstance(entries, (str, bytes, Mapping)) or not isinstance(entries, Iterable):
         raise ModelError(
             f"{where}: expected a list of [state, action, next_state, probability], "
-            f"got {_describe(entries)}"
+            f"got {describe(entries)}"
         )
     n_actions = len(actions)
     index_of = {name: a for a, name in enumerate(actions)}
@@ -764,11 +793,11 @@ def _matrices_from_entries(
             or len(entry) != 4
         ):
             raise ModelError(
-                f"{here}: expected [state, action, next_state, probability], got {_describe(entry)}"
+                f"{here}: expected [state, action, next_state, probability], got {describe(entry)}"
             )
         s, a, t, p = entry
-        if not _is_integer(s):
-            raise ModelError(f"{here}: state {_describe(s)} is not an integer")
+        if not is_integer(s):
+            raise ModelError(f"{here}: state {describe(s)} is not an integer")
         if not 0 <= s < n_states:
             raise ModelError(f"{here}: state {s} out of range 0..{n_states - 1}")
         if isinstance(a, str):
@@ -777,23 +806,23 @@ def _matrices_from_entries(
                     f"{here}: unknown action {a!r}, expected one of {', '.join(actions)}"
                 )
             a = index_of[a]
-        elif not _is_integer(a):
-            raise ModelError(f"{here}: action {_describe(a)} is neither an index nor a name")
+        elif not is_integer(a):
+            raise ModelError(f"{here}: action {describe(a)} is neither an index nor a name")
         elif not 0 <= a < n_actions:
             raise ModelError(f"{here}: action {a} out of range 0..{n_actions - 1}")
-        if not _is_integer(t):
-            raise ModelError(f"{here}: next state {_describe(t)} is not an integer")
+        if not is_integer(t):
+            raise ModelError(f"{here}: next state {describe(t)} is not an integer")
         if not 0 <= t < n_states:
             raise ModelError(f"{here}: next state {t} out of range 0..{n_states - 1}")
-        if not _is_real(p):
-            raise ModelError(f"{here}: probability {_describe(p)} is not a number")
+        if not is_real(p):
+            raise ModelError(f"{here}: probability {describe(p)} is not a number")
         p = float(p)
         if not math.isfinite(p):
             raise ModelError(f"{here}: probability {p} is not finite")
         if p < 0:
-            raise ModelError(f"{here}: probability {_format_number(p)} is negative")
+            raise ModelError(f"{here}: probability {format_number(p)} is negative")
         if p > 1:
-            raise ModelError(f"{here}: probability {_format_number(p)} exceeds 1")
+            raise ModelError(f"{here}: probability {format_number(p)} exceeds 1")
         states.append(int(s))
         action_indices.append(int(a))
         next_states.append(int(t))

@@ -1,0 +1,391 @@
+"""The time-unrolled product MDP × exact monitor × time, for model checkers (Problem 1).
+
+Problem 1, ``max_π Pr^π[s_{0:T} ⊨ Φ]`` (docs/semantics.md, "Problems 1 and 3"), is a
+finite-horizon problem on the implicit product of :mod:`stlverify.product`. Model checkers such as Storm and PRISM check *unbounded*
+reachability, so this module unrolls time into the state: a state is ``(t, s, m)`` — time, MDP
+state, exact-monitor state — restricted to what is reachable from ``(0, s_0, initial)``, plus two
+absorbing states ``reject`` and ``accept``. Then
+
+    Problem 1's value  =  ``Pmax=? [F "accept"]`` from the state labelled ``init``,
+
+and the maximising scheduler, memoryless on the unrolled MDP, is Problem 1's optimal policy
+(Markov in time × product state).
+
+**When Φ is decided.** With ``T = b + H`` and window times ``t ∈ [a+H, T]``, the window at time
+t is satisfied iff ``product.sat[s_t, m_t]``. The verdict of a state ``(t, s, m)`` is
+:func:`stlverify.solve.objective.verdict`:
+
+- outer ``F``: accept if t is a window time and sat; reject if ``t = T`` and not sat;
+- outer ``G``: reject if t is a window time and not sat; accept if ``t = T`` and sat;
+- undecided otherwise (in particular for every ``t < a + H``).
+
+A decided state is never created: a transition that would *enter* a decided ``(t+1, s', m')``
+goes to ``accept`` or ``reject`` instead ("decided on entering"). So every unrolled state
+``(t, s, m)`` is undecided at t, and the layers are ``t = 0 … T−1`` (layer T would be decided
+throughout). Entering accept happens exactly on the trajectories whose prefix ``s_{0:t}``
+already fixes ``s_{0:T} ⊨ Φ``, and every trajectory is decided by t = T, so
+``Pr[F accept] = Pr[Φ]`` under every policy. If the initial state itself is decided (possible
+only when ``a + H = 0``), the ``init`` label goes on ``accept`` or ``reject``.
+
+State numbering: ``REJECT = 0``, ``ACCEPT = 1``, then the layers in order of time, each layer
+sorted by ``(s, m)`` — which is the lexicographic order of the valuations
+``(time, state, monitor, verdict)`` (``-1, -1, -1, ∓1`` for reject/accept), as PRISM's ``.sta``
+files like it.
+
+Examples
+--------
+>>> from stlverify.mdp.gridworld import GridWorld
+>>> world = GridWorld(6, 6)
+>>> unrolled = unrolled_product(world, "F[0,6] G[0,1] (x>4 & y>4)", world.cell_of(1.5, 1.5))
+>>> unrolled.horizon, unrolled.n_states, unrolled.n_transitions
+(7, 173, 4032)
+>>> round(float(reachability_probability(unrolled)[unrolled.initial]), 6)
+0.999887
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+import scipy.sparse as sp
+
+from stlverify.errors import SizeError
+from stlverify.mdp.model import MDP
+from stlverify.monitors import DEFAULT_MEMORY_BUDGET
+from stlverify.product import Product, exact_product
+from stlverify.solve.objective import verdict
+from stlverify.solve.qualitative import reachable_undecided
+from stlverify.stl.ast import Formula
+from stlverify.stl.fragment import Decomposition, as_decomposition
+
+__all__ = [
+    "ACCEPT",
+    "REJECT",
+    "UnrolledProduct",
+    "reachability_probability",
+    "unroll",
+    "unrolled_product",
+]
+
+#: Index of the absorbing state reached when Φ is violated.
+REJECT = 0
+#: Index of the absorbing state reached when Φ is satisfied.
+ACCEPT = 1
+
+# Bytes per transition entry and per state, counted generously: the per-layer (row, column,
+# probability) triplets, the CSR matrices, the MDP's validated copy and scipy's temporaries.
+_BYTES_PER_ENTRY = 96
+_BYTES_PER_STATE = 128
+
+
+@dataclass(frozen=True, eq=False)
+class UnrolledProduct:
+    """MDP × exact monitor × time, reachable part, with absorbing ``reject`` and ``accept``.
+
+    Attributes
+    ----------
+    mdp : MDP
+        The unrolled MDP: ``n_states`` states, the original actions (all enabled everywhere;
+        ``reject`` and ``accept`` loop on themselves under each). Valuations ``time``,
+        ``state``, ``monitor`` (``-1`` on reject/accept) and ``verdict`` (``-1`` reject,
+        ``0`` undecided, ``+1`` accept), as floats; its initial state is :attr:`initial`.
+    labels : mapping of str to ndarray of bool, shape ``(n_states,)``
+        ``init``, ``accept`` and ``reject``.
+    time, state, monitor_state : ndarray of int64, shape ``(n_states,)``
+        The ``(t, s, m)`` of each unrolled state; ``-1`` for reject and accept.
+    layer_bounds : ndarray of int64, shape ``(T + 1,)``
+        Layer t (the states of time t) is ``layer_bounds[t] : layer_bounds[t + 1]``; a layer
+        may be empty.
+    initial : int
+        The unrolled state of ``(0, s_0, initial monitor state)``, or reject/accept if that is
+        already decided.
+    horizon : int
+        ``T = b + H``.
+    outer : {"F", "G"}
+        Φ's outer operator.
+    """
+
+    mdp: MDP
+    labels: Mapping[str, np.ndarray]
+    time: np.ndarray
+    state: np.ndarray
+    monitor_state: np.ndarray
+    layer_bounds: np.ndarray
+    initial: int
+    horizon: int
+    outer: str
+
+    @property
+    def n_states(self) -> int:
+        """Number of unrolled states, reject and accept included."""
+        return self.mdp.n_states
+
+    @property
+    def n_actions(self) -> int:
+        """Number of actions, those of the original MDP."""
+        return self.mdp.n_actions
+
+    @property
+    def n_choices(self) -> int:
+        """Number of (state, action) pairs: every action is enabled in every state."""
+        return self.mdp.n_states * self.mdp.n_actions
+
+    @property
+    def n_transitions(self) -> int:
+        """Positive probabilities summed over actions (the nonzeros of all matrices)."""
+        return self.mdp.n_transitions
+
+    def __repr__(self) -> str:
+        return (
+            f"UnrolledProduct(T={self.horizon}, {self.n_states} states, "
+            f"{self.n_actions} actions, {self.n_transitions} transitions, "
+            f"initial={self.initial})"
+        )
+
+
+def unrolled_product(
+    mdp: MDP,
+    formula: Formula | Decomposition | str,
+    initial: int | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> UnrolledProduct:
+    """Unroll MDP × exact monitor over time ``0 … T−1``, forward from the initial state.
+
+    Builds MDP × exact monitor and calls :func:`unroll` on it; see the module docstring for
+    when Φ is decided.
+
+    Parameters
+    ----------
+    mdp : MDP
+    formula : Formula, Decomposition or str
+        Φ, a formula of the paper's fragment.
+    initial : int, optional
+        The MDP's initial state ``s_0``; defaults to ``mdp.initial``.
+    memory_budget : int, optional
+        Bytes the construction may take (default 4 GiB).
+
+    Returns
+    -------
+    UnrolledProduct
+
+    Raises
+    ------
+    FragmentError
+        If `formula` is outside the fragment.
+    ModelError
+        If there is no initial state, or it is out of range, or the formula reads a variable
+        the MDP lacks.
+    SizeError
+        Before allocating, if the product tables or the next layer would exceed the budget.
+
+    Examples
+    --------
+    One state, one action; ``x > 0`` always holds, so ``G[0,2] F[0,1] x > 0`` is certain:
+
+    >>> from stlverify.mdp.model import MDP
+    >>> loop = MDP([[[1.0]]], {"x": [1.0]}, initial=0)
+    >>> unrolled = unrolled_product(loop, "G[0,2] F[0,1] x > 0")
+    >>> unrolled.horizon, unrolled.n_states, unrolled.layer_bounds.tolist()
+    (3, 5, [2, 3, 4, 5])
+    >>> unrolled.time.tolist(), unrolled.mdp.transitions[0][4].indices.tolist()
+    ([-1, -1, 0, 1, 2], [1])
+    >>> float(reachability_probability(unrolled)[unrolled.initial])
+    1.0
+    """
+    decomposition = as_decomposition(formula)
+    product = exact_product(mdp, decomposition, memory_budget)
+    return unroll(product, initial, memory_budget)
+
+
+def unroll(
+    product: Product,
+    initial: int | None = None,
+    memory_budget: int | None = None,
+) -> UnrolledProduct:
+    """Unroll an already built MDP × exact monitor over time ``0 … T−1``, from `initial`.
+
+    The layers are :func:`~stlverify.solve.qualitative.reachable_undecided`; each layer's transitions are then found for all
+    its states at once (one sparse row selection per action).
+
+    Parameters
+    ----------
+    product : stlverify.product.Product
+        MDP × exact monitor (:func:`~stlverify.product.exact_product`), or any product whose
+        ``sat`` decides every window exactly.
+    initial : int, optional
+        The MDP's initial state ``s_0``; defaults to ``product.mdp.initial``.
+    memory_budget : int, optional
+        Bytes the construction may take; defaults to the product's budget.
+
+    Returns
+    -------
+    UnrolledProduct
+
+    Raises
+    ------
+    ModelError
+        If there is no initial state, or it is out of range.
+    SizeError
+        Before allocating, if the next layer would exceed the budget.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> product = exact_product(GridWorld(6, 6), "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> unroll(product, 0).n_states == unrolled_product(GridWorld(6, 6),
+    ...                                                 "F[0,6] G[0,1] (x>4 & y>4)", 0).n_states
+    True
+    """
+    if memory_budget is None:
+        memory_budget = product.memory_budget
+    mdp = product.mdp
+    decomposition = product.decomposition
+    start = product.initial_state(initial)
+    T = decomposition.T
+    outer = decomposition.outer
+    sat = product.sat.ravel()
+    n_actions = mdp.n_actions
+
+    def absorbing_index(judged: np.ndarray) -> np.ndarray:
+        return np.where(judged > 0, ACCEPT, REJECT)
+
+    used = 0  # bytes committed so far, by the generous per-entry and per-state counts
+
+    def reserve(needed: int, what: str) -> None:
+        if used + needed > memory_budget:
+            raise SizeError(what, used + needed, memory_budget)
+
+    used = 2 * n_actions * _BYTES_PER_ENTRY + 2 * _BYTES_PER_STATE
+    reserve(0, "the unrolled product")
+    start_verdict = int(verdict(decomposition, 0, sat[[start]])[0])
+    layers = reachable_undecided(product, start)
+    # per action: lists of (global row, global column, probability) blocks, one per layer
+    rows: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
+    cols: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
+    data: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
+    offset = 2  # index of the first state of the current layer
+    for t in range(T):  # a loop over time layers; each step handles a whole layer at once
+        codes = layers[t]
+        if len(codes) == 0:
+            continue
+        s = codes // product.shape[1]
+        counts = [
+            int((matrix.indptr[s + 1] - matrix.indptr[s]).sum()) for matrix in mdp.transitions
+        ]
+        # at most one new state per transition: refuse before building the layer
+        reserve(
+            sum(counts) * (_BYTES_PER_ENTRY + _BYTES_PER_STATE),
+            f"layer {t + 1} of the unrolled product (up to {sum(counts)} transitions)",
+        )
+        next_codes = layers[t + 1]
+        next_offset = offset + len(codes)
+        for a in range(n_actions):  # a loop over actions
+            row, code, probability = product.transitions_from(codes, a)
+            # where each successor goes: its place in layer t+1, or reject/accept
+            judged = verdict(decomposition, t + 1, sat[code])
+            index = absorbing_index(judged)
+            open_ = judged == 0
+            index[open_] = next_offset + np.searchsorted(next_codes, code[open_])
+            rows[a].append(offset + row.astype(np.int64))
+            cols[a].append(index)
+            data[a].append(probability)
+        offset = next_offset
+        used += sum(counts) * _BYTES_PER_ENTRY + len(next_codes) * _BYTES_PER_STATE
+
+    layer_sizes = np.array([len(codes) for codes in layers[:T]], np.int64)
+    layer_bounds = np.concatenate([[2], 2 + np.cumsum(layer_sizes)]).astype(np.int64)
+    n_states = int(layer_bounds[-1])
+    M = product.shape[1]
+    all_codes = np.concatenate([np.array([-1, -1], np.int64), *layers[:T]]).astype(np.int64)
+    time = np.concatenate([[-1, -1], np.repeat(np.arange(T, dtype=np.int64), layer_sizes)])
+    state = np.where(all_codes >= 0, all_codes // M, -1)
+    monitor_state = np.where(all_codes >= 0, all_codes % M, -1)
+    state[:2] = monitor_state[:2] = -1
+
+    absorbing = np.array([REJECT, ACCEPT], np.int64)
+    unrolled_matrices = []
+    for a in range(n_actions):
+        row = np.concatenate([absorbing, *rows[a]])
+        col = np.concatenate([absorbing, *cols[a]])
+        value = np.concatenate([np.ones(2), *data[a]])
+        # entries that meet in the same (row, column) — e.g. two successors both accepted —
+        # are summed by the conversion; a sum of probabilities can round to just above 1
+        matrix = sp.csr_matrix((value, (row, col)), shape=(n_states, n_states))
+        np.minimum(matrix.data, 1.0, out=matrix.data)
+        unrolled_matrices.append(matrix)
+
+    initial_index = 2 if start_verdict == 0 else (ACCEPT if start_verdict > 0 else REJECT)
+    verdict_value = np.zeros(n_states)
+    verdict_value[REJECT], verdict_value[ACCEPT] = -1.0, 1.0
+    valuations = {
+        "time": time.astype(np.float64),
+        "state": state.astype(np.float64),
+        "monitor": monitor_state.astype(np.float64),
+        "verdict": verdict_value,
+    }
+    unrolled_mdp = MDP(unrolled_matrices, valuations, actions=mdp.actions, initial=initial_index)
+    labels = {
+        "init": np.arange(n_states) == initial_index,
+        "accept": np.arange(n_states) == ACCEPT,
+        "reject": np.arange(n_states) == REJECT,
+    }
+    for array in (*labels.values(), time, state, monitor_state, layer_bounds):
+        array.flags.writeable = False
+    return UnrolledProduct(
+        mdp=unrolled_mdp,
+        labels=MappingProxyType(labels),
+        time=time,
+        state=state,
+        monitor_state=monitor_state,
+        layer_bounds=layer_bounds,
+        initial=initial_index,
+        horizon=T,
+        outer=outer,
+    )
+
+
+def reachability_probability(unrolled: UnrolledProduct, maximise: bool = True) -> np.ndarray:
+    """Optimal ``Pr[F accept]`` from every unrolled state, by backward induction over layers.
+
+    The unrolled MDP is acyclic apart from the self-loops of reject and accept, and a layer-t
+    state moves only to layer t+1 or to reject/accept; so one pass from the last layer to
+    the first, each layer taking the best action's expected value of already final values,
+    is exact (the plain reference the tests hold Storm and the solvers to).
+
+    Parameters
+    ----------
+    unrolled : UnrolledProduct
+    maximise : bool, optional
+        Maximum over policies (default; Problem 1) or minimum.
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape ``(n_states,)``
+        ``values[unrolled.initial]`` is Problem 1's value.
+
+    Examples
+    --------
+    A fair coin decides ``F[0,0] G[0,0] x > 0`` at t = 0 — already in the initial state — and
+    then ``F[0,1] G[0,0] x > 0`` by t = 1:
+
+    >>> from stlverify.mdp.model import MDP
+    >>> coin = MDP([[[0.5, 0.5], [0.5, 0.5]]], {"x": [0.0, 1.0]}, initial=0)
+    >>> reachability_probability(unrolled_product(coin, "F[0,0] G[0,0] x > 0")).tolist()
+    [0.0, 1.0]
+    >>> unrolled = unrolled_product(coin, "F[0,1] G[0,0] x > 0")
+    >>> float(reachability_probability(unrolled)[unrolled.initial])
+    0.5
+    """
+    values = np.zeros(unrolled.n_states)
+    values[ACCEPT] = 1.0
+    bounds = unrolled.layer_bounds
+    for t in reversed(range(len(bounds) - 1)):  # a loop over time layers
+        start, stop = int(bounds[t]), int(bounds[t + 1])
+        if start == stop:
+            continue
+        expected = np.stack([matrix[start:stop] @ values for matrix in unrolled.mdp.transitions])
+        values[start:stop] = expected.max(axis=0) if maximise else expected.min(axis=0)
+    return values
