@@ -1,7 +1,7 @@
 """The paper's STL fragment (eq. 1): check the Φ/φ/ϕ layers and split Φ into its pieces.
 
-The fragment of Venkataraman, Aksaray and Seiler (L4DC 2020, eq. 1; DESIGN §1) has three
-layers::
+The fragment of Venkataraman, Aksaray and Seiler (L4DC 2020, eq. 1; docs/semantics.md, "The
+fragment") has three layers::
 
     Φ := F[a,b] φ | G[a,b] φ                      (outer layer, "Phi")
     φ := φ ∧ φ | φ ∨ φ | F[c,d] ϕ | G[c,d] ϕ       (sub-formula layer, "phi")
@@ -51,6 +51,7 @@ __all__ = [
     "Combination",
     "Decomposition",
     "decompose",
+    "as_decomposition",
     "is_aligned",
     "is_state_formula",
 ]
@@ -167,14 +168,18 @@ class Decomposition:
 
     @property
     def window_times(self) -> range:
-        """The times t whose window ``s_{t−H..t}`` Φ tests: ``a + H, …, b + H`` (DESIGN §1)."""
+        """The times t whose window ``s_{t−H..t}`` Φ tests: ``a + H, …, b + H``.
+
+        docs/semantics.md, "Windows".
+        """
         return range(self.a + self.H, self.b + self.H + 1)
 
     @property
     def is_aligned(self) -> bool:
         """Whether every sub-formula is ``[0, H]``-aligned (``c_i = 0``, ``d_i = H``).
 
-        Exactly then the paper's flags (Def. 1) decide each window (DESIGN §1, Flags).
+        Exactly then the paper's flags (Def. 1) decide each window (docs/semantics.md, "Flags
+        (F-MDP)").
         """
         H = self.H
         return all(sub.c == 0 and sub.d == H for sub in self.subformulas)
@@ -343,8 +348,28 @@ current state): s > 5 & s < 6
     raise FormulaError(f"decompose: expected a Formula, got {formula!r}")
 
 
+def as_decomposition(formula: Formula | Decomposition | str) -> Decomposition:
+    """Decompose `formula` (text, formula or decomposition) into the fragment's layers.
+
+    Examples
+    --------
+    >>> parts = as_decomposition("F[0,6] G[0,1] (x>4 & y>4)")
+    >>> parts.outer, parts.T, as_decomposition(parts) is parts
+    ('F', 7, True)
+    """
+    if isinstance(formula, Decomposition):
+        return formula
+    if isinstance(formula, str):
+        from stlverify.stl.parse import parse  # parse does not import the fragment
+
+        formula = parse(formula)
+    return decompose(formula)
+
+
 def is_aligned(formula: Formula) -> bool:
-    """Whether every sub-formula of Φ is ``[0, H]``-aligned, ``H = hrz(φ)`` (DESIGN §1).
+    """Whether every sub-formula of Φ is ``[0, H]``-aligned, ``H = hrz(φ)``.
+
+    docs/semantics.md, "Flags (F-MDP)".
 
     Parameters
     ----------
