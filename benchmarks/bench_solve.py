@@ -47,7 +47,7 @@ def run_one(side: int, h: int, storm: bool) -> dict:
 
     world = GridWorld(side, side)
     initial = world.cell_of(1.5, 1.5)
-    from stlverify import kernels
+    from stlverify.product import kernels
 
     warm = exact_product(GridWorld(3, 3), "G[0,2] F[0,1] x > 1")
     for threshold in (0, 10**18):  # load both compiled variants, parallel and serial
@@ -75,7 +75,7 @@ def run_one(side: int, h: int, storm: bool) -> dict:
     if storm:
         from stlverify.mdp.io import export_drn
         from stlverify.storm import check_drn
-        from stlverify.unrolled import unrolled_product
+        from stlverify.solve.unrolled import unrolled_product
 
         with tempfile.TemporaryDirectory() as folder:
             path = Path(folder) / "product.drn"

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 API = ROOT / "docs" / "api"
 # Modules without a page in the API reference: the command line (documented by --help) and
 # the compiled kernels behind the solvers and the learner.
-UNDOCUMENTED = {"stlverify.cli", "stlverify.kernels", "stlverify.learn.kernels"}
+UNDOCUMENTED = {"stlverify.cli", "stlverify.product.kernels", "stlverify.learn.kernels"}
 
 
 def _documented_modules():

@@ -512,7 +512,10 @@ class Product(ProductModel):
 
     def __repr__(self) -> str:
         S, M = self.shape
-        return f"{type(self).__name__}({S} x {M} = {self.n_states} states, {self.n_actions} actions)"
+        return (
+            f"{type(self).__name__}({S} x {M} = {self.n_states} states, "
+            f"{self.n_actions} actions)"
+        )
 
 
 class FlagMDP(Product):
@@ -655,8 +658,8 @@ class TauMDP(ProductModel):
     def successors(self, states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The histories one step after each of `states`, as CSR (:class:`ProductModel`).
 
-        With `states` None, the τ-MDP's own move table (not to be written to): the moves of history h are
-        ``targets[indptr[h] : indptr[h + 1]]``, sorted by the MDP state moved to.
+        With `states` None, the τ-MDP's own move table (not to be written to): the moves of
+        history h are ``targets[indptr[h] : indptr[h + 1]]``, sorted by the MDP state moved to.
 
         Examples
         --------
