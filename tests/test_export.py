@@ -1,4 +1,4 @@
-"""Tests of stlverify.unrolled and of the DRN/PRISM exporters in stlverify.mdp.io.
+"""Tests of stlverify.solve.unrolled and of the DRN/PRISM exporters in stlverify.mdp.io.
 
 Every number checked here is computed independently: Problem 1's value by brute force over
 history-dependent policies straight from STL's semantics, or by backward induction on the
@@ -27,7 +27,7 @@ from stlverify.stl.fragment import decompose
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
 from stlverify.strategies import fragment_formulas
-from stlverify.unrolled import ACCEPT, REJECT, reachability_probability, unrolled_product
+from stlverify.solve.unrolled import ACCEPT, REJECT, reachability_probability, unrolled_product
 
 # Multiples of 0.5 in [-5, 5], like the predicates' bounds in stlverify.strategies: ties happen.
 VALUES = tuple(k / 2 for k in range(-10, 11))

@@ -340,7 +340,7 @@ def _add_export(commands: argparse._SubParsersAction) -> None:
 
 def _export(args: argparse.Namespace) -> dict[str, Any]:
     from stlverify.mdp.io import export_drn, export_prism
-    from stlverify.unrolled import unrolled_product
+    from stlverify.solve.unrolled import unrolled_product
 
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)

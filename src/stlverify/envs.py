@@ -11,11 +11,13 @@ Q-learning kernel (:mod:`stlverify.learn.kernels`) step for step:
 
 - **reward** ``r_t = R(x_t, t)``: ``e^{β·sat(x_t)}`` (outer F) or ``−e^{−β·sat(x_t)}``
   (outer G) when t is a window time ``a+H … b+H``, 0 otherwise; ``reward="count"`` gives
-  ``sat(x_t)`` (DESIGN §1). ``sat`` is the product's own, the one the kernel rewards;
-- **verdict**: window t decides Φ as in DESIGN §1 — outer F accepts at the first satisfied
-  window, outer G rejects at the first unsatisfied one, and the window at ``t = T`` decides
-  whatever is left. The verdict is always the true Φ: a misaligned formula's flags are
-  backed by the exact monitor (:class:`~stlverify.monitors.ExactMonitor`), run alongside;
+  ``sat(x_t)`` (docs/semantics.md, "Rewards and the count form"). ``sat`` is the product's
+  own, the one the kernel rewards;
+- **verdict**: window t decides Φ as in docs/semantics.md, "Problems 1 and 3"
+  (:func:`stlverify.solve.objective.verdict`) — outer F accepts at the first satisfied window,
+  outer G rejects at the first unsatisfied one, and the window at ``t = T`` decides whatever is
+  left. The verdict is always the true Φ: a misaligned formula's flags are backed by the exact
+  monitor (:class:`~stlverify.monitors.ExactMonitor`), run alongside;
 - **termination**: ``terminated`` is True once Φ is decided (``terminate_on_decision=True``,
   the default) and always at ``t = T``; ``truncated`` is always False. A step that ends the
   episode does not move: its observation is the state x_t whose window ended it. Otherwise
@@ -64,6 +66,7 @@ from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.monitors import ExactMonitor
 from stlverify.product import FlagMDP, TauMDP
+from stlverify.solve.objective import verdict
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 
@@ -265,17 +268,13 @@ class _ProductEnv(gymnasium.Env):
     # -- helpers -----------------------------------------------------------------------------
 
     def _judge_window(self, x: int, t: int) -> None:
-        """Decide Φ on window t if it can be (DESIGN §1)."""
+        """Decide Φ on window t if it can be (docs/semantics.md, "Problems 1 and 3")."""
         if self._judge is None:
             satisfied = bool(self._sat[x])
         else:
             label = self._class_of[self._mdp_state[x]]
             satisfied = bool(self._judge[2][label, self._judge_state])
-        if self.decomposition.outer == "F":
-            decided = satisfied or t == self.horizon
-        else:
-            decided = not satisfied or t == self.horizon
-        if decided:
+        if verdict(self.decomposition, t, np.array(satisfied)) != 0:
             self._decided, self._satisfied = True, satisfied
 
     def _check_action(self, action: Any) -> int:
@@ -558,7 +557,7 @@ def _check_beta(beta: Any, decomposition: Decomposition, reward: str) -> float:
 
 
 def _reward_table(sat: np.ndarray, outer: str, reward: str, beta: float) -> np.ndarray:
-    """``R(x)`` at a window time for every product state (DESIGN §1)."""
+    """``R(x)`` at a window time for every product state (the paper's reward or the count form)."""
     if reward == "count":
         return sat.astype(np.float64)
     if outer == "F":

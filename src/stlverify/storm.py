@@ -8,7 +8,7 @@ Examples
 >>> import tempfile, pathlib
 >>> from stlverify.mdp.gridworld import GridWorld
 >>> from stlverify.mdp.io import export_drn
->>> from stlverify.unrolled import unrolled_product
+>>> from stlverify.solve.unrolled import unrolled_product
 >>> unrolled = unrolled_product(GridWorld(6, 6), "F[0,6] G[0,1] (x>4 & y>4)", 7)
 >>> path = pathlib.Path(tempfile.mkdtemp()) / "cs1.drn"
 >>> _ = export_drn(unrolled.mdp, path, unrolled.labels)

@@ -135,7 +135,7 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
     product : FlagMDP or TauMDP
     reward : {"paper", "count"}
         ``"paper"``: ``e^{β·sat}`` (outer F) or ``−e^{−β·sat}`` (outer G) at window times;
-        ``"count"``: ``sat`` (DESIGN §1's count form).
+        ``"count"``: ``sat`` (docs/semantics.md, "Rewards and the count form").
     beta : float
         β; the caller has checked that the rewards are finite.
 
@@ -158,7 +158,7 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
     if isinstance(product, TauMDP):
         last = np.asarray(product.last, np.int64)
         mdp_state = last
-        indptr, next_history = product._indptr, product._next_history
+        indptr, next_history = product.successors()
         inside = np.arange(width)[None, :] < degree[last][:, None]
         positions = np.minimum(indptr[:-1, None] + np.arange(width)[None, :], len(next_history) - 1)
         next_state = np.where(inside, next_history[np.maximum(positions, 0)], 0)

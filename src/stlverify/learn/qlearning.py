@@ -6,7 +6,7 @@ the lowest index), a sampled next state ``x_{t+1}``, the reward ``r_t = R(x_t, t
 update of eq. (5), ``Q(x_t, a_t) ← (1 − α_k) Q(x_t, a_t) + α_k [r_t + γ max_a Q(x_{t+1}, a)]``;
 ``t = T`` is terminal (target ``r_T``), so an episode makes ``T + 1`` updates. The reward is
 the paper's, ``e^{β·sat}`` (outer F) or ``−e^{−β·sat}`` (outer G) at window times and 0 at
-others, or DESIGN §1's count form ``sat``.
+others, or the count form ``sat`` (docs/semantics.md, "Rewards and the count form").
 
 The random numbers are drawn from one :class:`numpy.random.Generator` in chunks of episodes,
 outside the compiled kernel (:mod:`stlverify.learn.kernels`), so the Q-table depends on the
@@ -180,7 +180,7 @@ def _check_beta(beta: object, decomposition, reward: str) -> float:
             raise LearningError(
                 f"beta = {beta!r}: the paper's reward e^(beta·sat) overflows float64 over "
                 f"{n} windows (n · e^beta > {sys.float_info.max:.3g}); use reward='count' "
-                "(r = sat, DESIGN §1's count form), which never overflows"
+                "(r = sat, the count form), which never overflows"
             )
     return beta
 
@@ -224,7 +224,8 @@ def q_learning(
         The initial MDP state; defaults to the model's.
     reward : {"paper", "count"}
         ``"paper"``: ``e^{β·sat}`` (outer F) or ``−e^{−β·sat}`` (outer G) at window times,
-        else 0; ``"count"``: ``sat`` at window times (DESIGN §1), which never overflows.
+        else 0; ``"count"``: ``sat`` at window times (docs/semantics.md, "Rewards and the count
+        form"), which never overflows.
     evaluate_every : int, optional
         Every so many episodes, evaluate the greedy policy exactly
         (:func:`~stlverify.solve.backward.satisfaction_probability`) into ``evaluations``.

@@ -355,12 +355,14 @@ def _memory_for(
 def _next_histories(tau: TauMDP, histories: np.ndarray, next_states: np.ndarray) -> np.ndarray:
     """The history after moving to `next_states`, for every trajectory at once.
 
-    The moves of history h are ``_indptr[h] : _indptr[h + 1]``, sorted by the state moved to,
-    so one vectorised binary search over those segments finds each trajectory's move.
+    The moves of history h are ``targets[indptr[h] : indptr[h + 1]]`` of
+    :meth:`TauMDP.successors`, sorted by the state moved to, so one vectorised binary search
+    over those segments finds each trajectory's move.
     """
-    low = tau._indptr[histories].astype(np.int64)
-    high = tau._indptr[histories + 1].astype(np.int64) - 1
-    targets, last = tau._next_history, tau.last
+    indptr, targets = tau.successors()
+    low = indptr[histories].astype(np.int64)
+    high = indptr[histories + 1].astype(np.int64) - 1
+    last = tau.last
     while True:
         open_ = low < high
         if not open_.any():

@@ -1,7 +1,7 @@
 """Counter monitors: one saturating counter and one delay line of bits per sub-formula.
 
-The paper's flags (Def. 1) and the exact monitor of DESIGN §1 are both of this kind. For a
-sub-formula ``φ_i = F[c,d] ϕ_i`` or ``G[c,d] ϕ_i`` the monitor keeps
+The paper's flags (Def. 1) and the exact monitor (docs/semantics.md, "Exact monitor") are both
+of this kind. For a sub-formula ``φ_i = F[c,d] ϕ_i`` or ``G[c,d] ϕ_i`` the monitor keeps
 
 - a counter ``k ∈ {0, …, h}`` summarising the states *before* the current one, exactly as the
   paper's flag with ``f_i = k / h``: on leaving σ, F: ``k' = h`` if σ ⊨ ϕ_i else

@@ -4,8 +4,8 @@ For a sub-formula ``φ_i = F[c,d] ϕ_i`` the window ending at t asks for ϕ_i so
 ``[t−H+c, t−H+d]``: the last ``d − c + 1`` states as they were ``H − d`` steps ago. A counter
 with ``h = d − c`` gives that answer for the states ending now; a delay line of the last
 ``H − d`` answers gives it for ``H − d`` steps ago. The monitor has
-``Π_i (d_i − c_i + 1) · 2^(H − d_i)`` states and is exact on the whole fragment (DESIGN §1);
-for an aligned formula it is the paper's flags.
+``Π_i (d_i − c_i + 1) · 2^(H − d_i)`` states and is exact on the whole fragment
+(docs/semantics.md, "Exact monitor"); for an aligned formula it is the paper's flags.
 """
 
 from __future__ import annotations

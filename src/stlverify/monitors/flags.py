@@ -3,7 +3,8 @@
 For ``φ_i = F[c,d] ϕ_i`` or ``G[c,d] ϕ_i`` the flag is ``k_i ∈ {0, …, d}`` (the paper's
 ``f_i = k_i / d``, so ``τ_i = d + 1`` values) and tests ϕ_i on the last ``d + 1`` states. That
 decides the window exactly when every sub-formula is ``[0, H]``-aligned; otherwise it tests
-each φ_i on a shifted window, which :attr:`FlagMonitor.is_exact` reports (DESIGN §1).
+each φ_i on a shifted window, which :attr:`FlagMonitor.is_exact` reports (docs/semantics.md,
+"Flags (F-MDP)").
 """
 
 from __future__ import annotations

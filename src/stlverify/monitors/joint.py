@@ -2,7 +2,8 @@
 
 A policy learned on the F-MDP reads the paper's flags; whether a trajectory satisfies Φ is
 decided by the exact monitor. When the formula is aligned the two coincide; otherwise the
-policy is evaluated on MDP × flags × exact monitor (DESIGN §1), which is this monitor.
+policy is evaluated on MDP × flags × exact monitor (docs/semantics.md, "Flags (F-MDP)"), which
+is this monitor.
 """
 
 from __future__ import annotations

@@ -1,13 +1,15 @@
 """Exact answers with the model known: backward induction and linear programming."""
 
 from stlverify.solve.backward import (
-    RewardResult,
-    SatisfactionResult,
+    evaluate_satisfaction,
     max_expected_reward,
     max_satisfaction,
     min_satisfaction,
     satisfaction_probability,
+    solve_reward,
+    solve_satisfaction,
 )
+from stlverify.solve.objective import RewardResult, SatisfactionResult
 
 __all__ = [
     "SatisfactionResult",
@@ -16,4 +18,7 @@ __all__ = [
     "min_satisfaction",
     "max_expected_reward",
     "satisfaction_probability",
+    "solve_satisfaction",
+    "solve_reward",
+    "evaluate_satisfaction",
 ]

@@ -1,7 +1,7 @@
 """Finite-horizon backward induction: max and min Pr[Φ], max expected reward, exact evaluation.
 
-All three run on implicit products (DESIGN §2), one ``(S, M)`` value layer per time step,
-``t = T, T − 1, …, 0``:
+All three run on implicit products (docs/semantics.md, "Implicit product"), one ``(S, M)``
+value layer per time step, ``t = T, T − 1, …, 0``:
 
 - **Problem 1** — ``max_π Pr^π[s_{0:T} ⊨ Φ]`` on MDP × exact monitor × {undecided, decided}
   × time. "Decided" needs no array of its own: a decided trajectory's value is 1 (Φ already
@@ -19,20 +19,25 @@ All three run on implicit products (DESIGN §2), one ``(S, M)`` value layer per 
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from stlverify.errors import SizeError, StlVerifyError
 from stlverify.mdp.model import MDP
-from stlverify.monitors import DEFAULT_MEMORY_BUDGET, JointMonitor
+from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor, JointMonitor
 from stlverify.policy import Policy
-from stlverify.product import FlagMDP, Product, TauMDP, as_decomposition, exact_product
+from stlverify.product import FlagMDP, Product, TauMDP, exact_product
+from stlverify.solve.objective import (
+    RewardResult,
+    SatisfactionResult,
+    check_beta,
+    decide,
+    reward_of_count,
+)
 from stlverify.solve.qualitative import reachable_undecided, settled_rows
 from stlverify.stl.ast import Formula
-from stlverify.stl.fragment import Decomposition
+from stlverify.stl.fragment import Decomposition, as_decomposition
 
 __all__ = [
     "SatisfactionResult",
@@ -41,169 +46,13 @@ __all__ = [
     "min_satisfaction",
     "max_expected_reward",
     "satisfaction_probability",
+    "solve_satisfaction",
+    "solve_reward",
+    "evaluate_satisfaction",
     "decide",
     "check_beta",
     "reward_of_count",
 ]
-
-
-@dataclass(frozen=True, eq=False)
-class SatisfactionResult:
-    """Problem 1's optimum: the probability, the optimal policy, and the sizes.
-
-    Attributes
-    ----------
-    probability : float
-        ``max_π`` (or ``min_π``) ``Pr^π[s_{0:T} ⊨ Φ]`` from the initial state.
-    maximise : bool
-        Whether this is the maximum (True) or the minimum.
-    initial : int
-        The MDP's initial state.
-    initial_product_state : int
-        Index ``s_0 · M + m_0`` in the product.
-    policy : Policy
-        An optimal time-indexed policy on MDP × exact monitor, actions of shape ``(T, S, M)``.
-    values : ndarray of float64, shape ``(S, M)``
-        The optimal probability from product states at t = 0: every one with
-        ``every_state=True``, else those reached (NaN elsewhere).
-    product_states : int
-        ``S · M`` states per time layer.
-    horizon : int
-        T, so the product has T + 1 layers.
-    method : str
-        ``"backward"`` or ``"lp"``.
-    seconds : float
-        Wall-clock time of the solve.
-    """
-
-    probability: float
-    maximise: bool
-    initial: int
-    initial_product_state: int
-    policy: Policy | None
-    values: np.ndarray
-    product_states: int
-    monitor_states: int
-    horizon: int
-    method: str
-    seconds: float
-
-
-@dataclass(frozen=True, eq=False)
-class RewardResult:
-    """Problem 3's optimum on the F-MDP, in the count form of DESIGN §1.
-
-    Attributes
-    ----------
-    expected_count : float
-        ``max_π E^π[#{t ∈ [a+H, b+H] : sat_t}]``, the expected number of satisfied windows.
-    expected_reward : float
-        ``max_π E^π[Σ_t r_t]`` for the given β: ``n + (e^β − 1)·count`` (outer F) or
-        ``−n + (1 − e^{−β})·count`` (outer G), n the number of windows; ``inf`` if
-        ``e^β`` overflows.
-    beta : float
-    n_windows : int
-    policy : Policy
-        An optimal time-indexed policy on the F-MDP, actions of shape ``(T, S, M)``.
-    optimal_actions : ndarray of bool, shape ``(T, S, M, A)``, or None
-        Every action within a relative ``tie_tolerance`` of the best, per state and time
-        (only if requested).
-    values : ndarray of float64, shape ``(S, M)``
-        Optimal expected count from every F-MDP state at t = 0.
-    initial, initial_product_state, product_states, horizon, seconds
-        As in :class:`SatisfactionResult`.
-    """
-
-    expected_count: float
-    expected_reward: float
-    beta: float
-    n_windows: int
-    policy: Policy
-    optimal_actions: np.ndarray | None
-    values: np.ndarray
-    initial: int
-    initial_product_state: int
-    product_states: int
-    horizon: int
-    seconds: float
-
-
-def check_beta(beta: object) -> float:
-    """β as a float, or a :class:`StlVerifyError` unless it is a positive finite real number.
-
-    Examples
-    --------
-    >>> check_beta(50), check_beta(np.float32(2.5))
-    (50.0, 2.5)
-    """
-    if isinstance(beta, bool | np.bool_) or not isinstance(beta, int | float | np.integer
-                                                          | np.floating):
-        raise StlVerifyError(f"beta: expected a positive finite number, got {beta!r}")
-    if not (beta > 0 and math.isfinite(beta)):
-        raise StlVerifyError(f"beta: expected a positive finite number, got {beta!r}")
-    return float(beta)
-
-
-def reward_of_count(outer: str, n_windows: int, beta: float, count: float) -> float:
-    """``E[Σ_t r_t]`` from the expected number of satisfied windows (DESIGN §1, count form).
-
-    ``n + (e^β − 1)·count`` for an outer F, ``−n + (1 − e^{−β})·count`` for an outer G; ``inf``
-    only where the true value exceeds the largest double.
-
-    Examples
-    --------
-    >>> reward_of_count("F", 3, 2.0, 0.0), reward_of_count("F", 3, 1e6, 0.0)
-    (3.0, 3.0)
-    >>> reward_of_count("F", 3, 1e6, 0.5), round(reward_of_count("G", 3, 2.0, 1.0), 6)
-    (inf, -2.135335)
-    """
-    if outer == "G":
-        return float(-n_windows - math.expm1(-beta) * count)
-    if count == 0.0:
-        return float(n_windows)
-    try:
-        return float(n_windows + math.expm1(beta) * count)
-    except OverflowError:  # e^β beyond the largest double; the count itself is exact
-        return math.inf
-
-
-def decide(
-    decomposition: Decomposition, t: int, sat: np.ndarray, continuation: np.ndarray
-) -> np.ndarray:
-    """Problem 1's value at time `t` from the window verdict and the value of going on.
-
-    Parameters
-    ----------
-    decomposition : Decomposition
-        Gives the outer operator and the window times ``[a + H, b + H]``.
-    t : int
-        The time step, ``0 … T``.
-    sat : ndarray of bool
-        Whether the window ending now is satisfied.
-    continuation : ndarray of float
-        The probability of satisfying Φ if nothing is decided now; unused at ``t = T``.
-
-    Returns
-    -------
-    ndarray of float
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from stlverify.product import as_decomposition
-    >>> parts = as_decomposition("F[0,2] G[0,0] x > 0")          # windows at t = 0, 1, 2
-    >>> decide(parts, 1, np.array([True, False]), np.array([0.3, 0.3])).tolist()
-    [1.0, 0.3]
-    >>> decide(parts, 2, np.array([True, False]), np.array([0.3, 0.3])).tolist()
-    [1.0, 0.0]
-    """
-    if t not in decomposition.window_times:
-        return continuation
-    if t == decomposition.T:
-        return sat.astype(np.float64)
-    if decomposition.outer == "F":
-        return np.where(sat, 1.0, continuation)
-    return np.where(sat, continuation, 0.0)
 
 
 def _check_table_memory(layers: int, states: int, budget: int, what: str) -> None:
@@ -212,13 +61,54 @@ def _check_table_memory(layers: int, states: int, budget: int, what: str) -> Non
         raise SizeError(f"{what} ({layers} x {states} actions)", needed, budget)
 
 
-def _solve_probability(
+def solve_satisfaction(
     product: Product,
-    initial: int | None,
-    maximise: bool,
-    memory_budget: int,
-    every_state: bool,
+    initial: int | None = None,
+    maximise: bool = True,
+    every_state: bool = False,
+    memory_budget: int | None = None,
 ) -> SatisfactionResult:
+    """Problem 1 by backward induction on an already built MDP × exact monitor.
+
+    What :func:`max_satisfaction` and :func:`min_satisfaction` run after building the product;
+    call it directly to solve several problems (initial states, max and min) on one product.
+
+    Parameters
+    ----------
+    product : stlverify.product.Product
+        MDP × exact monitor (:func:`~stlverify.product.exact_product`).
+    initial : int, optional
+        The initial MDP state; defaults to ``product.mdp.initial``.
+    maximise : bool
+        ``max_π`` (default) or ``min_π``.
+    every_state : bool
+        As for :func:`max_satisfaction`.
+    memory_budget : int, optional
+        Bytes the policy table and the value arrays may take; the product's by default.
+
+    Returns
+    -------
+    SatisfactionResult
+
+    Raises
+    ------
+    ModelError
+        For a bad initial state.
+    SizeError
+        If the policy table would exceed the memory budget.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> product = exact_product(world, "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> best = solve_satisfaction(product, world.cell_of(1.5, 1.5))
+    >>> worst = solve_satisfaction(product, world.cell_of(1.5, 1.5), maximise=False)
+    >>> round(best.probability, 6), worst.probability
+    (0.999887, 0.0)
+    """
+    if memory_budget is None:
+        memory_budget = product.memory_budget
     start = time.perf_counter()
     decomposition = product.decomposition
     T = decomposition.T
@@ -311,8 +201,9 @@ def max_satisfaction(
 ) -> SatisfactionResult:
     """Problem 1, exactly: ``max_π Pr^π[s_{0:T} ⊨ Φ]`` over all (history-dependent) policies.
 
-    Its optimum is Markov in MDP × exact monitor × time (DESIGN §1), where it is computed by
-    backward induction, or as a linear program with ``method="lp"``.
+    Its optimum is Markov in MDP × exact monitor × time (docs/semantics.md, "Problems 1 and
+    3"), where it is computed by backward induction (:func:`solve_satisfaction`), or as a linear
+    program with ``method="lp"``.
 
     Parameters
     ----------
@@ -362,7 +253,7 @@ def max_satisfaction(
     if method != "backward":
         raise StlVerifyError(f"method: expected 'backward' or 'lp', got {method!r}")
     product = exact_product(mdp, formula, memory_budget)
-    return _solve_probability(product, initial, True, memory_budget, every_state)
+    return solve_satisfaction(product, initial, True, every_state, memory_budget)
 
 
 def min_satisfaction(
@@ -382,7 +273,7 @@ def min_satisfaction(
     0.0
     """
     product = exact_product(mdp, formula, memory_budget)
-    return _solve_probability(product, initial, False, memory_budget, every_state)
+    return solve_satisfaction(product, initial, False, every_state, memory_budget)
 
 
 def max_expected_reward(
@@ -424,9 +315,47 @@ def max_expected_reward(
     >>> result.n_windows, round(result.expected_count, 6)
     (7, 3.781479)
     """
-    beta = check_beta(beta)
-    start = time.perf_counter()
+    check_beta(beta)  # before building anything
     product = FlagMDP(mdp, formula, memory_budget)
+    return solve_reward(product, beta, initial, action_sets, tie_tolerance, memory_budget)
+
+
+def solve_reward(
+    product: FlagMDP,
+    beta: float = 1.0,
+    initial: int | None = None,
+    action_sets: bool = False,
+    tie_tolerance: float = 1e-12,
+    memory_budget: int | None = None,
+) -> RewardResult:
+    """Problem 3 by backward induction on an already built F-MDP (see :func:`max_expected_reward`).
+
+    Parameters
+    ----------
+    product : FlagMDP
+    beta, initial, action_sets, tie_tolerance
+        As for :func:`max_expected_reward`.
+    memory_budget : int, optional
+        Bytes the policy table, the action sets and the value arrays may take; the product's
+        by default.
+
+    Returns
+    -------
+    RewardResult
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> flags = FlagMDP(world, "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> corner = solve_reward(flags, 50, 35)      # in the goal already: every window holds
+    >>> corner.expected_count, corner.n_windows
+    (7.0, 7)
+    """
+    beta = check_beta(beta)
+    if memory_budget is None:
+        memory_budget = product.memory_budget
+    start = time.perf_counter()
     decomposition = product.decomposition
     T = decomposition.T
     _check_table_memory(T, product.n_states, memory_budget, "the optimal policy's table")
@@ -513,15 +442,77 @@ def satisfaction_probability(
             f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
         )
     decomposition = as_decomposition(formula)
-    T = decomposition.T
     if policy.memory == "tau":
-        return _evaluate_tau(TauMDP(mdp, decomposition, memory_budget), policy, initial)
-    if policy.memory == "exact":
+        product = TauMDP(mdp, decomposition, memory_budget)
+    elif policy.memory == "exact":
         product = exact_product(mdp, decomposition, memory_budget)
+    else:
+        product = FlagMDP(mdp, decomposition, memory_budget)
+    return evaluate_satisfaction(product, policy, initial)
+
+
+def evaluate_satisfaction(
+    product: Product | TauMDP, policy: Policy, initial: int | None = None
+) -> float:
+    """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic policy, on the product it reads.
+
+    What :func:`satisfaction_probability` runs after building the product; call it directly
+    to judge many policies on one product.
+
+    Parameters
+    ----------
+    product : Product, FlagMDP or TauMDP
+        The product whose memory `policy` reads: MDP × exact monitor
+        (:func:`~stlverify.product.exact_product`) for an ``"exact"`` policy, the F-MDP for
+        ``"flags"`` (judged on :meth:`FlagMDP.judged`), the τ-MDP for ``"tau"``.
+    policy : Policy
+    initial : int, optional
+        Defaults to ``product.mdp.initial``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    StlVerifyError
+        If `policy` is no Policy or reads another memory than `product` has.
+    PolicyError
+        If its table does not fit the product (from :meth:`Policy.check`).
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> product = exact_product(world, "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> best = solve_satisfaction(product, world.cell_of(1.5, 1.5))
+    >>> round(evaluate_satisfaction(product, best.policy, world.cell_of(1.5, 1.5)), 6)
+    0.999887
+    """
+    if not isinstance(policy, Policy):
+        raise StlVerifyError(
+            f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
+        )
+    fits = {
+        "tau": isinstance(product, TauMDP),
+        "flags": isinstance(product, FlagMDP),
+        "exact": isinstance(product, Product) and isinstance(product.monitor, ExactMonitor),
+    }
+    if not fits.get(policy.memory, False):
+        raise StlVerifyError(
+            f"product: a {policy.memory!r} policy is evaluated on the product whose memory it "
+            f"reads, got {product!r}"
+        )
+    decomposition = product.decomposition
+    T = decomposition.T
+    mdp = product.mdp
+    if policy.memory == "tau":
+        return _evaluate_tau(product, policy, initial)
+    if policy.memory == "exact":
         policy.check(mdp.n_actions, product.shape, T)
         reader_of = None
     else:
-        flags = FlagMDP(mdp, decomposition, memory_budget)
+        flags = product
         policy.check(mdp.n_actions, flags.shape, T)
         product = flags.judged()
         reader_of = (

@@ -4,15 +4,15 @@ Both problems are finite-horizon, so unrolling time makes the MDP acyclic, and o
 MDP the optimal values are the unique optimum of the textbook linear program for optimal
 reachability (Baier & Katoen, *Principles of Model Checking*, ch. 10):
 
-- **Problem 1** — on the unrolled MDP × exact monitor × time of :mod:`stlverify.unrolled`, with
-  absorbing ``accept`` and ``reject``, ``max_π Pr^π[s_{0:T} ⊨ Φ] = max_π Pr^π[F accept]``:
+- **Problem 1** — on the unrolled MDP × exact monitor × time of :mod:`stlverify.solve.unrolled`,
+  with absorbing ``accept`` and ``reject``, ``max_π Pr^π[s_{0:T} ⊨ Φ] = max_π Pr^π[F accept]``:
   minimise ``Σ_v x_v`` subject to ``x_v ≥ Σ_{v'} P_a(v, v') x_{v'}`` for every state v and
   action a, with ``x_accept = 1`` and ``x_reject = 0`` (for the minimum: maximise subject to
   ``≤``).
 - **Problem 3** — on the F-MDP × time, layers ``t = 0 … T`` reachable from the initial state,
-  reward ``r_v = sat[s, k]`` at window times (the count form of DESIGN §1): minimise
-  ``Σ_v x_v`` subject to ``x_v ≥ r_v + Σ_{v'} P_a(v, v') x_{v'}``, the last layer's
-  ``x_v = r_v``.
+  reward ``r_v = sat[s, k]`` at window times (the count form, docs/semantics.md, "Rewards and
+  the count form"): minimise ``Σ_v x_v`` subject to ``x_v ≥ r_v + Σ_{v'} P_a(v, v') x_{v'}``, the
+  last layer's ``x_v = r_v``.
 
 The constants (accept, reject, the last layer) are substituted, so the variables are the
 remaining states U and every constraint of every action is one row of a single stacked sparse
@@ -53,16 +53,16 @@ from stlverify.errors import SizeError, StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
 from stlverify.policy import Policy
-from stlverify.product import FlagMDP, as_decomposition, exact_product
-from stlverify.solve.backward import (
+from stlverify.product import FlagMDP, Product, exact_product
+from stlverify.solve.objective import (
     RewardResult,
     SatisfactionResult,
     check_beta,
     reward_of_count,
 )
+from stlverify.solve.unrolled import ACCEPT, UnrolledProduct, unroll
 from stlverify.stl.ast import Formula
-from stlverify.stl.fragment import Decomposition
-from stlverify.unrolled import ACCEPT, unrolled_product
+from stlverify.stl.fragment import Decomposition, as_decomposition
 
 __all__ = [
     "DEFAULT_SOLVER_OPTIONS",
@@ -71,6 +71,8 @@ __all__ = [
     "LinearProgramSizeError",
     "max_expected_reward_lp",
     "max_satisfaction_lp",
+    "satisfaction_lp",
+    "reward_lp",
 ]
 
 #: Largest unrolled product (states, reject and accept included) a linear program is built for.
@@ -186,10 +188,11 @@ def max_satisfaction_lp(
 ) -> SatisfactionResult:
     """Problem 1 as a linear program: ``max_π`` (or ``min_π``) ``Pr^π[s_{0:T} ⊨ Φ]``.
 
-    Solved on the time-unrolled MDP × exact monitor (:func:`stlverify.unrolled.unrolled_product`):
-    for the maximum, minimise ``Σ_v x_v`` subject to ``x_v ≥ Σ_{v'} P_a(v, v') x_{v'}`` for every
-    unrolled state v and action a, ``x_accept = 1``, ``x_reject = 0``; for the minimum, maximise
-    subject to ``≤``. The answer is ``x`` at the initial state.
+    Solved on the time-unrolled MDP × exact monitor
+    (:func:`stlverify.solve.unrolled.unrolled_product`): for the maximum, minimise ``Σ_v x_v``
+    subject to ``x_v ≥ Σ_{v'} P_a(v, v') x_{v'}`` for every unrolled state v and action a,
+    ``x_accept = 1``, ``x_reject = 0``; for the minimum, maximise subject to ``≤``. The answer is
+    ``x`` at the initial state.
 
     Parameters
     ----------
@@ -242,13 +245,58 @@ def max_satisfaction_lp(
     >>> round(max_satisfaction_lp(coin, "F[0,1] G[0,0] x > 0", 0, maximise=False).probability, 9)
     0.0
     """
+    product = exact_product(mdp, as_decomposition(formula), memory_budget)
+    return satisfaction_lp(
+        product, initial, maximise, solver, max_states, solver_options, memory_budget=memory_budget
+    )
+
+
+def satisfaction_lp(
+    product: Product,
+    initial: int | None = None,
+    maximise: bool = True,
+    solver: str | None = None,
+    max_states: int = LP_MAX_STATES,
+    solver_options: Mapping[str, Any] | None = None,
+    unrolled: UnrolledProduct | None = None,
+    memory_budget: int | None = None,
+) -> SatisfactionResult:
+    """Problem 1 as a linear program on an already built MDP × exact monitor.
+
+    What :func:`max_satisfaction_lp` runs after building the product.
+
+    Parameters
+    ----------
+    product : stlverify.product.Product
+        MDP × exact monitor (:func:`~stlverify.product.exact_product`).
+    initial, maximise, solver, max_states, solver_options
+        As for :func:`max_satisfaction_lp`.
+    unrolled : UnrolledProduct, optional
+        ``unroll(product, initial)``, if built already; built here otherwise.
+    memory_budget : int, optional
+        Bytes the unrolled product and the program may take; the product's by default.
+
+    Returns
+    -------
+    SatisfactionResult
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> product = exact_product(world, "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> round(satisfaction_lp(product, world.cell_of(1.5, 1.5)).probability, 6)
+    0.999887
+    """
+    if memory_budget is None:
+        memory_budget = product.memory_budget
     start = time.perf_counter()
-    decomposition = as_decomposition(formula)
-    product = exact_product(mdp, decomposition, memory_budget)
+    decomposition = product.decomposition
     s0 = product.initial_state(initial)
     S, M = product.shape
     T = decomposition.T
-    unrolled = unrolled_product(mdp, decomposition, initial, memory_budget)
+    if unrolled is None:
+        unrolled = unroll(product, initial, memory_budget)
     _check_states(unrolled.n_states, max_states, "the unrolled product")
     variables = np.arange(2, unrolled.n_states)  # every state but reject and accept
     matrices, constants = [], []
@@ -298,10 +346,11 @@ def max_expected_reward_lp(
     """Problem 3 as a linear program: ``max_π E^π[Σ_t r_t]`` on the F-MDP, count form.
 
     The F-MDP × time is unrolled forward from the initial state, layers ``t = 0 … T``; a state
-    ``(t, s, k)`` earns ``r = sat[s, k]`` if t is a window time, else 0 (DESIGN §1: the reward
-    ``e^{β·sat}`` is affine in ``sat``). Minimise ``Σ_v x_v`` subject to
-    ``x_v ≥ r_v + Σ_{v'} P_a(v, v') x_{v'}`` for every state v of layers ``0 … T − 1`` and action
-    a, with ``x_v = r_v`` on layer T. ``x`` at the initial state is the expected count.
+    ``(t, s, k)`` earns ``r = sat[s, k]`` if t is a window time, else 0 (docs/semantics.md,
+    "Rewards and the count form": the reward ``e^{β·sat}`` is affine in ``sat``). Minimise ``Σ_v
+    x_v`` subject to ``x_v ≥ r_v + Σ_{v'} P_a(v, v') x_{v'}`` for every state v of layers ``0 … T −
+    1`` and action a, with ``x_v = r_v`` on layer T. ``x`` at the initial state is the expected
+    count.
 
     Parameters
     ----------
@@ -348,14 +397,52 @@ def max_expected_reward_lp(
     >>> round(result.expected_reward, 6) == round(3 + math.expm1(2.0) * 1.25, 6)
     True
     """
+    check_beta(beta)  # before building anything
+    product = FlagMDP(mdp, as_decomposition(formula), memory_budget)
+    return reward_lp(
+        product, beta, initial, solver, max_states, solver_options, memory_budget=memory_budget
+    )
+
+
+def reward_lp(
+    product: FlagMDP,
+    beta: float = 1.0,
+    initial: int | None = None,
+    solver: str | None = None,
+    max_states: int = LP_MAX_STATES,
+    solver_options: Mapping[str, Any] | None = None,
+    memory_budget: int | None = None,
+) -> RewardResult:
+    """Problem 3 as a linear program on an already built F-MDP (see :func:`max_expected_reward_lp`).
+
+    Parameters
+    ----------
+    product : FlagMDP
+    beta, initial, solver, max_states, solver_options
+        As for :func:`max_expected_reward_lp`.
+    memory_budget : int, optional
+        Bytes the unrolled F-MDP and the program may take; the product's by default.
+
+    Returns
+    -------
+    RewardResult
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> flags = FlagMDP(GridWorld(6, 6), "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> round(reward_lp(flags, 50, 35).expected_count, 6)
+    7.0
+    """
     beta = check_beta(beta)
+    if memory_budget is None:
+        memory_budget = product.memory_budget
     start = time.perf_counter()
-    decomposition = as_decomposition(formula)
-    product = FlagMDP(mdp, decomposition, memory_budget)
+    decomposition = product.decomposition
     S, M = product.shape
     T = decomposition.T
     s0 = product.initial_state(initial)
-    layers = _forward_layers(product, s0, T)
+    layers = product.reachable_layers(s0, T)
     sizes = np.array([len(codes) for codes in layers], np.int64)
     _check_states(int(sizes.sum()), max_states, "the unrolled F-MDP")
     bounds = np.concatenate([[0], np.cumsum(sizes)])
@@ -405,40 +492,21 @@ def _check_states(n_states: int, max_states: int, what: str) -> None:
         raise LinearProgramSizeError(what, n_states, int(max_states))
 
 
-def _forward_layers(product: FlagMDP, start: int, horizon: int) -> list[np.ndarray]:
-    """The sorted product codes ``s·M + m`` reachable at each time ``0 … horizon``."""
-    M = product.shape[1]
-    adjacency = product.mdp.adjacency()
-    class_of = product.labelling.class_of
-    layers = [np.array([start], np.int64)]
-    for _ in range(horizon):  # a loop over time layers; each handles a whole layer at once
-        s, m = np.divmod(layers[-1], M)
-        block = adjacency[s].tocoo()
-        m_next = product.next_monitor[class_of[s], m]
-        layers.append(np.unique(block.col.astype(np.int64) * M + m_next[block.row]))
-    return layers
-
-
 def _layer_matrices(
     product: FlagMDP, layers: list[np.ndarray], bounds: np.ndarray
 ) -> list[sp.csr_matrix]:
     """Per action, the ``(n_0 + … + n_{T−1}) × n`` matrix from layers ``< T`` to all layers."""
-    M = product.shape[1]
-    class_of = product.labelling.class_of
     n_rows, n_columns = int(bounds[-2]), int(bounds[-1])
     triplets: list[tuple[list[np.ndarray], list[np.ndarray], list[np.ndarray]]] = [
         ([], [], []) for _ in range(product.n_actions)
     ]
     for t in range(len(layers) - 1):  # a loop over time layers
-        s, m = np.divmod(layers[t], M)
-        m_next = product.next_monitor[class_of[s], m]
-        for a, matrix in enumerate(product.mdp.transitions):  # a loop over actions
-            block = matrix[s].tocoo()
-            code = block.col.astype(np.int64) * M + m_next[block.row]
+        for a in range(product.n_actions):  # a loop over actions
+            row, code, probability = product.transitions_from(layers[t], a)
             rows, cols, data = triplets[a]
-            rows.append(bounds[t] + block.row.astype(np.int64))
+            rows.append(bounds[t] + row.astype(np.int64))
             cols.append(bounds[t + 1] + np.searchsorted(layers[t + 1], code))
-            data.append(block.data)
+            data.append(probability)
     matrices = []
     for rows, cols, data in triplets:
         if not rows:

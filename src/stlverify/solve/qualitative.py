@@ -19,7 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["settled_rows", "ZeroOneSets", "zero_one_sets"]
+from stlverify.product import Product
+from stlverify.solve.objective import decide, undecided
+
+__all__ = ["settled_rows", "ZeroOneSets", "zero_one_sets", "reachable_undecided"]
 
 
 def settled_rows(
@@ -77,7 +80,7 @@ class ZeroOneSets:
     maximise: bool
 
 
-def zero_one_sets(product, maximise: bool = True) -> ZeroOneSets:
+def zero_one_sets(product: Product, maximise: bool = True) -> ZeroOneSets:
     """Prob0/Prob1 for Problem 1 on a product, by Boolean backward induction over time.
 
     Parameters
@@ -101,8 +104,6 @@ def zero_one_sets(product, maximise: bool = True) -> ZeroOneSets:
     >>> bool(sets.one[0].ravel()[corner]), bool(sets.zero[0].ravel()[0])  # in it; too far
     (True, True)
     """
-    from stlverify.solve.backward import decide
-
     decomposition = product.decomposition
     T = decomposition.T
     S, M = product.shape
@@ -148,11 +149,12 @@ def _successor_counts(product, pattern: sp.csr_matrix, members: np.ndarray) -> n
     return counts
 
 
-def reachable_undecided(product, initial_product_state: int) -> list[np.ndarray]:
+def reachable_undecided(product: Product, initial_product_state: int) -> list[np.ndarray]:
     """Product states reachable at each time with Φ still undecided, forward from the start.
 
     Only these need values for the initial state's answer: a trajectory that has accepted or
-    rejected stops mattering, and nothing else can be visited.
+    rejected stops mattering, and nothing else can be visited. They are the layers of the
+    unrolled product (:mod:`stlverify.solve.unrolled`).
 
     Parameters
     ----------
@@ -164,7 +166,7 @@ def reachable_undecided(product, initial_product_state: int) -> list[np.ndarray]
     -------
     list of ndarray of int64
         ``layers[t]``: sorted indices ``s · M + m`` of the undecided states at time t,
-        ``t = 0 … T``.
+        ``t = 0 … T`` (the last one empty: the window at T decides).
 
     Examples
     --------
@@ -175,29 +177,9 @@ def reachable_undecided(product, initial_product_state: int) -> list[np.ndarray]
     [1, 4, 9, 0]
     """
     decomposition = product.decomposition
-    T = decomposition.T
-    windows = decomposition.window_times
-    M = product.shape[1]
-    adjacency = product.mdp.adjacency()
     sat = product.sat.ravel()
-    class_of = product.labelling.class_of
-    next_monitor = product.next_monitor
 
-    def undecided(codes: np.ndarray, t: int) -> np.ndarray:
-        if t == T:
-            return codes[:0]
-        if t not in windows:
-            return codes
-        keep = ~sat[codes] if decomposition.outer == "F" else sat[codes]
-        return codes[keep]
+    def keep(codes: np.ndarray, t: int) -> np.ndarray:
+        return undecided(decomposition, t, sat[codes])
 
-    layers = [undecided(np.array([initial_product_state], np.int64), 0)]
-    for t in range(T):  # a loop over time layers, each handled as a whole
-        s, m = np.divmod(layers[t], M)
-        degree = np.diff(adjacency.indptr)[s]
-        starts = np.repeat(adjacency.indptr[s], degree)
-        within = np.arange(int(degree.sum())) - np.repeat(np.cumsum(degree) - degree, degree)
-        s_next = adjacency.indices[starts + within].astype(np.int64)
-        m_next = np.repeat(next_monitor[class_of[s], m], degree)
-        layers.append(undecided(np.unique(s_next * M + m_next), t + 1))
-    return layers
+    return product.reachable_layers(initial_product_state, decomposition.T, keep)

@@ -1,10 +1,10 @@
 """The time-unrolled product MDP × exact monitor × time, for model checkers (Problem 1).
 
 Problem 1, ``max_π Pr^π[s_{0:T} ⊨ Φ]`` (docs/semantics.md, "Problems 1 and 3"), is a
-finite-horizon problem on the implicit product of :mod:`stlverify.product`. Model checkers such as Storm and PRISM check *unbounded*
-reachability, so this module unrolls time into the state: a state is ``(t, s, m)`` — time, MDP
-state, exact-monitor state — restricted to what is reachable from ``(0, s_0, initial)``, plus two
-absorbing states ``reject`` and ``accept``. Then
+finite-horizon problem on the implicit product of :mod:`stlverify.product`. Model checkers such
+as Storm and PRISM check *unbounded* reachability, so this module unrolls time into the state: a
+state is ``(t, s, m)`` — time, MDP state, exact-monitor state — restricted to what is reachable
+from ``(0, s_0, initial)``, plus two absorbing states ``reject`` and ``accept``. Then
 
     Problem 1's value  =  ``Pmax=? [F "accept"]`` from the state labelled ``init``,
 
@@ -207,8 +207,8 @@ def unroll(
 ) -> UnrolledProduct:
     """Unroll an already built MDP × exact monitor over time ``0 … T−1``, from `initial`.
 
-    The layers are :func:`~stlverify.solve.qualitative.reachable_undecided`; each layer's transitions are then found for all
-    its states at once (one sparse row selection per action).
+    The layers are :func:`~stlverify.solve.qualitative.reachable_undecided`; each layer's
+    transitions are then found for all its states at once (one sparse row selection per action).
 
     Parameters
     ----------
