@@ -127,6 +127,24 @@ def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray, width: int) -> np.n
     return cumulative.ravel()
 
 
+def tables_bytes(product: FlagMDP | TauMDP, width: int) -> int:
+    """Bytes :func:`build_tables` allocates at its peak, temporaries included (an upper bound).
+
+    Parameters
+    ----------
+    product : FlagMDP or TauMDP
+    width : int
+        D, the most moves out of one MDP state.
+    """
+    S, A, X = product.mdp.n_states, product.n_actions, product.n_states
+    moves = S * width * (1 + 8 + 8 + 8) + S * 8  # _moves: mask, positions, padded, gather
+    # _cumulative: probability, cumsum, masks (S·A·D); rows, columns and one layer (S·D)
+    cumulative = S * A * width * (8 + 8 + 1 + 1 + 8) + S * width * (1 + 8 + 8 + 8 + 24)
+    # next states as int64 then int32, the monitor's or history's index arrays, reward
+    per_state = X * width * (8 + 4 + 8 + 1) + X * (8 + 4 + 8 + 8 + 1)
+    return moves + cumulative + per_state
+
+
 def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables:
     """The kernel's flat tables for a product, built with whole-array operations.
 
@@ -150,11 +168,15 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
     """
     mdp = product.mdp
     adjacency = mdp.adjacency()
+    width = max(int(np.diff(adjacency.indptr).max(initial=0)), 1)
+    needed = tables_bytes(product, width)
+    if needed > product.memory_budget:
+        raise SizeError(
+            f"Q-learning tables for {product.n_states} product states", needed,
+            product.memory_budget,
+        )
     degree, padded, width = _moves(adjacency)
     X, A = product.n_states, product.n_actions
-    needed = X * width * (4 + 8 + 8) + X * A * 8 + X * 16
-    if needed > product.memory_budget:
-        raise SizeError(f"Q-learning tables for {X} product states", needed, product.memory_budget)
     if isinstance(product, TauMDP):
         last = np.asarray(product.last, np.int64)
         mdp_state = last

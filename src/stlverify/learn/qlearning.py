@@ -24,9 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stlverify.errors import SizeError, StlVerifyError
+from stlverify.budget import MemoryBudget
+from stlverify.errors import StlVerifyError
 from stlverify.learn.kernels import (
     UNIFORMS_PER_STEP,
+    tables_bytes,
     build_tables,
     q_learning_kernel,
     q_learning_twin,
@@ -39,7 +41,6 @@ from stlverify.learn.schedules import (
     exploration_rates,
     learning_rates,
 )
-from stlverify.monitors.counter import DEFAULT_MEMORY_BUDGET
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, TauMDP
 from stlverify.solve.backward import satisfaction_probability
@@ -199,6 +200,7 @@ def q_learning(
     evaluate_every: int | None = None,
     progress: bool = False,
     compiled: bool = True,
+    memory_budget: int | None = None,
 ) -> QLearningResult:
     """Learn a stationary policy on an F-MDP or τ-MDP by ε-greedy tabular Q-learning (eq. (5)).
 
@@ -234,6 +236,9 @@ def q_learning(
         print unless asked).
     compiled : bool
         Run the numba kernel (default) or its plain-Python twin (slow; for checking).
+    memory_budget : int, optional
+        Bytes the model, the product, the kernel's tables, the Q-table, the schedules and
+        the random numbers of one chunk may take together; the product's budget by default.
 
     Returns
     -------
@@ -250,7 +255,8 @@ def q_learning(
     ModelError
         For a bad initial state.
     SizeError
-        If the kernel's tables would exceed the product's memory budget.
+        Before allocating, if the tables, the Q-table, the schedules and one chunk's random
+        numbers would exceed the memory budget (counted on top of the model and product).
 
     Examples
     --------
@@ -280,9 +286,21 @@ def q_learning(
     gamma = _real_in(gamma, "gamma", 0.0, 1.0, low_open=True)
     if evaluate_every is not None:
         evaluate_every = _positive_integer(evaluate_every, "evaluate_every")
-    needed = episodes * 8 * 3  # schedules and per-episode returns
-    if needed > DEFAULT_MEMORY_BUDGET:
-        raise SizeError(f"{episodes} episodes of Q-learning", needed, DEFAULT_MEMORY_BUDGET)
+    if memory_budget is None:
+        memory_budget = product.memory_budget
+    budget = MemoryBudget(memory_budget, used=getattr(product, "memory_bytes", 0))
+    adjacency = product.mdp.adjacency()
+    width = max(int(np.diff(adjacency.indptr).max(initial=0)), 1)
+    steps = product.decomposition.T + 1
+    chunk_updates = CHUNK_UPDATES if compiled else TWIN_CHUNK_UPDATES
+    chunk = min(episodes, max(1, chunk_updates // steps))
+    budget.reserve(
+        tables_bytes(product, width)
+        + product.n_states * product.n_actions * 8 * 3  # the Q-table, its copy, the policy
+        + episodes * 8 * 3  # schedules and per-episode returns
+        + chunk * steps * UNIFORMS_PER_STEP * 8,  # one chunk's random numbers
+        f"{episodes} episodes of Q-learning on {product.n_states} product states",
+    )
     if isinstance(seed, bool) or (
         seed is not None and not isinstance(seed, np.random.Generator)
         and not (isinstance(seed, int | np.integer) and seed >= 0)

@@ -50,9 +50,13 @@ DEFAULT_SLIP: Mapping[int | str, float] = {45: 1.0, -45: 1.0, "stay": 1.0}
 MEMORY_BUDGET = 4 * 2**30
 
 # Bytes one stored probability takes in CSR (float64 value + int32 column), and bytes per
-# (state, outcome) pair of the temporary arrays of one action's build.
+# (state, outcome) pair of the temporary arrays of one action's build: the int64 targets and
+# float64 probabilities, their concatenations, the int32 index copies, COO → CSR's arrays
+# before duplicates are summed (measured ~75 with tracemalloc); and per state, the index,
+# column and row arrays and one outcome's moved coordinates.
 _BYTES_PER_ENTRY = 12
-_BYTES_PER_OUTCOME_BUILT = 40
+_BYTES_PER_OUTCOME_BUILT = 88
+_BYTES_PER_STATE_BUILT = 64
 
 
 class GridWorld(MDP):
@@ -163,6 +167,7 @@ class GridWorld(MDP):
         needed = n_states * (
             _BYTES_PER_ENTRY * sum(map(len, outcomes))
             + _BYTES_PER_OUTCOME_BUILT * max(map(len, outcomes))
+            + _BYTES_PER_STATE_BUILT
         )
         if memory_budget is None:
             budget = MEMORY_BUDGET

@@ -36,13 +36,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stlverify.budget import DEFAULT_MEMORY_BUDGET as _DEFAULT_MEMORY_BUDGET
 from stlverify.errors import SizeError
 from stlverify.stl.fragment import Decomposition
 
 __all__ = ["CounterMonitor", "Track", "DEFAULT_MEMORY_BUDGET"]
 
 #: Default memory budget, in bytes, for anything a monitor or product would allocate (4 GiB).
-DEFAULT_MEMORY_BUDGET = 4 * 2**30
+DEFAULT_MEMORY_BUDGET = _DEFAULT_MEMORY_BUDGET
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from stlverify.budget import MemoryBudget, model_bytes
 from stlverify.errors import ModelError, SizeError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import (
@@ -195,11 +196,16 @@ class ProductModel:
         """
         raise NotImplementedError
 
+    def n_successors(self, states: np.ndarray) -> int:  # pragma: no cover - abstract
+        """How many successors :meth:`successors` lists for `states` (edges, not distinct)."""
+        raise NotImplementedError
+
     def reachable_layers(
         self,
         start: int,
         horizon: int,
         keep: Callable[[np.ndarray, int], np.ndarray] | None = None,
+        budget: MemoryBudget | None = None,
     ) -> list[np.ndarray]:
         """Forward reachability: the product states reachable at each time ``0 … horizon``.
 
@@ -216,11 +222,19 @@ class ProductModel:
             ``keep(states, t)`` → boolean mask of the states entered at t that are searched
             on (say, those with Φ undecided); the others are dropped from layer t. All by
             default.
+        budget : MemoryBudget, optional
+            Each layer's search reserves its bytes here first (its temporaries, released after,
+            and the layer kept), so a search past the budget stops before allocating.
 
         Returns
         -------
         list of ndarray of int64
             ``layers[t]``: the sorted product states of time t.
+
+        Raises
+        ------
+        SizeError
+            If a layer's search would exceed `budget`.
 
         Examples
         --------
@@ -233,9 +247,19 @@ class ProductModel:
         if keep is not None:
             layers[0] = layers[0][keep(layers[0], 0)]
         for t in range(horizon):  # a loop over time layers, each handled as a whole
+            if budget is not None:
+                n = len(layers[t])
+                budget.reserve(n * 24, f"counting the moves out of layer {t}")
+                edges = self.n_successors(layers[t])
+                budget.release(n * 24)
+                # successors' index arithmetic (~7 arrays of edges), np.unique's sort, keep's mask
+                scratch = n * 40 + edges * 85
+                budget.reserve(scratch, f"layer {t + 1} of the forward search ({edges} moves)")
             _, targets = self.successors(layers[t])
             entered = np.unique(targets)
             layers.append(entered if keep is None else entered[keep(entered, t + 1)])
+            if budget is not None:
+                budget.release(scratch - layers[-1].nbytes)
         return layers
 
 
@@ -272,13 +296,24 @@ class Product(ProductModel):
         self.mdp = mdp
         self.monitor = monitor
         self.decomposition = monitor.decomposition
-        self.labelling = labelling or label_states(mdp, self.decomposition)
         S, M = mdp.n_states, monitor.n_states
-        n_classes = len(self.labelling.classes)
-        # the update and sat tables, a value layer and one backup's scratch space
-        needed = n_classes * M * 9 + S * M * (8 * 3 + 1)
-        if needed > memory_budget:
-            raise SizeError(f"a product of {S} x {M} = {S * M} states", needed, memory_budget)
+        n_sub = len(self.decomposition.subformulas)
+        n_classes = len(labelling.classes) if labelling is not None else min(S, 2**n_sub)
+        entries = sum(matrix.nnz for matrix in mdp.transitions)
+        # the model is held already; the product adds the update and sat tables, sat, the
+        # labelling (and np.unique's sort of it) and P_a's rows per label class
+        needed = (
+            n_classes * M * 9
+            + S * M
+            + (S * (2 * n_sub + 48) if labelling is None else 0)
+            + entries * 12
+            + mdp.n_actions * (S + n_classes) * 4
+        )
+        budget = MemoryBudget(memory_budget, used=model_bytes(mdp))
+        budget.reserve(needed, f"a product of {S} x {M} = {S * M} states")
+        #: bytes the model and the product's tables hold, the start of any running total
+        self.memory_bytes = budget.used
+        self.labelling = labelling or label_states(mdp, self.decomposition)
         self.memory_budget = memory_budget
         self.shape = (S, M)
         self.n_states = S * M
@@ -313,6 +348,37 @@ class Product(ProductModel):
     def mdp_states(self, states: np.ndarray) -> np.ndarray:
         """The MDP state ``s`` of each product state ``s · M + m``."""
         return np.asarray(states) // self.shape[1]
+
+    def n_successors(self, states: np.ndarray) -> int:
+        """How many successors :meth:`successors` lists for `states`."""
+        return int(np.diff(self.mdp.adjacency().indptr)[np.asarray(states) // self.shape[1]].sum())
+
+    def kernel_bytes(self, compiled: bool | None = None) -> int:
+        """Bytes the compiled backup's stacked tables will take, built on first use (0 after)."""
+        if compiled is None:
+            compiled = self.n_states * self.n_actions >= COMPILED_FROM
+        if not compiled or self._stacked is not None:
+            return 0
+        entries = sum(matrix.nnz for matrix in self.mdp.transitions)
+        return entries * 28 + (self.n_actions * self.shape[0] + 1) * 16  # int32 → int64 copies
+
+    def backup_bytes(self, n_rows: int, compiled: bool | None = None) -> int:
+        """Bytes one :meth:`backup` of `n_rows` MDP states allocates (see :meth:`kernel_bytes`).
+
+        Parameters
+        ----------
+        n_rows : int
+        compiled : bool, optional
+            As for :meth:`backup`.
+        """
+        if compiled is None:
+            compiled = self.n_states * self.n_actions >= COMPILED_FROM
+        S, M = self.shape
+        result = n_rows * M * 10 + n_rows * 8  # best and choice, the rows
+        if not compiled:  # per class: a gathered (S, M) layer, P_a's rows, each action's values
+            entries = sum(matrix.nnz for matrix in self.mdp.transitions)
+            return result + S * M * 8 + entries * 12 + n_rows * M * 19
+        return result
 
     def successors(self, states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The product states one step after each of `states`, as CSR (:class:`ProductModel`).
@@ -654,6 +720,11 @@ class TauMDP(ProductModel):
     def mdp_states(self, states: np.ndarray) -> np.ndarray:
         """The last MDP state of each history."""
         return self.last[np.asarray(states)]
+
+    def n_successors(self, states: np.ndarray) -> int:
+        """How many successors :meth:`successors` lists for `states`."""
+        states = np.asarray(states, np.int64)
+        return int((self._indptr[states + 1] - self._indptr[states]).sum())
 
     def successors(self, states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The histories one step after each of `states`, as CSR (:class:`ProductModel`).

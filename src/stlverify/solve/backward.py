@@ -23,7 +23,8 @@ import time
 
 import numpy as np
 
-from stlverify.errors import SizeError, StlVerifyError
+from stlverify.budget import MemoryBudget
+from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor, JointMonitor
 from stlverify.policy import Policy
@@ -53,12 +54,6 @@ __all__ = [
     "check_beta",
     "reward_of_count",
 ]
-
-
-def _check_table_memory(layers: int, states: int, budget: int, what: str) -> None:
-    needed = layers * states * 2
-    if needed > budget:
-        raise SizeError(f"{what} ({layers} x {states} actions)", needed, budget)
 
 
 def solve_satisfaction(
@@ -112,10 +107,19 @@ def solve_satisfaction(
     start = time.perf_counter()
     decomposition = product.decomposition
     T = decomposition.T
-    _check_table_memory(T, product.n_states, memory_budget, "the optimal policy's table")
+    S, M = product.shape
     s0 = product.initial_state(initial)
+    budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    budget.reserve(T * S * M * 2, f"the optimal policy's table ({T} x {S * M} actions)")
     sat = product.sat
-    actions = np.zeros((T, *product.shape), np.int16)
+    if every_state:
+        # a value layer, the continuation, decide's verdict and its two float temporaries,
+        # settled_rows' per-state counts, and one backup of every row
+        budget.reserve(
+            S * M * (8 + 8 + 17) + S * 48 + product.backup_bytes(S) + product.kernel_bytes(),
+            f"backward induction over every one of {S * M} product states",
+        )
+    actions = np.zeros((T, S, M), np.int16)
     adjacency = product.mdp.adjacency()
     if every_state:
         values = decide(decomposition, T, sat, np.zeros(product.shape))
@@ -127,7 +131,7 @@ def solve_satisfaction(
             continuation[rows], actions[t, rows] = product.backup(values, maximise, rows=rows)
             values = decide(decomposition, t, sat, continuation)
     else:
-        values = _reachable_backward(product, s0, maximise, actions, adjacency)
+        values = _reachable_backward(product, s0, maximise, actions, adjacency, budget)
     np.clip(values, 0.0, 1.0, out=values)
     S0, M0 = product.decode(s0)
     return SatisfactionResult(
@@ -142,6 +146,7 @@ def solve_satisfaction(
         horizon=T,
         method="backward",
         seconds=time.perf_counter() - start,
+        memory_bytes=budget.peak,
     )
 
 
@@ -151,6 +156,7 @@ def _reachable_backward(
     maximise: bool,
     actions: np.ndarray,
     adjacency,
+    budget: MemoryBudget,
 ) -> np.ndarray:
     """Backward induction over the rows the initial state reaches with Φ undecided.
 
@@ -161,21 +167,34 @@ def _reachable_backward(
     decomposition = product.decomposition
     T = decomposition.T
     S, M = product.shape
+    budget.reserve(S * M * 8 * 2, f"two value layers of {S * M} product states")
     values = np.full((S, M), np.nan)
     if T == 0:  # the first window decides
         row = np.array([s0 // M])
         values[row] = decide(decomposition, 0, product.sat[row], np.zeros((1, M)))
         return values
-    layers = reachable_undecided(product, s0)
-    rows = [np.unique(codes // M) for codes in layers]
-    # needed[t]: the rows of V_{t+1} that step t reads, the successors of rows[t]
-    needed = [np.unique(adjacency[r].indices) if len(r) else r for r in rows[:T]]
+    layers = reachable_undecided(product, s0, budget)
+    degree = np.diff(adjacency.indptr)
+    rows, needed = [], []
+    for t, codes in enumerate(layers):  # a loop over time layers
+        # the rows (kept) and, for t < T, the rows step t reads: adjacency[rows] is copied
+        budget.reserve(len(codes) * 8 * 4, f"the MDP states of layer {t}")
+        rows.append(np.unique(codes // M))
+        if t < T:
+            edges = int(degree[rows[t]].sum())
+            budget.reserve(edges * (5 + 8 + 8 + 8) + len(rows[t]) * 8, f"the reads of step {t}")
+            needed.append(np.unique(adjacency[rows[t]].indices) if len(rows[t]) else rows[t])
+    budget.release(sum(len(codes) * 8 * 3 for codes in layers))
+    budget.reserve(product.kernel_bytes(), "the compiled backup's tables")
     last = needed[T - 1]
     values[last] = decide(decomposition, T, product.sat[last], np.zeros((len(last), M)))
     for t in range(T - 1, -1, -1):
         here = rows[t]
-        best, actions[t, here] = product.backup(values, maximise, rows=here)
         target = needed[t - 1] if t > 0 else np.array([s0 // M])
+        # the backup, the continuation, the search for computed rows, and decide's temporaries
+        step = product.backup_bytes(len(here)) + len(target) * (M * (8 + 1 + 17) + 18)
+        budget.reserve(step, f"backward step {t} ({len(here)} rows)")
+        best, actions[t, here] = product.backup(values, maximise, rows=here)
         # V_t on the rows step t-1 reads: computed rows get their continuation, the others
         # (decided now, or undecided only in unreachable monitor states) are settled by decide
         continuation = np.full((len(target), M), np.nan)
@@ -185,6 +204,7 @@ def _reachable_backward(
             computed = found & (here[np.where(found, position, 0)] == target)
             continuation[computed] = best[position[computed]]
         values[target] = decide(decomposition, t, product.sat[target], continuation)
+        budget.release(step)
     # only the initial state's row holds V_0; the other rows are left from later layers
     result = np.full((S, M), np.nan)
     result[s0 // M] = values[s0 // M]
@@ -358,11 +378,17 @@ def solve_reward(
     start = time.perf_counter()
     decomposition = product.decomposition
     T = decomposition.T
-    _check_table_memory(T, product.n_states, memory_budget, "the optimal policy's table")
+    S, M = product.shape
+    A = product.n_actions
+    budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    budget.reserve(T * S * M * 2, f"the optimal policy's table ({T} x {S * M} actions)")
     if action_sets:
-        needed = T * product.n_states * product.n_actions
-        if needed > memory_budget:
-            raise SizeError("the optimal action sets", needed, memory_budget)
+        # the action sets, and per step every action's Q-values with their comparisons
+        budget.reserve(T * S * M * A + S * M * A * (8 + 1 + 1) + S * M * 8 * 3,
+                       "the optimal action sets")
+    # the reward, two value layers, and one backup of every row
+    budget.reserve(S * M * 8 * 3 + product.backup_bytes(S) + product.kernel_bytes(),
+                   f"backward induction over {S * M} F-MDP states")
     s0 = product.initial_state(initial)
     windows = decomposition.window_times
     reward = product.sat.astype(np.float64)
@@ -396,6 +422,7 @@ def solve_reward(
         product_states=product.n_states,
         horizon=T,
         seconds=time.perf_counter() - start,
+        memory_bytes=budget.peak,
     )
 
 

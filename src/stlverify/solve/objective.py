@@ -65,6 +65,9 @@ class SatisfactionResult:
         ``"backward"`` or ``"lp"``.
     seconds : float
         Wall-clock time of the solve.
+    memory_bytes : int
+        The most the solve had reserved against its memory budget at once, the model and
+        the product included: an upper bound of what it allocated.
     """
 
     probability: float
@@ -78,6 +81,7 @@ class SatisfactionResult:
     horizon: int
     method: str
     seconds: float
+    memory_bytes: int = 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,7 +107,7 @@ class RewardResult:
         (only if requested).
     values : ndarray of float64, shape ``(S, M)``
         Optimal expected count from every F-MDP state at t = 0.
-    initial, initial_product_state, product_states, horizon, seconds
+    initial, initial_product_state, product_states, horizon, seconds, memory_bytes
         As in :class:`SatisfactionResult`.
     """
 
@@ -119,6 +123,7 @@ class RewardResult:
     product_states: int
     horizon: int
     seconds: float
+    memory_bytes: int = 0
 
 
 def verdict(decomposition: Decomposition, t: int, sat: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from stlverify.budget import MemoryBudget
 from stlverify.product import Product
 from stlverify.solve.objective import decide, undecided
 
@@ -149,7 +150,9 @@ def _successor_counts(product, pattern: sp.csr_matrix, members: np.ndarray) -> n
     return counts
 
 
-def reachable_undecided(product: Product, initial_product_state: int) -> list[np.ndarray]:
+def reachable_undecided(
+    product: Product, initial_product_state: int, budget: MemoryBudget | None = None
+) -> list[np.ndarray]:
     """Product states reachable at each time with Φ still undecided, forward from the start.
 
     Only these need values for the initial state's answer: a trajectory that has accepted or
@@ -161,6 +164,8 @@ def reachable_undecided(product: Product, initial_product_state: int) -> list[np
     product : stlverify.product.Product
     initial_product_state : int
         ``s_0 · M + m_0``.
+    budget : MemoryBudget, optional
+        Reserved against layer by layer (:meth:`~stlverify.product.ProductModel.reachable_layers`).
 
     Returns
     -------
@@ -182,4 +187,4 @@ def reachable_undecided(product: Product, initial_product_state: int) -> list[np
     def keep(codes: np.ndarray, t: int) -> np.ndarray:
         return undecided(decomposition, t, sat[codes])
 
-    return product.reachable_layers(initial_product_state, decomposition.T, keep)
+    return product.reachable_layers(initial_product_state, decomposition.T, keep, budget)
