@@ -127,6 +127,24 @@ def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray, width: int) -> np.n
     return cumulative.ravel()
 
 
+def tables_bytes(product: FlagMDP | TauMDP, width: int) -> int:
+    """Bytes :func:`build_tables` allocates at its peak, temporaries included (an upper bound).
+
+    Parameters
+    ----------
+    product : FlagMDP or TauMDP
+    width : int
+        D, the most moves out of one MDP state.
+    """
+    S, A, X = product.mdp.n_states, product.n_actions, product.n_states
+    moves = S * width * (1 + 8 + 8 + 8) + S * 8  # _moves: mask, positions, padded, gather
+    # _cumulative: probability, cumsum, masks (S·A·D); rows, columns and one layer (S·D)
+    cumulative = S * A * width * (8 + 8 + 1 + 1 + 8) + S * width * (1 + 8 + 8 + 8 + 24)
+    # next states as int64 then int32, the monitor's or history's index arrays, reward
+    per_state = X * width * (8 + 4 + 8 + 1) + X * (8 + 4 + 8 + 8 + 1)
+    return moves + cumulative + per_state
+
+
 def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables:
     """The kernel's flat tables for a product, built with whole-array operations.
 
@@ -135,7 +153,7 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
     product : FlagMDP or TauMDP
     reward : {"paper", "count"}
         ``"paper"``: ``e^{β·sat}`` (outer F) or ``−e^{−β·sat}`` (outer G) at window times;
-        ``"count"``: ``sat`` (DESIGN §1's count form).
+        ``"count"``: ``sat`` (docs/semantics.md, "Rewards and the count form").
     beta : float
         β; the caller has checked that the rewards are finite.
 
@@ -150,15 +168,19 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
     """
     mdp = product.mdp
     adjacency = mdp.adjacency()
+    width = max(int(np.diff(adjacency.indptr).max(initial=0)), 1)
+    needed = tables_bytes(product, width)
+    if needed > product.memory_budget:
+        raise SizeError(
+            f"Q-learning tables for {product.n_states} product states", needed,
+            product.memory_budget,
+        )
     degree, padded, width = _moves(adjacency)
     X, A = product.n_states, product.n_actions
-    needed = X * width * (4 + 8 + 8) + X * A * 8 + X * 16
-    if needed > product.memory_budget:
-        raise SizeError(f"Q-learning tables for {X} product states", needed, product.memory_budget)
     if isinstance(product, TauMDP):
         last = np.asarray(product.last, np.int64)
         mdp_state = last
-        indptr, next_history = product._indptr, product._next_history
+        indptr, next_history = product.successors()
         inside = np.arange(width)[None, :] < degree[last][:, None]
         positions = np.minimum(indptr[:-1, None] + np.arange(width)[None, :], len(next_history) - 1)
         next_state = np.where(inside, next_history[np.maximum(positions, 0)], 0)

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from stlverify.errors import ModelError, SizeError
-from stlverify.mdp.model import MDP, _describe, _format_number
+from stlverify.mdp.model import MDP, describe, format_number
 
 __all__ = ["ACTIONS", "DEFAULT_SLIP", "MEMORY_BUDGET", "MOVES", "GridWorld"]
 
@@ -50,9 +50,13 @@ DEFAULT_SLIP: Mapping[int | str, float] = {45: 1.0, -45: 1.0, "stay": 1.0}
 MEMORY_BUDGET = 4 * 2**30
 
 # Bytes one stored probability takes in CSR (float64 value + int32 column), and bytes per
-# (state, outcome) pair of the temporary arrays of one action's build.
+# (state, outcome) pair of the temporary arrays of one action's build: the int64 targets and
+# float64 probabilities, their concatenations, the int32 index copies, COO → CSR's arrays
+# before duplicates are summed (measured ~75 with tracemalloc); and per state, the index,
+# column and row arrays and one outcome's moved coordinates.
 _BYTES_PER_ENTRY = 12
-_BYTES_PER_OUTCOME_BUILT = 40
+_BYTES_PER_OUTCOME_BUILT = 88
+_BYTES_PER_STATE_BUILT = 64
 
 
 class GridWorld(MDP):
@@ -143,18 +147,18 @@ class GridWorld(MDP):
             or not (0 <= p_intended <= 1)
         ):
             raise ModelError(
-                f"p_intended: expected a probability in [0, 1], got {_describe(p_intended)}"
+                f"p_intended: expected a probability in [0, 1], got {describe(p_intended)}"
             )
         self._p_intended = float(p_intended)
         self._slip = _slip_probabilities(DEFAULT_SLIP if slip is None else slip, self._p_intended)
         if not isinstance(stay_deterministic, bool):
             raise ModelError(
-                f"stay_deterministic: expected True or False, got {_describe(stay_deterministic)}"
+                f"stay_deterministic: expected True or False, got {describe(stay_deterministic)}"
             )
         self._stay_deterministic = stay_deterministic
         if infeasible not in ("outcome", "action"):
             raise ModelError(
-                f"infeasible: expected 'outcome' or 'action', got {_describe(infeasible)}"
+                f"infeasible: expected 'outcome' or 'action', got {describe(infeasible)}"
             )
         self._infeasible = infeasible
         action_names = _check_actions(actions)
@@ -164,6 +168,7 @@ class GridWorld(MDP):
         needed = n_states * (
             _BYTES_PER_ENTRY * sum(map(len, outcomes))
             + _BYTES_PER_OUTCOME_BUILT * max(map(len, outcomes))
+            + _BYTES_PER_STATE_BUILT
         )
         if memory_budget is None:
             budget = MEMORY_BUDGET
@@ -176,7 +181,7 @@ class GridWorld(MDP):
         else:
             raise ModelError(
                 "memory_budget: expected a positive number of bytes, got "
-                f"{_describe(memory_budget)}"
+                f"{describe(memory_budget)}"
             )
         if needed > budget:
             raise SizeError(
@@ -298,7 +303,7 @@ class GridWorld(MDP):
         """
         for value, size, what in ((col, self._nx, "column"), (row, self._ny, "row")):
             if not isinstance(value, numbers.Integral) or isinstance(value, bool):
-                raise ModelError(f"{what}: expected an integer, got {_describe(value)}")
+                raise ModelError(f"{what}: expected an integer, got {describe(value)}")
             if not 0 <= value < size:
                 raise ModelError(f"{what} {value} out of range 0..{size - 1}")
         return int(row) * self._nx + int(col)
@@ -312,7 +317,7 @@ class GridWorld(MDP):
         (5, 2)
         """
         if not isinstance(state, numbers.Integral) or isinstance(state, bool):
-            raise ModelError(f"state: expected an integer, got {_describe(state)}")
+            raise ModelError(f"state: expected an integer, got {describe(state)}")
         if not 0 <= state < self.n_states:
             raise ModelError(f"state {state} out of range 0..{self.n_states - 1}")
         row, col = divmod(int(state), self._nx)
@@ -346,8 +351,8 @@ class GridWorld(MDP):
                 or isinstance(value, bool)
                 or not math.isfinite(value)
             ):
-                raise ModelError(f"point: {what} must be a finite number, got {_describe(value)}")
-        point = f"({_format_number(x)}, {_format_number(y)})"
+                raise ModelError(f"point: {what} must be a finite number, got {describe(value)}")
+        point = f"({format_number(x)}, {format_number(y)})"
         if not (0 < x < self._nx and 0 < y < self._ny):
             raise ModelError(
                 f"point {point} is not strictly inside the {self._nx}x{self._ny} grid "
@@ -357,7 +362,7 @@ class GridWorld(MDP):
             if float(value).is_integer():
                 raise ModelError(
                     f"point {point} lies on an edge between cells ({what} = "
-                    f"{_format_number(value)}); give a point strictly inside one cell, such as "
+                    f"{format_number(value)}); give a point strictly inside one cell, such as "
                     f"its centre (col + 0.5, row + 0.5)"
                 )
         return math.floor(y) * self._nx + math.floor(x)
@@ -365,14 +370,14 @@ class GridWorld(MDP):
     def __repr__(self) -> str:
         return (
             f"GridWorld(nx={self._nx}, ny={self._ny}, "
-            f"p_intended={_format_number(self._p_intended)}, "
+            f"p_intended={format_number(self._p_intended)}, "
             f"n_states={self.n_states}, n_actions={self.n_actions}, initial={self.initial})"
         )
 
 
 def _check_size(value: Any, what: str) -> int:
     if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < 1:
-        raise ModelError(f"{what}: expected a positive number of cells, got {_describe(value)}")
+        raise ModelError(f"{what}: expected a positive number of cells, got {describe(value)}")
     return int(value)
 
 
@@ -381,12 +386,12 @@ def _check_actions(actions: Sequence[str] | None) -> tuple[str, ...]:
         return ACTIONS
     if isinstance(actions, str) or not isinstance(actions, Sequence) or not actions:
         raise ModelError(
-            f"actions: expected a non-empty list of action names, got {_describe(actions)}"
+            f"actions: expected a non-empty list of action names, got {describe(actions)}"
         )
     for i, name in enumerate(actions):
         if name not in ACTIONS:
             raise ModelError(
-                f"actions[{i}]: unknown grid action {_describe(name)}, expected one of "
+                f"actions[{i}]: unknown grid action {describe(name)}, expected one of "
                 f"{', '.join(ACTIONS)}"
             )
         if name in actions[:i]:
@@ -399,7 +404,7 @@ def _slip_probabilities(
 ) -> dict[int | str, float]:
     """Normalise slip weights to probabilities summing to ``1 - p_intended``."""
     if not isinstance(slip, Mapping):
-        raise ModelError(f"slip: expected a mapping rotation -> weight, got {_describe(slip)}")
+        raise ModelError(f"slip: expected a mapping rotation -> weight, got {describe(slip)}")
     weights: dict[int | str, float] = {}
     for key, weight in slip.items():
         if key == "stay":
@@ -415,7 +420,7 @@ def _slip_probabilities(
                 rotation = 180
         else:
             raise ModelError(
-                f"slip: {_describe(key)} is not a slip outcome; expected 'stay' or a nonzero "
+                f"slip: {describe(key)} is not a slip outcome; expected 'stay' or a nonzero "
                 f"multiple of 45 degrees"
             )
         if (
@@ -424,7 +429,7 @@ def _slip_probabilities(
             or not (math.isfinite(weight) and weight >= 0)
         ):
             raise ModelError(
-                f"slip[{key!r}]: expected a non-negative weight, got {_describe(weight)}"
+                f"slip[{key!r}]: expected a non-negative weight, got {describe(weight)}"
             )
         if rotation in weights:
             raise ModelError(f"slip: {key!r} is the same outcome as another key")

@@ -1,23 +1,27 @@
 """MDP × monitor: the F-MDP, the product with the exact monitor, and the τ-MDP.
 
 A counter monitor's update depends on the current MDP state only through its *label* — which
-state formulas ϕ_i it satisfies — so the product is kept implicit (DESIGN §2): values live in an
-``(S, M)`` array, and one backward step is, per label class ℓ and action a, the sparse-times-dense
-product ``P_a[rows_ℓ] @ V_next[:, update[ℓ]]``. The ``S·M × S·M`` transition matrix is never
-built for solving; :meth:`Product.transition_matrix` builds it from the same tables, for export
-and tests.
+state formulas ϕ_i it satisfies — so the product is kept implicit (docs/semantics.md,
+"Implicit product"): values live in an ``(S, M)`` array, and one backward step is, per label
+class ℓ and action a, the sparse-times-dense product ``P_a[rows_ℓ] @ V_next[:, update[ℓ]]``.
+The ``S·M × S·M`` transition matrix is never built for solving;
+:meth:`Product.transition_matrix` builds it from the same tables, for export and tests.
 
-Product state ``(s, m)`` has index ``s · M + m``.
+Product state ``(s, m)`` has index ``s · M + m``. Every product — :class:`Product` (and so
+:class:`FlagMDP` and :func:`exact_product`) and :class:`TauMDP` — offers the protocol of
+:class:`ProductModel`, which is all the solvers, the learner, roll-outs and the environments
+read.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
+from stlverify.budget import MemoryBudget, model_bytes
 from stlverify.errors import ModelError, SizeError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import (
@@ -29,33 +33,25 @@ from stlverify.monitors import (
     JointMonitor,
 )
 from stlverify.stl.ast import Formula
-from stlverify.stl.fragment import Decomposition, decompose
+from stlverify.stl.fragment import Decomposition, as_decomposition
 from stlverify.stl.semantics import evaluate_state_formula
 
 __all__ = [
     "Labelling",
     "label_states",
+    "ProductModel",
     "Product",
     "FlagMDP",
     "TauMDP",
     "exact_product",
     "as_decomposition",
+    "check_initial_state",
+    "COMPILED_FROM",
 ]
 
 
 #: Products with at least this many state-action pairs use the compiled backup kernel.
 COMPILED_FROM = 200_000
-
-
-def as_decomposition(formula: Formula | Decomposition | str) -> Decomposition:
-    """Decompose `formula` (text, formula or decomposition) into the fragment's layers."""
-    if isinstance(formula, Decomposition):
-        return formula
-    if isinstance(formula, str):
-        from stlverify.stl.parse import parse
-
-        formula = parse(formula)
-    return decompose(formula)
 
 
 @dataclass(frozen=True)
@@ -126,7 +122,148 @@ def label_states(mdp: MDP, decomposition: Decomposition) -> Labelling:
     return Labelling(truth, classes, class_of, rows)
 
 
-class Product:
+class ProductModel:
+    """The product protocol: what every product offers the code that solves, learns or samples.
+
+    :class:`Product` (so :class:`FlagMDP` and :func:`exact_product` too) and :class:`TauMDP`
+    implement it; the solvers, the Q-learning tables, roll-outs and the Gymnasium environments
+    read nothing else. A product state is an integer ``0 … n_states − 1``.
+
+    Attributes
+    ----------
+    mdp : MDP
+        The model the product is built on.
+    decomposition : Decomposition
+        Φ in the fragment's layers.
+    labelling : Labelling
+        The state formulas' truth on every MDP state.
+    n_states, n_actions : int
+    sat : ndarray of bool
+        Whether the window ending in each product state satisfies φ (per the product's own
+        memory); shape ``(S, M)`` for a :class:`Product`, ``(n,)`` for a :class:`TauMDP`.
+    memory_budget : int
+        Bytes the product's own tables may take; what is built from it is held to it too.
+    is_exact : bool
+        Whether `sat` decides every window exactly.
+
+    Methods
+    -------
+    initial_state(state=None)
+        The product state of the MDP state `state` at t = 0.
+    step(state, action, rng)
+        Sample the next product state.
+    q_values(values_next)
+        ``E[V_next]`` for every action, shape ``(A, *values_next.shape)``.
+    mdp_states(states)
+        The MDP state of each product state.
+    successors(states=None)
+        One-step successors as CSR ``(indptr, targets)``.
+    reachable_layers(start, horizon, keep=None)
+        The product states reachable at each time, forward.
+    """
+
+    mdp: MDP
+    decomposition: Decomposition
+    n_states: int
+    n_actions: int
+    memory_budget: int
+
+    def initial_state(self, state: int | None = None) -> int:  # pragma: no cover - abstract
+        """The product state of MDP state `state` (default ``mdp.initial``) at t = 0."""
+        raise NotImplementedError
+
+    def mdp_states(self, states: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        """The MDP state of each product state in `states`."""
+        raise NotImplementedError
+
+    def successors(
+        self, states: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
+        """The product states one step after each of `states` (all by default), as CSR.
+
+        Parameters
+        ----------
+        states : ndarray of int, optional
+            Product states; every one by default.
+
+        Returns
+        -------
+        indptr : ndarray of int64, shape ``(len(states) + 1,)``
+        targets : ndarray of int64
+            ``targets[indptr[i] : indptr[i + 1]]`` are the successors of ``states[i]``, one per
+            edge of its MDP state's row of :meth:`MDP.adjacency`, in that row's order
+            (ascending next MDP state).
+        """
+        raise NotImplementedError
+
+    def n_successors(self, states: np.ndarray) -> int:  # pragma: no cover - abstract
+        """How many successors :meth:`successors` lists for `states` (edges, not distinct)."""
+        raise NotImplementedError
+
+    def reachable_layers(
+        self,
+        start: int,
+        horizon: int,
+        keep: Callable[[np.ndarray, int], np.ndarray] | None = None,
+        budget: MemoryBudget | None = None,
+    ) -> list[np.ndarray]:
+        """Forward reachability: the product states reachable at each time ``0 … horizon``.
+
+        The one forward search of the package (the unrolled product, the linear programs and
+        the graph precomputation all use it); each step handles a whole layer at once.
+
+        Parameters
+        ----------
+        start : int
+            The product state at t = 0.
+        horizon : int
+            The last time step.
+        keep : callable, optional
+            ``keep(states, t)`` → boolean mask of the states entered at t that are searched
+            on (say, those with Φ undecided); the others are dropped from layer t. All by
+            default.
+        budget : MemoryBudget, optional
+            Each layer's search reserves its bytes here first (its temporaries, released after,
+            and the layer kept), so a search past the budget stops before allocating.
+
+        Returns
+        -------
+        list of ndarray of int64
+            ``layers[t]``: the sorted product states of time t.
+
+        Raises
+        ------
+        SizeError
+            If a layer's search would exceed `budget`.
+
+        Examples
+        --------
+        >>> from stlverify.mdp.gridworld import GridWorld
+        >>> product = exact_product(GridWorld(6, 6), "F[0,3] G[0,0] (x > 5 & y > 5)")
+        >>> [len(layer) for layer in product.reachable_layers(product.initial_state(0), 3)]
+        [1, 4, 9, 16]
+        """
+        layers = [np.array([start], np.int64)]
+        if keep is not None:
+            layers[0] = layers[0][keep(layers[0], 0)]
+        for t in range(horizon):  # a loop over time layers, each handled as a whole
+            if budget is not None:
+                n = len(layers[t])
+                budget.reserve(n * 24, f"counting the moves out of layer {t}")
+                edges = self.n_successors(layers[t])
+                budget.release(n * 24)
+                # successors' index arithmetic (~7 arrays of edges), np.unique's sort, keep's mask
+                scratch = n * 40 + edges * 85
+                budget.reserve(scratch, f"layer {t + 1} of the forward search ({edges} moves)")
+            _, targets = self.successors(layers[t])
+            entered = np.unique(targets)
+            layers.append(entered if keep is None else entered[keep(entered, t + 1)])
+            if budget is not None:
+                budget.release(scratch - layers[-1].nbytes)
+        return layers
+
+
+class Product(ProductModel):
     """MDP × counter monitor, implicit: values are ``(S, M)`` arrays.
 
     Parameters
@@ -159,13 +296,24 @@ class Product:
         self.mdp = mdp
         self.monitor = monitor
         self.decomposition = monitor.decomposition
-        self.labelling = labelling or label_states(mdp, self.decomposition)
         S, M = mdp.n_states, monitor.n_states
-        n_classes = len(self.labelling.classes)
-        # the update and sat tables, a value layer and one backup's scratch space
-        needed = n_classes * M * 9 + S * M * (8 * 3 + 1)
-        if needed > memory_budget:
-            raise SizeError(f"a product of {S} x {M} = {S * M} states", needed, memory_budget)
+        n_sub = len(self.decomposition.subformulas)
+        n_classes = len(labelling.classes) if labelling is not None else min(S, 2**n_sub)
+        entries = sum(matrix.nnz for matrix in mdp.transitions)
+        # the model is held already; the product adds the update and sat tables, sat, the
+        # labelling (and np.unique's sort of it) and P_a's rows per label class
+        needed = (
+            n_classes * M * 9
+            + S * M
+            + (S * (2 * n_sub + 48) if labelling is None else 0)
+            + entries * 12
+            + mdp.n_actions * (S + n_classes) * 4
+        )
+        budget = MemoryBudget(memory_budget, used=model_bytes(mdp))
+        budget.reserve(needed, f"a product of {S} x {M} = {S * M} states")
+        #: bytes the model and the product's tables hold, the start of any running total
+        self.memory_bytes = budget.used
+        self.labelling = labelling or label_states(mdp, self.decomposition)
         self.memory_budget = memory_budget
         self.shape = (S, M)
         self.n_states = S * M
@@ -194,8 +342,97 @@ class Product:
 
     def initial_state(self, state: int | None = None) -> int:
         """Product index of ``(s_0, initial monitor state)``; `state` defaults to the MDP's."""
-        state = _initial_of(self.mdp, state)
+        state = check_initial_state(self.mdp, state)
         return int(self.encode(state, self.monitor.initial))
+
+    def mdp_states(self, states: np.ndarray) -> np.ndarray:
+        """The MDP state ``s`` of each product state ``s · M + m``."""
+        return np.asarray(states) // self.shape[1]
+
+    def n_successors(self, states: np.ndarray) -> int:
+        """How many successors :meth:`successors` lists for `states`."""
+        return int(np.diff(self.mdp.adjacency().indptr)[np.asarray(states) // self.shape[1]].sum())
+
+    def kernel_bytes(self, compiled: bool | None = None) -> int:
+        """Bytes the compiled backup's stacked tables will take, built on first use (0 after)."""
+        if compiled is None:
+            compiled = self.n_states * self.n_actions >= COMPILED_FROM
+        if not compiled or self._stacked is not None:
+            return 0
+        entries = sum(matrix.nnz for matrix in self.mdp.transitions)
+        return entries * 28 + (self.n_actions * self.shape[0] + 1) * 16  # int32 → int64 copies
+
+    def backup_bytes(self, n_rows: int, compiled: bool | None = None) -> int:
+        """Bytes one :meth:`backup` of `n_rows` MDP states allocates (see :meth:`kernel_bytes`).
+
+        Parameters
+        ----------
+        n_rows : int
+        compiled : bool, optional
+            As for :meth:`backup`.
+        """
+        if compiled is None:
+            compiled = self.n_states * self.n_actions >= COMPILED_FROM
+        S, M = self.shape
+        result = n_rows * M * 10 + n_rows * 8  # best and choice, the rows
+        if not compiled:  # per class: a gathered (S, M) layer, P_a's rows, each action's values
+            entries = sum(matrix.nnz for matrix in self.mdp.transitions)
+            return result + S * M * 8 + entries * 12 + n_rows * M * 19
+        return result
+
+    def successors(self, states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The product states one step after each of `states`, as CSR (:class:`ProductModel`).
+
+        The monitor moves on leaving ``(s, m)`` whatever the action and the next MDP state, so
+        the successors of ``(s, m)`` are ``(s', update(m))`` for the edges ``s → s'`` of
+        :meth:`MDP.adjacency`.
+
+        Examples
+        --------
+        >>> from stlverify.mdp.model import MDP
+        >>> chain = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 1.0]})
+        >>> product = exact_product(chain, "F[0,1] G[0,0] x > 0")
+        >>> indptr, targets = product.successors(np.array([product.initial_state(0)]))
+        >>> indptr.tolist(), product.mdp_states(targets).tolist()
+        ([0, 2], [0, 1])
+        """
+        M = self.shape[1]
+        states = np.arange(self.n_states) if states is None else np.asarray(states, np.int64)
+        s, m = np.divmod(states, M)
+        adjacency = self.mdp.adjacency()
+        degree = np.diff(adjacency.indptr)[s]
+        indptr = np.zeros(len(states) + 1, np.int64)
+        np.cumsum(degree, out=indptr[1:])
+        starts = np.repeat(adjacency.indptr[s], degree)
+        within = np.arange(int(indptr[-1])) - np.repeat(indptr[:-1], degree)
+        s_next = adjacency.indices[starts + within].astype(np.int64)
+        m_next = np.repeat(self.next_monitor[self.labelling.class_of[s], m], degree)
+        return indptr, s_next * M + m_next
+
+    def transitions_from(
+        self, states: np.ndarray, action: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`action`'s transitions out of the product states `states`, as COO triplets.
+
+        Parameters
+        ----------
+        states : ndarray of int
+            Product states ``s · M + m``.
+        action : int
+
+        Returns
+        -------
+        rows : ndarray of int32
+            Position in `states` of each transition's source.
+        targets : ndarray of int64
+            The product state it moves to.
+        probabilities : ndarray of float64
+        """
+        s, m = np.divmod(np.asarray(states, np.int64), self.shape[1])
+        block = self.mdp.transitions[action][s].tocoo()
+        # the monitor moves on leaving (s, m), whatever the action and the next state
+        m_next = self.next_monitor[self.labelling.class_of[s], m]
+        return block.row, block.col.astype(np.int64) * self.shape[1] + m_next[block.row], block.data
 
     def _gathered(self, values_next: np.ndarray) -> Iterator[tuple[int, np.ndarray]]:
         for label, rows in enumerate(self.labelling.rows):
@@ -259,7 +496,7 @@ class Product:
         best = np.empty((len(rows), self.shape[1]))
         choice = np.empty((len(rows), self.shape[1]), np.int16)
         if compiled:
-            from stlverify.kernels import backup_kernel, stack_transitions
+            from stlverify.product.kernels import backup_kernel, stack_transitions
 
             if self._stacked is None:
                 self._stacked = stack_transitions(self.mdp.transitions)
@@ -341,7 +578,10 @@ class Product:
 
     def __repr__(self) -> str:
         S, M = self.shape
-        return f"{type(self).__name__}({S} x {M} = {self.n_states} states, {self.n_actions} actions)"
+        return (
+            f"{type(self).__name__}({S} x {M} = {self.n_states} states, "
+            f"{self.n_actions} actions)"
+        )
 
 
 class FlagMDP(Product):
@@ -415,7 +655,7 @@ def exact_product(
     return Product(mdp, ExactMonitor(decomposition, memory_budget), None, memory_budget)
 
 
-class TauMDP:
+class TauMDP(ProductModel):
     """The τ-MDP of Aksaray et al. (2016): states are feasible histories of the last τ states.
 
     Histories of fewer than τ states stand for the first τ − 1 steps from ``s_0``; the paper's
@@ -475,7 +715,41 @@ class TauMDP:
 
     def initial_state(self, state: int | None = None) -> int:
         """Index of the history ``(s_0,)``; `state` defaults to the MDP's initial state."""
-        return self.histories.initial_state(_initial_of(self.mdp, state))
+        return self.histories.initial_state(check_initial_state(self.mdp, state))
+
+    def mdp_states(self, states: np.ndarray) -> np.ndarray:
+        """The last MDP state of each history."""
+        return self.last[np.asarray(states)]
+
+    def n_successors(self, states: np.ndarray) -> int:
+        """How many successors :meth:`successors` lists for `states`."""
+        states = np.asarray(states, np.int64)
+        return int((self._indptr[states + 1] - self._indptr[states]).sum())
+
+    def successors(self, states: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The histories one step after each of `states`, as CSR (:class:`ProductModel`).
+
+        With `states` None, the τ-MDP's own move table (not to be written to): the moves of
+        history h are ``targets[indptr[h] : indptr[h + 1]]``, sorted by the MDP state moved to.
+
+        Examples
+        --------
+        >>> from stlverify.mdp.model import MDP
+        >>> chain = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 1.0]})
+        >>> tau = TauMDP(chain, "F[0,2] G[0,1] x > 0")
+        >>> indptr, targets = tau.successors(np.array([tau.initial_state(0)]))
+        >>> indptr.tolist(), tau.mdp_states(targets).tolist()
+        ([0, 2], [0, 1])
+        """
+        if states is None:
+            return self._indptr, self._next_history
+        states = np.asarray(states, np.int64)
+        degree = self._indptr[states + 1] - self._indptr[states]
+        indptr = np.zeros(len(states) + 1, np.int64)
+        np.cumsum(degree, out=indptr[1:])
+        within = np.arange(int(indptr[-1])) - np.repeat(indptr[:-1], degree)
+        targets = self._next_history[np.repeat(self._indptr[states], degree) + within]
+        return indptr, targets.astype(np.int64)
 
     def transition_matrix(self, action: int) -> sp.csr_matrix:
         """The ``n × n`` matrix of `action` over histories (cached); used for solving too."""
@@ -511,7 +785,14 @@ class TauMDP:
         )
 
 
-def _initial_of(mdp: MDP, state: int | None) -> int:
+def check_initial_state(mdp: MDP, state: int | None) -> int:
+    """`state` (default ``mdp.initial``) as a checked MDP state index.
+
+    Raises
+    ------
+    ModelError
+        If there is no initial state, or it is not a state index of `mdp`.
+    """
     if state is None:
         if mdp.initial is None:
             raise ModelError("no initial state: the model has none and none was given")

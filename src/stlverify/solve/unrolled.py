@@ -1,10 +1,10 @@
 """The time-unrolled product MDP × exact monitor × time, for model checkers (Problem 1).
 
-Problem 1, ``max_π Pr^π[s_{0:T} ⊨ Φ]`` (DESIGN §1), is a finite-horizon problem on the implicit
-product of :mod:`stlverify.product`. Model checkers such as Storm and PRISM check *unbounded*
-reachability, so this module unrolls time into the state: a state is ``(t, s, m)`` — time, MDP
-state, exact-monitor state — restricted to what is reachable from ``(0, s_0, initial)``, plus two
-absorbing states ``reject`` and ``accept``. Then
+Problem 1, ``max_π Pr^π[s_{0:T} ⊨ Φ]`` (docs/semantics.md, "Problems 1 and 3"), is a
+finite-horizon problem on the implicit product of :mod:`stlverify.product`. Model checkers such
+as Storm and PRISM check *unbounded* reachability, so this module unrolls time into the state: a
+state is ``(t, s, m)`` — time, MDP state, exact-monitor state — restricted to what is reachable
+from ``(0, s_0, initial)``, plus two absorbing states ``reject`` and ``accept``. Then
 
     Problem 1's value  =  ``Pmax=? [F "accept"]`` from the state labelled ``init``,
 
@@ -13,6 +13,7 @@ and the maximising scheduler, memoryless on the unrolled MDP, is Problem 1's opt
 
 **When Φ is decided.** With ``T = b + H`` and window times ``t ∈ [a+H, T]``, the window at time
 t is satisfied iff ``product.sat[s_t, m_t]``. The verdict of a state ``(t, s, m)`` is
+:func:`stlverify.solve.objective.verdict`:
 
 - outer ``F``: accept if t is a window time and sat; reject if ``t = T`` and not sat;
 - outer ``G``: reject if t is a window time and not sat; accept if ``t = T`` and sat;
@@ -54,11 +55,20 @@ import scipy.sparse as sp
 from stlverify.errors import SizeError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
-from stlverify.product import as_decomposition, exact_product
+from stlverify.product import Product, exact_product
+from stlverify.solve.objective import verdict
+from stlverify.solve.qualitative import reachable_undecided
 from stlverify.stl.ast import Formula
-from stlverify.stl.fragment import Decomposition
+from stlverify.stl.fragment import Decomposition, as_decomposition
 
-__all__ = ["ACCEPT", "REJECT", "UnrolledProduct", "reachability_probability", "unrolled_product"]
+__all__ = [
+    "ACCEPT",
+    "REJECT",
+    "UnrolledProduct",
+    "reachability_probability",
+    "unroll",
+    "unrolled_product",
+]
 
 #: Index of the absorbing state reached when Φ is violated.
 REJECT = 0
@@ -144,9 +154,8 @@ def unrolled_product(
 ) -> UnrolledProduct:
     """Unroll MDP × exact monitor over time ``0 … T−1``, forward from the initial state.
 
-    Built layer by layer: the states of layer t+1 are the undecided successors of layer t,
-    found for all states of the layer at once (one sparse row selection per action). See the
-    module docstring for when Φ is decided.
+    Builds MDP × exact monitor and calls :func:`unroll` on it; see the module docstring for
+    when Φ is decided.
 
     Parameters
     ----------
@@ -188,30 +197,60 @@ def unrolled_product(
     """
     decomposition = as_decomposition(formula)
     product = exact_product(mdp, decomposition, memory_budget)
+    return unroll(product, initial, memory_budget)
+
+
+def unroll(
+    product: Product,
+    initial: int | None = None,
+    memory_budget: int | None = None,
+) -> UnrolledProduct:
+    """Unroll an already built MDP × exact monitor over time ``0 … T−1``, from `initial`.
+
+    The layers are :func:`~stlverify.solve.qualitative.reachable_undecided`; each layer's
+    transitions are then found for all its states at once (one sparse row selection per action).
+
+    Parameters
+    ----------
+    product : stlverify.product.Product
+        MDP × exact monitor (:func:`~stlverify.product.exact_product`), or any product whose
+        ``sat`` decides every window exactly.
+    initial : int, optional
+        The MDP's initial state ``s_0``; defaults to ``product.mdp.initial``.
+    memory_budget : int, optional
+        Bytes the construction may take; defaults to the product's budget.
+
+    Returns
+    -------
+    UnrolledProduct
+
+    Raises
+    ------
+    ModelError
+        If there is no initial state, or it is out of range.
+    SizeError
+        Before allocating, if the next layer would exceed the budget.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> product = exact_product(GridWorld(6, 6), "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> unroll(product, 0).n_states == unrolled_product(GridWorld(6, 6),
+    ...                                                 "F[0,6] G[0,1] (x>4 & y>4)", 0).n_states
+    True
+    """
+    if memory_budget is None:
+        memory_budget = product.memory_budget
+    mdp = product.mdp
+    decomposition = product.decomposition
     start = product.initial_state(initial)
-    M = product.shape[1]
     T = decomposition.T
-    first_window = decomposition.a + decomposition.H
     outer = decomposition.outer
-    sat = product.sat
-    class_of = product.labelling.class_of
-    next_monitor = product.next_monitor
-    matrices = mdp.transitions
+    sat = product.sat.ravel()
     n_actions = mdp.n_actions
 
-    def verdicts(codes: np.ndarray, t: int) -> np.ndarray:
-        """-1 reject, 0 undecided, +1 accept for product states ``s·M + m`` entered at t."""
-        holds = sat.ravel()[codes]
-        if t == T:
-            return np.where(holds, 1, -1).astype(np.int8)
-        if t < first_window:
-            return np.zeros(len(codes), np.int8)
-        if outer == "F":
-            return np.where(holds, 1, 0).astype(np.int8)
-        return np.where(holds, 0, -1).astype(np.int8)
-
-    def absorbing_index(verdict: np.ndarray) -> np.ndarray:
-        return np.where(verdict > 0, ACCEPT, REJECT)
+    def absorbing_index(judged: np.ndarray) -> np.ndarray:
+        return np.where(judged > 0, ACCEPT, REJECT)
 
     used = 0  # bytes committed so far, by the generous per-entry and per-state counts
 
@@ -221,8 +260,8 @@ def unrolled_product(
 
     used = 2 * n_actions * _BYTES_PER_ENTRY + 2 * _BYTES_PER_STATE
     reserve(0, "the unrolled product")
-    start_verdict = int(verdicts(np.array([start]), 0)[0])
-    layers: list[np.ndarray] = [np.array([start] if start_verdict == 0 else [], np.int64)]
+    start_verdict = int(verdict(decomposition, 0, sat[[start]])[0])
+    layers = reachable_undecided(product, start)
     # per action: lists of (global row, global column, probability) blocks, one per layer
     rows: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
     cols: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
@@ -231,42 +270,35 @@ def unrolled_product(
     for t in range(T):  # a loop over time layers; each step handles a whole layer at once
         codes = layers[t]
         if len(codes) == 0:
-            layers.append(codes)
             continue
-        s, m = np.divmod(codes, M)
-        counts = [int((matrix.indptr[s + 1] - matrix.indptr[s]).sum()) for matrix in matrices]
+        s = codes // product.shape[1]
+        counts = [
+            int((matrix.indptr[s + 1] - matrix.indptr[s]).sum()) for matrix in mdp.transitions
+        ]
         # at most one new state per transition: refuse before building the layer
         reserve(
             sum(counts) * (_BYTES_PER_ENTRY + _BYTES_PER_STATE),
             f"layer {t + 1} of the unrolled product (up to {sum(counts)} transitions)",
         )
-        # the monitor moves on leaving (s, m), whatever the action and the next state
-        m_next = next_monitor[class_of[s], m]
-        targets = []
-        for matrix in matrices:  # a loop over actions
-            block = matrix[s].tocoo()
-            targets.append(
-                (block.row, block.col.astype(np.int64) * M + m_next[block.row], block.data)
-            )
-        successors = np.unique(np.concatenate([code for _, code, _ in targets]))
-        verdict = verdicts(successors, t + 1)
-        undecided = verdict == 0
-        next_codes = successors[undecided]
+        next_codes = layers[t + 1]
         next_offset = offset + len(codes)
-        # where each successor goes: its place in layer t+1, or reject/accept
-        index = absorbing_index(verdict)
-        index[undecided] = next_offset + np.arange(len(next_codes))
-        for a, (row, code, probability) in enumerate(targets):
+        for a in range(n_actions):  # a loop over actions
+            row, code, probability = product.transitions_from(codes, a)
+            # where each successor goes: its place in layer t+1, or reject/accept
+            judged = verdict(decomposition, t + 1, sat[code])
+            index = absorbing_index(judged)
+            open_ = judged == 0
+            index[open_] = next_offset + np.searchsorted(next_codes, code[open_])
             rows[a].append(offset + row.astype(np.int64))
-            cols[a].append(index[np.searchsorted(successors, code)])
+            cols[a].append(index)
             data[a].append(probability)
-        layers.append(next_codes)
         offset = next_offset
         used += sum(counts) * _BYTES_PER_ENTRY + len(next_codes) * _BYTES_PER_STATE
 
     layer_sizes = np.array([len(codes) for codes in layers[:T]], np.int64)
     layer_bounds = np.concatenate([[2], 2 + np.cumsum(layer_sizes)]).astype(np.int64)
     n_states = int(layer_bounds[-1])
+    M = product.shape[1]
     all_codes = np.concatenate([np.array([-1, -1], np.int64), *layers[:T]]).astype(np.int64)
     time = np.concatenate([[-1, -1], np.repeat(np.arange(T, dtype=np.int64), layer_sizes)])
     state = np.where(all_codes >= 0, all_codes // M, -1)
