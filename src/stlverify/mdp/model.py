@@ -653,7 +653,7 @@ class MDP:
         nodes = list(graph.nodes)
         if not nodes:
             raise ModelError("graph: expected at least one node, got none")
-        by_index = all(_is_integer(node) for node in nodes) and set(nodes) == set(
+        by_index = all(is_integer(node) for node in nodes) and set(nodes) == set(
             range(len(nodes))
         )
         index = {node: (int(node) if by_index else s) for s, node in enumerate(nodes)}
@@ -672,7 +672,7 @@ class MDP:
             if not isinstance(valuation, Mapping):
                 raise ModelError(
                     f"node {node!r}: expected a 'valuation' dict variable -> value, "
-                    f"got {_describe(valuation)}"
+                    f"got {describe(valuation)}"
                 )
             valuation_of[node] = valuation
         variables = graph.graph.get("variables")
@@ -700,16 +700,14 @@ class MDP:
             actions = list(dict.fromkeys(action for _, action, _, _ in entries))
             if not actions:
                 raise ModelError("graph: expected edges with actions, got no edges")
-        action_names = _check_action_names(actions, len(actions))
-        matrices = _matrices_from_entries(len(nodes), action_names, entries, "edges")
+        action_names = check_action_names(actions, len(actions))
+        matrices = matrices_from_entries(len(nodes), action_names, entries, "edges")
         initial = graph.graph.get("initial")
         if initial is not None:
             if initial not in index:
                 raise ModelError(f"graph: initial state {initial!r} is not a node")
             initial = index[initial]
-        mdp = MDP.__new__(MDP)
-        mdp._setup(matrices, valuations, action_names, initial, state_names)
-        return mdp
+        return MDP.from_checked(matrices, valuations, action_names, initial, state_names)
 
 
 # --------------------------------------------------------------------------------------------
