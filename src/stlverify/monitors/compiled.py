@@ -395,9 +395,12 @@ class CompiledMonitor:
     ) -> None:
         """Number the blocks breadth first from the initial one; tables, layers, sinks."""
         n_blocks = len(block_verdict)
+        # each block's residual of least horizon: it fits in every layer the block lies in
+        hrz = np.array([self._store.horizon(int(r)) for r in residuals])
+        by_block = np.lexsort((hrz, block))
+        used, first = np.unique(block[by_block], return_index=True)
         representative = np.full(n_blocks, -1, dtype=np.int64)
-        used, first = np.unique(block, return_index=True)
-        representative[used] = first  # the first residual reached of each block
+        representative[used] = by_block[first]
         present = representative >= 0
         block_next = np.full((n_blocks, successors.shape[1]), -1, dtype=np.int64)
         block_next[present] = block[successors[representative[present]]]
