@@ -68,10 +68,13 @@ DEFAULT_MAX_STATES = 1_000_000
 
 # Bytes the construction keeps per residual and letter (its successor list, the final table,
 # the minimisation signature), and per node of the residual store and letter (its memoised
-# successors) plus a fixed overhead (node tables, hash-consing dictionary).
-_BYTES_PER_STATE_LETTER = 24
+# successors) plus a fixed overhead (node tables, hash-consing dictionary), measured roughly
+# against tracemalloc peaks on CPython; an estimate within a factor of about 1.5, not an
+# accounting.
+_BYTES_PER_STATE_LETTER = 40
 _BYTES_PER_NODE_LETTER = 8
-_BYTES_PER_NODE = 200
+_BYTES_PER_NODE = 500
+_BYTES_PER_JUNCTION = 500  # a memoised ∧/∨: its frozenset of operands and dictionary entry
 
 
 class Verdict(IntEnum):
@@ -306,8 +309,10 @@ class CompiledMonitor:
 
     def _check_size(self, n_states: int, store: ResidualStore) -> None:
         n_letters = store.n_letters
-        needed = n_states * n_letters * _BYTES_PER_STATE_LETTER + store.n_nodes * (
-            n_letters * _BYTES_PER_NODE_LETTER + _BYTES_PER_NODE
+        needed = (
+            n_states * n_letters * _BYTES_PER_STATE_LETTER
+            + store.n_nodes * (n_letters * _BYTES_PER_NODE_LETTER + _BYTES_PER_NODE)
+            + store.n_junctions * _BYTES_PER_JUNCTION
         )
         if needed > self.memory_budget:
             raise SizeError(

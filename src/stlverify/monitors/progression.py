@@ -100,6 +100,8 @@ class ResidualStore:
         Number of nodes created so far.
     n_progressed : int
         Number of nodes whose successors have been computed.
+    n_junctions : int
+        Number of memoised ∧/∨ constructions (the same operands are simplified once).
     """
 
     def __init__(self, atoms: Sequence[Predicate], letters: np.ndarray) -> None:
@@ -113,6 +115,7 @@ class ResidualStore:
         self._negation: dict[int, int] = {}
         self._horizon: list[int] = []
         self._successors: dict[int, list[int]] = {}
+        self._junctions: dict[tuple[int, frozenset[int]], int] = {}
         self._node((_CONST, True), 0)
         self._node((_CONST, False), 0)
         self._negation[TRUE], self._negation[FALSE] = FALSE, TRUE
@@ -126,6 +129,11 @@ class ResidualStore:
     @property
     def n_progressed(self) -> int:
         return len(self._successors)
+
+    @property
+    def n_junctions(self) -> int:
+        """Number of memoised ∧/∨ constructions."""
+        return len(self._junctions)
 
     def _node(self, key: tuple, hrz: int) -> int:
         node = self._index.get(key)
@@ -161,6 +169,14 @@ class ResidualStore:
         return self._junction(children, _OR)
 
     def _junction(self, children: Iterable[int], kind: int) -> int:
+        children = frozenset(children)
+        key = (kind, children)
+        known = self._junctions.get(key)
+        if known is None:
+            known = self._junctions[key] = self._simplified_junction(children, kind)
+        return known
+
+    def _simplified_junction(self, children: frozenset[int], kind: int) -> int:
         unit, zero = (TRUE, FALSE) if kind == _AND else (FALSE, TRUE)
         flat: set[int] = set()
         for child in children:
