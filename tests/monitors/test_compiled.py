@@ -393,6 +393,20 @@ def test_backward_induction_on_the_product_is_the_sum_over_trajectories(formula,
                        dtype=float).reshape(n, n) + np.eye(n)
     P = weights / weights.sum(axis=1, keepdims=True)
     states_of = data.draw(st.lists(st.integers(0, 5), min_size=n, max_size=n))
+    check_product_recipe(formula, P, states_of)
+
+
+def test_product_recipe_on_a_chain_where_the_probability_is_strictly_inside():
+    P = np.array([[0.5, 0.5, 0.0], [0.2, 0.3, 0.5], [0.0, 0.6, 0.4]])
+    formula = parse("G[0,3] (x > 1 -> F[0,2] y > 2) & F[1,4] (x >= 3 U[0,1] y > 2)")
+    probability = check_product_recipe(formula, P, [0, 2, 5])
+    assert 0.05 < probability < 0.95
+
+
+def check_product_recipe(formula, P, states_of):
+    """Pr[Φ] from state 0 by backward induction on (state, monitor state), checked against
+    the sum over all trajectories; returns it."""
+    n = len(P)
     valuations = points_signal(POINTS, states_of)
     s0 = 0
     T = horizon(formula)
@@ -417,6 +431,20 @@ def test_backward_induction_on_the_product_is_the_sum_over_trajectories(formula,
         signal = {name: np.asarray(values)[list(path)] for name, values in valuations.items()}
         expected += probability * satisfies(formula, signal)
     assert value[s0, monitor.initial] == pytest.approx(expected, abs=1e-12)
+    # the same, keeping only each time's layer of monitor states
+    layers = monitor.layers
+    value = accepted[nxt[layers[T]][:, class_of]].T.astype(float)  # (S, len(layers[T]))
+    for t in range(T - 1, -1, -1):
+        local = monitor.layer_next(t)
+        assert (layers[t + 1][local] == nxt[layers[t]]).all()
+        previous = np.empty((n, len(layers[t])))
+        for label in range(len(classes)):
+            rows = np.flatnonzero(class_of == label)
+            previous[rows] = P[rows] @ value[:, local[:, label]]
+        value = previous
+    assert layers[0].tolist() == [monitor.initial]
+    assert value[s0, 0] == pytest.approx(expected, abs=1e-12)
+    return expected
 
 
 # ---------------------------------------------------------------------------------------------

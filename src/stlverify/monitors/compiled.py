@@ -508,6 +508,31 @@ class CompiledMonitor:
         """Whether reading a state of each label leads to a decided verdict, shape ``(K, M)``."""
         return self.verdict[self.update(labels)] != Verdict.OPEN
 
+    def layer_next(self, t: int) -> np.ndarray:
+        """:attr:`next_state` from layer `t` into layer ``t + 1``, as positions in the layers.
+
+        For a backward induction that keeps only the monitor states of each time: with
+        ``V_next`` of shape ``(S, len(layers[t + 1]))``, ``V_next[:, layer_next(t)[:, l]]`` is
+        what ``V_next_full[:, next_state[layers[t], l]]`` would be.
+
+        Parameters
+        ----------
+        t : int
+            ``0 <= t <= T``.
+
+        Returns
+        -------
+        ndarray of int64, shape ``(len(layers[t]), L)``
+            ``layers[t + 1][layer_next(t)] == next_state[layers[t]]``.
+        """
+        if isinstance(t, bool) or not isinstance(t, int | np.integer) or not 0 <= t <= self.horizon:
+            raise ValueError(f"t: expected an integer 0 <= t <= T = {self.horizon}, got {t!r}")
+        following = self.layers[t + 1]
+        successors = self.next_state[self.layers[t]]
+        position = np.searchsorted(following, successors)
+        assert (following[position] == successors).all()
+        return position
+
     def run(self, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Monitor states and verdicts along one trajectory of labels (for tests and roll-outs).
 
