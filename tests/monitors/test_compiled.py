@@ -232,7 +232,7 @@ def test_verdict_after_T_plus_1_states_is_satisfies(formula, data, minimise):
     expected = satisfies(formula, signal)
     for classes in (None, label_classes(atom_truth(formula, points_signal(POINTS, range(6))))[0]):
         monitor = CompiledMonitor(formula, classes, minimise=minimise)
-        states, verdicts = monitor.run(atom_truth(formula, signal))
+        _, verdicts = monitor.run(atom_truth(formula, signal))
         assert verdicts[-1] == (Verdict.ACCEPTED if expected else Verdict.REJECTED)
         decided = verdicts != Verdict.OPEN
         if decided.any():  # absorbing: the first verdict is the last
@@ -364,7 +364,7 @@ def test_counts_of_three_of_the_six_over_all_letters_derived_by_hand():
 def test_fragment_case_studies_per_layer_no_larger_than_the_exact_monitor(study):
     formula = parse(study.spec)
     world = GridWorld(6, 6)
-    classes, class_of = label_classes(atom_truth(formula, world.signal))
+    classes, _ = label_classes(atom_truth(formula, world.signal))
     monitor = CompiledMonitor(formula, classes)
     exact = ExactMonitor(formula)
     # At time t the residual is fixed by the exact monitor's state, unless the outer operator

@@ -297,7 +297,7 @@ class CompiledMonitor:
             table.dtype.kind in "iu" and np.isin(table, (0, 1)).all()
         ):
             raise ModelError(f"label classes: expected a boolean array, got dtype {table.dtype}")
-        table = table.astype(bool).reshape(table.shape if table.ndim != 1 else (-1, n_atoms))
+        table = table.astype(bool)
         if table.ndim != 2 or table.shape[1] != n_atoms or table.shape[0] == 0:
             raise ModelError(
                 f"label classes: expected shape (L, {n_atoms}) with L >= 1 (one column per atom "
