@@ -38,6 +38,7 @@ from stlverify.stl.ast import (
 )
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfaction_trace, satisfies
+from stlverify.strategies import predicates
 
 # ---------------------------------------------------------------------------------------------
 # Formulas and alphabets
@@ -244,6 +245,23 @@ def test_verdict_after_T_plus_1_states_is_satisfies(formula, data, minimise):
        minimise=st.booleans())
 def test_every_prefix_against_every_continuation(formula, chosen, minimise):
     points = distinct_points(formula, [POINTS[i] for i in sorted(chosen)])
+    monitor = compiled_over(formula, points, minimise=minimise)
+    check_against_enumeration(monitor, points)
+
+
+@settings(max_examples=80, deadline=None)
+@given(data=st.data(), minimise=st.booleans())
+def test_random_affine_predicates_and_random_valuations(data, minimise):
+    # predicates of both variables with every comparison, valuations on a grid that hits
+    # their bounds, so <, <=, >, >= differ
+    pool = data.draw(st.lists(predicates(("x", "y")), min_size=1, max_size=3, unique=True))
+    formula = data.draw(bounded_formulas(tuple(pool), max_horizon=5))
+    grid = st.integers(-6, 6).map(lambda k: k / 2)
+    points = data.draw(st.lists(st.fixed_dictionaries({"x": grid, "y": grid}), min_size=2,
+                                max_size=3))
+    points = distinct_points(formula, points)
+    if len(points) < 2:
+        points = distinct_points(formula, [*points, *POINTS])[:3]
     monitor = compiled_over(formula, points, minimise=minimise)
     check_against_enumeration(monitor, points)
 
