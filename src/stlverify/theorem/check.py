@@ -1,0 +1,260 @@
+"""The paper's Theorem 1, checked against exact numbers.
+
+Theorem 1 claims that a policy π3* optimal for Problem 3 (the log-sum-exp surrogate on the
+F-MDP) loses at most ``log(T − τ + 2)/β`` of satisfaction probability against the true optimum
+π1* of Problem 1 (τ = H + 1)::
+
+    Pr^{π1*}[Φ] − log(T − τ + 2)/β  ≤  Pr^{π3*}[Φ]  ≤  Pr^{π1*}[Φ]
+
+Its proof swaps an expectation and a logarithm, so the statement is treated as a claim to test.
+Problem 3 usually has many optimal policies (ties), and they can differ in Pr[Φ], so the
+check reports the whole range: the minimum and maximum of Pr[Φ] over every time-indexed
+policy on the F-MDP that is optimal for Problem 3, each found by backward induction with the
+actions restricted, at every state and time, to Problem 3's optimal ones. Problem 3's optimal
+policies do not depend on β (docs/semantics.md, "Rewards and the count form"); only the
+claimed gap does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from stlverify.mdp.model import MDP
+from stlverify.monitors import DEFAULT_MEMORY_BUDGET, JointMonitor
+from stlverify.policy import Policy
+from stlverify.product import FlagMDP, as_decomposition
+from stlverify.solve.backward import (
+    check_beta,
+    decide,
+    max_expected_reward,
+    max_satisfaction,
+    satisfaction_probability,
+)
+from stlverify.solve.qualitative import reachable_undecided
+from stlverify.stl.ast import Formula
+from stlverify.stl.fragment import Decomposition
+
+__all__ = ["TOLERANCE", "BoundCheck", "check_bound"]
+
+#: Slack allowed in each inequality, for rounding in the exact numbers.
+TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class BoundCheck:
+    """Both sides of Theorem 1 on one instance, and whether each inequality holds.
+
+    Attributes
+    ----------
+    pr_optimal : float
+        ``Pr^{π1*}[Φ]``, the exact maximum over all policies (Problem 1).
+    pr_lse_min, pr_lse_max : float
+        The least and greatest ``Pr[Φ]`` over the policies optimal for Problem 3.
+    gap : float
+        The claimed loss ``log(T − τ + 2)/β``.
+    lower_bound : float
+        ``pr_optimal − gap``.
+    lower_holds : bool
+        ``lower_bound ≤ pr_lse_min``: the claim holds for every Problem-3-optimal policy.
+    lower_holds_for_some : bool
+        ``lower_bound ≤ pr_lse_max``: it holds for at least one of them.
+    upper_holds : bool
+        ``pr_lse_max ≤ pr_optimal`` (true for any policy; a check of the numbers).
+    holds : bool
+        ``lower_holds and upper_holds``.
+    range_exact : bool
+        Whether ``[pr_lse_min, pr_lse_max]`` is exactly the range over F-MDP policies. True when
+        the formula is aligned (the F-MDP state is all the exact judge needs). For a misaligned
+        formula the range is computed on MDP × flags × exact monitor, over policies that may
+        also read the exact monitor — an outer bound — and is exact when flag policies
+        extracted from it attain both ends.
+    aligned : bool
+        Whether every sub-formula is ``[0, H]`` (then the paper's flags are exact).
+    certain : bool
+        Whether ``holds`` is certain for F-MDP policies: always for an exact range; for an outer
+        one, when the bound holds on it, or when an extracted flag policy violates it.
+    pr_lse_min_attained, pr_lse_max_attained : float
+        Pr[Φ] of Problem-3-optimal flag policies extracted from the two bounds (equal to the
+        bounds when the range is exact).
+    beta, T, tau, n_windows, expected_count : float, int, int, int, float
+        β; the horizon T = hrz(Φ); τ = H + 1; the number of windows; Problem 3's optimal
+        expected number of satisfied windows.
+    pr_learned : float or None
+        The exact ``Pr[Φ]`` of a given learned policy, if one was passed.
+    learned_lower_holds : bool or None
+        ``lower_bound ≤ pr_learned``.
+    """
+
+    pr_optimal: float
+    pr_lse_min: float
+    pr_lse_max: float
+    gap: float
+    lower_bound: float
+    lower_holds: bool
+    lower_holds_for_some: bool
+    upper_holds: bool
+    holds: bool
+    range_exact: bool
+    aligned: bool
+    certain: bool
+    pr_lse_min_attained: float
+    pr_lse_max_attained: float
+    beta: float
+    T: int
+    tau: int
+    n_windows: int
+    expected_count: float
+    initial: int
+    pr_learned: float | None = None
+    learned_lower_holds: bool | None = None
+
+
+def _range_over_optimal(
+    flags: FlagMDP, optimal: np.ndarray, initial: int
+) -> tuple[float, float, float, float]:
+    """min and max of Pr[Φ] over policies choosing, at every (t, s, k), an optimal action.
+
+    Returns the two bounds and the exact Pr of two flag policies extracted from them (equal to
+    the bounds when the formula is aligned; for a misaligned one the bounds may need to read
+    the exact monitor, and the extracted policies say what a flag policy attains).
+    """
+    decomposition = flags.decomposition
+    judged = flags.judged()
+    joint = isinstance(judged.monitor, JointMonitor)
+    reader = (
+        judged.monitor.reader_state(np.arange(judged.shape[1])) if joint
+        else np.arange(judged.shape[1])
+    )
+    T = decomposition.T
+    start = judged.initial_state(initial)
+    s0, m0 = judged.decode(start)
+    layers = reachable_undecided(judged, start) if joint else None
+    S, M_flags = flags.shape
+    bounds, attained = [], []
+    for maximise in (False, True):
+        values = decide(decomposition, T, judged.sat, np.zeros(judged.shape))
+        # a flag policy: first optimal action everywhere, then the bound's choices where reached
+        table = np.argmax(optimal, axis=-1).astype(np.int16)  # (T, S, M_flags)
+        for t in range(T - 1, -1, -1):
+            q = judged.q_values(values)  # (A, S, M_judged)
+            allowed = np.moveaxis(optimal[t][:, reader, :], -1, 0)  # (A, S, M_judged)
+            masked = np.where(allowed, q, np.inf if not maximise else -np.inf)
+            choice = masked.argmax(axis=0) if maximise else masked.argmin(axis=0)
+            best = np.take_along_axis(masked, choice[None], 0)[0]
+            if layers is not None and len(layers[t]):
+                s, j = judged.decode(layers[t])
+                table[t, s, reader[j]] = choice[s, j]
+            values = decide(decomposition, t, judged.sat, best)
+        bounds.append(float(np.clip(values[s0, m0], 0.0, 1.0)))
+        if joint:
+            policy = Policy("flags", table)
+            attained.append(satisfaction_probability(flags.mdp, decomposition, policy, int(s0)))
+        else:
+            attained.append(bounds[-1])
+    return bounds[0], bounds[1], attained[0], attained[1]
+
+
+def check_bound(
+    mdp: MDP,
+    formula: Formula | Decomposition | str,
+    beta: float,
+    initial: int | None = None,
+    learned: Policy | None = None,
+    tie_tolerance: float = 1e-12,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> BoundCheck:
+    """Check Theorem 1 on one instance: both sides, over every Problem-3-optimal policy.
+
+    Parameters
+    ----------
+    mdp : MDP
+    formula : Formula, Decomposition or str
+        Φ, a formula of the paper's fragment.
+    beta : float
+        The log-sum-exp constant β > 0.
+    initial : int, optional
+        Defaults to ``mdp.initial``.
+    learned : Policy, optional
+        A learned policy (e.g. ``q_learning(...).policy``) to compare as well.
+    tie_tolerance : float
+        Problem 3's actions within this relative tolerance of the best count as optimal.
+    memory_budget : int, optional
+
+    Returns
+    -------
+    BoundCheck
+
+    Examples
+    --------
+    Two moves from state 0: a sure one to a state that satisfies one window of two, and a
+    gamble that satisfies both (probability 0.4) or none. Problem 3 (expected number of
+    satisfied windows: 1 against 0.8) takes the sure move, Problem 1 (probability that both
+    are) the gamble:
+
+    >>> import numpy as np
+    >>> from stlverify.mdp.model import MDP
+    >>> P = np.zeros((2, 4, 4))
+    >>> P[0, 0, 1] = 1.0                       # sure: to state 1
+    >>> P[1, 0, 2], P[1, 0, 3] = 0.4, 0.6      # gamble: to 2 (good) or 3 (bad)
+    >>> P[:, 1, 3] = P[:, 2, 2] = P[:, 3, 3] = 1.0
+    >>> mdp = MDP.from_dense(P, {"x": [1, 1, 1, 0]}, initial=0)
+    >>> check = check_bound(mdp, "G[1,2] G[0,0] x > 0", beta=10)
+    >>> check.pr_optimal, check.pr_lse_min, check.pr_lse_max
+    (0.4, 0.0, 0.0)
+    >>> round(check.gap, 4), check.holds                 # log(T - tau + 2)/beta = log(3)/10
+    (0.1099, False)
+    """
+    beta = check_beta(beta)
+    decomposition = as_decomposition(formula)
+    flags = FlagMDP(mdp, decomposition, memory_budget)
+    start = flags.initial_state(initial)
+    s0 = int(flags.decode(start)[0])
+    optimum = max_satisfaction(mdp, decomposition, s0, memory_budget=memory_budget)
+    surrogate = max_expected_reward(
+        mdp, decomposition, beta, s0, action_sets=True, tie_tolerance=tie_tolerance,
+        memory_budget=memory_budget,
+    )
+    low, high, low_attained, high_attained = _range_over_optimal(
+        flags, surrogate.optimal_actions, s0
+    )
+    T, tau = decomposition.T, decomposition.H + 1
+    gap = math.log(T - tau + 2) / beta
+    lower_bound = optimum.probability - gap
+    pr_learned = learned_holds = None
+    if learned is not None:
+        pr_learned = satisfaction_probability(mdp, decomposition, learned, s0, memory_budget)
+        learned_holds = lower_bound <= pr_learned + TOLERANCE
+    lower_holds = lower_bound <= low + TOLERANCE
+    upper_holds = high <= optimum.probability + TOLERANCE
+    exact = decomposition.is_aligned or (
+        abs(low - low_attained) <= TOLERANCE and abs(high - high_attained) <= TOLERANCE
+    )
+    # holds on the outer range is certain; a failure is certain if a flag policy shows it
+    certain = exact or lower_holds or lower_bound > low_attained + TOLERANCE
+    return BoundCheck(
+        pr_optimal=optimum.probability,
+        pr_lse_min=low,
+        pr_lse_max=high,
+        gap=gap,
+        lower_bound=lower_bound,
+        lower_holds=lower_holds,
+        lower_holds_for_some=lower_bound <= high + TOLERANCE,
+        upper_holds=upper_holds,
+        holds=lower_holds and upper_holds,
+        range_exact=exact,
+        aligned=decomposition.is_aligned,
+        certain=certain,
+        pr_lse_min_attained=low_attained,
+        pr_lse_max_attained=high_attained,
+        beta=float(beta),
+        T=T,
+        tau=tau,
+        n_windows=len(decomposition.window_times),
+        expected_count=surrogate.expected_count,
+        initial=s0,
+        pr_learned=pr_learned,
+        learned_lower_holds=learned_holds,
+    )
