@@ -19,6 +19,13 @@ from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.product import as_decomposition
 from stlverify.stl.ast import Always, And, Eventually, Formula, Not, Or, Predicate
+from stlverify.stl.transform import (
+    and_or_prunings,
+    negate_predicate,
+    rename_variable,
+    replacements_by_child,
+    substitute,
+)
 from stlverify.theorem.check import TOLERANCE, BoundCheck, check_bound
 from stlverify.theorem.counterexample import Counterexample
 
@@ -326,38 +333,12 @@ def _in_space(instance: _Instance, space: _Space) -> bool:
     return not instance.formula.variables() - set(instance.valuations)
 
 
-def _replace_child(node: Formula) -> Iterator[Formula]:
-    """Every formula obtained by replacing one node of `node` by one of its children."""
-    children = node.children()
-    yield from children
-    for position, child in enumerate(children):
-        for smaller in _replace_child(child):
-            rebuilt = list(children)
-            rebuilt[position] = smaller
-            yield _rebuild(node, rebuilt)
-
-
-def _rebuild(node: Formula, children: list[Formula]) -> Formula:
-    match node:
-        case Not():
-            return Not(children[0])
-        case And():
-            return And(*children)
-        case Or():
-            return Or(*children)
-        case Eventually(a, b):
-            return Eventually(a, b, children[0])
-        case Always(a, b):
-            return Always(a, b, children[0])
-    raise AssertionError(f"unexpected node {node!r}")
-
-
 def _formula_candidates(formula: Formula, space: _Space) -> Iterator[Formula]:
     operators = {"F": Eventually, "G": Always}
     parts = as_decomposition(formula)
     outer, inner = operators[parts.outer], parts.inner
     # φ's tree without some sub-formulae
-    for smaller in _prune_tree(inner):
+    for smaller in and_or_prunings(inner):
         yield outer(parts.a, parts.b, smaller)
     # Φ's interval
     a, b = parts.a, parts.b
@@ -373,18 +354,18 @@ def _formula_candidates(formula: Formula, space: _Space) -> Iterator[Formula]:
             if 0 <= c <= d
         ]
         replacements += [operator(sub.c, sub.d, smaller)
-                         for smaller in _replace_child(sub.state_formula)]
+                         for smaller in replacements_by_child(sub.state_formula)]
         # !(x > θ) is x < θ: no value equals a threshold
         replacements += [
-            operator(sub.c, sub.d, _substitute(sub.state_formula, node, Predicate(
-                node.operand.terms, _NEGATED[node.operand.op], node.operand.bound
-            )))
+            operator(sub.c, sub.d, substitute(
+                sub.state_formula, node, negate_predicate(node.operand, strict=True)
+            ))
             for node in sub.state_formula.walk()
             if isinstance(node, Not) and isinstance(node.operand, Predicate)
-            and node.operand.op in _NEGATED and node.operand.bound in space.thresholds
+            and node.operand.op in (">", "<") and node.operand.bound in space.thresholds
         ]
         replacements += [
-            operator(sub.c, sub.d, _substitute(sub.state_formula, node, Predicate(
+            operator(sub.c, sub.d, substitute(sub.state_formula, node, Predicate(
                 node.terms, node.op, lower
             )))
             for node in sub.state_formula.walk()
@@ -394,7 +375,7 @@ def _formula_candidates(formula: Formula, space: _Space) -> Iterator[Formula]:
         ]
         read = sorted(formula.variables())
         replacements += [
-            operator(sub.c, sub.d, _substitute(sub.state_formula, predicate, renamed))
+            operator(sub.c, sub.d, substitute(sub.state_formula, predicate, renamed))
             for predicate in sub.state_formula.walk()
             if isinstance(predicate, Predicate)
             for name in read
@@ -402,40 +383,7 @@ def _formula_candidates(formula: Formula, space: _Space) -> Iterator[Formula]:
             for renamed in [Predicate.of({name: 1.0}, predicate.op, predicate.bound)]
         ]
         for replacement in replacements:
-            yield outer(a, b, _substitute(inner, sub.formula, replacement))
-
-
-#: ``!(x > θ)`` is ``x < θ`` when θ is a threshold of the space: no value equals it.
-_NEGATED = {">": "<", "<": ">"}
-
-
-def _prune_tree(node: Formula) -> Iterator[Formula]:
-    """φ with one ∧/∨ node of its tree replaced by one of its operands."""
-    if not isinstance(node, And | Or):
-        return
-    yield node.left
-    yield node.right
-    for smaller in _prune_tree(node.left):
-        yield _rebuild(node, [smaller, node.right])
-    for smaller in _prune_tree(node.right):
-        yield _rebuild(node, [node.left, smaller])
-
-
-def _rename(node: Formula, old: str, new: str) -> Formula:
-    if isinstance(node, Predicate):
-        return Predicate(tuple((new if name == old else name, c) for name, c in node.terms),
-                         node.op, node.bound)
-    children = node.children()
-    return _rebuild(node, [_rename(child, old, new) for child in children])
-
-
-def _substitute(node: Formula, old: Formula, new: Formula) -> Formula:
-    if node is old:
-        return new
-    children = node.children()
-    if not children:
-        return node
-    return _rebuild(node, [_substitute(child, old, new) for child in children])
+            yield outer(a, b, substitute(inner, sub.formula, replacement))
 
 
 def _candidates(instance: _Instance, space: _Space) -> Iterator[_Instance]:
@@ -475,7 +423,7 @@ def _candidates(instance: _Instance, space: _Space) -> Iterator[_Instance]:
             for new in space.variables:
                 if new < name and new not in valuations:
                     renamed = {new if n == name else n: v for n, v in valuations.items()}
-                    yield with_(values=renamed, spec=_rename(formula, name, new))
+                    yield with_(values=renamed, spec=rename_variable(formula, name, new))
     # 5. fewer transitions: move one successor's mass onto another; then coarser fractions
     for a in range(A):
         for s in range(S):
