@@ -47,6 +47,7 @@ from stlverify.stl.ast import (
     Until,
     horizon,
 )
+from stlverify.theorem.draw import draw_fragment_formula, draw_state_formula
 
 __all__ = [
     "predicates",
@@ -238,16 +239,6 @@ def formulas(
     return _layers(predicates(variables), max_depth, step)
 
 
-@st.composite
-def _and_or_tree(draw: st.DrawFn, parts: Sequence[Formula]) -> Formula:
-    # A random binary tree of & and | over `parts`, in their order.
-    if len(parts) == 1:
-        return parts[0]
-    split = draw(st.integers(1, len(parts) - 1))
-    node = draw(st.sampled_from((And, Or)))
-    return node(draw(_and_or_tree(parts[:split])), draw(_and_or_tree(parts[split:])))
-
-
 def fragment_formulas(
     variables: Sequence[str] = ("x", "y"),
     aligned: bool | None = None,
@@ -260,8 +251,9 @@ def fragment_formulas(
 
     ``φ`` is an ``&``/``|`` tree of sub-formulae ``φ_i = F[c_i,d_i] ϕ_i | G[c_i,d_i] ϕ_i``, each
     ``ϕ_i`` a state formula (predicates under ``!``, ``&``, ``|``). With ``H = max_i d_i``, a
-    sub-formula is *aligned* when ``c_i = 0`` and ``d_i = H`` (DESIGN §1: then the paper's flags
-    are exact).
+    sub-formula is *aligned* when ``c_i = 0`` and ``d_i = H`` (then the paper's flags are exact:
+    docs/semantics.md, "Flags (F-MDP)"). The formula is drawn by the generator of the
+    counterexample search (:func:`stlverify.theorem.draw.draw_fragment_formula`).
 
     Parameters
     ----------
@@ -303,7 +295,9 @@ def fragment_formulas(
     if aligned is False and max_bound < 1:
         raise InvalidArgument("aligned=False needs max_bound >= 1 (a misaligned [c,d] has d >= 1)")
     bodies = state_formulas(variables, state_depth, implies=False)
-    return _fragment_over(bodies, aligned, outer, max_subformulas, max_bound)
+    return _fragment_over(
+        lambda draw, _: draw(bodies), aligned, outer, max_subformulas, max_bound
+    )
 
 
 def signals(
@@ -519,38 +513,34 @@ def mdps(
     return build()
 
 
+class _HypothesisChoices:
+    """The choices of :mod:`stlverify.theorem.draw`, drawn by Hypothesis (and shrunk by it)."""
+
+    def __init__(self, draw: st.DrawFn) -> None:
+        self.draw = draw
+
+    def coin(self) -> bool:
+        return not self.draw(st.booleans())  # booleans shrink to False: the simple side is True
+
+    def integer(self, low: int, high: int) -> int:
+        return self.draw(st.integers(low, high))
+
+
 def _fragment_over(
-    bodies: st.SearchStrategy[Formula],
+    state_formula: Callable[[st.DrawFn, _HypothesisChoices], Formula],
     aligned: bool | None,
     outer: str | None,
     max_subformulas: int,
     max_bound: int,
 ) -> st.SearchStrategy[Formula]:
-    # The construction of fragment_formulas (and of instances), over the given state formulas.
-    operators = {"F": Eventually, "G": Always}
-
+    # fragment_formulas and instances: the search's generator, over the given state formulas
     @st.composite
     def build(draw: st.DrawFn) -> Formula:
-        want_aligned = draw(st.booleans()) if aligned is None and max_bound >= 1 else aligned
-        count = draw(st.integers(1, max_subformulas))
-        if want_aligned is not False:
-            inner = draw(st.integers(0, max_bound))
-            intervals = [(0, inner)] * count
-        else:
-            inner = draw(st.integers(1, max_bound))
-            intervals = [draw(_intervals(inner)) for _ in range(count)]
-            # one sub-formula reaches H, so H really is the inner horizon ...
-            widest = draw(st.integers(0, count - 1))
-            intervals[widest] = (intervals[widest][0], inner)
-            # ... and, if the draw happened to align them all, one starts late
-            if all(interval == (0, inner) for interval in intervals):
-                intervals[widest] = (draw(st.integers(1, inner)), inner)
-        parts = [
-            operators[draw(st.sampled_from("FG"))](c, d, draw(bodies)) for c, d in intervals
-        ]
-        a, b = draw(_intervals(max_bound))
-        outer_operator = operators[outer if outer is not None else draw(st.sampled_from("FG"))]
-        return outer_operator(a, b, draw(_and_or_tree(parts)))
+        choices = _HypothesisChoices(draw)
+        return draw_fragment_formula(
+            choices, lambda: state_formula(draw, choices), max_bound=max_bound,
+            max_subformulas=max_subformulas, outer=outer, aligned=aligned,
+        )
 
     return build()
 
@@ -636,12 +626,10 @@ def instances(
     models = mdps(n_states, n_actions, names, sparsity, tuple(numbers), denominator)
     if formulas is None:
         thresholds = [(low + high) / 2 for low, high in itertools.pairwise(numbers)]
-        leaves = st.builds(
-            lambda name, op, bound: Predicate.of({name: 1.0}, op, bound),
-            st.sampled_from(names), st.sampled_from((">", "<")), st.sampled_from(thresholds),
+        formulas = _fragment_over(
+            lambda _, choices: draw_state_formula(choices, names, thresholds, depth=1),
+            aligned, outer, max_subformulas, max_bound,
         )
-        bodies = _layers(leaves, 1, lambda sub: _connectives(sub, implies=False))
-        formulas = _fragment_over(bodies, aligned, outer, max_subformulas, max_bound)
     elif not isinstance(formulas, st.SearchStrategy):
         raise InvalidArgument(f"formulas: expected a SearchStrategy, got {formulas!r}")
     return st.tuples(models, formulas, st.sampled_from(tuple(float(b) for b in betas)))

@@ -28,6 +28,7 @@ from stlverify.stl.transform import (
 )
 from stlverify.theorem.check import TOLERANCE, BoundCheck, check_bound
 from stlverify.theorem.counterexample import Counterexample
+from stlverify.theorem.draw import NumpyChoices, draw_fragment_formula, draw_state_formula
 
 __all__ = ["search_counterexamples"]
 
@@ -155,69 +156,20 @@ def _make_space(
 # -- drawing ---------------------------------------------------------------------------------
 
 
-def _draw_state_formula(rng: np.random.Generator, space: _Space, depth: int) -> Formula:
-    if depth == 0 or rng.random() < 0.5:
-        name = space.variables[int(rng.integers(len(space.variables)))]
-        op = ">" if rng.random() < 0.5 else "<"
-        bound = space.thresholds[int(rng.integers(len(space.thresholds)))]
-        return Predicate.of({name: 1.0}, op, bound)
-    kind = int(rng.integers(3))
-    if kind == 0:
-        return Not(_draw_state_formula(rng, space, depth - 1))
-    left = _draw_state_formula(rng, space, depth - 1)
-    right = _draw_state_formula(rng, space, depth - 1)
-    return And(left, right) if kind == 1 else Or(left, right)
-
-
-def _draw_tree(rng: np.random.Generator, parts: list[Formula]) -> Formula:
-    if len(parts) == 1:
-        return parts[0]
-    split = int(rng.integers(1, len(parts)))
-    node = And if rng.random() < 0.5 else Or
-    return node(_draw_tree(rng, parts[:split]), _draw_tree(rng, parts[split:]))
-
-
 def _draw_formula(rng: np.random.Generator, space: _Space) -> Formula:
     if space.specs:
         return space.specs[int(rng.integers(len(space.specs)))]
-    outer = space.outer or ("F" if rng.random() < 0.5 else "G")
-    most = space.max_bound
-    if space.max_windows is not None and space.from_zero:
-        most = min(most, space.max_windows - 1)
-    b = int(rng.integers(0, most + 1))
-    if space.from_zero:
-        a = 0
-    else:
-        least = 0 if space.max_windows is None else max(0, b - space.max_windows + 1)
-        a = int(rng.integers(least, b + 1))
-    aligned = space.aligned if space.aligned is not None else bool(rng.random() < 0.5)
-    if space.max_bound == 0 or (space.from_zero and space.max_subformulas < 2):
-        aligned = True
-    H = int(rng.integers(0 if aligned else 1, space.max_bound + 1))
-    count = int(rng.integers(1 if aligned or not space.from_zero else 2, space.max_subformulas + 1))
-    if aligned:
-        intervals = [(0, H)] * count
-    else:
-        intervals = []
-        for _ in range(count):
-            d = int(rng.integers(0, H + 1))
-            intervals.append((0 if space.from_zero else int(rng.integers(0, d + 1)), d))
-        widest = int(rng.integers(count))
-        intervals[widest] = (intervals[widest][0], H)  # H really is the inner horizon
-        if all(interval == (0, H) for interval in intervals):  # drawn aligned by chance
-            if space.from_zero:
-                other = (widest + 1) % count
-                intervals[other] = (0, int(rng.integers(0, H)))
-            else:
-                intervals[widest] = (int(rng.integers(1, H + 1)), H)
-    operators = {"F": Eventually, "G": Always}
-    parts = [
-        operators["F" if rng.random() < 0.5 else "G"](c, d, _draw_state_formula(
-            rng, space, space.state_depth
-        ))
-        for c, d in intervals
-    ]
-    return operators[outer](a, b, _draw_tree(rng, parts))
+    choices = NumpyChoices(rng)
+    return draw_fragment_formula(
+        choices,
+        lambda: draw_state_formula(choices, space.variables, space.thresholds, space.state_depth),
+        max_bound=space.max_bound,
+        max_subformulas=space.max_subformulas,
+        outer=space.outer,
+        aligned=space.aligned,
+        from_zero=space.from_zero,
+        max_windows=space.max_windows,
+    )
 
 
 def _draw_instance(rng: np.random.Generator, space: _Space) -> _Instance:
