@@ -22,17 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stlverify.errors import SizeError, StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, JointMonitor
 from stlverify.policy import Policy
-from stlverify.product import FlagMDP, as_decomposition
-from stlverify.solve.backward import (
-    check_beta,
-    decide,
-    max_expected_reward,
-    max_satisfaction,
-    satisfaction_probability,
-)
+from stlverify.product import FlagMDP, Product, as_decomposition, exact_product
+from stlverify.solve.backward import check_beta, decide, satisfaction_probability
 from stlverify.solve.qualitative import reachable_undecided
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
@@ -112,8 +107,73 @@ class BoundCheck:
     learned_lower_holds: bool | None = None
 
 
+def _problem_1(exact: Product, start: int) -> float:
+    """``max_π Pr^π[Φ]`` from product state `start`, by backward induction on MDP × exact monitor.
+
+    The recursion of :func:`stlverify.solve.max_satisfaction` (docs/semantics.md, "Problems 1
+    and 3"), run on the given product so that it is not built again.
+    """
+    decomposition = exact.decomposition
+    values = decide(decomposition, decomposition.T, exact.sat, np.zeros(exact.shape))
+    for t in range(decomposition.T - 1, -1, -1):
+        best, _ = exact.backup(values, True)
+        values = decide(decomposition, t, exact.sat, best)
+    s0, m0 = exact.decode(start)
+    return float(np.clip(values[s0, m0], 0.0, 1.0))
+
+
+def _problem_3(flags: FlagMDP, start: int, tie_tolerance: float) -> tuple[float, np.ndarray]:
+    """Problem 3's optimal expected count of satisfied windows, and every optimal action.
+
+    The count form of :func:`stlverify.solve.max_expected_reward` with ``action_sets=True``
+    (docs/semantics.md, "Rewards and the count form"), on the given F-MDP. The optimal actions
+    are a ``(T, S, M, A)`` array of bool: those within ``tie_tolerance · max(1, |best|)``.
+    """
+    decomposition = flags.decomposition
+    T = decomposition.T
+    needed = T * flags.n_states * flags.n_actions
+    if needed > flags.memory_budget:
+        raise SizeError("the optimal action sets", needed, flags.memory_budget)
+    windows = decomposition.window_times
+    reward = flags.sat.astype(np.float64)
+    values = reward if T in windows else np.zeros(flags.shape)
+    optimal = np.zeros((T, *flags.shape, flags.n_actions), bool)
+    for t in range(T - 1, -1, -1):
+        q = flags.q_values(values)
+        best = q.max(axis=0)
+        slack = tie_tolerance * np.maximum(1.0, np.abs(best))
+        optimal[t] = np.moveaxis(q >= best - slack, 0, -1)
+        values = best + reward if t in windows else best
+    s0, m0 = flags.decode(start)
+    return float(values[s0, m0]), optimal
+
+
+def _reader(judged: Product) -> np.ndarray | None:
+    """The F-MDP state each state of the judged product's monitor reads, if it is a joint one."""
+    if not isinstance(judged.monitor, JointMonitor):
+        return None
+    return judged.monitor.reader_state(np.arange(judged.shape[1]))
+
+
+def _evaluate(product: Product, policy: Policy, start: int, reader: np.ndarray | None) -> float:
+    """Exact Pr[Φ] of a deterministic policy on `product` (:func:`satisfaction_probability`).
+
+    `reader` maps the product's monitor states to the states of the monitor the policy
+    reads (a flag policy on MDP × flags × exact monitor), or None if it reads them all.
+    """
+    decomposition = product.decomposition
+    values = decide(decomposition, decomposition.T, product.sat, np.zeros(product.shape))
+    for t in range(decomposition.T - 1, -1, -1):
+        table = policy.table(t)
+        if reader is not None:
+            table = table[:, reader]  # the flag component of each joint monitor state
+        values = decide(decomposition, t, product.sat, product.evaluate_step(values, table))
+    s0, m0 = product.decode(start)
+    return float(np.clip(values[s0, m0], 0.0, 1.0))
+
+
 def _range_over_optimal(
-    flags: FlagMDP, optimal: np.ndarray, initial: int
+    judged: Product, optimal: np.ndarray, initial: int
 ) -> tuple[float, float, float, float]:
     """min and max of Pr[Φ] over policies choosing, at every (t, s, k), an optimal action.
 
@@ -121,18 +181,15 @@ def _range_over_optimal(
     the bounds when the formula is aligned; for a misaligned one the bounds may need to read
     the exact monitor, and the extracted policies say what a flag policy attains).
     """
-    decomposition = flags.decomposition
-    judged = flags.judged()
-    joint = isinstance(judged.monitor, JointMonitor)
-    reader = (
-        judged.monitor.reader_state(np.arange(judged.shape[1])) if joint
-        else np.arange(judged.shape[1])
-    )
+    decomposition = judged.decomposition
+    reader = _reader(judged)
+    joint = reader is not None
+    if not joint:
+        reader = np.arange(judged.shape[1])
     T = decomposition.T
     start = judged.initial_state(initial)
     s0, m0 = judged.decode(start)
     layers = reachable_undecided(judged, start) if joint else None
-    S, M_flags = flags.shape
     bounds, attained = [], []
     for maximise in (False, True):
         values = decide(decomposition, T, judged.sat, np.zeros(judged.shape))
@@ -150,11 +207,22 @@ def _range_over_optimal(
             values = decide(decomposition, t, judged.sat, best)
         bounds.append(float(np.clip(values[s0, m0], 0.0, 1.0)))
         if joint:
-            policy = Policy("flags", table)
-            attained.append(satisfaction_probability(flags.mdp, decomposition, policy, int(s0)))
+            attained.append(_evaluate(judged, Policy("flags", table), start, reader))
         else:
             attained.append(bounds[-1])
     return bounds[0], bounds[1], attained[0], attained[1]
+
+
+def _given(product, built, name: str, mdp: MDP, decomposition: Decomposition):
+    """`product` if it was given and fits `mdp` and the formula, else the one `built` makes."""
+    if product is None:
+        return built()
+    if product.mdp is not mdp or product.decomposition != decomposition:
+        raise StlVerifyError(
+            f"{name}: expected a product of the given mdp and formula, got {product!r} "
+            f"for {product.decomposition.formula}"
+        )
+    return product
 
 
 def check_bound(
@@ -165,8 +233,17 @@ def check_bound(
     learned: Policy | None = None,
     tie_tolerance: float = 1e-12,
     memory_budget: int = DEFAULT_MEMORY_BUDGET,
+    *,
+    flags: FlagMDP | None = None,
+    exact: Product | None = None,
+    judged: Product | None = None,
 ) -> BoundCheck:
     """Check Theorem 1 on one instance: both sides, over every Problem-3-optimal policy.
+
+    Three products are built, once each: the F-MDP (Problem 3), MDP × exact monitor
+    (Problem 1) and MDP × flags × exact monitor, where flag policies are judged (the F-MDP
+    itself when the formula is aligned). Products already built for `mdp` and `formula` can be
+    passed in instead, and are then not built again.
 
     Parameters
     ----------
@@ -182,10 +259,25 @@ def check_bound(
     tie_tolerance : float
         Problem 3's actions within this relative tolerance of the best count as optimal.
     memory_budget : int, optional
+        Bytes each product and table may take (default 4 GiB); ignored for products passed in,
+        which keep their own.
+    flags : FlagMDP, optional
+        ``FlagMDP(mdp, formula)``.
+    exact : Product, optional
+        ``exact_product(mdp, formula)``.
+    judged : Product, optional
+        ``flags.judged()``.
 
     Returns
     -------
     BoundCheck
+
+    Raises
+    ------
+    StlVerifyError
+        For a bad β, or a product passed in that was built for another model or formula.
+    SizeError
+        If a product or table would exceed the memory budget.
 
     Examples
     --------
@@ -206,36 +298,44 @@ def check_bound(
     (0.4, 0.0, 0.0)
     >>> round(check.gap, 4), check.holds                 # log(T - tau + 2)/beta = log(3)/10
     (0.1099, False)
+
+    The products, built once, serve several checks:
+
+    >>> from stlverify.product import FlagMDP, exact_product
+    >>> flags = FlagMDP(mdp, "G[1,2] G[0,0] x > 0")
+    >>> products = dict(flags=flags, exact=exact_product(mdp, flags.decomposition),
+    ...                 judged=flags.judged())
+    >>> [check_bound(mdp, flags.decomposition, beta, **products).holds for beta in (1, 10)]
+    [True, False]
     """
     beta = check_beta(beta)
     decomposition = as_decomposition(formula)
-    flags = FlagMDP(mdp, decomposition, memory_budget)
+    flags = _given(flags, lambda: FlagMDP(mdp, decomposition, memory_budget), "flags", mdp,
+                   decomposition)
+    exact = _given(exact, lambda: exact_product(mdp, decomposition, memory_budget), "exact",
+                   mdp, decomposition)
+    judged = _given(judged, flags.judged, "judged", mdp, decomposition)
     start = flags.initial_state(initial)
     s0 = int(flags.decode(start)[0])
-    optimum = max_satisfaction(mdp, decomposition, s0, memory_budget=memory_budget)
-    surrogate = max_expected_reward(
-        mdp, decomposition, beta, s0, action_sets=True, tie_tolerance=tie_tolerance,
-        memory_budget=memory_budget,
-    )
-    low, high, low_attained, high_attained = _range_over_optimal(
-        flags, surrogate.optimal_actions, s0
-    )
+    pr_optimal = _problem_1(exact, exact.initial_state(s0))
+    expected_count, optimal_actions = _problem_3(flags, start, tie_tolerance)
+    low, high, low_attained, high_attained = _range_over_optimal(judged, optimal_actions, s0)
     T, tau = decomposition.T, decomposition.H + 1
     gap = math.log(T - tau + 2) / beta
-    lower_bound = optimum.probability - gap
+    lower_bound = pr_optimal - gap
     pr_learned = learned_holds = None
     if learned is not None:
-        pr_learned = satisfaction_probability(mdp, decomposition, learned, s0, memory_budget)
+        pr_learned = _learned_probability(learned, flags, exact, judged, s0, memory_budget)
         learned_holds = lower_bound <= pr_learned + TOLERANCE
     lower_holds = lower_bound <= low + TOLERANCE
-    upper_holds = high <= optimum.probability + TOLERANCE
+    upper_holds = high <= pr_optimal + TOLERANCE
     exact = decomposition.is_aligned or (
         abs(low - low_attained) <= TOLERANCE and abs(high - high_attained) <= TOLERANCE
     )
     # holds on the outer range is certain; a failure is certain if a flag policy shows it
     certain = exact or lower_holds or lower_bound > low_attained + TOLERANCE
     return BoundCheck(
-        pr_optimal=optimum.probability,
+        pr_optimal=pr_optimal,
         pr_lse_min=low,
         pr_lse_max=high,
         gap=gap,
@@ -253,8 +353,26 @@ def check_bound(
         T=T,
         tau=tau,
         n_windows=len(decomposition.window_times),
-        expected_count=surrogate.expected_count,
+        expected_count=expected_count,
         initial=s0,
         pr_learned=pr_learned,
         learned_lower_holds=learned_holds,
     )
+
+
+def _learned_probability(
+    learned: Policy, flags: FlagMDP, exact: Product, judged: Product, initial: int,
+    memory_budget: int,
+) -> float:
+    """The exact Pr[Φ] of `learned`, on the products at hand where it reads one of them."""
+    if not isinstance(learned, Policy) or learned.memory == "tau":
+        # the τ-MDP is built for this one evaluation (and a non-policy refused there)
+        return satisfaction_probability(
+            flags.mdp, flags.decomposition, learned, initial, memory_budget
+        )
+    T = flags.decomposition.T
+    if learned.memory == "exact":
+        learned.check(exact.n_actions, exact.shape, T)
+        return _evaluate(exact, learned, exact.initial_state(initial), None)
+    learned.check(flags.n_actions, flags.shape, T)
+    return _evaluate(judged, learned, judged.initial_state(initial), _reader(judged))
