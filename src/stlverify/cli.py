@@ -470,6 +470,7 @@ def _add_bound(commands: argparse._SubParsersAction) -> None:
     )
     _add_model_arguments(command)
     command.add_argument("--beta", type=float, required=True, help="log-sum-exp constant")
+    _add_counterexample_replay(command)
     command.set_defaults(run=_bound, render=_render_bound)
 
 
@@ -478,10 +479,49 @@ def _bound(args: argparse.Namespace) -> dict[str, Any]:
 
     from stlverify.theorem import check_bound
 
+    if args.counterexample is not None:
+        return _replay_counterexample(args)
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)
     check = check_bound(mdp, formula, args.beta, initial)
     return {"spec": str(formula), **asdict(check)}
+
+
+class _CounterexampleFile(argparse.Action):
+    """``--counterexample FILE``: the file names the model, Φ, β and the initial state."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        setattr(namespace, self.dest, values)
+        # what the file gives is no longer required on the command line (_bound refuses it)
+        for action in parser._actions:
+            action.required = False
+        for group in parser._mutually_exclusive_groups:
+            group.required = False
+
+
+def _add_counterexample_replay(command: argparse.ArgumentParser) -> None:
+    command.add_argument(
+        "--counterexample", metavar="FILE", action=_CounterexampleFile,
+        help="re-check a counterexample written by the search (its folder, or its case.json) "
+        "instead of --model/--grid, --spec, --beta and --init",
+    )
+
+
+def _replay_counterexample(args: argparse.Namespace) -> dict[str, Any]:
+    from dataclasses import asdict
+
+    from stlverify.theorem.counterexample import load_counterexample
+
+    given = [option for option, value in (("--spec", args.spec), ("--grid", args.grid),
+                                          ("--model", args.model), ("--beta", args.beta),
+                                          ("--init", args.init)) if value is not None]
+    if given:
+        raise UsageError(
+            f"--counterexample: the file gives the model, spec, beta and initial state; "
+            f"expected none of them on the command line, got {given[0]}"
+        )
+    case = load_counterexample(args.counterexample)
+    return {"spec": str(case.formula), **asdict(case.recheck())}
 
 
 def _render_bound(result: dict[str, Any]) -> str:

@@ -1,8 +1,30 @@
 """Counterexamples to Theorem 1: the shrunk instance, its numbers, its files and their replay.
 
-A :class:`Counterexample` is written as two files in a folder, ``model.json`` (the model) and
-``case.json`` (the formula, β, the initial state, the ``stlverify bound`` command that replays
-the check and the numbers it must print).
+A :class:`Counterexample` is written as two files in a folder, each atomically: ``model.json``
+(the model) and ``case.json`` (the formula, β, the initial state, the ``stlverify bound``
+command that replays the check and the numbers it must print). :func:`load_counterexample`
+reads them back; ``stlverify bound --counterexample FOLDER`` re-checks them and prints the
+report the stored command prints.
+
+Examples
+--------
+>>> import tempfile
+>>> import numpy as np
+>>> from stlverify.mdp.model import MDP
+>>> from stlverify.theorem import check_bound
+>>> P = np.zeros((2, 3, 3))
+>>> P[0, 0, 0] = P[0, 0, 1] = 0.5        # risky: stay in the good state 0, or fall into the trap 1
+>>> P[1, 0, 2] = 1.0                     # a detour through the bad state 2 ...
+>>> P[0, 2, 0] = P[:, 1, 1] = P[1, 2, 2] = 1.0          # ... and back
+>>> mdp = MDP.from_dense(P, {"x": [1, 0, 0]}, initial=0)
+>>> spec = "G[0,2] G[0,0] (x > 0.5)"
+>>> case = Counterexample(mdp, spec, 10.0, 0, check_bound(mdp, spec, 10.0))
+>>> case.check.holds, case.loss                  # Pr1 = 1/4 (risky twice), Problem 3 detours
+(False, 0.25)
+>>> folder = case.write(tempfile.mkdtemp())
+>>> again = load_counterexample(folder)
+>>> again.spec == case.spec and again.check == case.check == again.recheck()
+True
 """
 
 from __future__ import annotations
@@ -11,14 +33,20 @@ import json
 import math
 import os
 import shlex
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
+from stlverify.errors import ModelError
+from stlverify.files import write_atomically
+from stlverify.mdp.io import load_model, save_model
 from stlverify.mdp.model import MDP
+from stlverify.product import as_decomposition
+from stlverify.solve.backward import check_beta
 from stlverify.stl.ast import Formula
-from stlverify.theorem.check import BoundCheck
+from stlverify.stl.parse import parse
+from stlverify.theorem.check import BoundCheck, check_bound
 
-__all__ = ["Counterexample"]
+__all__ = ["Counterexample", "load_counterexample"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,9 +80,11 @@ class Counterexample:
     @property
     def formula(self) -> Formula:
         """Φ, parsed from :attr:`spec`."""
-        from stlverify.stl.parse import parse
-
         return parse(self.spec)
+
+    def recheck(self) -> BoundCheck:
+        """Check the instance again: ``check_bound(mdp, spec, beta, initial)``, computed now."""
+        return check_bound(self.mdp, self.spec, self.beta, self.initial)
 
     @property
     def loss(self) -> float:
@@ -113,15 +143,20 @@ class Counterexample:
 
         ``model.json`` is the model (:func:`~stlverify.mdp.io.save_model`); ``case.json`` has
         the spec, β, the initial state, the command line that replays the check and the numbers
-        it must print (``expected``, the fields of :class:`BoundCheck`).
+        it must print (``expected``, the fields of :class:`BoundCheck`). Each file is written
+        atomically (:func:`~stlverify.files.write_atomically`): a reader sees the old file or
+        the new one, never half of one.
 
         Returns
         -------
         pathlib.Path
             `folder`.
-        """
-        from stlverify.mdp.io import save_model
 
+        Raises
+        ------
+        OutputError
+            If a file cannot be written there (a device, a folder in its place, …).
+        """
         path = Path(folder)
         path.mkdir(parents=True, exist_ok=True)
         save_model(self.mdp.with_initial(self.initial), path / "model.json")
@@ -135,8 +170,87 @@ class Counterexample:
             "draws": list(self.draws),
             "expected": asdict(self.check),
         }
-        (path / "case.json").write_text(
-            json.dumps(case, indent=2, allow_nan=True) + "\n", encoding="utf-8"
-        )
+        write_atomically(path / "case.json", json.dumps(case, indent=2, allow_nan=True) + "\n")
         return path
+
+
+def load_counterexample(path: str | os.PathLike[str]) -> Counterexample:
+    """Read a counterexample written by :meth:`Counterexample.write`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The folder, or its ``case.json``; the model is the ``model.json`` beside it.
+
+    Returns
+    -------
+    Counterexample
+        As written: ``check`` holds the numbers stored in ``case.json`` (``expected``);
+        :meth:`Counterexample.recheck` computes them again.
+
+    Raises
+    ------
+    ModelError
+        If a file cannot be read, is not JSON, or lacks an entry (the message names it).
+    ParseError, FragmentError
+        If the stored formula is not one of the fragment.
+    StlVerifyError
+        If the stored β is not a positive finite number.
+
+    Examples
+    --------
+    See the module's example.
+    """
+    case_file = Path(path)
+    if case_file.is_dir():
+        case_file = case_file / "case.json"
+    name = os.fspath(case_file)
+    try:
+        text = case_file.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise ModelError(f"{name}: not UTF-8 text (byte {error.start})") from None
+    except OSError as error:
+        raise ModelError(
+            f"cannot read counterexample file {name}: {error.strerror or error}"
+        ) from None
+    try:
+        case = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ModelError(
+            f"{name}:{error.lineno}:{error.colno}: not JSON: {error.msg}"
+        ) from None
+    if not isinstance(case, dict):
+        raise ModelError(f"{name}: expected a JSON object, got {type(case).__name__}")
+    entries = {"spec": str, "beta": (int, float), "initial": int, "expected": dict}
+    for key, kind in entries.items():
+        if key not in case:
+            raise ModelError(f"{name}: expected an entry {key!r}")
+        if isinstance(case[key], bool) or not isinstance(case[key], kind):
+            raise ModelError(f"{name}: {key}: expected {_kind_name(kind)}, got {case[key]!r}")
+    draws = case.get("draws", [])
+    if not isinstance(draws, list) or not all(
+        isinstance(draw, int) and not isinstance(draw, bool) for draw in draws
+    ):
+        raise ModelError(f"{name}: draws: expected a list of integers, got {draws!r}")
+    stored, names = case["expected"], [field.name for field in fields(BoundCheck)]
+    missing = [field for field in names if field not in stored]
+    unknown = sorted(set(stored) - set(names))
+    if missing or unknown:
+        what = f"missing {missing[0]!r}" if missing else f"unknown {unknown[0]!r}"
+        raise ModelError(f"{name}: expected: expected the fields of a BoundCheck, {what}")
+    as_decomposition(case["spec"])  # ParseError, FragmentError: the file's formula is bad
+    beta = check_beta(case["beta"])
+    mdp = load_model(case_file.parent / "model.json")
+    if not 0 <= case["initial"] < mdp.n_states:
+        raise ModelError(
+            f"{name}: initial: state {case['initial']} out of range 0..{mdp.n_states - 1}"
+        )
+    return Counterexample(
+        mdp=mdp, spec=case["spec"], beta=beta, initial=case["initial"],
+        check=BoundCheck(**stored), draws=tuple(draws),
+    )
+
+
+def _kind_name(kind: type | tuple[type, ...]) -> str:
+    return {str: "a string", int: "an integer", dict: "an object"}.get(kind, "a number")
 
