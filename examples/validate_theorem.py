@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shlex
 import sys
 import time
 from dataclasses import asdict
@@ -163,8 +164,9 @@ def counterexample_table(cases) -> str:
     ]
     for number, case in enumerate(cases, start=1):
         check = case.check
+        spec = case.spec.replace("|", r"\|")  # a | in a table cell, even in code, splits it
         lines.append(
-            f"| {number} | {case.mdp.n_states} | {case.mdp.n_actions} | `{case.spec}` | "
+            f"| {number} | {case.mdp.n_states} | {case.mdp.n_actions} | `{spec}` | "
             f"{'yes' if check.aligned else 'no'} | {case.beta:g} | {check.pr_optimal:.6g} | "
             f"[{check.pr_lse_min:.6g}, {check.pr_lse_max:.6g}] | {check.gap:.3g} | "
             f"{case.beta_threshold:.4g} | {'yes' if case.fails_for_all else 'no'} | "
@@ -229,8 +231,10 @@ def main(argv: list[str] | None = None) -> int:
               f"log({check.T - check.tau + 2})/β = {check.gap:.4g}; fails for every "
               f"β > {case.beta_threshold:.4g}")
         print(f"    {case.command(folders[number] / 'model.json')}")
+        replay = shlex.join(["stlverify", "bound", "--counterexample", str(folders[number])])
+        print(f"    {replay}   (the same check)")
     if not out:
-        print("\n(the commands read model files that --out DIR writes)")
+        print("\n(the commands read the folders that --out DIR writes)")
 
     seconds = time.perf_counter() - start
     if out:

@@ -27,7 +27,8 @@ from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, JointMonitor
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, Product, as_decomposition, exact_product
-from stlverify.solve.backward import check_beta, decide, satisfaction_probability
+from stlverify.solve import satisfaction_probability
+from stlverify.solve.backward import check_beta, decide
 from stlverify.solve.qualitative import reachable_undecided
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition

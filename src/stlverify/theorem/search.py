@@ -18,7 +18,7 @@ import numpy as np
 from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.product import as_decomposition
-from stlverify.stl.ast import Always, And, Eventually, Formula, Not, Or, Predicate
+from stlverify.stl.ast import Always, Eventually, Formula, Not, Predicate
 from stlverify.stl.transform import (
     and_or_prunings,
     negate_predicate,
