@@ -330,11 +330,11 @@ def check_bound(
         learned_holds = lower_bound <= pr_learned + TOLERANCE
     lower_holds = lower_bound <= low + TOLERANCE
     upper_holds = high <= pr_optimal + TOLERANCE
-    exact = decomposition.is_aligned or (
+    range_exact = decomposition.is_aligned or (
         abs(low - low_attained) <= TOLERANCE and abs(high - high_attained) <= TOLERANCE
     )
     # holds on the outer range is certain; a failure is certain if a flag policy shows it
-    certain = exact or lower_holds or lower_bound > low_attained + TOLERANCE
+    certain = range_exact or lower_holds or lower_bound > low_attained + TOLERANCE
     return BoundCheck(
         pr_optimal=pr_optimal,
         pr_lse_min=low,
@@ -345,7 +345,7 @@ def check_bound(
         lower_holds_for_some=lower_bound <= high + TOLERANCE,
         upper_holds=upper_holds,
         holds=lower_holds and upper_holds,
-        range_exact=exact,
+        range_exact=range_exact,
         aligned=decomposition.is_aligned,
         certain=certain,
         pr_lse_min_attained=low_attained,
