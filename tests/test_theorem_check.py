@@ -84,23 +84,32 @@ def test_products_of_another_model_or_formula_are_refused():
         check_bound(world, ALIGNED, 10.0, 0, judged=flags.judged())
 
 
-@FAST
-@given(instances(n_states=(2, 4), n_actions=(1, 3), max_bound=2, variables=("x", "y")))
-def test_both_sides_agree_with_the_solvers(instance):
-    mdp, formula, beta = instance
-    check = check_bound(mdp, formula, beta)
-    # Problem 1: the solver's reachable backward induction, and its linear program
-    assert check.pr_optimal == max_satisfaction(mdp, formula).probability
-    assert check.pr_optimal == pytest.approx(
-        max_satisfaction(mdp, formula, method="lp").probability, abs=1e-7
-    )
-    surrogate = max_expected_reward(mdp, formula, beta, action_sets=True)
-    assert check.expected_count == surrogate.expected_count
-    # a policy taking Problem 3's first optimal action: its Pr is inside the range
-    policy = Policy("flags", np.argmax(surrogate.optimal_actions, axis=-1).astype(np.int16))
-    pr = satisfaction_probability(mdp, formula, policy)
-    if check.range_exact:
-        assert check.pr_lse_min - 1e-12 <= pr <= check.pr_lse_max + 1e-12
+def test_both_sides_agree_with_the_solvers():
+    uncertain = []
+
+    @settings(FAST, max_examples=60, derandomize=True)  # the same draws: a stable share
+    @given(instances(n_states=(2, 4), n_actions=(2, 3), max_bound=2, variables=("x", "y"),
+                     sparsity=0.25))  # denser rows than the default: more gambles
+    def check_instance(instance):
+        mdp, formula, beta = instance
+        check = check_bound(mdp, formula, beta)
+        # Problem 1: the solver's reachable backward induction, and its linear program
+        assert check.pr_optimal == max_satisfaction(mdp, formula).probability
+        assert check.pr_optimal == pytest.approx(
+            max_satisfaction(mdp, formula, method="lp").probability, abs=1e-7
+        )
+        surrogate = max_expected_reward(mdp, formula, beta, action_sets=True)
+        assert check.expected_count == surrogate.expected_count
+        # a policy taking Problem 3's first optimal action: its Pr is inside the range
+        policy = Policy("flags", np.argmax(surrogate.optimal_actions, axis=-1).astype(np.int16))
+        pr = satisfaction_probability(mdp, formula, policy)
+        if check.range_exact:
+            assert check.pr_lse_min - 1e-12 <= pr <= check.pr_lse_max + 1e-12
+        uncertain.append(0.0 < check.pr_optimal < 1.0)
+
+    check_instance()
+    # Pr1 strictly between 0 and 1 in a good share of the draws: the numbers are not all 0 or 1
+    assert sum(uncertain) >= 0.15 * len(uncertain), f"{sum(uncertain)} of {len(uncertain)}"
 
 
 def test_bound_check_fields_are_unchanged_by_reuse_on_the_grid():

@@ -33,7 +33,13 @@ from stlverify.stl.transform import (
 )
 from stlverify.strategies import formulas, predicates, signals, signals_for
 
-SETTINGS = settings(deadline=None, max_examples=60)
+# derandomized: the same draws every run, so that the non-trivial shares asserted are stable
+SETTINGS = settings(deadline=None, max_examples=60, derandomize=True)
+
+
+def assert_share(cases, least):
+    """At least a share `least` of the drawn cases were the non-trivial kind."""
+    assert cases and sum(cases) >= least * len(cases), f"{sum(cases)} of {len(cases)}"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -122,18 +128,25 @@ def test_rebuild_wrong_number_of_children(text, count):
 # rename_variable: the renamed formula on a signal equals the original with the column moved
 
 
-@SETTINGS
-@given(st.data())
-def test_rename_to_a_fresh_variable_is_evaluating_the_moved_column(data):
-    formula = data.draw(formulas(("x", "y"), max_depth=3, max_bound=2))
-    signal = data.draw(signals_for(formula, extra=2))
-    signal.setdefault("x", np.zeros(len(next(iter(signal.values())))))
-    renamed = rename_variable(formula, "x", "fresh")
-    assert "x" not in renamed.variables()
-    moved = {("fresh" if name == "x" else name): values for name, values in signal.items()}
-    expected = satisfaction_trace(formula, signal)
-    assert (satisfaction_trace(renamed, moved) == expected).all()
-    assert np.array_equal(robustness_trace(renamed, moved), robustness_trace(formula, signal))
+def test_rename_to_a_fresh_variable_is_evaluating_the_moved_column():
+    mixed = []
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        formula = data.draw(formulas(("x", "y"), max_depth=3, max_bound=2))
+        signal = data.draw(signals_for(formula, extra=2))
+        signal.setdefault("x", np.zeros(len(next(iter(signal.values())))))
+        renamed = rename_variable(formula, "x", "fresh")
+        assert "x" not in renamed.variables()
+        moved = {("fresh" if name == "x" else name): values for name, values in signal.items()}
+        expected = satisfaction_trace(formula, signal)
+        assert (satisfaction_trace(renamed, moved) == expected).all()
+        assert np.array_equal(robustness_trace(renamed, moved), robustness_trace(formula, signal))
+        mixed.append("x" in formula.variables() and 0 < expected.sum() < len(expected))
+
+    check()
+    assert_share(mixed, 0.15)  # x read, and the verdict changes over time
 
 
 @SETTINGS
@@ -161,22 +174,30 @@ def test_rename_merges_like_terms_and_leaves_others():
 # substitute: a sub-formula replaced by one with the same truth on the signal changes nothing
 
 
-@SETTINGS
-@given(st.data())
-def test_substituting_an_equivalent_predicate_keeps_the_verdicts(data):
-    formula = data.draw(formulas(("x", "y"), max_depth=3, max_bound=2))
-    signal = data.draw(signals_for(formula, extra=2))
-    leaves = [node for node in formula.walk() if isinstance(node, Predicate)]
-    old = leaves[data.draw(st.integers(0, len(leaves) - 1))]
-    for name in old.variables() - set(signal):
-        signal[name] = np.zeros(len(next(iter(signal.values()))))
-    # z is 1 exactly where `old` holds: the predicate z > 0.5 has the same truth at every time
-    signal["z"] = evaluate_state_formula(old, signal).astype(np.float64)
-    replaced = substitute(formula, old, Predicate.of({"z": 1.0}, ">", 0.5))
-    assert (satisfaction_trace(replaced, signal) == satisfaction_trace(formula, signal)).all()
-    # the substitution happens where `old` sits, and only there
-    where = [path for path, node in positions(formula) if node is old]
-    assert replaced == replace_at(formula, where[0], Predicate.of({"z": 1.0}, ">", 0.5))
+def test_substituting_an_equivalent_predicate_keeps_the_verdicts():
+    deep = []
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        formula = data.draw(formulas(("x", "y"), max_depth=3, max_bound=2))
+        signal = data.draw(signals_for(formula, extra=2))
+        leaves = [node for node in formula.walk() if isinstance(node, Predicate)]
+        old = leaves[data.draw(st.integers(0, len(leaves) - 1))]
+        for name in old.variables() - set(signal):
+            signal[name] = np.zeros(len(next(iter(signal.values()))))
+        # z is 1 exactly where `old` holds: z > 0.5 has the same truth at every time
+        signal["z"] = evaluate_state_formula(old, signal).astype(np.float64)
+        replaced = substitute(formula, old, Predicate.of({"z": 1.0}, ">", 0.5))
+        expected = satisfaction_trace(formula, signal)
+        assert (satisfaction_trace(replaced, signal) == expected).all()
+        # the substitution happens where `old` sits, and only there
+        where = [path for path, node in positions(formula) if node is old]
+        assert replaced == replace_at(formula, where[0], Predicate.of({"z": 1.0}, ">", 0.5))
+        deep.append(len(where[0]) >= 2 and 0 < expected.sum() < len(expected))
+
+    check()
+    assert_share(deep, 0.15)  # the predicate two or more levels down, the verdict mixed
 
 
 def test_substitute_finds_the_node_by_identity():
@@ -192,6 +213,15 @@ def test_substitute_finds_the_node_by_identity():
 # negate_predicate, against the affine expression summed here
 
 
+def on_the_bound(data, predicate, signal):
+    """The signal, with its first sample moved onto the bound of a one-term predicate."""
+    if len(predicate.terms) == 1:
+        (name, coefficient), = predicate.terms
+        signal = {key: values.copy() for key, values in signal.items()}
+        signal[name][0] = predicate.bound / coefficient
+    return signal
+
+
 def expression(predicate, signal):
     total = np.zeros(len(next(iter(signal.values()))))
     for name, coefficient in predicate.terms:
@@ -199,28 +229,44 @@ def expression(predicate, signal):
     return total - predicate.bound
 
 
-@SETTINGS
-@given(st.data())
-def test_negation_holds_exactly_where_the_predicate_fails(data):
-    predicate = data.draw(predicates(("x", "y")))
-    signal = data.draw(signals(("x", "y"), max_length=8))
-    holds = evaluate_state_formula(predicate, signal)
-    assert (evaluate_state_formula(negate_predicate(predicate), signal) == ~holds).all()
-    # a second way: the sign of the expression, computed here
-    value = expression(predicate, signal)
-    expected = {"<": value < 0, "<=": value <= 0, ">": value > 0, ">=": value >= 0}
-    assert (holds == expected[predicate.op]).all()
+def test_negation_holds_exactly_where_the_predicate_fails():
+    ties = []
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        terms = data.draw(st.sampled_from((1, 2)))
+        predicate = data.draw(predicates(("x", "y"), terms))
+        signal = on_the_bound(data, predicate, data.draw(signals(("x", "y"), max_length=8)))
+        holds = evaluate_state_formula(predicate, signal)
+        assert (evaluate_state_formula(negate_predicate(predicate), signal) == ~holds).all()
+        # a second way: the sign of the expression, computed here
+        value = expression(predicate, signal)
+        expected = {"<": value < 0, "<=": value <= 0, ">": value > 0, ">=": value >= 0}
+        assert (holds == expected[predicate.op]).all()
+        ties.append(bool((value == 0).any()))
+
+    check()
+    assert_share(ties, 0.3)  # the expression on the bound, where < and <= differ
 
 
-@SETTINGS
-@given(st.data())
-def test_strict_negation_away_from_the_bound(data):
-    predicate = data.draw(predicates(("x", "y")).filter(lambda p: p.op in ("<", ">")))
-    signal = data.draw(signals(("x", "y"), max_length=8))
-    off = expression(predicate, signal) != 0
-    strict = evaluate_state_formula(negate_predicate(predicate, strict=True), signal)
-    assert (strict[off] == ~evaluate_state_formula(predicate, signal)[off]).all()
-    assert not strict[~off].any()  # on the bound both strict comparisons fail
+def test_strict_negation_away_from_the_bound():
+    ties = []
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        terms = data.draw(st.sampled_from((1, 2)))
+        predicate = data.draw(predicates(("x", "y"), terms).filter(lambda p: p.op in "<>"))
+        signal = on_the_bound(data, predicate, data.draw(signals(("x", "y"), max_length=8)))
+        off = expression(predicate, signal) != 0
+        strict = evaluate_state_formula(negate_predicate(predicate, strict=True), signal)
+        assert (strict[off] == ~evaluate_state_formula(predicate, signal)[off]).all()
+        assert not strict[~off].any()  # on the bound both strict comparisons fail
+        ties.append(bool(off.any() and not off.all()))
+
+    check()
+    assert_share(ties, 0.15)  # samples on the bound and off it
 
 
 def test_negate_predicate_bad_arguments():
@@ -277,25 +323,34 @@ def test_and_or_prunings_are_the_tree_nodes_replaced_by_an_operand(formula):
     assert len(got) == 2 * sum(1 for _ in tree_positions(formula))
 
 
-@SETTINGS
-@given(st.data())
-def test_pruning_weakens_a_conjunction_and_strengthens_a_disjunction(data):
-    node = data.draw(st.sampled_from((And, Or)))
-    leaves = formulas(("x", "y"), max_depth=2, max_bound=2).filter(
-        lambda f: not isinstance(f, And | Or)  # a tree of `node` alone, down to its leaves
-    )
-    formula = data.draw(st.recursive(leaves, lambda sub: st.builds(node, sub, sub),
-                                     max_leaves=4).filter(lambda f: isinstance(f, node)))
-    signal = data.draw(signals_for(formula, extra=3))
-    for name in formula.variables() - set(signal):
-        signal[name] = np.zeros(len(next(iter(signal.values()))))
-    original = satisfaction_trace(formula, signal)
-    for pruned in and_or_prunings(formula):
-        trace = satisfaction_trace(pruned, signal)[: len(original)]
-        if node is And:  # Φ ⇒ pruned Φ at every time
-            assert not (original & ~trace).any()
-        else:  # pruned Φ ⇒ Φ
-            assert not (trace & ~original).any()
+def test_pruning_weakens_a_conjunction_and_strengthens_a_disjunction():
+    strict = []
+
+    @SETTINGS
+    @given(st.data())
+    def check(data):
+        node = data.draw(st.sampled_from((And, Or)))
+        leaves = formulas(("x", "y"), max_depth=2, max_bound=2).filter(
+            lambda f: not isinstance(f, And | Or)  # a tree of `node` alone, down to its leaves
+        )
+        formula = data.draw(st.recursive(leaves, lambda sub: st.builds(node, sub, sub),
+                                         max_leaves=4).filter(lambda f: isinstance(f, node)))
+        signal = data.draw(signals_for(formula, extra=3))
+        for name in formula.variables() - set(signal):
+            signal[name] = np.zeros(len(next(iter(signal.values()))))
+        original = satisfaction_trace(formula, signal)
+        changed = False
+        for pruned in and_or_prunings(formula):
+            trace = satisfaction_trace(pruned, signal)[: len(original)]
+            if node is And:  # Φ ⇒ pruned Φ at every time
+                assert not (original & ~trace).any()
+            else:  # pruned Φ ⇒ Φ
+                assert not (trace & ~original).any()
+            changed = changed or bool((trace != original).any())
+        strict.append(changed)
+
+    check()
+    assert_share(strict, 0.2)  # a pruning that really weakens (or strengthens) somewhere
 
 
 def test_and_or_prunings_leave_other_roots_alone():
