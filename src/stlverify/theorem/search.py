@@ -1,403 +1,36 @@
-"""The paper's Theorem 1, checked against exact numbers.
+"""A search for counterexamples to Theorem 1 among small random MDPs and formulas.
 
-Theorem 1 claims that a policy π3* optimal for Problem 3 (the log-sum-exp surrogate on the
-F-MDP) loses at most ``log(T − τ + 2)/β`` of satisfaction probability against the true optimum
-π1* of Problem 1 (τ = H + 1)::
-
-    Pr^{π1*}[Φ] − log(T − τ + 2)/β  ≤  Pr^{π3*}[Φ]  ≤  Pr^{π1*}[Φ]
-
-Its proof swaps an expectation and a logarithm, so the statement is treated as a claim to test.
-Problem 3 usually has many optimal policies (ties), and they can differ in Pr[Φ], so the
-check reports the whole range: the minimum and maximum of Pr[Φ] over every time-indexed
-policy on the F-MDP that is optimal for Problem 3, each found by backward induction with the
-actions restricted, at every state and time, to Problem 3's optimal ones. Problem 3's optimal
-policies do not depend on β (DESIGN §1, count form); only the claimed gap does.
-
-:func:`search_counterexamples` draws small random MDPs and fragment formulas, checks each,
-and shrinks every violation to a small instance (:class:`Counterexample`), which can be
-written out and replayed with ``stlverify bound``.
+:func:`search_counterexamples` draws small random MDPs and fragment formulas, checks each with
+:func:`~stlverify.theorem.check.check_bound`, and shrinks every violation to a small instance
+(:class:`~stlverify.theorem.counterexample.Counterexample`), which can be written out and
+replayed with ``stlverify bound``.
 """
 
 from __future__ import annotations
 
 import itertools
-import json
 import math
-import os
-import shlex
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
 from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
-from stlverify.monitors import DEFAULT_MEMORY_BUDGET, JointMonitor
-from stlverify.policy import Policy
-from stlverify.product import FlagMDP, as_decomposition
-from stlverify.solve.qualitative import reachable_undecided
-from stlverify.solve.backward import (
-    check_beta,
-    decide,
-    max_expected_reward,
-    max_satisfaction,
-    satisfaction_probability,
+from stlverify.product import as_decomposition
+from stlverify.stl.ast import Always, Eventually, Formula, Not, Predicate
+from stlverify.stl.transform import (
+    and_or_prunings,
+    negate_predicate,
+    rename_variable,
+    replacements_by_child,
+    substitute,
 )
-from stlverify.stl.ast import Always, And, Eventually, Formula, Not, Or, Predicate
-from stlverify.stl.fragment import Decomposition
+from stlverify.theorem.check import TOLERANCE, BoundCheck, check_bound
+from stlverify.theorem.counterexample import Counterexample
+from stlverify.theorem.draw import NumpyChoices, draw_fragment_formula, draw_state_formula
 
-__all__ = [
-    "BoundCheck",
-    "check_bound",
-    "TOLERANCE",
-    "Counterexample",
-    "search_counterexamples",
-]
-
-#: Slack allowed in each inequality, for rounding in the exact numbers.
-TOLERANCE = 1e-9
-
-
-@dataclass(frozen=True)
-class BoundCheck:
-    """Both sides of Theorem 1 on one instance, and whether each inequality holds.
-
-    Attributes
-    ----------
-    pr_optimal : float
-        ``Pr^{π1*}[Φ]``, the exact maximum over all policies (Problem 1).
-    pr_lse_min, pr_lse_max : float
-        The least and greatest ``Pr[Φ]`` over the policies optimal for Problem 3.
-    gap : float
-        The claimed loss ``log(T − τ + 2)/β``.
-    lower_bound : float
-        ``pr_optimal − gap``.
-    lower_holds : bool
-        ``lower_bound ≤ pr_lse_min``: the claim holds for every Problem-3-optimal policy.
-    lower_holds_for_some : bool
-        ``lower_bound ≤ pr_lse_max``: it holds for at least one of them.
-    upper_holds : bool
-        ``pr_lse_max ≤ pr_optimal`` (true for any policy; a check of the numbers).
-    holds : bool
-        ``lower_holds and upper_holds``.
-    range_exact : bool
-        Whether ``[pr_lse_min, pr_lse_max]`` is exactly the range over F-MDP policies. True when
-        the formula is aligned (the F-MDP state is all the exact judge needs). For a misaligned
-        formula the range is computed on MDP × flags × exact monitor, over policies that may
-        also read the exact monitor — an outer bound — and is exact when flag policies
-        extracted from it attain both ends.
-    aligned : bool
-        Whether every sub-formula is ``[0, H]`` (then the paper's flags are exact).
-    certain : bool
-        Whether ``holds`` is certain for F-MDP policies: always for an exact range; for an outer
-        one, when the bound holds on it, or when an extracted flag policy violates it.
-    pr_lse_min_attained, pr_lse_max_attained : float
-        Pr[Φ] of Problem-3-optimal flag policies extracted from the two bounds (equal to the
-        bounds when the range is exact).
-    beta, T, tau, n_windows, expected_count : float, int, int, int, float
-        β; the horizon T = hrz(Φ); τ = H + 1; the number of windows; Problem 3's optimal
-        expected number of satisfied windows.
-    pr_learned : float or None
-        The exact ``Pr[Φ]`` of a given learned policy, if one was passed.
-    learned_lower_holds : bool or None
-        ``lower_bound ≤ pr_learned``.
-    """
-
-    pr_optimal: float
-    pr_lse_min: float
-    pr_lse_max: float
-    gap: float
-    lower_bound: float
-    lower_holds: bool
-    lower_holds_for_some: bool
-    upper_holds: bool
-    holds: bool
-    range_exact: bool
-    aligned: bool
-    certain: bool
-    pr_lse_min_attained: float
-    pr_lse_max_attained: float
-    beta: float
-    T: int
-    tau: int
-    n_windows: int
-    expected_count: float
-    initial: int
-    pr_learned: float | None = None
-    learned_lower_holds: bool | None = None
-
-
-def _range_over_optimal(
-    flags: FlagMDP, optimal: np.ndarray, initial: int
-) -> tuple[float, float, float, float]:
-    """min and max of Pr[Φ] over policies choosing, at every (t, s, k), an optimal action.
-
-    Returns the two bounds and the exact Pr of two flag policies extracted from them (equal to
-    the bounds when the formula is aligned; for a misaligned one the bounds may need to read
-    the exact monitor, and the extracted policies say what a flag policy attains).
-    """
-    decomposition = flags.decomposition
-    judged = flags.judged()
-    joint = isinstance(judged.monitor, JointMonitor)
-    reader = (
-        judged.monitor.reader_state(np.arange(judged.shape[1])) if joint
-        else np.arange(judged.shape[1])
-    )
-    T = decomposition.T
-    start = judged.initial_state(initial)
-    s0, m0 = judged.decode(start)
-    layers = reachable_undecided(judged, start) if joint else None
-    S, M_flags = flags.shape
-    bounds, attained = [], []
-    for maximise in (False, True):
-        values = decide(decomposition, T, judged.sat, np.zeros(judged.shape))
-        # a flag policy: first optimal action everywhere, then the bound's choices where reached
-        table = np.argmax(optimal, axis=-1).astype(np.int16)  # (T, S, M_flags)
-        for t in range(T - 1, -1, -1):
-            q = judged.q_values(values)  # (A, S, M_judged)
-            allowed = np.moveaxis(optimal[t][:, reader, :], -1, 0)  # (A, S, M_judged)
-            masked = np.where(allowed, q, np.inf if not maximise else -np.inf)
-            choice = masked.argmax(axis=0) if maximise else masked.argmin(axis=0)
-            best = np.take_along_axis(masked, choice[None], 0)[0]
-            if layers is not None and len(layers[t]):
-                s, j = judged.decode(layers[t])
-                table[t, s, reader[j]] = choice[s, j]
-            values = decide(decomposition, t, judged.sat, best)
-        bounds.append(float(np.clip(values[s0, m0], 0.0, 1.0)))
-        if joint:
-            policy = Policy("flags", table)
-            attained.append(satisfaction_probability(flags.mdp, decomposition, policy, int(s0)))
-        else:
-            attained.append(bounds[-1])
-    return bounds[0], bounds[1], attained[0], attained[1]
-
-
-def check_bound(
-    mdp: MDP,
-    formula: Formula | Decomposition | str,
-    beta: float,
-    initial: int | None = None,
-    learned: Policy | None = None,
-    tie_tolerance: float = 1e-12,
-    memory_budget: int = DEFAULT_MEMORY_BUDGET,
-) -> BoundCheck:
-    """Check Theorem 1 on one instance: both sides, over every Problem-3-optimal policy.
-
-    Parameters
-    ----------
-    mdp : MDP
-    formula : Formula, Decomposition or str
-        Φ, a formula of the paper's fragment.
-    beta : float
-        The log-sum-exp constant β > 0.
-    initial : int, optional
-        Defaults to ``mdp.initial``.
-    learned : Policy, optional
-        A learned policy (e.g. ``q_learning(...).policy``) to compare as well.
-    tie_tolerance : float
-        Problem 3's actions within this relative tolerance of the best count as optimal.
-    memory_budget : int, optional
-
-    Returns
-    -------
-    BoundCheck
-
-    Examples
-    --------
-    Two moves from state 0: a sure one to a state that satisfies one window of two, and a
-    gamble that satisfies both (probability 0.4) or none. Problem 3 (expected number of
-    satisfied windows: 1 against 0.8) takes the sure move, Problem 1 (probability that both
-    are) the gamble:
-
-    >>> import numpy as np
-    >>> from stlverify.mdp.model import MDP
-    >>> P = np.zeros((2, 4, 4))
-    >>> P[0, 0, 1] = 1.0                       # sure: to state 1
-    >>> P[1, 0, 2], P[1, 0, 3] = 0.4, 0.6      # gamble: to 2 (good) or 3 (bad)
-    >>> P[:, 1, 3] = P[:, 2, 2] = P[:, 3, 3] = 1.0
-    >>> mdp = MDP.from_dense(P, {"x": [1, 1, 1, 0]}, initial=0)
-    >>> check = check_bound(mdp, "G[1,2] G[0,0] x > 0", beta=10)
-    >>> check.pr_optimal, check.pr_lse_min, check.pr_lse_max
-    (0.4, 0.0, 0.0)
-    >>> round(check.gap, 4), check.holds                 # log(T - tau + 2)/beta = log(3)/10
-    (0.1099, False)
-    """
-    beta = check_beta(beta)
-    decomposition = as_decomposition(formula)
-    flags = FlagMDP(mdp, decomposition, memory_budget)
-    start = flags.initial_state(initial)
-    s0 = int(flags.decode(start)[0])
-    optimum = max_satisfaction(mdp, decomposition, s0, memory_budget=memory_budget)
-    surrogate = max_expected_reward(
-        mdp, decomposition, beta, s0, action_sets=True, tie_tolerance=tie_tolerance,
-        memory_budget=memory_budget,
-    )
-    low, high, low_attained, high_attained = _range_over_optimal(
-        flags, surrogate.optimal_actions, s0
-    )
-    T, tau = decomposition.T, decomposition.H + 1
-    gap = math.log(T - tau + 2) / beta
-    lower_bound = optimum.probability - gap
-    pr_learned = learned_holds = None
-    if learned is not None:
-        pr_learned = satisfaction_probability(mdp, decomposition, learned, s0, memory_budget)
-        learned_holds = lower_bound <= pr_learned + TOLERANCE
-    lower_holds = lower_bound <= low + TOLERANCE
-    upper_holds = high <= optimum.probability + TOLERANCE
-    exact = decomposition.is_aligned or (
-        abs(low - low_attained) <= TOLERANCE and abs(high - high_attained) <= TOLERANCE
-    )
-    # holds on the outer range is certain; a failure is certain if a flag policy shows it
-    certain = exact or lower_holds or lower_bound > low_attained + TOLERANCE
-    return BoundCheck(
-        pr_optimal=optimum.probability,
-        pr_lse_min=low,
-        pr_lse_max=high,
-        gap=gap,
-        lower_bound=lower_bound,
-        lower_holds=lower_holds,
-        lower_holds_for_some=lower_bound <= high + TOLERANCE,
-        upper_holds=upper_holds,
-        holds=lower_holds and upper_holds,
-        range_exact=exact,
-        aligned=decomposition.is_aligned,
-        certain=certain,
-        pr_lse_min_attained=low_attained,
-        pr_lse_max_attained=high_attained,
-        beta=float(beta),
-        T=T,
-        tau=tau,
-        n_windows=len(decomposition.window_times),
-        expected_count=surrogate.expected_count,
-        initial=s0,
-        pr_learned=pr_learned,
-        learned_lower_holds=learned_holds,
-    )
-
-
-# ============================================================================================
-# Counterexample search
-# ============================================================================================
-
-
-@dataclass(frozen=True, eq=False)
-class Counterexample:
-    """An instance on which Theorem 1 fails, shrunk, with its numbers and how to replay them.
-
-    Attributes
-    ----------
-    mdp : MDP
-        The model; its initial state is `initial`.
-    spec : str
-        Φ as text; ``parse(spec)`` gives the formula back exactly.
-    beta : float
-        The smallest β of the search's `betas` at which the check fails (the largest claimed
-        gap ``log(T − τ + 2)/β`` that the loss still exceeds).
-    initial : int
-        The initial state (0 after shrinking).
-    check : BoundCheck
-        ``check_bound(mdp, spec, beta, initial)``.
-    draws : tuple of int
-        The indices of the random draws that shrank to this instance.
-    """
-
-    mdp: MDP
-    spec: str
-    beta: float
-    initial: int
-    check: BoundCheck
-    draws: tuple[int, ...] = ()
-
-    @property
-    def formula(self) -> Formula:
-        """Φ, parsed from :attr:`spec`."""
-        from stlverify.stl.parse import parse
-
-        return parse(self.spec)
-
-    @property
-    def loss(self) -> float:
-        """``Pr^{π1*} − min Pr^{π3*}``: the probability the worst Problem-3-optimal policy loses.
-
-        For a misaligned formula ``pr_lse_min`` is the minimum over an outer range, so this is
-        an upper bound of the loss of the worst F-MDP policy.
-        """
-        return self.check.pr_optimal - self.check.pr_lse_min
-
-    @property
-    def fails_for_all(self) -> bool:
-        """Whether the lower inequality fails for every Problem-3-optimal policy."""
-        return not self.check.lower_holds_for_some
-
-    @property
-    def beta_threshold(self) -> float:
-        """The β above which the lower inequality fails: ``log(T − τ + 2)/loss``.
-
-        The loss does not depend on β (Problem 3's optimal policies do not), while the claimed
-        gap shrinks like 1/β, so the check fails for every β beyond this one (up to
-        :data:`TOLERANCE`); 0 when ``T − τ + 2 = 1`` (the claimed gap is 0 for every β), and
-        ``inf`` when nothing is lost (an upper-inequality failure). For a misaligned formula
-        the loss taken is ``pr_optimal − pr_lse_max``, the one certain for every F-MDP policy.
-        """
-        check = self.check
-        loss = check.pr_optimal - (check.pr_lse_min if check.range_exact else check.pr_lse_max)
-        if loss <= 0.0:
-            return math.inf
-        return math.log(check.T - check.tau + 2) / loss
-
-    def arguments(self, model: str | os.PathLike[str] = "model.json") -> list[str]:
-        """The ``stlverify`` arguments that replay this check, reading the model from `model`.
-
-        Examples
-        --------
-        >>> cases = search_counterexamples(n=20, seed=50, specs=["G[0,2] G[0,0] (x > 0.5)"],
-        ...                                max_states=4, max_actions=2, values=(0, 1),
-        ...                                denominator=4, betas=(10.0,))
-        >>> cases[0].arguments("case/model.json")  # doctest: +NORMALIZE_WHITESPACE
-        ['bound', '--model', 'case/model.json', '--spec', 'G[0,2] G[0,0] (x > 0.5)',
-         '--beta', '10.0', '--init', '0', '--json']
-        """
-        return [
-            "bound", "--model", os.fspath(model), "--spec", self.spec,
-            "--beta", repr(float(self.beta)), "--init", str(self.initial), "--json",
-        ]
-
-    def command(self, model: str | os.PathLike[str] = "model.json") -> str:
-        """:meth:`arguments` as one shell command line."""
-        return shlex.join(["stlverify", *self.arguments(model)])
-
-    def write(self, folder: str | os.PathLike[str]) -> Path:
-        """Write ``model.json`` and ``case.json`` into `folder` (created if missing).
-
-        ``model.json`` is the model (:func:`~stlverify.mdp.io.save_model`); ``case.json`` has
-        the spec, β, the initial state, the command line that replays the check and the numbers
-        it must print (``expected``, the fields of :class:`BoundCheck`).
-
-        Returns
-        -------
-        pathlib.Path
-            `folder`.
-        """
-        from stlverify.mdp.io import save_model
-
-        path = Path(folder)
-        path.mkdir(parents=True, exist_ok=True)
-        save_model(self.mdp.with_initial(self.initial), path / "model.json")
-        case = {
-            "spec": self.spec,
-            "beta": float(self.beta),
-            "initial": self.initial,
-            "command": self.command(path / "model.json"),
-            "beta_threshold": self.beta_threshold,
-            "loss": self.loss,
-            "draws": list(self.draws),
-            "expected": asdict(self.check),
-        }
-        (path / "case.json").write_text(
-            json.dumps(case, indent=2, allow_nan=True) + "\n", encoding="utf-8"
-        )
-        return path
+__all__ = ["search_counterexamples"]
 
 
 @dataclass(frozen=True)
@@ -523,69 +156,20 @@ def _make_space(
 # -- drawing ---------------------------------------------------------------------------------
 
 
-def _draw_state_formula(rng: np.random.Generator, space: _Space, depth: int) -> Formula:
-    if depth == 0 or rng.random() < 0.5:
-        name = space.variables[int(rng.integers(len(space.variables)))]
-        op = ">" if rng.random() < 0.5 else "<"
-        bound = space.thresholds[int(rng.integers(len(space.thresholds)))]
-        return Predicate.of({name: 1.0}, op, bound)
-    kind = int(rng.integers(3))
-    if kind == 0:
-        return Not(_draw_state_formula(rng, space, depth - 1))
-    left = _draw_state_formula(rng, space, depth - 1)
-    right = _draw_state_formula(rng, space, depth - 1)
-    return And(left, right) if kind == 1 else Or(left, right)
-
-
-def _draw_tree(rng: np.random.Generator, parts: list[Formula]) -> Formula:
-    if len(parts) == 1:
-        return parts[0]
-    split = int(rng.integers(1, len(parts)))
-    node = And if rng.random() < 0.5 else Or
-    return node(_draw_tree(rng, parts[:split]), _draw_tree(rng, parts[split:]))
-
-
 def _draw_formula(rng: np.random.Generator, space: _Space) -> Formula:
     if space.specs:
         return space.specs[int(rng.integers(len(space.specs)))]
-    outer = space.outer or ("F" if rng.random() < 0.5 else "G")
-    most = space.max_bound
-    if space.max_windows is not None and space.from_zero:
-        most = min(most, space.max_windows - 1)
-    b = int(rng.integers(0, most + 1))
-    if space.from_zero:
-        a = 0
-    else:
-        least = 0 if space.max_windows is None else max(0, b - space.max_windows + 1)
-        a = int(rng.integers(least, b + 1))
-    aligned = space.aligned if space.aligned is not None else bool(rng.random() < 0.5)
-    if space.max_bound == 0 or (space.from_zero and space.max_subformulas < 2):
-        aligned = True
-    H = int(rng.integers(0 if aligned else 1, space.max_bound + 1))
-    count = int(rng.integers(1 if aligned or not space.from_zero else 2, space.max_subformulas + 1))
-    if aligned:
-        intervals = [(0, H)] * count
-    else:
-        intervals = []
-        for _ in range(count):
-            d = int(rng.integers(0, H + 1))
-            intervals.append((0 if space.from_zero else int(rng.integers(0, d + 1)), d))
-        widest = int(rng.integers(count))
-        intervals[widest] = (intervals[widest][0], H)  # H really is the inner horizon
-        if all(interval == (0, H) for interval in intervals):  # drawn aligned by chance
-            if space.from_zero:
-                other = (widest + 1) % count
-                intervals[other] = (0, int(rng.integers(0, H)))
-            else:
-                intervals[widest] = (int(rng.integers(1, H + 1)), H)
-    operators = {"F": Eventually, "G": Always}
-    parts = [
-        operators["F" if rng.random() < 0.5 else "G"](c, d, _draw_state_formula(
-            rng, space, space.state_depth
-        ))
-        for c, d in intervals
-    ]
-    return operators[outer](a, b, _draw_tree(rng, parts))
+    choices = NumpyChoices(rng)
+    return draw_fragment_formula(
+        choices,
+        lambda: draw_state_formula(choices, space.variables, space.thresholds, space.state_depth),
+        max_bound=space.max_bound,
+        max_subformulas=space.max_subformulas,
+        outer=space.outer,
+        aligned=space.aligned,
+        from_zero=space.from_zero,
+        max_windows=space.max_windows,
+    )
 
 
 def _draw_instance(rng: np.random.Generator, space: _Space) -> _Instance:
@@ -701,38 +285,12 @@ def _in_space(instance: _Instance, space: _Space) -> bool:
     return not instance.formula.variables() - set(instance.valuations)
 
 
-def _replace_child(node: Formula) -> Iterator[Formula]:
-    """Every formula obtained by replacing one node of `node` by one of its children."""
-    children = node.children()
-    yield from children
-    for position, child in enumerate(children):
-        for smaller in _replace_child(child):
-            rebuilt = list(children)
-            rebuilt[position] = smaller
-            yield _rebuild(node, rebuilt)
-
-
-def _rebuild(node: Formula, children: list[Formula]) -> Formula:
-    match node:
-        case Not():
-            return Not(children[0])
-        case And():
-            return And(*children)
-        case Or():
-            return Or(*children)
-        case Eventually(a, b):
-            return Eventually(a, b, children[0])
-        case Always(a, b):
-            return Always(a, b, children[0])
-    raise AssertionError(f"unexpected node {node!r}")
-
-
 def _formula_candidates(formula: Formula, space: _Space) -> Iterator[Formula]:
     operators = {"F": Eventually, "G": Always}
     parts = as_decomposition(formula)
     outer, inner = operators[parts.outer], parts.inner
     # φ's tree without some sub-formulae
-    for smaller in _prune_tree(inner):
+    for smaller in and_or_prunings(inner):
         yield outer(parts.a, parts.b, smaller)
     # Φ's interval
     a, b = parts.a, parts.b
@@ -748,18 +306,18 @@ def _formula_candidates(formula: Formula, space: _Space) -> Iterator[Formula]:
             if 0 <= c <= d
         ]
         replacements += [operator(sub.c, sub.d, smaller)
-                         for smaller in _replace_child(sub.state_formula)]
+                         for smaller in replacements_by_child(sub.state_formula)]
         # !(x > θ) is x < θ: no value equals a threshold
         replacements += [
-            operator(sub.c, sub.d, _substitute(sub.state_formula, node, Predicate(
-                node.operand.terms, _NEGATED[node.operand.op], node.operand.bound
-            )))
+            operator(sub.c, sub.d, substitute(
+                sub.state_formula, node, negate_predicate(node.operand, strict=True)
+            ))
             for node in sub.state_formula.walk()
             if isinstance(node, Not) and isinstance(node.operand, Predicate)
-            and node.operand.op in _NEGATED and node.operand.bound in space.thresholds
+            and node.operand.op in (">", "<") and node.operand.bound in space.thresholds
         ]
         replacements += [
-            operator(sub.c, sub.d, _substitute(sub.state_formula, node, Predicate(
+            operator(sub.c, sub.d, substitute(sub.state_formula, node, Predicate(
                 node.terms, node.op, lower
             )))
             for node in sub.state_formula.walk()
@@ -769,7 +327,7 @@ def _formula_candidates(formula: Formula, space: _Space) -> Iterator[Formula]:
         ]
         read = sorted(formula.variables())
         replacements += [
-            operator(sub.c, sub.d, _substitute(sub.state_formula, predicate, renamed))
+            operator(sub.c, sub.d, substitute(sub.state_formula, predicate, renamed))
             for predicate in sub.state_formula.walk()
             if isinstance(predicate, Predicate)
             for name in read
@@ -777,40 +335,7 @@ def _formula_candidates(formula: Formula, space: _Space) -> Iterator[Formula]:
             for renamed in [Predicate.of({name: 1.0}, predicate.op, predicate.bound)]
         ]
         for replacement in replacements:
-            yield outer(a, b, _substitute(inner, sub.formula, replacement))
-
-
-#: ``!(x > θ)`` is ``x < θ`` when θ is a threshold of the space: no value equals it.
-_NEGATED = {">": "<", "<": ">"}
-
-
-def _prune_tree(node: Formula) -> Iterator[Formula]:
-    """φ with one ∧/∨ node of its tree replaced by one of its operands."""
-    if not isinstance(node, And | Or):
-        return
-    yield node.left
-    yield node.right
-    for smaller in _prune_tree(node.left):
-        yield _rebuild(node, [smaller, node.right])
-    for smaller in _prune_tree(node.right):
-        yield _rebuild(node, [node.left, smaller])
-
-
-def _rename(node: Formula, old: str, new: str) -> Formula:
-    if isinstance(node, Predicate):
-        return Predicate(tuple((new if name == old else name, c) for name, c in node.terms),
-                         node.op, node.bound)
-    children = node.children()
-    return _rebuild(node, [_rename(child, old, new) for child in children])
-
-
-def _substitute(node: Formula, old: Formula, new: Formula) -> Formula:
-    if node is old:
-        return new
-    children = node.children()
-    if not children:
-        return node
-    return _rebuild(node, [_substitute(child, old, new) for child in children])
+            yield outer(a, b, substitute(inner, sub.formula, replacement))
 
 
 def _candidates(instance: _Instance, space: _Space) -> Iterator[_Instance]:
@@ -850,7 +375,7 @@ def _candidates(instance: _Instance, space: _Space) -> Iterator[_Instance]:
             for new in space.variables:
                 if new < name and new not in valuations:
                     renamed = {new if n == name else n: v for n, v in valuations.items()}
-                    yield with_(values=renamed, spec=_rename(formula, name, new))
+                    yield with_(values=renamed, spec=rename_variable(formula, name, new))
     # 5. fewer transitions: move one successor's mass onto another; then coarser fractions
     for a in range(A):
         for s in range(S):
