@@ -16,6 +16,7 @@ __all__ = [
     "ModelError",
     "SizeError",
     "OutputError",
+    "SweepError",
 ]
 
 
@@ -129,6 +130,10 @@ class SizeError(StlVerifyError, MemoryError):
 class OutputError(StlVerifyError, ValueError):
     """An output path that must not or cannot be written: a device, a FIFO, a socket, a folder
     where a file was expected, a missing or unwritable folder; nothing has been written."""
+
+
+class SweepError(StlVerifyError, ValueError):
+    """A bad run or sweep parameter, an unreadable journal, or a run that failed in a worker."""
 
 
 def format_bytes(n: int) -> str:

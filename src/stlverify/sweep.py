@@ -66,9 +66,17 @@ from typing import TYPE_CHECKING, Any, Self
 
 import numpy as np
 
-from stlverify.errors import StlVerifyError
+from stlverify.errors import SweepError
 from stlverify.files import write_atomically
-from stlverify.learn.schedules import Constant, Exponential, Linear, Power, Schedule
+from stlverify.learn.schedules import (
+    Constant,
+    Exponential,
+    Linear,
+    Schedule,
+    ScheduleError,
+    schedule_from_spec,
+    schedule_spec,
+)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -100,13 +108,6 @@ EXECUTORS = ("local", "dask", "serial")
 #: Version of the journal's record layout, written on every line.
 SCHEMA = 1
 
-#: Schedule kinds of a serialised schedule spec, and their classes.
-_SCHEDULE_KINDS: dict[str, type[Schedule]] = {
-    "constant": Constant,
-    "exponential": Exponential,
-    "power": Power,
-    "linear": Linear,
-}
 _REWARDS = ("paper", "count")
 #: The defaults of :func:`~stlverify.learn.qlearning.q_learning`: the paper's α_k = 0.95^k,
 #: and ε = 0.1 (the paper gives none).
@@ -121,98 +122,6 @@ RECORD_FIELDS = (
 )
 #: Runs in flight per worker slot: enough to keep workers busy, few enough to stop quickly.
 _IN_FLIGHT_PER_SLOT = 4
-
-
-class SweepError(StlVerifyError, ValueError):
-    """A bad run or sweep parameter, an unreadable journal, or a run that failed in a worker."""
-
-
-# ---------------------------------------------------------------------------------------------
-# Schedules as plain data
-
-
-def schedule_spec(schedule: Schedule) -> dict[str, Any]:
-    """A built-in schedule as a JSON-ready mapping, ``{"kind": ..., <parameters>}``.
-
-    Raises
-    ------
-    SweepError
-        For a schedule that is not one of the built-in kinds.
-
-    Examples
-    --------
-    >>> schedule_spec(Linear(1.0, 0.05))
-    {'kind': 'linear', 'start': 1.0, 'end': 0.05}
-    >>> schedule_spec(Exponential(0.95))
-    {'kind': 'exponential', 'base': 0.95, 'scale': 1.0}
-    """
-    for kind, cls in _SCHEDULE_KINDS.items():
-        if type(schedule) is cls:
-            return {"kind": kind} | {f.name: getattr(schedule, f.name)
-                                     for f in dataclasses.fields(cls)}
-    raise SweepError(
-        f"schedule: expected one of the built-in kinds ({', '.join(_SCHEDULE_KINDS)}), whose "
-        f"parameters can be written down, got {schedule!r}"
-    )
-
-
-def schedule_from_spec(spec: Schedule | float | Mapping[str, Any], what: str = "schedule"
-                       ) -> Schedule:
-    """A schedule from a spec mapping, a number (a :class:`Constant`) or a schedule.
-
-    Parameters
-    ----------
-    spec : Schedule, float or mapping
-        ``{"kind": "constant", "value": 0.1}``, ``{"kind": "linear", "start": 1, "end":
-        0.05}``, ``{"kind": "exponential", "base": 0.95}`` (``scale`` optional),
-        ``{"kind": "power", "omega": 0.8}`` (``scale`` optional).
-    what : str
-        What the schedule is for, in error messages.
-
-    Raises
-    ------
-    SweepError
-        For an unknown kind, a missing or unknown parameter, or a value of another type.
-    ScheduleError
-        For parameters the schedule itself refuses.
-
-    Examples
-    --------
-    >>> schedule_from_spec({"kind": "linear", "start": 1, "end": 0.05})
-    Linear(start=1.0, end=0.05)
-    >>> schedule_from_spec(0.1)
-    Constant(value=0.1)
-    >>> schedule_from_spec({"kind": "cosine"}, "epsilon")
-    Traceback (most recent call last):
-    ...
-    stlverify.sweep.SweepError: epsilon: expected a schedule kind in constant, exponential, ...
-    """
-    if isinstance(spec, Schedule):
-        schedule_spec(spec)  # refuses schedules that could not be written to the journal
-        return spec
-    if isinstance(spec, numbers.Real) and not isinstance(spec, bool):
-        return Constant(float(spec))
-    if not isinstance(spec, Mapping):
-        raise SweepError(
-            f"{what}: expected a schedule, a number or a mapping with a 'kind', got {spec!r}"
-        )
-    kind = spec.get("kind")
-    if kind not in _SCHEDULE_KINDS:
-        raise SweepError(
-            f"{what}: expected a schedule kind in {', '.join(_SCHEDULE_KINDS)}, got {kind!r}"
-        )
-    cls = _SCHEDULE_KINDS[kind]
-    fields = dataclasses.fields(cls)
-    names = {f.name for f in fields}
-    unknown = sorted(set(spec) - names - {"kind"})
-    if unknown:
-        raise SweepError(f"{what}: {kind} schedule has no parameter {unknown[0]!r} "
-                         f"(it has {', '.join(sorted(names))})")
-    required = [f.name for f in fields if f.default is dataclasses.MISSING]
-    missing = [name for name in required if name not in spec]
-    if missing:
-        raise SweepError(f"{what}: {kind} schedule needs {missing[0]!r}, got {dict(spec)!r}")
-    return cls(**{name: value for name, value in spec.items() if name != "kind"})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -349,8 +258,11 @@ class Run:
             raise SweepError(f"beta: expected a positive finite number, got {self.beta!r}")
         if not 0 < self.gamma <= 1:
             raise SweepError(f"gamma: expected a number in (0, 1], got {self.gamma!r}")
-        put("learning_rate", schedule_from_spec(self.learning_rate, "learning_rate"))
-        put("epsilon", schedule_from_spec(self.epsilon, "epsilon"))
+        for name in ("learning_rate", "epsilon"):
+            try:
+                put(name, schedule_from_spec(getattr(self, name), name))
+            except ScheduleError as error:  # a run's parameter, like the others
+                raise SweepError(str(error)) from None
         _check_rates(self.learning_rate, self.epsilon, self.episodes)
 
     def as_dict(self) -> dict[str, Any]:

@@ -13,9 +13,12 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +34,8 @@ __all__ = [
     "as_schedule",
     "learning_rates",
     "exploration_rates",
+    "schedule_spec",
+    "schedule_from_spec",
 ]
 
 
@@ -285,3 +290,100 @@ def exploration_rates(schedule: float | Schedule, episodes: int) -> np.ndarray:
             f"{bad[0] + 1} ({schedule!r})"
         )
     return values
+
+
+# ---------------------------------------------------------------------------------------------
+# Schedules as plain data: what a journal or a JSON file holds
+
+#: Schedule kinds of a serialised schedule spec, and their classes.
+_SCHEDULE_KINDS: dict[str, type[Schedule]] = {
+    "constant": Constant,
+    "exponential": Exponential,
+    "power": Power,
+    "linear": Linear,
+}
+
+
+def schedule_spec(schedule: Schedule) -> dict[str, Any]:
+    """A built-in schedule as a JSON-ready mapping, ``{"kind": ..., <parameters>}``.
+
+    Raises
+    ------
+    ScheduleError
+        For a schedule that is not one of the built-in kinds.
+
+    Examples
+    --------
+    >>> schedule_spec(Linear(1.0, 0.05))
+    {'kind': 'linear', 'start': 1.0, 'end': 0.05}
+    >>> schedule_spec(Exponential(0.95))
+    {'kind': 'exponential', 'base': 0.95, 'scale': 1.0}
+    """
+    for kind, cls in _SCHEDULE_KINDS.items():
+        if type(schedule) is cls:
+            return {"kind": kind} | {f.name: getattr(schedule, f.name)
+                                     for f in dataclasses.fields(cls)}
+    raise ScheduleError(
+        f"schedule: expected one of the built-in kinds ({', '.join(_SCHEDULE_KINDS)}), whose "
+        f"parameters can be written down, got {schedule!r}"
+    )
+
+
+def schedule_from_spec(spec: Schedule | float | Mapping[str, Any], what: str = "schedule"
+                       ) -> Schedule:
+    """A schedule from a spec mapping, a number (a :class:`Constant`) or a schedule.
+
+    The inverse of :func:`schedule_spec`.
+
+    Parameters
+    ----------
+    spec : Schedule, float or mapping
+        ``{"kind": "constant", "value": 0.1}``, ``{"kind": "linear", "start": 1, "end":
+        0.05}``, ``{"kind": "exponential", "base": 0.95}`` (``scale`` optional),
+        ``{"kind": "power", "omega": 0.8}`` (``scale`` optional).
+    what : str
+        What the schedule is for, in error messages.
+
+    Raises
+    ------
+    ScheduleError
+        For an unknown kind, a missing or unknown parameter, a value of another type, a
+        schedule that is not a built-in kind, or parameters the schedule itself refuses.
+
+    Examples
+    --------
+    >>> schedule_from_spec({"kind": "linear", "start": 1, "end": 0.05})
+    Linear(start=1.0, end=0.05)
+    >>> schedule_from_spec(0.1)
+    Constant(value=0.1)
+    >>> schedule_from_spec({"kind": "cosine"}, "epsilon")
+    Traceback (most recent call last):
+    ...
+    stlverify.learn.schedules.ScheduleError: epsilon: expected a schedule kind in constant, ...
+    """
+    if isinstance(spec, Schedule):
+        schedule_spec(spec)  # refuses schedules that could not be written down
+        return spec
+    if isinstance(spec, numbers.Real) and not isinstance(spec, bool):
+        return Constant(float(spec))
+    if not isinstance(spec, Mapping):
+        raise ScheduleError(
+            f"{what}: expected a schedule, a number or a mapping with a 'kind', got {spec!r}"
+        )
+    kind = spec.get("kind")
+    if kind not in _SCHEDULE_KINDS:
+        raise ScheduleError(
+            f"{what}: expected a schedule kind in {', '.join(_SCHEDULE_KINDS)}, got {kind!r}"
+        )
+    cls = _SCHEDULE_KINDS[kind]
+    fields = dataclasses.fields(cls)
+    names = {f.name for f in fields}
+    unknown = sorted(set(spec) - names - {"kind"})
+    if unknown:
+        raise ScheduleError(f"{what}: {kind} schedule has no parameter {unknown[0]!r} "
+                            f"(it has {', '.join(sorted(names))})")
+    required = [f.name for f in fields if f.default is dataclasses.MISSING]
+    missing = [name for name in required if name not in spec]
+    if missing:
+        raise ScheduleError(f"{what}: {kind} schedule needs {missing[0]!r}, got {dict(spec)!r}")
+    return cls(**{name: value for name, value in spec.items() if name != "kind"})
