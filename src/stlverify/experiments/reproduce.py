@@ -31,6 +31,8 @@ from stlverify.experiments.case_studies import (
     CASE_STUDIES,
     GAMMA,
     LEARNING_RATE_BASE,
+    TUNED_EPSILON,
+    TUNED_LEARNING_RATE,
     CaseStudy,
 )
 from stlverify.files import write_atomically
@@ -41,12 +43,6 @@ __all__ = ["reproduce", "Report", "EPSILON", "HISTOGRAM_RUNS"]
 EPSILON = 0.1
 #: Independent runs per memory in the histogram of Fig. 2b (paper: 75).
 HISTOGRAM_RUNS = 75
-#: A second learning configuration beside the paper's. With the paper's α_k = 0.95^k per
-#: episode the learning rate is below 1e-4 after 200 episodes, and the exact numbers show the
-#: greedy policy learns almost nothing; a constant rate with exploration decaying from 1 to
-#: 0.05 over the episodes (same β, γ and episodes) reaches the optimum or near it.
-TUNED_LEARNING_RATE = 0.1
-TUNED_EPSILON = (1.0, 0.05)
 
 
 @dataclass(frozen=True)
