@@ -53,6 +53,7 @@ from stlverify.learn.schedules import (
     schedule_from_spec,
     schedule_spec,
 )
+from stlverify.monitors.counter import DEFAULT_MEMORY_BUDGET
 
 __all__ = [
     "MEMORIES",
@@ -74,10 +75,12 @@ _REWARDS = ("paper", "count")
 #: and ε = 0.1 (the paper gives none).
 DEFAULT_LEARNING_RATE = Exponential(0.95)
 DEFAULT_EPSILON = Constant(0.1)
-#: Columns of the table and fields of a journal record, in order.
+#: Columns of the table and fields of a journal record, in order. A run on a grid leaves
+#: ``model`` and ``model_digest`` out of its record (empty in the CSV); a run on a model file
+#: has no ``grid``.
 RECORD_FIELDS = (
-    "key", "case", "spec", "grid", "initial", "memory", "episodes", "beta", "gamma",
-    "learning_rate", "epsilon", "reward", "seed",
+    "key", "case", "spec", "grid", "model", "model_digest", "initial", "memory", "episodes",
+    "beta", "gamma", "learning_rate", "epsilon", "reward", "seed",
     "pr_exact", "pmax", "updates", "q_entries", "mean_return", "q_digest",
     "train_seconds", "seconds", "worker",
 )
@@ -117,6 +120,29 @@ def _grid(value: object) -> tuple[int, int]:
     return int(value[0]), int(value[1])
 
 
+def _model_digest(path: str) -> str:
+    """The first 16 hex digits of the SHA-256 of a model file's bytes."""
+    try:
+        with open(path, "rb") as stream:
+            return hashlib.file_digest(stream, "sha256").hexdigest()[:16]
+    except OSError as error:
+        raise SweepError(f"model: cannot read {path}: {error.strerror or error}") from None
+
+
+@functools.lru_cache(maxsize=16)
+def _model(path: str, digest: str):
+    """The MDP of a model file, checked to be the file the run was planned on."""
+    from stlverify.mdp.io import load_model
+
+    found = _model_digest(path)
+    if found != digest:
+        raise SweepError(
+            f"model {path}: the file changed since the run was planned (content digest "
+            f"{found}, the run's {digest}); plan the runs again"
+        )
+    return load_model(path)
+
+
 @functools.lru_cache(maxsize=64)
 def _decomposition(spec: str):
     from stlverify.product import as_decomposition
@@ -142,7 +168,7 @@ class Run:
     spec : str
         Φ, a formula of the paper's fragment (text).
     initial : int
-        The initial cell's state index, ``row · nx + col``.
+        The initial state's index: on a grid, the cell's ``row · nx + col``.
     memory : {"fmdp", "tau"}
         Learn on the F-MDP or on the τ-MDP.
     episodes : int
@@ -154,9 +180,17 @@ class Run:
         α_k and ε_k (see :func:`~stlverify.learn.schedules.schedule_from_spec`); stored as
         schedules. The defaults are those of :func:`~stlverify.learn.qlearning.q_learning`,
         ``0.95^k`` and 0.1.
-    grid : str or (int, int)
+    grid : str or (int, int), optional
         The paper's grid world of this size (``"6x6"`` or ``(6, 6)``), with its defaults;
-        stored as ``(nx, ny)``.
+        stored as ``(nx, ny)``. The 6 × 6 grid when neither `grid` nor `model` is given.
+    model : path, optional
+        Learn on the MDP of this JSON model file (:func:`stlverify.mdp.io.load_model`)
+        instead of a grid; stored as an absolute path. Its content digest becomes part of the
+        run's identity, so that a changed file is not taken for the one a journal's runs
+        learned on; the path is not (the same file elsewhere is the same run).
+    model_digest : str, optional
+        The model file's content digest (16 hex digits of its SHA-256); computed from the
+        file when not given. A worker refuses to run on a file whose content no longer has it.
     reward : {"paper", "count"}
     case : str
         A label (e.g. ``"case study 2, h = 2"``); part of the run's identity like the rest.
@@ -180,6 +214,18 @@ class Run:
     'fmdp-...-s000003'
     >>> Run.from_dict(run.as_dict()) == run
     True
+
+    On a model file (here a two-state chain that reaches ``x = 1`` with probability 0.9):
+
+    >>> import json, pathlib, tempfile
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "chain.json"
+    >>> _ = path.write_text(json.dumps({
+    ...     "variables": ["x"], "states": [[0], [1]], "actions": ["go"],
+    ...     "transitions": [[0, 0, 1, 0.9], [0, 0, 0, 0.1], [1, 0, 1, 1.0]], "initial": 0}))
+    >>> chain = Run(spec="F[0,1] G[0,0] x > 0.5", model=path, initial=0, memory="fmdp",
+    ...             episodes=50, seed=0)
+    >>> chain.grid, len(chain.model_digest), round(run_one(chain).pmax, 12)
+    (None, 16, 0.9)
     """
 
     spec: str
@@ -191,7 +237,9 @@ class Run:
     gamma: float = 0.9999
     learning_rate: Schedule = DEFAULT_LEARNING_RATE
     epsilon: Schedule = DEFAULT_EPSILON
-    grid: tuple[int, int] = (6, 6)
+    grid: tuple[int, int] | None = None
+    model: str | None = field(default=None, compare=False)
+    model_digest: str | None = None
     reward: str = "paper"
     case: str = ""
 
@@ -208,12 +256,18 @@ class Run:
             raise SweepError(f"memory: expected one of {MEMORIES}, got {self.memory!r}")
         if self.reward not in _REWARDS:
             raise SweepError(f"reward: expected one of {_REWARDS}, got {self.reward!r}")
-        put("grid", _grid(self.grid))
-        nx, ny = self.grid
         put("initial", integer_argument(self.initial, "initial", 0))
-        if self.initial >= nx * ny:
-            raise SweepError(f"initial state {self.initial} out of range 0..{nx * ny - 1} of "
-                             f"the {nx}x{ny} grid")
+        if self.model is None:
+            if self.model_digest is not None:
+                raise SweepError(f"model_digest: a run on a grid has none, got "
+                                 f"{self.model_digest!r}")
+            put("grid", _grid((6, 6) if self.grid is None else self.grid))
+            nx, ny = self.grid
+            if self.initial >= nx * ny:
+                raise SweepError(f"initial state {self.initial} out of range "
+                                 f"0..{nx * ny - 1} of the {nx}x{ny} grid")
+        else:
+            self._check_model(put)
         put("episodes", integer_argument(self.episodes, "episodes", 1))
         put("seed", integer_argument(self.seed, "seed", 0))
         for name in ("beta", "gamma"):
@@ -232,12 +286,38 @@ class Run:
                 raise SweepError(str(error)) from None
         _check_rates(self.learning_rate, self.epsilon, self.episodes)
 
+    def _check_model(self, put: Any) -> None:
+        if self.grid is not None:
+            raise SweepError(f"grid and model: a run learns on one of them, got grid "
+                             f"{self.grid!r} and model {self.model!r}")
+        if not isinstance(self.model, str | os.PathLike) or not os.fspath(self.model).strip():
+            raise SweepError(f"model: expected the path of a model file, got {self.model!r}")
+        put("model", os.path.abspath(os.fspath(self.model)))
+        if self.model_digest is None:  # a run planned now: on the file as it is
+            put("model_digest", _model_digest(self.model))
+            mdp = _model(self.model, self.model_digest)
+            if self.initial >= mdp.n_states:
+                raise SweepError(f"initial state {self.initial} out of range "
+                                 f"0..{mdp.n_states - 1} of the model {self.model}")
+        elif not (isinstance(self.model_digest, str) and len(self.model_digest) == 16
+                  and all(c in "0123456789abcdef" for c in self.model_digest)):
+            raise SweepError(f"model_digest: expected 16 hex digits, got {self.model_digest!r}")
+
     def as_dict(self) -> dict[str, Any]:
-        """The run as JSON-ready data: schedules as specs, the grid as ``"NXxNY"``."""
+        """The run as JSON-ready data: schedules as specs, the grid as ``"NXxNY"``.
+
+        A run on a model file has ``"grid": None`` and ``model`` and ``model_digest``; a run
+        on a grid has neither of those two keys, so that its key is the one it always had.
+        """
+        where: dict[str, Any]
+        if self.model is None:
+            where = {"grid": f"{self.grid[0]}x{self.grid[1]}"}
+        else:
+            where = {"grid": None, "model": self.model, "model_digest": self.model_digest}
         return {
             "case": self.case,
             "spec": self.spec,
-            "grid": f"{self.grid[0]}x{self.grid[1]}",
+            **where,
             "initial": self.initial,
             "memory": self.memory,
             "episodes": self.episodes,
@@ -253,16 +333,18 @@ class Run:
     def from_dict(cls, data: Mapping[str, Any]) -> Run:
         """The run of :meth:`as_dict` (or of a journal record; other keys are ignored)."""
         names = [f.name for f in dataclasses.fields(cls)]
-        missing = [name for name in names if name not in data]
+        optional = ("model", "model_digest")  # absent for a run on a grid
+        missing = [name for name in names if name not in data and name not in optional]
         if missing:
             raise SweepError(f"a run record needs {missing[0]!r}, got keys {sorted(data)}")
-        return cls(**{name: data[name] for name in names})
+        return cls(**{name: data[name] for name in names if name in data})
 
     @functools.cached_property
     def configuration(self) -> str:
         """A digest of every parameter but the seed: runs that differ only in seed share it."""
         data = self.as_dict()
         del data["seed"]
+        data.pop("model", None)  # where the file is does not matter; its digest does
         text = json.dumps(data, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:10]
 
@@ -345,6 +427,9 @@ class RunResult:
         """
         try:
             data = dict(record)
+            for name in ("grid", "model", "model_digest"):
+                if data.get(name) == "":  # a CSV cell of a column the run does not use
+                    data[name] = None
             for name in ("learning_rate", "epsilon"):
                 if isinstance(data.get(name), str):
                     data[name] = json.loads(data[name])
@@ -380,42 +465,61 @@ class RunResult:
         return result
 
 
-@functools.lru_cache(maxsize=16)
-def _world(grid: tuple[int, int]):
-    from stlverify.mdp.gridworld import GridWorld
-
-    return GridWorld(*grid)
+def _source(run: Run) -> tuple:
+    """What a run learns on, as a hashable cache key: a grid's size, or a file and its digest."""
+    return ("grid", run.grid) if run.model is None else ("model", run.model, run.model_digest)
 
 
 @functools.lru_cache(maxsize=16)
-def _product(spec: str, grid: tuple[int, int], memory: str):
+def _world(source: tuple):
+    if source[0] == "grid":
+        from stlverify.mdp.gridworld import GridWorld
+
+        return GridWorld(*source[1])
+    return _model(source[1], source[2])
+
+
+@functools.lru_cache(maxsize=16)
+def _product(spec: str, source: tuple, memory: str, memory_budget: int):
     # built once per worker process and reused by every run on it
     from stlverify.product import FlagMDP, TauMDP
 
     cls = FlagMDP if memory == "fmdp" else TauMDP
-    return cls(_world(grid), _decomposition(spec))
+    return cls(_world(source), _decomposition(spec), memory_budget=memory_budget)
 
 
 @functools.lru_cache(maxsize=64)
-def _pmax(spec: str, grid: tuple[int, int], initial: int) -> float:
+def _pmax(spec: str, source: tuple, initial: int, memory_budget: int) -> float:
     from stlverify.solve.backward import max_satisfaction
 
-    return max_satisfaction(_world(grid), _decomposition(spec), initial).probability
+    return max_satisfaction(_world(source), _decomposition(spec), initial,
+                            memory_budget=memory_budget).probability
 
 
 def _worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def run_one(run: Run) -> RunResult:
+def run_one(run: Run, memory_budget: int = DEFAULT_MEMORY_BUDGET) -> RunResult:
     """Do one run in this process: Q-learning, then the exact judgement of its greedy policy.
 
-    The grid, the product and Pmax are cached per process (:func:`functools.lru_cache`), so a
-    worker builds them once for all the runs it is given.
+    The MDP (grid or model file), the product and Pmax are cached per process
+    (:func:`functools.lru_cache`), so a worker builds them once for all the runs it is given.
 
     Parameters
     ----------
     run : Run
+    memory_budget : int
+        Bytes the product, the learner's tables and the exact evaluation may use (4 GiB by
+        default); not part of the run's identity, since it changes no number, only whether
+        the run fits.
+
+    Raises
+    ------
+    SizeError
+        If something the run builds would exceed `memory_budget` (before allocating it).
+    SweepError
+        For a model file whose content changed since the run was planned.
 
     Returns
     -------
@@ -431,19 +535,21 @@ def run_one(run: Run) -> RunResult:
     """
     if not isinstance(run, Run):
         raise SweepError(f"run: expected a stlverify.sweep.Run, got {type(run).__name__}")
+    memory_budget = integer_argument(memory_budget, "memory_budget", 1)
     from stlverify.learn.qlearning import q_learning
     from stlverify.solve.backward import satisfaction_probability
 
     start = time.perf_counter()
-    world = _world(run.grid)
-    product = _product(run.spec, run.grid, run.memory)
+    source = _source(run)
+    world = _world(source)
+    product = _product(run.spec, source, run.memory, memory_budget)
     learned = q_learning(
         product, run.episodes, run.beta, run.gamma, run.learning_rate, run.epsilon, run.seed,
         initial=run.initial, reward=run.reward, progress=False,
     )
     pr_exact = satisfaction_probability(world, product.decomposition, learned.policy,
-                                        run.initial)
-    pmax = _pmax(run.spec, run.grid, run.initial)
+                                        run.initial, memory_budget=memory_budget)
+    pmax = _pmax(run.spec, source, run.initial, memory_budget)
     q = np.ascontiguousarray(learned.q, dtype=np.float64)
     return RunResult(
         run=run,
@@ -486,8 +592,12 @@ def _is_schedule(value: Any) -> bool:
     return isinstance(value, Schedule | numbers.Real | Mapping)
 
 
+def _is_model(value: Any) -> bool:
+    return value is None or isinstance(value, str | os.PathLike)
+
+
 def _is_grid(value: Any) -> bool:
-    return isinstance(value, str) or (
+    return value is None or isinstance(value, str) or (
         isinstance(value, tuple) and len(value) == 2
         and all(isinstance(n, numbers.Integral) for n in value)
     )
@@ -504,7 +614,8 @@ def plan(
     gamma: float | Sequence[float] = 0.9999,
     learning_rate: Any = DEFAULT_LEARNING_RATE,
     epsilon: Any = DEFAULT_EPSILON,
-    grid: Any = (6, 6),
+    grid: Any = None,
+    model: Any = None,
     reward: str | Sequence[str] = "paper",
     case: str | Sequence[str] = "",
 ) -> list[Run]:
@@ -513,12 +624,12 @@ def plan(
     Each argument takes one value or a sequence of alternatives (a list, a tuple, a range),
     told apart by type: a schedule is a :class:`Schedule`, a number or a mapping
     (:func:`~stlverify.learn.schedules.schedule_from_spec`); a grid is ``"6x6"`` or a pair of
-    integers.
+    integers; a model is a path.
 
     Parameters
     ----------
-    spec, initial, seed, episodes, memory, beta, gamma, learning_rate, epsilon, grid, reward,
-    case
+    spec, initial, seed, episodes, memory, beta, gamma, learning_rate, epsilon, grid, model,
+    reward, case
         As in :class:`Run`; `memory` is both by default.
 
     Returns
@@ -542,6 +653,7 @@ def plan(
         "case": _values(case, _is_text),
         "spec": _values(spec, _is_text),
         "grid": _values(grid, _is_grid),
+        "model": _values(model, _is_model),
         "initial": _values(initial, _is_number),
         "memory": _values(memory, _is_text),
         "episodes": _values(episodes, _is_number),
