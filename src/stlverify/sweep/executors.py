@@ -18,17 +18,20 @@ from __future__ import annotations
 import contextlib
 import itertools
 import os
+import re
+import socket
 import sys
 import uuid
 from collections.abc import Iterable, Iterator
 from typing import Any
 
 from stlverify.errors import SweepError
+from stlverify.monitors.counter import DEFAULT_MEMORY_BUDGET
 from stlverify.sweep.journal import Journal, output_paths
 from stlverify.sweep.runs import Run, RunResult, integer_argument, run_one
 from stlverify.sweep.tables import histogram_figure, histogram_groups, write_tables
 
-__all__ = ["EXECUTORS", "run_sweep"]
+__all__ = ["EXECUTORS", "run_sweep", "check_scheduler_address"]
 
 #: Where :func:`run_sweep` runs: a local process pool, a Dask cluster, or this process.
 EXECUTORS = ("local", "dask", "serial")
@@ -43,9 +46,62 @@ def _warm_worker() -> None:
     warm_up()
 
 
-def _serial(runs: list[Run]) -> Iterator[RunResult]:
+# ---------------------------------------------------------------------------------------------
+# Workers that do not outlive the sweep
+
+#: ``prctl`` option: a signal the kernel sends this process when its parent dies (Linux).
+_PR_SET_PDEATHSIG = 1
+
+
+def _ask_for_death_signal() -> None:
+    """On Linux, have the kernel kill this process (SIGKILL) when its parent dies."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # pragma: no cover - a libc without prctl
+        pass
+
+
+def _watch_lifeline(lifeline: Any) -> None:
+    # the sweep holds the only write end and never writes: EOF means it has gone
+    try:
+        while True:
+            lifeline.recv_bytes()
+    except (EOFError, OSError):
+        pass
+    os._exit(1)  # no cleanup to do: a run's result is worthless without the sweep
+
+
+def _start_worker(lifeline: Any) -> None:
+    """A local pool worker's initializer: die with the sweep, then warm up.
+
+    The worker's parent is multiprocessing's fork server, not the sweep, so two guards: the
+    kernel's parent-death signal (Linux; it fires when the fork server exits, which it does as
+    soon as the sweep is gone), and, everywhere, a daemon thread blocked on the read end of a
+    pipe whose only write end the sweep holds — the kernel closes it however the sweep ends,
+    even by SIGKILL, and the thread then ends the worker. The sweep also closes it on purpose
+    when it stops early (an error, Ctrl-C), so that no worker finishes a run nobody awaits.
+    """
+    import threading
+
+    _ask_for_death_signal()
+    threading.Thread(target=_watch_lifeline, args=(lifeline,), daemon=True,
+                     name="stlverify-sweep-lifeline").start()
+    _warm_worker()
+
+
+# ---------------------------------------------------------------------------------------------
+# Executors: each yields results as they finish
+
+
+def _serial(runs: list[Run], memory_budget: int) -> Iterator[RunResult]:
     for run in runs:
-        yield run_one(run)
+        yield run_one(run, memory_budget)
 
 
 def _failed(run: Run, error: BaseException) -> SweepError:
@@ -70,19 +126,20 @@ def _process_context():
     return context
 
 
-def _local(runs: list[Run], workers: int) -> Iterator[RunResult]:
+def _local(runs: list[Run], workers: int, memory_budget: int) -> Iterator[RunResult]:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     context = _process_context()
+    lifeline, keep_alive = context.Pipe(duplex=False)
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                               initializer=_warm_worker)
+                               initializer=_start_worker, initargs=(lifeline,))
     pending: dict[Any, Run] = {}
     queue = iter(runs)
 
     def submit(count: int) -> None:
         for run in itertools.islice(queue, count):
-            pending[pool.submit(run_one, run)] = run
+            pending[pool.submit(run_one, run, memory_budget)] = run
 
     try:
         submit(_IN_FLIGHT_PER_SLOT * workers)
@@ -103,7 +160,80 @@ def _local(runs: list[Run], workers: int) -> Iterator[RunResult]:
                 yield result
             submit(len(done))
     finally:
-        pool.shutdown(wait=not pending, cancel_futures=True)
+        if pending:  # stopped early: end the workers now, not after the runs they are doing
+            keep_alive.close()
+            pool.shutdown(wait=False, cancel_futures=True)
+        else:
+            pool.shutdown(wait=True)
+            keep_alive.close()
+        lifeline.close()
+
+
+#: URL schemes of Dask's comm layers that take a host and a port.
+_SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx")
+_ADDRESS = re.compile(
+    r"(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://(?P<host>\[[0-9A-Fa-f:.]+\]|[^\s:/\[\]@]+)"
+    r":(?P<port>[0-9]{1,5})/?"
+)
+#: Seconds to wait for a scheduler to answer: a probe of its port, then Dask's handshake.
+_PROBE_SECONDS = 3.0
+_CONNECT_SECONDS = 5.0
+
+
+def check_scheduler_address(address: str) -> tuple[str, str, int]:
+    """``(scheme, host, port)`` of a Dask scheduler address ``scheme://host:port``.
+
+    Only the form is checked here; :func:`run_sweep` connects when there is work to send.
+
+    Raises
+    ------
+    SweepError
+        For anything but ``tcp``, ``tls``, ``ws``, ``wss`` or ``ucx`` ``://host:port`` with a
+        port in 1..65535.
+
+    Examples
+    --------
+    >>> check_scheduler_address("tcp://127.0.0.1:8786")
+    ('tcp', '127.0.0.1', 8786)
+    >>> check_scheduler_address("bogus")
+    Traceback (most recent call last):
+    ...
+    stlverify.errors.SweepError: scheduler: expected an address scheme://host:port such as ...
+    """
+    if not isinstance(address, str):
+        raise SweepError(f"scheduler: expected an address, got {address!r}")
+    match = _ADDRESS.fullmatch(address.strip())
+    if match is None:
+        raise SweepError(f"scheduler: expected an address scheme://host:port such as "
+                         f"tcp://127.0.0.1:8786, got {address!r}")
+    scheme = match["scheme"].lower()
+    if scheme not in _SCHEDULER_SCHEMES:
+        raise SweepError(f"scheduler {address}: expected a scheme in "
+                         f"{', '.join(_SCHEDULER_SCHEMES)}, got {scheme!r}")
+    port = int(match["port"])
+    if not 1 <= port <= 65535:
+        raise SweepError(f"scheduler {address}: expected a port in 1..65535, got {port}")
+    return scheme, match["host"].strip("[]"), port
+
+
+def _connect(address: str):
+    """A Client of the scheduler at `address`, or one line saying why there is none, in < 10 s."""
+    from distributed import Client
+
+    scheme, host, port = check_scheduler_address(address)
+    if scheme != "ucx":  # the others listen on TCP: ask the port first, briefly
+        try:
+            socket.create_connection((host, port), timeout=_PROBE_SECONDS).close()
+        except OSError as error:
+            reason = "no answer" if isinstance(error, TimeoutError) else (
+                error.strerror or str(error) or type(error).__name__)
+            raise SweepError(f"scheduler {address}: cannot connect ({reason})") from None
+    try:
+        return Client(address.strip(), timeout=_CONNECT_SECONDS)
+    except Exception as error:  # whatever answered is not a Dask scheduler we can use
+        detail = " ".join(str(error).split())[:200] or "no detail"
+        raise SweepError(f"scheduler {address}: not a usable Dask scheduler "
+                         f"({type(error).__name__}: {detail})") from None
 
 
 def _dask_client(scheduler: Any, workers: int | None):
@@ -117,7 +247,10 @@ def _dask_client(scheduler: Any, workers: int | None):
                                processes=True, dashboard_address=None)
         client = Client(cluster)
         return client, [client, cluster]
-    if isinstance(scheduler, str) or hasattr(scheduler, "scheduler_address"):
+    if isinstance(scheduler, str):
+        client = _connect(scheduler)
+        return client, [client]
+    if hasattr(scheduler, "scheduler_address"):
         client = Client(scheduler)
         return client, [client]
     raise SweepError(
@@ -126,7 +259,8 @@ def _dask_client(scheduler: Any, workers: int | None):
     )
 
 
-def _dask(runs: list[Run], scheduler: Any, workers: int | None) -> Iterator[RunResult]:
+def _dask(runs: list[Run], scheduler: Any, workers: int | None, memory_budget: int
+          ) -> Iterator[RunResult]:
     try:
         from distributed import as_completed
     except ImportError:
@@ -142,7 +276,8 @@ def _dask(runs: list[Run], scheduler: Any, workers: int | None) -> Iterator[RunR
     def submit(count: int) -> None:
         for run in itertools.islice(queue, count):
             # readable task names on the dashboard, unique per sweep
-            future = client.submit(run_one, run, key=f"stlverify-sweep-{token}-{run.key}")
+            future = client.submit(run_one, run, memory_budget,
+                                   key=f"stlverify-sweep-{token}-{run.key}")
             pending[future.key] = future, run
             futures.add(future)
 
@@ -166,6 +301,31 @@ def _dask(runs: list[Run], scheduler: Any, workers: int | None) -> Iterator[RunR
             thing.close()
 
 
+# ---------------------------------------------------------------------------------------------
+# The sweep
+
+
+def _difference(foreign: Run, runs: list[Run]) -> str:
+    """How a journal's run differs from the nearest run of this sweep, in a few words."""
+    theirs = foreign.as_dict()
+    best: list[str] | None = None
+    for run in runs:
+        ours = run.as_dict()
+        differing = [name for name in theirs.keys() | ours.keys()
+                     if name != "model" and theirs.get(name) != ours.get(name)]
+        if best is None or len(differing) < len(best):
+            best, nearest = differing, ours
+    if not best:  # pragma: no cover - a run of this sweep has the journal run's key
+        return f"run {foreign.key}"
+    if best == ["seed"]:
+        return f"run {foreign.key} has seed {foreign.seed}, which this sweep does not"
+    order = [name for name in theirs if name in best] + [n for n in best if n not in theirs]
+    parts = [f"{name} {theirs.get(name)!r} where this sweep has {nearest.get(name)!r}"
+             for name in order[:3]]
+    more = f" and {len(order) - 3} more" if len(order) > 3 else ""
+    return f"run {foreign.key} has " + ", ".join(parts) + more
+
+
 def run_sweep(
     runs: Iterable[Run],
     executor: str = "local",
@@ -174,6 +334,8 @@ def run_sweep(
     out: str | os.PathLike[str] | None = None,
     progress: bool = True,
     histogram: bool = False,
+    append: bool = False,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> list[RunResult]:
     """Do independent runs in parallel, write each result as it finishes, and tabulate them.
 
@@ -184,14 +346,16 @@ def run_sweep(
         :func:`~stlverify.experiments.case_studies.figure_2b_runs`).
     executor : {"local", "dask", "serial"}
         ``"local"``: a :class:`concurrent.futures.ProcessPoolExecutor` whose processes come
-        from multiprocessing's fork server, with stlverify preloaded there;
-        ``"dask"``: a ``dask.distributed`` cluster (the ``dask`` extra); ``"serial"``: one
-        after the other in this process. Every executor gives equal results.
+        from multiprocessing's fork server, with stlverify preloaded there, and which end when
+        the sweep ends, however it ends (even by SIGKILL); ``"dask"``: a ``dask.distributed``
+        cluster (the ``dask`` extra); ``"serial"``: one after the other in this process.
+        Every executor gives equal results.
     scheduler : str, Client or cluster, optional
-        For ``"dask"``: a scheduler address (``"tcp://host:8786"``), a
-        ``distributed.Client`` (used as it is, not closed), or a cluster such as a
-        ``LocalCluster``. None starts a ``LocalCluster`` of `workers` single-threaded worker
-        processes for the sweep.
+        For ``"dask"``: a scheduler address ``scheme://host:port`` (``"tcp://host:8786"``;
+        checked first, then connected to only if there is work, with a timeout of a few
+        seconds), a ``distributed.Client`` (used as it is, not closed), or a cluster such as
+        a ``LocalCluster``. None starts a ``LocalCluster`` of `workers` single-threaded
+        worker processes for the sweep.
     workers : int, optional
         Worker processes of the local pool, or of the LocalCluster started when `scheduler`
         is None; ``os.cpu_count()`` by default. Ignored for a given cluster.
@@ -199,25 +363,37 @@ def run_sweep(
         Where to keep results: ``<out>.jsonl``, the journal, gets one JSON line per run as it
         finishes (flushed and fsync'd); at the end ``<out>.csv`` and ``<out>.json`` get the
         table, sorted by run key, each written atomically. A suffix ``.csv``, ``.json`` or
-        ``.jsonl`` on `out` is dropped first. Runs already in the journal are not done
-        again; other runs in it are kept there and left out of the table.
+        ``.jsonl`` on `out` is dropped first; the folder must exist
+        (:func:`~stlverify.sweep.journal.output_paths` checks every file before any work).
+        Runs already in the journal are not done again.
     progress : bool
         A progress bar of runs on stderr; False silences it.
     histogram : bool
-        Also draw Fig. 2b (:func:`~stlverify.sweep.tables.histogram_figure`) to
-        ``<out>-histogram.png`` and ``.svg``.
+        Also draw Fig. 2b (:func:`~stlverify.sweep.tables.histogram_figure`) of this sweep's
+        runs to ``<out>-histogram.png`` and ``.svg``.
+    append : bool
+        Whether the journal may hold runs that are not among `runs` (other parameters or
+        other seeds). By default such a journal is refused, so that a sweep never mixes its
+        results with another's unasked; with ``append=True`` this sweep's runs are added to
+        it and the tables list every run in the journal.
+    memory_budget : int
+        Bytes each run may use for its product, learner tables and exact evaluation
+        (:func:`~stlverify.sweep.runs.run_one`); 4 GiB by default.
 
     Returns
     -------
     list of RunResult
-        One per run, sorted by run key.
+        One per run of `runs`, sorted by run key.
 
     Raises
     ------
     SweepError
-        For bad arguments, two runs with one key, a journal that another sweep holds or whose
-        complete lines do not parse, or a run that fails in a worker (the results finished
-        before it are kept in the journal).
+        For bad arguments (a malformed scheduler address among them), two runs with one key,
+        a journal that another sweep holds, whose complete lines do not parse, or that holds
+        other runs without `append`; a scheduler that cannot be reached; or a run that fails
+        in a worker (the results finished before it are kept in the journal).
+    OutputError
+        For an `out` whose files cannot be written (a folder, a device, a missing folder).
 
     Examples
     --------
@@ -231,6 +407,18 @@ def run_sweep(
     (4, True)
     >>> len((folder / "sweep.jsonl").read_text().splitlines())
     4
+
+    A sweep of other runs into the same journal is refused unless told to append:
+
+    >>> other = figure_2b_runs(runs=1, episodes=100)
+    >>> run_sweep(other, executor="serial", out=folder / "sweep", progress=False)
+    Traceback (most recent call last):
+    ...
+    stlverify.errors.SweepError: .../sweep.jsonl holds 4 runs that are not in this sweep ...
+    >>> both = run_sweep(other, executor="serial", out=folder / "sweep", progress=False,
+    ...                  append=True)
+    >>> len(both), len((folder / "sweep.jsonl").read_text().splitlines())
+    (2, 6)
     >>> import shutil; shutil.rmtree(folder)
     """
     runs = list(runs)
@@ -246,9 +434,12 @@ def run_sweep(
         raise SweepError(f"executor: expected one of {EXECUTORS}, got {executor!r}")
     if workers is not None:
         workers = integer_argument(workers, "workers", 1)
+    memory_budget = integer_argument(memory_budget, "memory_budget", 1)
     if scheduler is not None and executor != "dask":
         raise SweepError(f"scheduler: only executor='dask' takes one, got executor={executor!r}")
-    paths = output_paths(out) if out is not None else None
+    if isinstance(scheduler, str):
+        check_scheduler_address(scheduler)
+    paths = output_paths(out, histogram=histogram) if out is not None else None
     if histogram:
         if paths is None:
             raise SweepError("histogram=True needs out, the path to write it to")
@@ -260,6 +451,14 @@ def run_sweep(
     bar = None
     try:
         finished = journal.load() if journal is not None else {}
+        foreign = [result.run for key, result in finished.items() if key not in by_key]
+        if foreign and not append:
+            raise SweepError(
+                f"{paths.journal} holds {len(foreign)} run{'s' * (len(foreign) > 1)} that "
+                f"{'are' if len(foreign) > 1 else 'is'} not in this sweep "
+                f"({_difference(foreign[0], runs) if runs else 'this sweep has no runs'}); "
+                "append to it on purpose (append=True, --append) or use another out"
+            )
         results = {key: result for key, result in finished.items() if key in by_key}
         todo = [by_key[key] for key in sorted(by_key) if key not in results]
         if progress:
@@ -269,11 +468,12 @@ def run_sweep(
                        file=sys.stderr)
         if todo:
             if executor == "serial":
-                stream = _serial(todo)
+                stream = _serial(todo, memory_budget)
             elif executor == "local":
-                stream = _local(todo, min(workers or os.cpu_count() or 1, len(todo)))
+                stream = _local(todo, min(workers or os.cpu_count() or 1, len(todo)),
+                                memory_budget)
             else:
-                stream = _dask(todo, scheduler, workers)
+                stream = _dask(todo, scheduler, workers, memory_budget)
             with contextlib.closing(stream):
                 for result in stream:
                     if journal is not None:
@@ -289,10 +489,10 @@ def run_sweep(
 
     ordered = [results[key] for key in sorted(results)]
     if paths is not None:
-        write_tables(paths, ordered)
+        table = {**finished, **results}  # with append, every run in the journal
+        write_tables(paths, [table[key] for key in sorted(table)])
         if histogram:
             from stlverify.plot import save
 
             save(histogram_figure(ordered), paths.histogram)
     return ordered
-
