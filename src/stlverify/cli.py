@@ -508,6 +508,28 @@ def _render_bound(result: dict[str, Any]) -> str:
 # -- sweep -----------------------------------------------------------------------------------
 
 
+_SIZE_UNITS = {
+    "": 1, "b": 1,
+    "k": 2**10, "kib": 2**10, "kb": 10**3,
+    "m": 2**20, "mib": 2**20, "mb": 10**6,
+    "g": 2**30, "gib": 2**30, "gb": 10**9,
+    "t": 2**40, "tib": 2**40, "tb": 10**12,
+}
+
+
+def _sweep_size(text: str) -> int:
+    """A byte count such as ``4GiB``, ``512MiB``, ``1.5G`` or ``4000000000``, for argparse."""
+    import re
+
+    match = re.fullmatch(r"\s*([0-9]+(?:\.[0-9]*)?|\.[0-9]+)\s*([A-Za-z]*)\s*", text)
+    unit = match[2].lower() if match else None
+    if unit not in _SIZE_UNITS or int(float(match[1]) * _SIZE_UNITS[unit]) < 1:
+        raise argparse.ArgumentTypeError(
+            f"expected a positive size in bytes such as 4GiB, 512MiB or 4000000000, got {text!r}"
+        )
+    return int(float(match[1]) * _SIZE_UNITS[unit])
+
+
 def _add_sweep(commands: argparse._SubParsersAction) -> None:
     command = commands.add_parser(
         "sweep",
@@ -515,15 +537,19 @@ def _add_sweep(commands: argparse._SubParsersAction) -> None:
         description="Run R independent Q-learning runs (seeds x parameters), each judged by "
         "its exact satisfaction probability, on a local process pool (default) or a Dask "
         "cluster. Results are journalled as they finish (OUT.jsonl) and a rerun with the same "
-        "--out resumes without redoing finished runs; the table goes to OUT.csv and OUT.json.",
+        "--out resumes without redoing finished runs; the table goes to OUT.csv and OUT.json. "
+        "A journal that holds runs of other parameters is refused unless --append.",
     )
     what = command.add_mutually_exclusive_group(required=True)
     what.add_argument("--figure-2b", action="store_true",
                       help="the paper's Fig. 2b: case study 2, h = 2, F-MDP and tau-MDP")
-    what.add_argument("--spec", help="the STL formula, on --grid")
-    command.add_argument("--grid", default="6x6", metavar="NXxNY", help="grid world (6x6)")
-    command.add_argument("--init", default="1.5,1.5", metavar="I",
-                         help="initial state: index or x,y (1.5,1.5)")
+    what.add_argument("--spec", help="the STL formula, on --grid or --model")
+    where = command.add_mutually_exclusive_group()
+    where.add_argument("--grid", metavar="NXxNY", help="grid world (default 6x6)")
+    where.add_argument("--model", metavar="FILE", help="a JSON model file instead of a grid")
+    command.add_argument("--init", default=None, metavar="I",
+                         help="initial state: index, or x,y on a grid (default 1.5,1.5 on a "
+                         "grid, the model's initial state for --model)")
     command.add_argument("--on", default="fmdp,tau", help="memories: fmdp, tau or both")
     command.add_argument("--runs", type=int, default=75, help="seeds per configuration (75)")
     command.add_argument("--first-seed", type=int, default=0)
@@ -531,9 +557,14 @@ def _add_sweep(commands: argparse._SubParsersAction) -> None:
     command.add_argument("--beta", type=float, default=50.0)
     command.add_argument("--executor", choices=("local", "dask", "serial"), default="local")
     command.add_argument("--scheduler", metavar="ADDRESS",
-                         help="a Dask scheduler address (implies --executor dask)")
+                         help="a Dask scheduler address scheme://host:port "
+                         "(implies --executor dask)")
     command.add_argument("--workers", type=int, default=None)
     command.add_argument("--out", metavar="PATH", help="journal and table stem")
+    command.add_argument("--append", action="store_true",
+                         help="add to an --out journal that holds runs of other parameters")
+    command.add_argument("--memory-budget", type=_sweep_size, default=None, metavar="BYTES",
+                         help="memory each run may use, e.g. 4GiB (default 4 GiB)")
     command.add_argument("--histogram", action="store_true", help="also draw Fig. 2b")
     command.add_argument("--no-progress", action="store_true")
     command.add_argument("--json", action="store_true", help="print one JSON object")
@@ -541,16 +572,41 @@ def _add_sweep(commands: argparse._SubParsersAction) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> dict[str, Any]:
-    from stlverify.experiments.reproduce import TUNED_EPSILON, TUNED_LEARNING_RATE
-    from stlverify.sweep import figure_2b_runs, plan, run_sweep, summary
+    from stlverify.experiments.case_studies import (
+        TUNED_EPSILON,
+        TUNED_LEARNING_RATE,
+        figure_2b_runs,
+    )
+    from stlverify.sweep import plan, run_sweep, summary
+    from stlverify.sweep.executors import check_scheduler_address
+    from stlverify.sweep.journal import output_paths
 
-    if args.runs < 1 or args.episodes < 1:
-        raise UsageError("--runs and --episodes: expected positive numbers")
+    # everything the user typed is checked before anything is planned, run or written
+    for flag, value, low in (("--runs", args.runs, 1), ("--episodes", args.episodes, 1),
+                             ("--first-seed", args.first_seed, 0),
+                             ("--workers", args.workers, 1)):
+        if value is not None and value < low:
+            bound = "a positive" if low == 1 else "a non-negative"
+            raise UsageError(f"{flag}: expected {bound} integer, got {value}")
+    if not (math.isfinite(args.beta) and args.beta > 0):
+        raise UsageError(f"--beta: expected a positive finite number, got {args.beta}")
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler, "--scheduler")
+    if args.out is not None:
+        output_paths(args.out, option="--out", histogram=args.histogram)
+    elif args.histogram or args.append:
+        raise UsageError(f"{'--histogram' if args.histogram else '--append'} needs --out")
     if args.figure_2b:
+        if args.grid is not None or args.model is not None or args.init is not None:
+            raise UsageError("--figure-2b is the paper's 6x6 grid from (1.5, 1.5); it takes no "
+                             "--grid, --model or --init")
         runs = figure_2b_runs(args.runs, args.episodes, args.first_seed)
     else:
         formula = _parse_spec(args.spec)
-        args.model, args.p_intended = None, 0.93
+        if args.model is None:
+            args.grid = args.grid or "6x6"
+            args.init = args.init or "1.5,1.5"
+        args.p_intended = 0.93  # the grid of a Run has the paper's defaults
         mdp, initial = _load_world(args)
         memories = [part.strip() for part in args.on.split(",") if part.strip()]
         runs = plan(
@@ -559,19 +615,25 @@ def _sweep(args: argparse.Namespace) -> dict[str, Any]:
             episodes=args.episodes, memory=memories, beta=args.beta,
             learning_rate={"kind": "constant", "value": TUNED_LEARNING_RATE},
             epsilon={"kind": "linear", "start": TUNED_EPSILON[0], "end": TUNED_EPSILON[1]},
-            grid=(mdp.nx, mdp.ny),
+            **({"grid": (mdp.nx, mdp.ny)} if args.model is None else {"model": args.model}),
         )
     executor = "dask" if args.scheduler else args.executor
+    budget = {} if args.memory_budget is None else {"memory_budget": args.memory_budget}
     try:
         results = run_sweep(runs, executor=executor, scheduler=args.scheduler,
                             workers=args.workers, out=args.out,
-                            progress=not args.no_progress, histogram=args.histogram)
+                            progress=not args.no_progress, histogram=args.histogram,
+                            append=args.append, **budget)
     except OSError as error:
-        raise UsageError(f"--out: cannot write {args.out}: {error.strerror or error}") from None
+        if error.filename is None:
+            raise UsageError(f"cannot run the sweep: {error.strerror or error}") from None
+        raise UsageError(f"--out: cannot write {error.filename}: {error.strerror or error}"
+                         ) from None
     return {
         "runs": len(results),
         "executor": executor,
         "out": args.out,
+        "model": args.model,
         "summary": summary(results),
     }
 

@@ -180,10 +180,11 @@ _PROBE_SECONDS = 3.0
 _CONNECT_SECONDS = 5.0
 
 
-def check_scheduler_address(address: str) -> tuple[str, str, int]:
+def check_scheduler_address(address: str, option: str = "scheduler") -> tuple[str, str, int]:
     """``(scheme, host, port)`` of a Dask scheduler address ``scheme://host:port``.
 
     Only the form is checked here; :func:`run_sweep` connects when there is work to send.
+    `option` is how the caller named the address (``"--scheduler"`` on the command line).
 
     Raises
     ------
@@ -201,18 +202,18 @@ def check_scheduler_address(address: str) -> tuple[str, str, int]:
     stlverify.errors.SweepError: scheduler: expected an address scheme://host:port such as ...
     """
     if not isinstance(address, str):
-        raise SweepError(f"scheduler: expected an address, got {address!r}")
+        raise SweepError(f"{option}: expected an address, got {address!r}")
     match = _ADDRESS.fullmatch(address.strip())
     if match is None:
-        raise SweepError(f"scheduler: expected an address scheme://host:port such as "
+        raise SweepError(f"{option}: expected an address scheme://host:port such as "
                          f"tcp://127.0.0.1:8786, got {address!r}")
     scheme = match["scheme"].lower()
     if scheme not in _SCHEDULER_SCHEMES:
-        raise SweepError(f"scheduler {address}: expected a scheme in "
+        raise SweepError(f"{option} {address}: expected a scheme in "
                          f"{', '.join(_SCHEDULER_SCHEMES)}, got {scheme!r}")
     port = int(match["port"])
     if not 1 <= port <= 65535:
-        raise SweepError(f"scheduler {address}: expected a port in 1..65535, got {port}")
+        raise SweepError(f"{option} {address}: expected a port in 1..65535, got {port}")
     return scheme, match["host"].strip("[]"), port
 
 

@@ -266,6 +266,7 @@ class Run:
             if self.initial >= nx * ny:
                 raise SweepError(f"initial state {self.initial} out of range "
                                  f"0..{nx * ny - 1} of the {nx}x{ny} grid")
+            _check_variables(self.spec, _source(self))
         else:
             self._check_model(put)
         put("episodes", integer_argument(self.episodes, "episodes", 1))
@@ -299,6 +300,7 @@ class Run:
             if self.initial >= mdp.n_states:
                 raise SweepError(f"initial state {self.initial} out of range "
                                  f"0..{mdp.n_states - 1} of the model {self.model}")
+            _check_variables(self.spec, _source(self))
         elif not (isinstance(self.model_digest, str) and len(self.model_digest) == 16
                   and all(c in "0123456789abcdef" for c in self.model_digest)):
             raise SweepError(f"model_digest: expected 16 hex digits, got {self.model_digest!r}")
@@ -494,6 +496,14 @@ def _pmax(spec: str, source: tuple, initial: int, memory_budget: int) -> float:
 
     return max_satisfaction(_world(source), _decomposition(spec), initial,
                             memory_budget=memory_budget).probability
+
+
+@functools.lru_cache(maxsize=64)
+def _check_variables(spec: str, source: tuple) -> None:
+    # here, not in a worker: a formula over variables the states lack is refused at planning
+    from stlverify.product import label_states
+
+    label_states(_world(source), _decomposition(spec))
 
 
 def _worker_name() -> str:
