@@ -203,7 +203,7 @@ def check_scheduler_address(address: str, option: str = "scheduler") -> tuple[st
     """
     if not isinstance(address, str):
         raise SweepError(f"{option}: expected an address, got {address!r}")
-    match = _ADDRESS.fullmatch(address.strip())
+    match = _ADDRESS.fullmatch(address)
     if match is None:
         raise SweepError(f"{option}: expected an address scheme://host:port such as "
                          f"tcp://127.0.0.1:8786, got {address!r}")
@@ -230,7 +230,7 @@ def _connect(address: str):
                 error.strerror or str(error) or type(error).__name__)
             raise SweepError(f"scheduler {address}: cannot connect ({reason})") from None
     try:
-        return Client(address.strip(), timeout=_CONNECT_SECONDS)
+        return Client(address, timeout=_CONNECT_SECONDS)
     except Exception as error:  # whatever answered is not a Dask scheduler we can use
         detail = " ".join(str(error).split())[:200] or "no detail"
         raise SweepError(f"scheduler {address}: not a usable Dask scheduler "
