@@ -108,6 +108,19 @@ def _failed(run: Run, error: BaseException) -> SweepError:
     return SweepError(f"run {run.key} failed in a worker: {type(error).__name__}: {error}")
 
 
+def _run_in_worker(run: Run, memory_budget: int) -> RunResult:
+    """:func:`run_one` in a worker, its errors turned into a SweepError that pickles.
+
+    Several of the package's errors take more than a message (``SizeError(what, needed,
+    budget)``, ``ParseError``), which pickle's default for exceptions cannot rebuild: sent as
+    they are, they would break the pool instead of naming the run.
+    """
+    try:
+        return run_one(run, memory_budget)
+    except Exception as error:
+        raise _failed(run, error) from None
+
+
 def _process_context():
     """Where the local pool's workers come from: the fork server, with stlverify preloaded.
 
@@ -139,7 +152,7 @@ def _local(runs: list[Run], workers: int, memory_budget: int) -> Iterator[RunRes
 
     def submit(count: int) -> None:
         for run in itertools.islice(queue, count):
-            pending[pool.submit(run_one, run, memory_budget)] = run
+            pending[pool.submit(_run_in_worker, run, memory_budget)] = run
 
     try:
         submit(_IN_FLIGHT_PER_SLOT * workers)
@@ -155,6 +168,8 @@ def _local(runs: list[Run], workers: int, memory_budget: int) -> Iterator[RunRes
                         "died (killed, out of memory, or a script that starts a sweep without "
                         "the `if __name__ == \"__main__\":` guard that multiprocessing needs)"
                     ) from error
+                except SweepError:
+                    raise
                 except Exception as error:
                     raise _failed(run, error) from error
                 yield result
@@ -277,7 +292,7 @@ def _dask(runs: list[Run], scheduler: Any, workers: int | None, memory_budget: i
     def submit(count: int) -> None:
         for run in itertools.islice(queue, count):
             # readable task names on the dashboard, unique per sweep
-            future = client.submit(run_one, run, memory_budget,
+            future = client.submit(_run_in_worker, run, memory_budget,
                                    key=f"stlverify-sweep-{token}-{run.key}")
             pending[future.key] = future, run
             futures.add(future)
@@ -290,6 +305,8 @@ def _dask(runs: list[Run], scheduler: Any, workers: int | None, memory_budget: i
             _, run = pending.pop(future.key)
             try:
                 result = future.result()
+            except SweepError:
+                raise
             except Exception as error:
                 raise _failed(run, error) from error
             future.release()
