@@ -16,7 +16,7 @@ from stlverify.product import FlagMDP, TauMDP
 from stlverify.solve import satisfaction_probability
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
-from stlverify.sweep import Run, load_results, plan, run_one, run_sweep
+from stlverify.sweep import Run, load_results, plan, run_sweep
 
 # States 0, 1, 2 on a line (x = 0, 1, 2) and a trap (x = -1). 'go' moves one step right with
 # probability 0.8 from 0 and 0.7 from 1; 'jump' goes from 0 straight to 2 with probability 0.5,
