@@ -232,18 +232,43 @@ def check_scheduler_address(address: str, option: str = "scheduler") -> tuple[st
     return scheme, match["host"].strip("[]"), port
 
 
+def _probe(address: str, scheme: str, host: str, port: int) -> None:
+    """Ask the port, briefly: refused, unroutable and silent addresses fail here, in seconds.
+
+    A Dask scheduler speaks first on a plain TCP comm (its handshake), so for ``tcp`` the
+    probe waits for its first byte too: something that accepts connections and says nothing
+    would otherwise hold Dask's own connect for as long as it likes.
+    """
+    try:
+        probe = socket.create_connection((host, port), timeout=_PROBE_SECONDS)
+    except OSError as error:
+        reason = "no answer" if isinstance(error, TimeoutError) else (
+            error.strerror or str(error) or type(error).__name__)
+        raise SweepError(f"scheduler {address}: cannot connect ({reason})") from None
+    with probe:
+        if scheme != "tcp":  # TLS and websockets wait for the client to speak first
+            return
+        try:
+            first = probe.recv(1)
+        except TimeoutError:
+            first = None
+        except OSError as error:
+            raise SweepError(f"scheduler {address}: the connection failed "
+                             f"({error.strerror or error})") from None
+    if not first:
+        what = ("closed the connection" if first == b"" else
+                f"said nothing within {_PROBE_SECONDS:g} s")
+        raise SweepError(f"scheduler {address}: not a Dask scheduler (it accepts connections "
+                         f"but {what})")
+
+
 def _connect(address: str):
     """A Client of the scheduler at `address`, or one line saying why there is none, in < 10 s."""
     from distributed import Client
 
     scheme, host, port = check_scheduler_address(address)
-    if scheme != "ucx":  # the others listen on TCP: ask the port first, briefly
-        try:
-            socket.create_connection((host, port), timeout=_PROBE_SECONDS).close()
-        except OSError as error:
-            reason = "no answer" if isinstance(error, TimeoutError) else (
-                error.strerror or str(error) or type(error).__name__)
-            raise SweepError(f"scheduler {address}: cannot connect ({reason})") from None
+    if scheme != "ucx":  # the others listen on TCP
+        _probe(address, scheme, host, port)
     try:
         return Client(address, timeout=_CONNECT_SECONDS)
     except Exception as error:  # whatever answered is not a Dask scheduler we can use
