@@ -606,6 +606,9 @@ def _sweep(args: argparse.Namespace) -> dict[str, Any]:
         if args.model is None:
             args.grid = args.grid or "6x6"
             args.init = args.init or "1.5,1.5"
+        elif os.path.exists(args.model) and not os.path.isfile(args.model):
+            # a device or a FIFO would be read forever (or block) by the model reader
+            raise UsageError(f"--model: {args.model} is not a regular file")
         args.p_intended = 0.93  # the grid of a Run has the paper's defaults
         mdp, initial = _load_world(args)
         memories = [part.strip() for part in args.on.split(",") if part.strip()]

@@ -156,3 +156,34 @@ def test_bad_combinations(argv, message, capsys):
     line = refused(["sweep", *argv, "--runs", "1", "--episodes", "20", "--no-progress",
                     "--executor", "serial"], capsys)
     assert message in line
+
+
+def limited_memory():
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (4 * 2**30, 4 * 2**30))
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="needs /dev/zero")
+def test_a_model_that_is_not_a_regular_file_is_refused_unread(tmp_path):
+    fifo = tmp_path / "model.json"
+    os.mkfifo(fifo)
+    for model in ("/dev/zero", str(fifo)):  # read, one would never end and one never start
+        result = subprocess.run(
+            [sys.executable, "-m", "stlverify.cli", "sweep", "--spec", "F[0,6] G[0,1] (x>4)",
+             "--model", model, "--runs", "1", "--episodes", "5", "--no-progress"],
+            capture_output=True, text=True, timeout=120, check=False,  # guards: time, memory
+            preexec_fn=limited_memory,
+        )
+        assert result.returncode == 2, result.stderr
+        assert result.stderr.splitlines() == [
+            f"stlverify: error: --model: {model} is not a regular file"]
+    code = ("from stlverify.sweep import Run\n"
+            "try:\n"
+            "    Run(spec='F[0,6] G[0,1] (x>4)', model='/dev/zero', initial=0, memory='fmdp',"
+            " episodes=5, seed=0)\n"
+            "except Exception as error:\n"
+            "    print(type(error).__name__, error)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120, check=True, preexec_fn=limited_memory)
+    assert result.stdout == "SweepError model: /dev/zero is not a regular file\n"

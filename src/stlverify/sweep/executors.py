@@ -1,8 +1,10 @@
-"""Where a sweep's runs are done — this process, a local process pool, a Dask cluster — and
-:func:`run_sweep`, which does them, journals each result as it arrives, and writes the table.
+"""Where a sweep's runs are done (this process, a local pool, a Dask cluster), and run_sweep.
 
-Every executor yields results as they finish and gives equal results: a run depends on its
-parameters and seed alone (:mod:`stlverify.sweep.runs`).
+:func:`run_sweep` does the runs on one of them, journals each result as it arrives, and
+writes the table at the end. Every executor yields results as they finish and gives equal
+results: a run depends on its parameters and seed alone (:mod:`stlverify.sweep.runs`). The
+local pool's workers end with the sweep, however it ends; a scheduler address is checked,
+then connected to with short timeouts.
 
 Examples
 --------

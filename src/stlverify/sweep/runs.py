@@ -37,6 +37,7 @@ import math
 import numbers
 import os
 import socket
+import stat
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -123,6 +124,9 @@ def _grid(value: object) -> tuple[int, int]:
 def _model_digest(path: str) -> str:
     """The first 16 hex digits of the SHA-256 of a model file's bytes."""
     try:
+        # a FIFO or a device would block the read or never end it: only regular files
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise SweepError(f"model: {path} is not a regular file")
         with open(path, "rb") as stream:
             return hashlib.file_digest(stream, "sha256").hexdigest()[:16]
     except OSError as error:
