@@ -356,10 +356,11 @@ def schedule_from_spec(spec: Schedule | float | Mapping[str, Any], what: str = "
     Linear(start=1.0, end=0.05)
     >>> schedule_from_spec(0.1)
     Constant(value=0.1)
-    >>> schedule_from_spec({"kind": "cosine"}, "epsilon")
-    Traceback (most recent call last):
-    ...
-    stlverify.learn.schedules.ScheduleError: epsilon: expected a schedule kind in constant, ...
+    >>> try:
+    ...     schedule_from_spec({"kind": "cosine"}, "epsilon")
+    ... except ScheduleError as error:
+    ...     print(error)
+    epsilon: expected a schedule kind in constant, exponential, power, linear, got 'cosine'
     """
     if isinstance(spec, Schedule):
         schedule_spec(spec)  # refuses schedules that could not be written down
