@@ -74,3 +74,16 @@ def test_the_command_line_refuses_then_appends(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["runs"] == 2
     assert len(load_results(out.with_name("sweep.csv"))) == 4
+
+
+def test_a_table_without_its_journal_is_not_replaced(tmp_path):
+    out = tmp_path / "sweep"
+    runs = figure_2b_runs(runs=1, episodes=60)
+    run_sweep(runs, executor="serial", out=out, progress=False)
+    before = files(out)
+    out.with_name("sweep.jsonl").unlink()
+    with pytest.raises(SweepError, match=r"sweep\.csv exists but its journal .*sweep\.jsonl "
+                       "holds no run"):
+        run_sweep(runs, executor="serial", out=out, progress=False)
+    assert out.with_name("sweep.csv").read_bytes() == before[".csv"]
+    assert out.with_name("sweep.json").read_bytes() == before[".json"]

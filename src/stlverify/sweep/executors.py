@@ -435,7 +435,7 @@ def run_sweep(
     SweepError
         For bad arguments (a malformed scheduler address among them), two runs with one key,
         a journal that another sweep holds, whose complete lines do not parse, or that holds
-        other runs without `append`; a scheduler that cannot be reached; or a run that fails
+        other runs without `append`; tables in `out` whose journal is gone; a scheduler that cannot be reached; or a run that fails
         in a worker (the results finished before it are kept in the journal).
     OutputError
         For an `out` whose files cannot be written (a folder, a device, a missing folder).
@@ -504,6 +504,13 @@ def run_sweep(
                 f"({_difference(foreign[0], runs) if runs else 'this sweep has no runs'}); "
                 "append to it on purpose (append=True, --append) or use another out"
             )
+        if not finished and not append:
+            tables = [path for path in (paths.csv, paths.json) if path.exists()] if paths else []
+            if tables:  # written by a sweep whose journal is gone: not this sweep's to replace
+                raise SweepError(
+                    f"{tables[0]} exists but its journal {paths.journal} holds no run; move "
+                    "the table away, or use another out"
+                )
         results = {key: result for key, result in finished.items() if key in by_key}
         todo = [by_key[key] for key in sorted(by_key) if key not in results]
         if progress:
