@@ -87,3 +87,25 @@ def test_a_table_without_its_journal_is_not_replaced(tmp_path):
         run_sweep(runs, executor="serial", out=out, progress=False)
     assert out.with_name("sweep.csv").read_bytes() == before[".csv"]
     assert out.with_name("sweep.json").read_bytes() == before[".json"]
+
+
+def test_tables_written_before_model_files_existed_still_load(tmp_path):
+    import csv
+
+    out = tmp_path / "sweep"
+    results = run_sweep(figure_2b_runs(runs=1, episodes=60), executor="serial", out=out,
+                        progress=False)
+    # the journal of a grid run has no model keys, as before
+    for line in out.with_name("sweep.jsonl").read_text().splitlines():
+        assert not {"model", "model_digest"} & set(json.loads(line))
+    # a CSV without the two columns, as the previous version wrote it
+    with open(out.with_name("sweep.csv"), newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    assert {row["model"] for row in rows} == {row["model_digest"] for row in rows} == {""}
+    old = tmp_path / "old.csv"
+    with open(old, "w", newline="") as stream:
+        fields = [name for name in rows[0] if name not in ("model", "model_digest")]
+        writer = csv.DictWriter(stream, fieldnames=fields, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    assert load_results(old) == results
