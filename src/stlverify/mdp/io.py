@@ -1,4 +1,4 @@
-"""Model files: reading and writing MDPs as JSON (DESIGN §3).
+"""Model files: reading and writing MDPs as JSON (``docs/semantics.md``, "Model files").
 
 The JSON format is one object::
 
@@ -14,6 +14,10 @@ The JSON format is one object::
 row must sum to 1 (tolerance 1e-9). ``initial`` is optional, and so is ``state_names`` (a list of
 unique strings, one per state). Anything else is refused with a
 :class:`~stlverify.errors.ModelError` naming the first bad entry.
+
+Reading is bounded: files past ``max_input_size`` bytes (:mod:`stlverify.inputs`) and numbers
+of more than :data:`MAX_NUMBER_LENGTH` characters are refused before anything is built from
+them.
 
 For model checkers, :func:`export_drn` writes Storm's explicit DRN format (read back by
 :func:`read_drn`) and :func:`export_prism` PRISM's explicit ``.tra``/``.sta``/``.lab`` files.
@@ -36,6 +40,7 @@ import scipy.sparse as sp
 
 from stlverify.errors import ModelError
 from stlverify.files import write_atomically
+from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
 from stlverify.mdp.model import (
     MDP,
     _check_action_names,
@@ -66,15 +71,23 @@ __all__ = [
 #: The keys a JSON model must have, and those it may have.
 JSON_REQUIRED_KEYS = ("variables", "states", "actions", "transitions")
 JSON_OPTIONAL_KEYS = ("initial", "state_names")
+#: The longest number text a model file may hold: 17 significant digits identify a double,
+#: and no state index has hundreds of digits (Python refuses integers of over 4300).
+MAX_NUMBER_LENGTH = 400
 
 
-def load_model(path: str | os.PathLike[str]) -> MDP:
+def load_model(
+    path: str | os.PathLike[str], *, max_input_size: int = DEFAULT_MAX_INPUT_SIZE
+) -> MDP:
     """Read an MDP from a JSON model file.
 
     Parameters
     ----------
     path : str or path-like
-        The file, UTF-8 JSON in the format of this module's docstring.
+        The file, UTF-8 JSON in the format of this module's docstring (a byte-order mark is
+        allowed). A pipe is read too; a device or a folder is refused.
+    max_input_size : int
+        Largest file accepted, in bytes (default 256 MiB).
 
     Returns
     -------
@@ -83,8 +96,10 @@ def load_model(path: str | os.PathLike[str]) -> MDP:
     Raises
     ------
     ModelError
-        If the file cannot be read, is not valid JSON (the message carries ``line:column``), or
-        does not describe a valid MDP (the message names the first bad entry, e.g.
+        If the file cannot be read, is larger than `max_input_size`, is not valid JSON (the
+        message carries ``line:column``), holds a number of more than
+        :data:`MAX_NUMBER_LENGTH` characters, or does not describe a valid MDP (the message
+        names the first bad entry, e.g.
         ``model.json: transitions[17]: probability -0.1 is negative``).
 
     Examples
@@ -98,27 +113,28 @@ def load_model(path: str | os.PathLike[str]) -> MDP:
     >>> load_model(path)
     MDP(n_states=2, actions=('flip',), n_transitions=3, variables=('heads',), initial=0)
     """
+    where = os.fspath(path)
+    text = read_text(path, what="model file", error=ModelError, max_input_size=max_input_size)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except UnicodeDecodeError as err:
-        raise ModelError(f"{os.fspath(path)}: not UTF-8 text (byte {err.start})") from None
-    except OSError as err:
-        reason = err.strerror or str(err)
-        raise ModelError(f"cannot read model file {os.fspath(path)}: {reason}") from None
-    try:
-        obj = json.loads(text, object_pairs_hook=_reject_duplicate_keys)
+        obj = json.loads(
+            text,
+            object_pairs_hook=_reject_duplicate_keys,
+            parse_int=_json_int,
+            parse_float=_json_float,
+        )
     except json.JSONDecodeError as err:
-        raise ModelError(
-            f"{os.fspath(path)}:{err.lineno}:{err.colno}: invalid JSON: {err.msg}"
-        ) from None
+        raise ModelError(f"{where}:{err.lineno}:{err.colno}: invalid JSON: {err.msg}") from None
     except RecursionError:
-        raise ModelError(f"{os.fspath(path)}: invalid model: JSON nested too deeply") from None
+        raise ModelError(f"{where}: invalid model: JSON nested too deeply") from None
     except ModelError as err:
-        raise ModelError(f"{os.fspath(path)}: {err}") from None
+        if str(err).startswith(_TOO_LONG):  # the hook cannot know where the number is
+            line, column = _number_position(text)
+            raise ModelError(f"{where}:{line}:{column}: {err}") from None
+        raise ModelError(f"{where}: {err}") from None
     try:
         return model_from_dict(obj)
     except ModelError as err:
-        raise ModelError(f"{os.fspath(path)}: {err}") from None
+        raise ModelError(f"{where}: {err}") from None
 
 
 def save_model(mdp: MDP, path: str | os.PathLike[str]) -> None:
@@ -325,6 +341,34 @@ def _reject_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return obj
 
 
+_TOO_LONG = "a number of"
+
+
+def _check_number_length(text: str) -> None:
+    if len(text) > MAX_NUMBER_LENGTH:
+        raise ModelError(
+            f"{_TOO_LONG} {len(text)} characters; expected at most {MAX_NUMBER_LENGTH}"
+        )
+
+
+def _json_int(text: str) -> int:
+    _check_number_length(text)
+    return int(text)
+
+
+def _json_float(text: str) -> float:
+    _check_number_length(text)
+    return float(text)
+
+
+def _number_position(text: str) -> tuple[int, int]:
+    """Line and column of the first number longer than MAX_NUMBER_LENGTH in `text`."""
+    match = re.search(r"[-+0-9.eE]{%d,}" % (MAX_NUMBER_LENGTH + 1), text)
+    offset = match.start() if match else 0
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+
+
 def _is_list(value: Any) -> bool:
     return isinstance(value, Sequence) and not isinstance(value, (str, bytes))
 
@@ -500,7 +544,7 @@ def _variable_text(name: str) -> str:
 
 
 def read_drn(
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str], *, max_input_size: int = DEFAULT_MAX_INPUT_SIZE
 ) -> tuple[tuple[sp.csr_matrix, ...], dict[str, np.ndarray]]:
     """Read an MDP from a DRN file: one transition matrix per action position, and the labels.
 
@@ -511,6 +555,8 @@ def read_drn(
     Parameters
     ----------
     path : str or path-like
+    max_input_size : int
+        Largest file accepted, in bytes (default 256 MiB).
 
     Returns
     -------
@@ -522,7 +568,8 @@ def read_drn(
     Raises
     ------
     ModelError
-        If the file is not an MDP in DRN, naming the line.
+        If the file cannot be read or is larger than `max_input_size`, or is not an MDP in
+        DRN, naming the line.
 
     Examples
     --------
@@ -535,10 +582,9 @@ def read_drn(
     ([[0.5, 0.5], [0.0, 1.0]], {'init': [True, False], 'goal': [False, True]})
     """
     where = os.fspath(path)
-    try:
-        lines = Path(path).read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as err:
-        raise ModelError(f"cannot read DRN file {where}: {err}") from None
+    lines = read_text(
+        path, what="DRN file", error=ModelError, max_input_size=max_input_size
+    ).splitlines()
     sizes: dict[str, int] = {}
     position = 0
     model_type = None
