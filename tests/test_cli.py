@@ -103,7 +103,7 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys, spec, trace, mess
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["monitor", "--spec", "x > 1", "--signal", "/nonexistent/trace.csv"], "no such file"),
+        (["monitor", "--spec", "x > 1", "--signal", "/nonexistent/trace.csv"], "No such file or directory"),
         (["monitor", "--spec", "x > 1"], "required: --signal"),
         (["monitor", "--signal", "t.csv", "--spec"], "expected one argument"),
         (["frobnicate"], "invalid choice"),

@@ -146,7 +146,7 @@ def test_bad_models_exit_2_with_one_line(tmp_path, capsys, change, message, comm
         (["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "1", "--min", "--method",
           "lp"], "--min"),
         (["export", "--spec", CASE_1, "--grid", "6x6", "--init", "1", "--format", "drn",
-          "--out", "/nonexistent/dir/x.drn"], "cannot write"),
+          "--out", "/nonexistent/dir/x.drn"], "folder /nonexistent/dir does not exist"),
         (["export", "--spec", CASE_1, "--grid", "6x6", "--init", "1", "--format", "xml",
           "--out", "x"], "invalid choice"),
     ],

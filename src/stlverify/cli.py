@@ -2,7 +2,14 @@
 
 Each subcommand prints a short human-readable report, or with ``--json`` one JSON object on
 stdout. A user error (bad specification, model or trace, missing file) prints one line on
-stderr and exits with status 2, never a traceback.
+stderr and exits with status 2, never a traceback (``docs/semantics.md``, "Command-line
+contract"; ``docs/cli.md`` for the conventions below).
+
+Conventions shared by every subcommand: flags are never abbreviated and never given twice;
+values may be negative numbers (``--beta -1`` reaches the check of β, not the parser);
+``--out`` is checked before any work starts (:mod:`stlverify.files`); every input file is
+read through :mod:`stlverify.inputs`, bounded by ``--max-input-size``; every product is built
+within ``--memory-budget``.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ import csv
 import json
 import math
 import os
+import re
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any, NoReturn
@@ -19,7 +27,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from stlverify import __version__
-from stlverify.errors import ParseError, SignalError, StlVerifyError
+from stlverify.errors import ParseError, SignalError, SizeError, StlVerifyError
 
 __all__ = ["main", "read_signal_csv"]
 
@@ -32,23 +40,115 @@ class UsageError(StlVerifyError):
     """Bad command-line usage; reported in one line with exit status 2."""
 
 
+class _Once(argparse.Action):
+    """Store a flag's value, refusing the flag a second time instead of letting the last win."""
+
+    def __init__(self, option_strings, dest, nargs=None, const=None, **kwargs) -> None:
+        self._flag = nargs == 0
+        super().__init__(option_strings, dest, nargs=nargs, const=const, **kwargs)
+        self._seen_in: argparse.Namespace | None = None
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        if self._seen_in is namespace:
+            raise argparse.ArgumentError(self, "given more than once")
+        self._seen_in = namespace
+        setattr(namespace, self.dest, self.const if self._flag else values)
+
+
+class _OnceTrue(_Once):
+    """``store_true`` that refuses a repeated flag."""
+
+    def __init__(self, option_strings, dest, default=False, **kwargs) -> None:
+        super().__init__(option_strings, dest, nargs=0, const=True, default=default, **kwargs)
+
+
 class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line on stderr and exit status 2."""
+    """An argument parser whose errors are one line on stderr and exit status 2.
+
+    No abbreviated flags, no repeated flags, and a value such as ``-1``, ``-1e-3``, ``-.5``,
+    ``-1,2`` or ``-inf`` is a value, not an unknown option.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+        self.register("action", None, _Once)
+        self.register("action", "store", _Once)
+        self.register("action", "store_true", _OnceTrue)
+        # argparse takes only -N and -N.N for numbers; no flag of ours starts with a digit
+        self._negative_number_matcher = re.compile(
+            r"^-(?:\.?\d|(?:inf|infinity|nan)$)", re.IGNORECASE
+        )
 
     def error(self, message: str) -> NoReturn:
-        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+        raise UsageError(f"{message} (see {self.prog} --help)")
 
 
-def read_signal_csv(path: str) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+_UNITS = {
+    "": 1, "b": 1,
+    "kb": 10**3, "mb": 10**6, "gb": 10**9, "tb": 10**12,
+    "kib": 2**10, "mib": 2**20, "gib": 2**30, "tib": 2**40,
+}
+
+
+def _byte_count(text: str) -> int:
+    """A positive number of bytes: ``4294967296``, ``4e9``, ``4GiB``, ``500MB``, ``1.5 GiB``."""
+    match = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([A-Za-z]*)\s*", text)
+    unit = match.group(2).lower() if match else ""
+    if match is None or unit not in _UNITS or len(match.group(1)) > 30:
+        raise argparse.ArgumentTypeError(
+            f"expected a number of bytes such as 4GiB, 500MB or 1000000, got {text!r}"
+        )
+    value = float(match.group(1)) * _UNITS[unit]
+    if not 1 <= value < 2**63:
+        raise argparse.ArgumentTypeError(
+            f"expected a number of bytes from 1 to 2^63 - 1, got {text!r}"
+        )
+    return int(value)
+
+
+def _budget(args: argparse.Namespace) -> dict[str, int]:
+    """``memory_budget=`` for the library calls: the flag's value, or the library's default."""
+    budget = getattr(args, "memory_budget", None)
+    return {} if budget is None else {"memory_budget": budget}
+
+
+def _add_limits(command: argparse.ArgumentParser, products: bool = True) -> None:
+    """--max-input-size on a subcommand that reads files; --memory-budget if it builds products."""
+    from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE
+
+    command.add_argument(
+        "--max-input-size", type=_byte_count, default=DEFAULT_MAX_INPUT_SIZE, metavar="BYTES",
+        help="largest input file read, e.g. 1GiB (default 256MiB)",
+    )
+    if products:
+        command.add_argument(
+            "--memory-budget", type=_byte_count, default=None, metavar="BYTES",
+            help="memory a product may take, e.g. 8GiB or 500MB (default 4GiB); larger "
+            "products are refused before they are built",
+        )
+
+
+#: Widest trace accepted, in columns: a formula reads a handful of variables.
+MAX_SIGNAL_COLUMNS = 10_000
+
+
+def read_signal_csv(
+    path: str, *, max_input_size: int | None = None
+) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
     """Read a trace: a header of variable names, then one row of numbers per time step.
 
     A column named ``time`` is optional; when present it must increase by the same step
     throughout and is returned separately (time bounds in formulas count steps, not seconds).
+    The file is UTF-8 (a byte-order mark is dropped), read through :mod:`stlverify.inputs`.
 
     Parameters
     ----------
     path : str
-        The CSV file.
+        The CSV file, or a pipe.
+    max_input_size : int, optional
+        Largest file accepted, in bytes (default
+        :data:`~stlverify.inputs.DEFAULT_MAX_INPUT_SIZE`).
 
     Returns
     -------
@@ -60,72 +160,120 @@ def read_signal_csv(path: str) -> tuple[dict[str, np.ndarray], np.ndarray | None
     Raises
     ------
     SignalError
-        For a missing or unreadable file, a bad header, a ragged or non-numeric row, no rows,
-        or a time column that does not increase evenly; the message names the line.
+        For a missing, unreadable or too large file, a device, a bad header or one of more than
+        :data:`MAX_SIGNAL_COLUMNS` columns, a ragged or non-numeric row, no rows, or a time
+        column that does not increase evenly; the message names the line.
     """
+    import io
+    import warnings
+    from collections import Counter
+
+    from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
+
+    text = read_text(
+        path, what="trace", error=SignalError,
+        max_input_size=DEFAULT_MAX_INPUT_SIZE if max_input_size is None else max_input_size,
+    )
+    stream = io.StringIO(text, newline="")
+    reader = csv.reader(stream)
     try:
-        with open(path, newline="", encoding="utf-8") as handle:
-            rows = list(csv.reader(handle))
-    except FileNotFoundError:
-        raise SignalError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError, csv.Error) as error:
-        raise SignalError(f"{path}: cannot read the trace: {error}") from None
-    rows = [row for row in rows if any(cell.strip() for cell in row)]
-    if not rows:
+        header = next((row for row in reader if any(cell.strip() for cell in row)), None)
+    except csv.Error as error:
+        raise SignalError(f"{path}: line {reader.line_num}: cannot read the trace: {error}") from None
+    if header is None:
         raise SignalError(f"{path}: empty file, expected a header of variable names")
-    header = [name.strip() for name in rows[0]]
+    header_line = reader.line_num
+    if len(header) > MAX_SIGNAL_COLUMNS:
+        raise SignalError(
+            f"{path}: line {header_line}: the header has {len(header)} columns; expected at "
+            f"most {MAX_SIGNAL_COLUMNS}"
+        )
+    header = [name.strip() for name in header]
     for column, name in enumerate(header, start=1):
         if not name:
-            raise SignalError(f"{path}: line 1: column {column} has no name")
+            raise SignalError(f"{path}: line {header_line}: column {column} has no name")
         try:
             float(name)
         except ValueError:
             pass
         else:
             raise SignalError(
-                f"{path}: line 1: expected a header of variable names, got the number {name!r}"
+                f"{path}: line {header_line}: expected a header of variable names, got the "
+                f"number {name!r}"
             )
-    duplicates = sorted({name for name in header if header.count(name) > 1})
+    duplicates = sorted(name for name, count in Counter(header).items() if count > 1)
     if duplicates:
-        raise SignalError(f"{path}: line 1: duplicate column {duplicates[0]!r}")
-    if len(rows) == 1:
-        raise SignalError(f"{path}: no samples after the header")
-    values = np.empty((len(rows) - 1, len(header)))
-    for line, row in enumerate(rows[1:], start=2):
-        if len(row) != len(header):
-            raise SignalError(
-                f"{path}: line {line}: expected {len(header)} values, got {len(row)}"
-            )
-        for column, cell in enumerate(row):
-            try:
-                value = float(cell)
-            except ValueError:
-                raise SignalError(
-                    f"{path}: line {line}, column {header[column]!r}: expected a number, "
-                    f"got {cell.strip()!r}"
-                ) from None
-            if not math.isfinite(value):
-                raise SignalError(
-                    f"{path}: line {line}, column {header[column]!r}: expected a finite number, "
-                    f"got {cell.strip()!r}"
+        raise SignalError(f"{path}: line {header_line}: duplicate column {duplicates[0]!r}")
+    body = text[stream.tell():]
+    values = None
+    if body.strip():
+        # the fast path reads plain numbers in C; anything else (quotes, blanks, a bad cell)
+        # goes to the reader below, which accepts what float() accepts and names the line
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                values = np.loadtxt(
+                    io.StringIO(body), delimiter=",", comments=None, dtype=np.float64, ndmin=2
                 )
-            values[line - 2, column] = value
+        except ValueError:
+            values = None
+        if values is not None and (
+            values.shape[1] != len(header) or not np.isfinite(values).all()
+        ):
+            values = None
+        if values is None:
+            values = _signal_rows(path, reader, header)
+    if values is None or not len(values):
+        raise SignalError(f"{path}: no samples after the header")
     signal = {name: values[:, column] for column, name in enumerate(header)}
     time = signal.pop("time", None)
     if time is not None and len(time) > 1:
         steps = np.diff(time)
         if not np.all(steps > 0):
-            line = int(np.argmax(steps <= 0)) + 3
+            line = int(np.argmax(steps <= 0)) + header_line + 2
             raise SignalError(f"{path}: line {line}: the time column must increase")
         if not np.allclose(steps, steps[0], rtol=1e-6, atol=1e-12):
-            line = int(np.argmax(~np.isclose(steps, steps[0], rtol=1e-6, atol=1e-12))) + 3
+            line = int(np.argmax(~np.isclose(steps, steps[0], rtol=1e-6, atol=1e-12)))
             raise SignalError(
-                f"{path}: line {line}: the time column must have a constant step "
-                f"(first step {steps[0]:g})"
+                f"{path}: line {line + header_line + 2}: the time column must have a constant "
+                f"step (first step {steps[0]:g})"
             )
     if not signal:
         raise SignalError(f"{path}: no variable columns besides 'time'")
     return signal, time
+
+
+def _signal_rows(path: str, reader, header: list[str]) -> np.ndarray:
+    """The rows after the header, cell by cell: what the fast path of read_signal_csv refused."""
+    rows: list[list[float]] = []
+    try:
+        for row in reader:
+            if not any(cell.strip() for cell in row):
+                continue
+            line = reader.line_num
+            if len(row) != len(header):
+                raise SignalError(
+                    f"{path}: line {line}: expected {len(header)} values, got {len(row)}"
+                )
+            numbers = []
+            for column, cell in enumerate(row):
+                try:
+                    value = float(cell)
+                except ValueError:
+                    raise SignalError(
+                        f"{path}: line {line}, column {header[column]!r}: expected a number, "
+                        f"got {cell.strip()[:40]!r}"
+                    ) from None
+                if not math.isfinite(value):
+                    raise SignalError(
+                        f"{path}: line {line}, column {header[column]!r}: expected a finite "
+                        f"number, got {cell.strip()[:40]!r}"
+                    )
+                numbers.append(value)
+            rows.append(numbers)
+    except csv.Error as error:
+        raise SignalError(f"{path}: line {reader.line_num}: cannot read the trace: {error}") from None
+    return np.array(rows, dtype=np.float64).reshape(len(rows), len(header))
 
 
 def _parse_spec(text: str, dt: float | None = None):
@@ -153,6 +301,7 @@ def _add_monitor(commands: argparse._SubParsersAction) -> None:
         "converted to steps by ceiling",
     )
     command.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_limits(command, products=False)
     command.set_defaults(run=_monitor, render=_render_monitor)
 
 
@@ -160,7 +309,7 @@ def _monitor(args: argparse.Namespace) -> dict[str, Any]:
     from stlverify.stl.semantics import robustness_trace, satisfaction_trace
 
     formula = _parse_spec(args.spec, args.dt)
-    signal, time = read_signal_csv(args.signal)
+    signal, time = read_signal_csv(args.signal, max_input_size=args.max_input_size)
     samples = len(next(iter(signal.values())))
     needed = formula.horizon + 1
     if samples < needed:
@@ -202,7 +351,8 @@ def _add_model_arguments(command: argparse.ArgumentParser) -> None:
     source = command.add_mutually_exclusive_group(required=True)
     source.add_argument(
         "--grid", metavar="NXxNY",
-        help="the paper's grid world of NX x NY cells, e.g. 6x6 (slip model of DESIGN §1)",
+        help="the paper's grid world of NX x NY cells, e.g. 6x6 (its slip model: "
+        "docs/semantics.md, \"The paper's grid world\")",
     )
     source.add_argument("--model", metavar="FILE", help="a JSON model file")
     command.add_argument(
@@ -215,6 +365,7 @@ def _add_model_arguments(command: argparse.ArgumentParser) -> None:
         "default: the model's initial state",
     )
     command.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_limits(command)
 
 
 def _load_world(args: argparse.Namespace):
@@ -233,7 +384,7 @@ def _load_world(args: argparse.Namespace):
     else:
         from stlverify.mdp.io import load_model
 
-        mdp = load_model(args.model)
+        mdp = load_model(args.model, max_input_size=args.max_input_size)
     return mdp, _initial_state(mdp, args.init, args.grid is not None, ModelError)
 
 
@@ -284,16 +435,16 @@ def _add_solve(commands: argparse._SubParsersAction) -> None:
 
 
 def _solve(args: argparse.Namespace) -> dict[str, Any]:
-    from stlverify.solve.backward import max_satisfaction, min_satisfaction
-
+    if args.min and args.method != "backward":
+        raise UsageError("--min is computed by backward induction only (--method backward)")
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)
+    from stlverify.solve.backward import max_satisfaction, min_satisfaction
+
     if args.min:
-        if args.method != "backward":
-            raise UsageError("--min is computed by backward induction only (--method backward)")
-        result = min_satisfaction(mdp, formula, initial)
+        result = min_satisfaction(mdp, formula, initial, **_budget(args))
     else:
-        result = max_satisfaction(mdp, formula, initial, method=args.method)
+        result = max_satisfaction(mdp, formula, initial, method=args.method, **_budget(args))
     return {
         "spec": str(formula),
         "probability": result.probability,
@@ -339,19 +490,22 @@ def _add_export(commands: argparse._SubParsersAction) -> None:
 
 
 def _export(args: argparse.Namespace) -> dict[str, Any]:
+    from stlverify.files import output_file
+
+    output_file(args.out, "--out", (".tra", ".sta", ".lab") if args.format == "prism" else ("",))
+    formula = _parse_spec(args.spec)
+    mdp, initial = _load_world(args)
     from stlverify.mdp.io import export_drn, export_prism
     from stlverify.unrolled import unrolled_product
 
-    formula = _parse_spec(args.spec)
-    mdp, initial = _load_world(args)
-    unrolled = unrolled_product(mdp, formula, initial)
+    unrolled = unrolled_product(mdp, formula, initial, **_budget(args))
     try:
         if args.format == "drn":
             counts = export_drn(unrolled.mdp, args.out, unrolled.labels)
         else:
             counts = export_prism(unrolled.mdp, args.out, unrolled.labels)
-    except (OSError, ValueError) as error:
-        raise UsageError(f"--out: cannot write {args.out!r}: {getattr(error, 'strerror', None) or error}") from None
+    except OSError as error:  # the folder went away or filled up since the check
+        raise UsageError(f"--out: cannot write {args.out}: {error.strerror or error}") from None
     return {
         "path": str(counts.paths[0]) if args.format == "drn" else args.out,
         "files": [str(path) for path in counts.paths],
@@ -398,30 +552,57 @@ def _add_learn(commands: argparse._SubParsersAction) -> None:
                          help="constant learning rate (default: the paper's 0.95^k)")
     command.add_argument("--rollouts", type=int, default=500,
                          help="trajectories for the Monte-Carlo estimate (500)")
+    command.add_argument(
+        "--reward", choices=("paper", "count"), default="paper",
+        help="paper: e^(beta sat) at window times (default); count: sat, which never "
+        "overflows (docs/semantics.md, \"Rewards and the count form\")",
+    )
     command.set_defaults(run=_learn, render=_render_learn)
 
 
-def _learn(args: argparse.Namespace) -> dict[str, Any]:
-    from stlverify.learn import Constant, Exponential, q_learning, rollout
-    from stlverify.product import FlagMDP, TauMDP
-    from stlverify.solve.backward import max_satisfaction, satisfaction_probability
+def _check_range(
+    value: float, flag: str, low: float, high: float, low_open: bool = True
+) -> None:
+    """Refuse a flag's number outside ``(low, high]`` (``[low, high]``) before any work."""
+    inside = (value > low if low_open else value >= low) and value <= high
+    if not inside or not math.isfinite(value):
+        bracket = "(" if low_open else "["
+        wanted = "a positive finite number" if (low, high) == (0, math.inf) else (
+            f"a number in {bracket}{low:g}, {high:g}]"
+        )
+        raise UsageError(f"{flag}: expected {wanted}, got {value!r}")
 
-    formula = _parse_spec(args.spec)
-    mdp, initial = _load_world(args)
+
+def _learn(args: argparse.Namespace) -> dict[str, Any]:
+    _check_range(args.beta, "--beta", 0, math.inf)
+    _check_range(args.gamma, "--gamma", 0, 1)
+    _check_range(args.epsilon, "--epsilon", 0, 1, low_open=False)
+    if args.learning_rate is not None:
+        _check_range(args.learning_rate, "--learning-rate", 0, 1)
     if args.episodes < 1:
         raise UsageError(f"--episodes: expected a positive number, got {args.episodes}")
     if args.rollouts < 1:
         raise UsageError(f"--rollouts: expected a positive number, got {args.rollouts}")
-    product = FlagMDP(mdp, formula) if args.on == "fmdp" else TauMDP(mdp, formula)
+    if args.seed < 0:
+        raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
+    formula = _parse_spec(args.spec)
+    mdp, initial = _load_world(args)
+    from stlverify.learn import Constant, Exponential, q_learning, rollout
+    from stlverify.product import FlagMDP, TauMDP
+    from stlverify.solve.backward import max_satisfaction, satisfaction_probability
+
+    budget = _budget(args)
+    memory = FlagMDP if args.on == "fmdp" else TauMDP
+    product = memory(mdp, formula, **budget)
     rate = Exponential(0.95) if args.learning_rate is None else Constant(args.learning_rate)
     learned = q_learning(
         product, args.episodes, args.beta, args.gamma, rate, Constant(args.epsilon), args.seed,
-        initial=initial, progress=False,
+        initial=initial, reward=args.reward, progress=False,
     )
-    exact = satisfaction_probability(mdp, formula, learned.policy, initial)
+    exact = satisfaction_probability(mdp, formula, learned.policy, initial, **budget)
     rolled = rollout(mdp, formula, learned.policy, n=args.rollouts, seed=args.seed + 1,
-                     initial=initial)
-    best = max_satisfaction(mdp, formula, initial)
+                     initial=initial, product=product)
+    best = max_satisfaction(mdp, formula, initial, **budget)
     return {
         "spec": str(formula),
         "on": args.on,
@@ -437,6 +618,7 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
         "product_states": product.n_states,
         "episodes": args.episodes,
         "beta": args.beta,
+        "reward": args.reward,
         "gamma": args.gamma,
         "epsilon": args.epsilon,
         "seed": args.seed,
@@ -474,13 +656,21 @@ def _add_bound(commands: argparse._SubParsersAction) -> None:
 
 
 def _bound(args: argparse.Namespace) -> dict[str, Any]:
+    _check_range(args.beta, "--beta", 0, math.inf)
+    formula = _parse_spec(args.spec)
+    mdp, initial = _load_world(args)
     from dataclasses import asdict
 
     from stlverify.theorem import check_bound
 
-    formula = _parse_spec(args.spec)
-    mdp, initial = _load_world(args)
-    check = check_bound(mdp, formula, args.beta, initial)
+    check = check_bound(mdp, formula, args.beta, initial, **_budget(args))
+    if not math.isfinite(check.gap):
+        # log(T - tau + 2) / beta overflows only for a subnormal beta: no bound to check
+        raise UsageError(
+            f"--beta: the gap log(T - tau + 2)/beta is not a finite number for beta = "
+            f"{args.beta!r}; expected beta >= "
+            f"{math.log(check.T - check.tau + 2) / sys.float_info.max:.3g}"
+        )
     return {"spec": str(formula), **asdict(check)}
 
 
@@ -603,10 +793,12 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
 
 
 def _reproduce(args: argparse.Namespace) -> dict[str, Any]:
+    if args.out is not None:
+        from stlverify.files import output_folder
+
+        output_folder(args.out, "--out")
     from stlverify.experiments import reproduce
 
-    if args.out is not None and os.path.exists(args.out) and not os.path.isdir(args.out):
-        raise UsageError(f"--out: {args.out} exists and is not a folder")
     try:
         report = reproduce(quick=args.quick, out=args.out, seed=args.seed)
     except OSError as error:
@@ -654,18 +846,40 @@ def _one_line(error: BaseException) -> str:
     return " ".join(text.split())
 
 
+#: Advice in library messages that names a keyword argument, and the flag that does the same;
+#: where the subcommand has no such flag, the advice is dropped rather than left pointing at
+#: nothing.
+_HINTS = (
+    ("dt", "; pass dt= to convert real times to steps", "; pass --dt to convert real times to steps"),
+    ("reward", "use reward='count'", "use --reward count"),
+    ("max_input_size", ", or max_input_size= in Python", ""),
+)
+
+
+def _for_the_command_line(text: str, error: BaseException, args: argparse.Namespace | None) -> str:
+    """`text` with library advice turned into the subcommand's flags (see _HINTS)."""
+    for dest, library, flag in _HINTS:
+        if library in text:
+            text = text.replace(library, flag if hasattr(args, dest) else "")
+    if isinstance(error, SizeError) and hasattr(args, "memory_budget"):
+        text += " (raise it with --memory-budget)"
+    return text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 ok, 2 bad input, 1 internal error)."""
+    args = None
     try:
         args = build_parser().parse_args(argv)
         if not hasattr(args, "run"):
-            raise UsageError("stlverify: expected a command (see stlverify --help)")
+            raise UsageError("expected a command (see stlverify --help)")
         result = args.run(args)
         text = (
             json.dumps(_finite(result), allow_nan=False) if args.json else args.render(result)
         )
     except StlVerifyError as error:
-        print(f"stlverify: error: {_one_line(error)}", file=sys.stderr)
+        message = _for_the_command_line(_one_line(error), error, args)
+        print(f"stlverify: error: {message}", file=sys.stderr)
         return EXIT_USAGE
     except (MemoryError, RecursionError, OverflowError) as error:
         # a last line of defence: sizes are checked before allocating where they can be
@@ -695,14 +909,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     return EXIT_OK
 
 
-def _finite(value: Any) -> Any:
-    """JSON has no infinities or NaN: they become null (with the rest left as it is)."""
+def _finite(value: Any, where: str = "") -> Any:
+    """`value`, checked to hold only finite numbers: JSON has no infinities or NaN, and a null
+    where a number is documented would be read as a number that is missing, not one that
+    overflowed."""
     if isinstance(value, float) and not math.isfinite(value):
-        return None
+        raise UsageError(
+            f"--json: the result's {where or 'value'} is {value} (an overflow), which JSON "
+            "cannot carry; the text output (without --json) shows it"
+        )
     if isinstance(value, dict):
-        return {key: _finite(item) for key, item in value.items()}
+        return {key: _finite(item, key if not where else f"{where}.{key}")
+                for key, item in value.items()}
     if isinstance(value, list | tuple):
-        return [_finite(item) for item in value]
+        return [_finite(item, f"{where}[{i}]") for i, item in enumerate(value)]
     return value
 
 

@@ -40,6 +40,7 @@ from stlverify.errors import OutputError
 __all__ = ["write_atomically", "output_file", "output_folder"]
 
 _KINDS = (
+    (stat.S_ISREG, "a regular file"),
     (stat.S_ISDIR, "a folder"),
     (stat.S_ISCHR, "a character device"),
     (stat.S_ISBLK, "a block device"),

@@ -77,6 +77,11 @@ class Policy:
 
         For ``"tau"`` policies `state` is the history index and `memory` is unused.
         """
+        if memory is None and self.memory != "tau":
+            raise PolicyError(
+                f"{self.memory} policy: action() needs memory=, the "
+                f"{'monitor' if self.memory == 'exact' else 'flag'} state, besides state="
+            )
         table = self.table(t)
         return int(table[state] if self.memory == "tau" else table[state, memory])
 

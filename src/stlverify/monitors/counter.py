@@ -107,10 +107,20 @@ class CounterMonitor:
         if needed > memory_budget:
             raise SizeError(f"a monitor with {self.n_states} states", needed, memory_budget)
         self.initial = 0
-        # components[m, i] = (counter, delay line) value of track i in monitor state m
-        self.components = np.stack(
-            np.unravel_index(np.arange(self.n_states), self.sizes), axis=1
-        ).astype(np.int64)
+        self._components: np.ndarray | None = None
+
+    @property
+    def components(self) -> np.ndarray:
+        """``components[m, i]``: the (counter, delay line) value of track i in monitor state m.
+
+        Built on first use, so that a product too large for its budget is refused before
+        the monitor's own table is allocated.
+        """
+        if self._components is None:
+            self._components = np.stack(
+                np.unravel_index(np.arange(self.n_states), self.sizes), axis=1
+            ).astype(np.int64)
+        return self._components
 
     @property
     def n_subformulas(self) -> int:
