@@ -38,11 +38,16 @@ import stat
 
 from stlverify.errors import StlVerifyError, format_bytes
 
-__all__ = ["DEFAULT_MAX_INPUT_SIZE", "read_bytes", "read_text"]
+__all__ = ["DEFAULT_MAX_INPUT_SIZE", "MAX_NUMBER_LENGTH", "read_bytes", "read_text"]
 
 #: Default largest input file, in bytes (256 MiB): far beyond any hand-made model or trace,
 #: small enough that parsing it stays within the default 4 GiB memory budget.
 DEFAULT_MAX_INPUT_SIZE = 256 * 2**20
+
+#: The longest number text accepted in any input (a model file, a formula): 17 significant
+#: digits identify a double, no state index or time bound has hundreds of digits, and Python
+#: refuses to convert integers of over 4300.
+MAX_NUMBER_LENGTH = 400
 
 _CHUNK = 2**20
 

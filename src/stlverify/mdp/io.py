@@ -16,8 +16,8 @@ unique strings, one per state). Anything else is refused with a
 :class:`~stlverify.errors.ModelError` naming the first bad entry.
 
 Reading is bounded: files past ``max_input_size`` bytes (:mod:`stlverify.inputs`) and numbers
-of more than :data:`MAX_NUMBER_LENGTH` characters are refused before anything is built from
-them.
+of more than :data:`~stlverify.inputs.MAX_NUMBER_LENGTH` characters are refused before
+anything is built from them.
 
 For model checkers, :func:`export_drn` writes Storm's explicit DRN format (read back by
 :func:`read_drn`) and :func:`export_prism` PRISM's explicit ``.tra``/``.sta``/``.lab`` files.
@@ -40,7 +40,7 @@ import scipy.sparse as sp
 
 from stlverify.errors import ModelError
 from stlverify.files import write_atomically
-from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
+from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, MAX_NUMBER_LENGTH, read_text
 from stlverify.mdp.model import (
     MDP,
     _check_action_names,
@@ -71,9 +71,6 @@ __all__ = [
 #: The keys a JSON model must have, and those it may have.
 JSON_REQUIRED_KEYS = ("variables", "states", "actions", "transitions")
 JSON_OPTIONAL_KEYS = ("initial", "state_names")
-#: The longest number text a model file may hold: 17 significant digits identify a double,
-#: and no state index has hundreds of digits (Python refuses integers of over 4300).
-MAX_NUMBER_LENGTH = 400
 
 
 def load_model(
@@ -98,8 +95,8 @@ def load_model(
     ModelError
         If the file cannot be read, is larger than `max_input_size`, is not valid JSON (the
         message carries ``line:column``), holds a number of more than
-        :data:`MAX_NUMBER_LENGTH` characters, or does not describe a valid MDP (the message
-        names the first bad entry, e.g.
+        :data:`~stlverify.inputs.MAX_NUMBER_LENGTH` characters, or does not describe a valid
+        MDP (the message names the first bad entry, e.g.
         ``model.json: transitions[17]: probability -0.1 is negative``).
 
     Examples

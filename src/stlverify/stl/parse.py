@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from stlverify.errors import FormulaError, ParseError
+from stlverify.inputs import MAX_NUMBER_LENGTH
 from stlverify.stl.ast import (
     Always,
     And,
@@ -89,6 +90,11 @@ def _tokenize(text: str) -> list[_Token]:
             raise ParseError(f"unexpected character {text[position]!r}", text, position)
         kind = match.lastgroup
         assert kind is not None
+        if kind == "number" and match.end() - position > MAX_NUMBER_LENGTH:
+            raise ParseError(
+                f"a number of {match.end() - position} characters; expected at most "
+                f"{MAX_NUMBER_LENGTH}", text, position,
+            )
         if kind != "space":
             tokens.append(_Token(kind, match.group(), position))
         position = match.end()
