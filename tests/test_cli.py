@@ -150,3 +150,37 @@ def test_console_script_and_json_on_stdout(tmp_path):
         capture_output=True, text=True, check=False,
     )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and bad.stdout == ""
+
+
+def test_an_overflowing_robustness_is_refused_by_name(tmp_path, capsys):
+    path = write(tmp_path, "x\n1e10\n")
+    argv = ["monitor", "--spec", "1e300 * x > 0", "--signal", path]
+    for extra in ([], ["--json"]):
+        status, out, err = run(argv + extra, capsys)
+        assert status == 2 and out == "" and err.count("\n") == 1
+        assert "the expression overflows float64 at sample 0" in err
+
+
+def test_json_never_carries_null_for_a_number(tmp_path, capsys, monkeypatch):
+    import stlverify.cli as cli
+
+    path = write(tmp_path, "x\n1\n")
+    real = cli._monitor
+    monkeypatch.setattr(cli, "_monitor", lambda args: {**real(args), "robustness": float("-inf")})
+    status, out, err = run(["monitor", "--spec", "x > 1", "--signal", path, "--json"], capsys)
+    assert status == 2 and out == "" and err.count("\n") == 1
+    assert "--json: the result's robustness is -inf (an overflow)" in err
+
+
+def test_a_value_may_start_with_a_minus(tmp_path, capsys):
+    path = write(tmp_path, "x\n-3\n")
+    status, out, err = run(["monitor", "--spec", "-x>1", "--signal", path, "--json"], capsys)
+    assert status == 0, err
+    assert json.loads(out)["robustness"] == pytest.approx(3 - 1)  # -x - 1 at x = -3
+
+
+def test_unknown_arguments_point_at_the_subcommand_help(tmp_path, capsys):
+    path = write(tmp_path, "x\n1\n")
+    status, out, err = run(["monitor", "--spec", "x>1", "--signal", path, "-s"], capsys)
+    assert status == 2 and out == ""
+    assert err == "stlverify: error: unrecognized arguments: -s (see stlverify monitor --help)\n"

@@ -176,3 +176,77 @@ def test_sweep_usage_errors(capsys):
     assert status == 2 and err.count("\n") == 1
     status, out, err = run(["sweep"], capsys)
     assert status == 2 and "one of the arguments" in err
+
+
+# ---------------------------------------------------------------------------------------------
+# --memory-budget reaches every product, --reward reaches Q-learning
+
+
+@pytest.mark.parametrize(
+    "command, extra",
+    [
+        ("solve", []),
+        ("solve", ["--method", "lp"]),
+        ("solve", ["--min"]),
+        ("learn", ["--episodes", "5", "--beta", "1", "--seed", "0"]),
+        ("learn", ["--episodes", "5", "--beta", "1", "--seed", "0", "--on", "tau"]),
+        ("bound", ["--beta", "5"]),
+        ("export", ["--format", "drn", "--out", "{tmp}/x.drn"]),
+    ],
+)
+@pytest.mark.parametrize("budget, shown", [("1KiB", "1.0 KiB"), ("1500", "1.5 KiB"),
+                                           ("1kB", "1000 B")])
+def test_the_memory_budget_reaches_the_product(tmp_path, capsys, command, extra, budget, shown):
+    argv = [command, "--spec", CASE_1, "--grid", "6x6", "--init", "1", "--memory-budget", budget]
+    status, out, err = run(argv + [a.format(tmp=tmp_path) for a in extra], capsys)
+    assert status == 2 and out == "" and err.count("\n") == 1
+    assert f"over the memory budget of {shown} (raise it with --memory-budget)" in err, err
+    assert not (tmp_path / "x.drn").exists()
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [("4GiB", 4 * 2**30), ("500MB", 500 * 10**6), ("1.5 GiB", 3 * 2**29), ("4e9", 4 * 10**9),
+     ("123", 123), ("2tib", 2 * 2**40), ("7 B", 7)],
+)
+def test_byte_counts_with_units(capsys, text, expected):
+    from stlverify.errors import format_bytes
+
+    # a budget one byte short of what case study 1's product needs would be refused; here the
+    # value itself is shown back in the refusal of a tiny product under that budget
+    status, _, err = run(["solve", "--spec", CASE_2.format(h=5), "--grid", "6x6", "--init", "1",
+                          "--memory-budget", text, "--max-input-size", text], capsys)
+    if status == 2:
+        assert f"memory budget of {format_bytes(expected)}" in err, err
+    else:
+        assert status == 0 and expected >= 10**5
+
+
+@pytest.mark.parametrize("text", ["0", "-1GiB", "4 GB GB", "4XB", "GiB", "", "1e400", "nan"])
+def test_bad_byte_counts_are_refused_by_the_parser(capsys, text):
+    status, out, err = run(["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "1",
+                            "--memory-budget", text], capsys)
+    assert status == 2 and err.count("\n") == 1
+    assert "argument --memory-budget: expected a number of bytes" in err, err
+
+
+def test_reward_count_is_what_q_learning_learns_with(capsys):
+    from stlverify.learn import Constant, Exponential, q_learning
+    from stlverify.mdp.gridworld import GridWorld
+    from stlverify.product import FlagMDP
+    from stlverify.solve.backward import satisfaction_probability
+
+    argv = ["learn", "--spec", CASE_1, "--grid", "6x6", "--init", "1", "--episodes", "300",
+            "--beta", "2", "--seed", "4", "--json"]
+    results = {}
+    for reward in ("paper", "count"):
+        status, out, err = run(argv + ["--reward", reward], capsys)
+        assert status == 0, err
+        results[reward] = json.loads(out)
+        assert results[reward]["reward"] == reward
+        world = GridWorld(6, 6)
+        learned = q_learning(FlagMDP(world, CASE_1), 300, 2.0, 0.9999, Exponential(0.95),
+                             Constant(0.1), 4, initial=1, reward=reward)
+        assert results[reward]["pr_exact"] == satisfaction_probability(
+            world, CASE_1, learned.policy, 1
+        )

@@ -49,6 +49,7 @@ __all__ = ["parse"]
 MAX_NESTING = 200
 #: Time bounds beyond this many steps are refused: no product over such a horizon fits memory.
 MAX_TIME_BOUND = 10**9
+_TOO_DEEP = "formula nested more than"
 
 _TOKEN = re.compile(
     r"""
@@ -155,7 +156,7 @@ class _Parser:
         self.depth += 1
         if self.depth > MAX_NESTING:
             raise ParseError(
-                f"formula nested more than {MAX_NESTING} levels deep", self.text, self.current.position
+                f"{_TOO_DEEP} {MAX_NESTING} levels deep", self.text, self.current.position
             )
 
     # -- formulas ------------------------------------------------------------------------------
@@ -233,6 +234,9 @@ class _Parser:
                 self.expect(")", "')' or a logical operator")
                 return inner
             except ParseError as as_formula:
+                for attempt in (as_formula, as_predicate):  # too deep is the cause, if either
+                    if attempt.message.startswith(_TOO_DEEP):
+                        raise attempt from None
                 raise as_formula if as_formula.position >= as_predicate.position else as_predicate
 
     def interval(self, keyword: _Token) -> tuple[int, int]:
