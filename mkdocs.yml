@@ -19,6 +19,7 @@ nav:
   - Exact answers: solve.md
   - Learning and the case studies: learning.md
   - Theorem 1: theorem.md
+  - The command line: cli.md
   - Benchmarks: benchmarks.md
   - API reference:
       - Overview: api/index.md
