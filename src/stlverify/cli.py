@@ -65,8 +65,8 @@ class _OnceTrue(_Once):
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr and exit status 2.
 
-    No abbreviated flags, no repeated flags, and a value such as ``-1``, ``-1e-3``, ``-.5``,
-    ``-1,2`` or ``-inf`` is a value, not an unknown option.
+    No abbreviated flags, no repeated flags, and a word such as ``-1``, ``-1e-3``, ``-.5``,
+    ``-1,2``, ``-inf`` or ``-x>1`` is a value, not an unknown option.
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -75,10 +75,16 @@ class _Parser(argparse.ArgumentParser):
         self.register("action", None, _Once)
         self.register("action", "store", _Once)
         self.register("action", "store_true", _OnceTrue)
-        # argparse takes only -N and -N.N for numbers; no flag of ours starts with a digit
-        self._negative_number_matcher = re.compile(
-            r"^-(?:\.?\d|(?:inf|infinity|nan)$)", re.IGNORECASE
-        )
+        # argparse takes only -N and -N.N for values; every flag of ours but -h starts with
+        # "--", so any other word starting with one "-" is a value: -1e-3, -.5, -1,2, -inf,
+        # and a formula such as -x>1 (a one-letter -o stays a flag, should one be added)
+        self._negative_number_matcher = re.compile(r"^-(?:[^-A-Za-z]|[A-Za-z].)")
+
+    def parse_known_args(self, args=None, namespace=None):
+        parsed, extras = super().parse_known_args(args, namespace)
+        if extras and " " in self.prog:  # a subcommand names its own unknown flags
+            self.error(f"unrecognized arguments: {' '.join(extras)}")
+        return parsed, extras
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(f"{message} (see {self.prog} --help)")
@@ -306,6 +312,8 @@ def _add_monitor(commands: argparse._SubParsersAction) -> None:
 
 
 def _monitor(args: argparse.Namespace) -> dict[str, Any]:
+    if args.dt is not None:
+        _check_range(args.dt, "--dt", 0, math.inf)
     from stlverify.stl.semantics import robustness_trace, satisfaction_trace
 
     formula = _parse_spec(args.spec, args.dt)
@@ -587,13 +595,14 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)
-    from stlverify.learn import Constant, Exponential, q_learning, rollout
     from stlverify.product import FlagMDP, TauMDP
-    from stlverify.solve.backward import max_satisfaction, satisfaction_probability
 
     budget = _budget(args)
     memory = FlagMDP if args.on == "fmdp" else TauMDP
-    product = memory(mdp, formula, **budget)
+    product = memory(mdp, formula, **budget)  # refused before the learner is even loaded
+    from stlverify.learn import Constant, Exponential, q_learning, rollout
+    from stlverify.solve.backward import max_satisfaction, satisfaction_probability
+
     rate = Exponential(0.95) if args.learning_rate is None else Constant(args.learning_rate)
     learned = q_learning(
         product, args.episodes, args.beta, args.gamma, rate, Constant(args.epsilon), args.seed,
