@@ -162,7 +162,7 @@ def test_an_overflowing_robustness_is_refused_by_name(tmp_path, capsys):
 
 
 def test_json_never_carries_null_for_a_number(tmp_path, capsys, monkeypatch):
-    import stlverify.cli as cli
+    from stlverify import cli
 
     path = write(tmp_path, "x\n1\n")
     real = cli._monitor

@@ -253,7 +253,7 @@ def test_a_symlink_as_output_is_followed_and_its_neighbours_untouched(hostile):
     assert os.readlink(hostile["link"]) == str(hostile["target"])
     from stlverify.mdp.io import read_drn
 
-    matrices, labels = read_drn(hostile["target"])
+    matrices, _ = read_drn(hostile["target"])
     assert matrices[0].shape[0] == json.loads(out)["states"]
     untouched(hostile)
 
@@ -462,6 +462,14 @@ def test_deep_nesting_is_refused_by_name_or_evaluated(kind, depth, capsys, hosti
     if status == 2:
         assert err.count("\n") == 1 and "Traceback" not in err
         assert re.search(r"nested more than 200 levels|needs at least", err), err[:300]
+    else:
+        # the trace is x = 2, 3: robustness at t = 0 by hand, per kind of nesting
+        expected = {
+            "(": 2 - 1, "!": (-1) ** depth * (2 - 1), "F[0,1] ": max(2, 3) - 1,
+            "G[0,0] ": 2 - 1, "(x > 0 & ": min(2 - 0, 2 - 1),
+            "-": (-1) ** depth * 2 - 1,
+        }[opening]
+        assert json.loads(out)["robustness"] == expected
     if depth > 1000:
         assert status == 2
 

@@ -224,8 +224,8 @@ def test_byte_counts_with_units(capsys, text, expected):
 
 @pytest.mark.parametrize("text", ["0", "-1GiB", "4 GB GB", "4XB", "GiB", "", "1e400", "nan"])
 def test_bad_byte_counts_are_refused_by_the_parser(capsys, text):
-    status, out, err = run(["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "1",
-                            "--memory-budget", text], capsys)
+    status, _, err = run(["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "1",
+                          "--memory-budget", text], capsys)
     assert status == 2 and err.count("\n") == 1
     assert "argument --memory-budget: expected a number of bytes" in err, err
 

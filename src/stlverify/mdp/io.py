@@ -360,7 +360,7 @@ def _json_float(text: str) -> float:
 
 def _number_position(text: str) -> tuple[int, int]:
     """Line and column of the first number longer than MAX_NUMBER_LENGTH in `text`."""
-    match = re.search(r"[-+0-9.eE]{%d,}" % (MAX_NUMBER_LENGTH + 1), text)
+    match = re.search(rf"[-+0-9.eE]{{{MAX_NUMBER_LENGTH + 1},}}", text)
     offset = match.start() if match else 0
     line = text.count("\n", 0, offset) + 1
     return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
