@@ -21,7 +21,6 @@ import stat
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -120,28 +119,46 @@ def untouched(hostile) -> None:
 # Child processes: exit status, stderr, hang guard, peak memory
 
 
+# A child's peak RSS counts the memory of the process it was forked from (Linux keeps the high
+# water mark across exec), and pytest is large by now: a small launcher runs the command and
+# reports the grandchild's own figure, and enforces the hang guard.
+LAUNCHER = r"""
+import os, subprocess, sys, time
+report, limit, argv = sys.argv[1], float(sys.argv[2]), sys.argv[3:]
+child = subprocess.Popen(argv, stdin=subprocess.DEVNULL)
+start = time.monotonic()
+while True:
+    pid, status, usage = os.wait4(child.pid, os.WNOHANG)
+    if pid:
+        outcome = os.waitstatus_to_exitcode(status)
+        break
+    if time.monotonic() - start > limit:
+        child.kill()
+        pid, status, usage = os.wait4(child.pid, 0)
+        outcome = "hung"
+        break
+    time.sleep(0.005)
+with open(report, "w") as stream:
+    stream.write(f"{outcome} {usage.ru_maxrss}")
+"""
+
+
 def run_child(argv, cwd):
     """Run ``python -m stlverify.cli ARGV``; (status, stdout, stderr, peak RSS in bytes)."""
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
-        child = subprocess.Popen(
-            [sys.executable, "-m", "stlverify.cli", *map(str, argv)],
-            stdout=out, stderr=err, stdin=subprocess.DEVNULL, cwd=cwd,
-        )
-        start = time.monotonic()
-        while True:
-            pid, status, usage = os.wait4(child.pid, os.WNOHANG)
-            if pid:
-                break
-            if time.monotonic() - start > HANG_GUARD:
-                child.kill()
-                os.wait4(child.pid, 0)
-                child.returncode = -9
-                pytest.fail(f"stlverify {' '.join(map(str, argv))[:200]} hung")
-            time.sleep(0.005)
-        child.returncode = os.waitstatus_to_exitcode(status)
-        out.seek(0)
-        err.seek(0)
-        return child.returncode, out.read().decode(), err.read().decode(), usage.ru_maxrss * 1024
+    with tempfile.TemporaryDirectory() as scratch:
+        report = Path(scratch) / "report"
+        out, err = Path(scratch) / "out", Path(scratch) / "err"
+        with open(out, "wb") as stdout, open(err, "wb") as stderr:
+            subprocess.run(
+                [sys.executable, "-c", LAUNCHER, str(report), str(HANG_GUARD), sys.executable,
+                 "-m", "stlverify.cli", *map(str, argv)],
+                stdout=stdout, stderr=stderr, stdin=subprocess.DEVNULL, cwd=cwd,
+                timeout=3 * HANG_GUARD, check=True,
+            )
+        outcome, rss = report.read_text().split()
+        if outcome == "hung":
+            pytest.fail(f"stlverify {' '.join(map(str, argv))[:200]} hung")
+        return int(outcome), out.read_text(), err.read_text(), int(rss) * 1024
 
 
 def assert_refused(outcome, pattern):
