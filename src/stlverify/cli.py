@@ -22,12 +22,13 @@ import os
 import re
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any, NoReturn
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from stlverify import __version__
 from stlverify.errors import ParseError, SignalError, SizeError, StlVerifyError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["main", "read_signal_csv"]
 
@@ -174,6 +175,8 @@ def read_signal_csv(
     import warnings
     from collections import Counter
 
+    import numpy as np
+
     from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
 
     text = read_text(
@@ -251,6 +254,8 @@ def read_signal_csv(
 
 def _signal_rows(path: str, reader, header: list[str]) -> np.ndarray:
     """The rows after the header, cell by cell: what the fast path of read_signal_csv refused."""
+    import numpy as np
+
     rows: list[list[float]] = []
     try:
         for row in reader:
@@ -314,6 +319,8 @@ def _add_monitor(commands: argparse._SubParsersAction) -> None:
 def _monitor(args: argparse.Namespace) -> dict[str, Any]:
     if args.dt is not None:
         _check_range(args.dt, "--dt", 0, math.inf)
+    import numpy as np
+
     from stlverify.stl.semantics import robustness_trace, satisfaction_trace
 
     formula = _parse_spec(args.spec, args.dt)
