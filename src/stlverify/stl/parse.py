@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from stlverify.errors import FormulaError, ParseError
+from stlverify.inputs import MAX_NUMBER_LENGTH
 from stlverify.stl.ast import (
     Always,
     And,
@@ -48,6 +49,7 @@ __all__ = ["parse"]
 MAX_NESTING = 200
 #: Time bounds beyond this many steps are refused: no product over such a horizon fits memory.
 MAX_TIME_BOUND = 10**9
+_TOO_DEEP = "formula nested more than"
 
 _TOKEN = re.compile(
     r"""
@@ -89,6 +91,11 @@ def _tokenize(text: str) -> list[_Token]:
             raise ParseError(f"unexpected character {text[position]!r}", text, position)
         kind = match.lastgroup
         assert kind is not None
+        if kind == "number" and match.end() - position > MAX_NUMBER_LENGTH:
+            raise ParseError(
+                f"a number of {match.end() - position} characters; expected at most "
+                f"{MAX_NUMBER_LENGTH}", text, position,
+            )
         if kind != "space":
             tokens.append(_Token(kind, match.group(), position))
         position = match.end()
@@ -149,7 +156,7 @@ class _Parser:
         self.depth += 1
         if self.depth > MAX_NESTING:
             raise ParseError(
-                f"formula nested more than {MAX_NESTING} levels deep", self.text, self.current.position
+                f"{_TOO_DEEP} {MAX_NESTING} levels deep", self.text, self.current.position
             )
 
     # -- formulas ------------------------------------------------------------------------------
@@ -227,6 +234,9 @@ class _Parser:
                 self.expect(")", "')' or a logical operator")
                 return inner
             except ParseError as as_formula:
+                for attempt in (as_formula, as_predicate):  # too deep is the cause, if either
+                    if attempt.message.startswith(_TOO_DEEP):
+                        raise attempt from None
                 raise as_formula if as_formula.position >= as_predicate.position else as_predicate
 
     def interval(self, keyword: _Token) -> tuple[int, int]:
