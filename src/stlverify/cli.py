@@ -750,27 +750,6 @@ def _render_bound(result: dict[str, Any]) -> str:
 # -- sweep -----------------------------------------------------------------------------------
 
 
-_SIZE_UNITS = {
-    "": 1, "b": 1,
-    "k": 2**10, "kib": 2**10, "kb": 10**3,
-    "m": 2**20, "mib": 2**20, "mb": 10**6,
-    "g": 2**30, "gib": 2**30, "gb": 10**9,
-    "t": 2**40, "tib": 2**40, "tb": 10**12,
-}
-
-
-def _sweep_size(text: str) -> int:
-    """A byte count such as ``4GiB``, ``512MiB``, ``1.5G`` or ``4000000000``, for argparse."""
-    import re
-
-    match = re.fullmatch(r"\s*([0-9]+(?:\.[0-9]*)?|\.[0-9]+)\s*([A-Za-z]*)\s*", text)
-    unit = match[2].lower() if match else None
-    if unit not in _SIZE_UNITS or int(float(match[1]) * _SIZE_UNITS[unit]) < 1:
-        raise argparse.ArgumentTypeError(
-            f"expected a positive size in bytes such as 4GiB, 512MiB or 4000000000, got {text!r}"
-        )
-    return int(float(match[1]) * _SIZE_UNITS[unit])
-
 
 def _add_sweep(commands: argparse._SubParsersAction) -> None:
     command = commands.add_parser(
@@ -805,7 +784,7 @@ def _add_sweep(commands: argparse._SubParsersAction) -> None:
     command.add_argument("--out", metavar="PATH", help="journal and table stem")
     command.add_argument("--append", action="store_true",
                          help="add to an --out journal that holds runs of other parameters")
-    command.add_argument("--memory-budget", type=_sweep_size, default=None, metavar="BYTES",
+    command.add_argument("--memory-budget", type=_byte_count, default=None, metavar="BYTES",
                          help="memory each run may use, e.g. 4GiB (default 4 GiB)")
     command.add_argument("--histogram", action="store_true", help="also draw Fig. 2b")
     command.add_argument("--no-progress", action="store_true")
@@ -863,7 +842,7 @@ def _sweep(args: argparse.Namespace) -> dict[str, Any]:
             **({"grid": (mdp.nx, mdp.ny)} if args.model is None else {"model": args.model}),
         )
     executor = "dask" if args.scheduler else args.executor
-    budget = {} if args.memory_budget is None else {"memory_budget": args.memory_budget}
+    budget = _budget(args)
     try:
         results = run_sweep(runs, executor=executor, scheduler=args.scheduler,
                             workers=args.workers, out=args.out,
