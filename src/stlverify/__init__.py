@@ -30,6 +30,7 @@ _EXPORTS = {
     "FlagMDP": "stlverify.product",
     "TauMDP": "stlverify.product",
     "Policy": "stlverify.policy",
+    "Memory": "stlverify.policy",
     "max_satisfaction": "stlverify.solve.backward",
     "min_satisfaction": "stlverify.solve.backward",
     "max_expected_reward": "stlverify.solve.backward",

@@ -601,8 +601,11 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
     from stlverify.product import FlagMDP, TauMDP
 
     budget = _budget(args)
-    memory = FlagMDP if args.on == "fmdp" else TauMDP
-    product = memory(mdp, formula, **budget)  # refused before the learner is even loaded
+    from stlverify.policy import Memory
+
+    on_flags = Memory.parse(args.on, "--on", UsageError) is Memory.FLAGS
+    learner_memory = FlagMDP if on_flags else TauMDP
+    product = learner_memory(mdp, formula, **budget)  # refused before the learner is even loaded
     from stlverify.learn import Constant, Exponential, q_learning, rollout
     from stlverify.solve.backward import max_satisfaction, satisfaction_probability
 

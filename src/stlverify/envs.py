@@ -65,6 +65,7 @@ from stlverify.errors import EnvError
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.monitors import ExactMonitor
+from stlverify.policy import Memory
 from stlverify.product import FlagMDP, TauMDP
 from stlverify.solve.objective import verdict
 from stlverify.stl.ast import Formula
@@ -90,7 +91,7 @@ PAPER_GRID_ID = "stlverify/PaperGrid-v0"
 CASE_STUDY_1 = "F[0,6] G[0,1] (x>4 & y>4)"
 CASE_STUDY_1_INITIAL = "1.5,1.5"
 
-_MEMORIES = ("fmdp", "tau")
+_MEMORIES = (Memory.FLAGS.product_name, Memory.TAU.product_name)
 
 
 class _ProductEnv(gymnasium.Env):
@@ -482,7 +483,7 @@ def paper_grid(
         raise EnvError(f"memory: expected one of {_MEMORIES}, got {memory!r}")
     world = GridWorld(nx, ny)
     initial = _grid_initial(world, init)
-    make = FlagMDPEnv if memory == "fmdp" else TauMDPEnv
+    make = FlagMDPEnv if Memory.parse(memory) is Memory.FLAGS else TauMDPEnv
     return make(
         world, spec, beta, initial, reward, render_mode,
         time_in_observation=time_in_observation, terminate_on_decision=terminate_on_decision,

@@ -9,15 +9,65 @@ time-indexed, one table per step ``t = 0 … T − 1``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
 from stlverify.errors import PolicyError
 
-__all__ = ["Policy", "MEMORIES"]
+__all__ = ["Memory", "Policy", "MEMORIES"]
 
-#: The memories a policy may read.
-MEMORIES = ("exact", "flags", "tau")
+
+class Memory(StrEnum):
+    """What a policy or a learner reads besides the MDP state: one vocabulary everywhere.
+
+    A member equals its value as a string (``Memory.FLAGS == "flags"``), so code and files
+    that spell memories as strings keep working. The command line and the sweep journals
+    spell the F-MDP ``fmdp`` (``--on fmdp|tau``); :meth:`parse` accepts both spellings and
+    :attr:`product_name` gives that one back.
+
+    Examples
+    --------
+    >>> Memory.parse("fmdp"), Memory.parse("tau"), Memory("exact")
+    (<Memory.FLAGS: 'flags'>, <Memory.TAU: 'tau'>, <Memory.EXACT: 'exact'>)
+    >>> Memory.FLAGS.product_name, Memory.FLAGS.label
+    ('fmdp', 'F-MDP')
+    """
+
+    #: The exact monitor of Problem 1 (docs/semantics.md, "Exact monitor").
+    EXACT = "exact"
+    #: The paper's flags: F-MDP states (docs/semantics.md, "Flags (F-MDP)").
+    FLAGS = "flags"
+    #: The τ-MDP's history of the last τ states (docs/semantics.md, "τ-MDP").
+    TAU = "tau"
+
+    @classmethod
+    def parse(cls, value: object, what: str = "memory", error: type = PolicyError) -> Memory:
+        """`value` as a member: a member, its value, or the product spelling ``"fmdp"``."""
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, str):
+            if value == "fmdp":
+                return Memory.FLAGS
+            try:
+                return cls(value)
+            except ValueError:
+                pass
+        expected = ", ".join(repr(m.value) for m in cls) + " (or 'fmdp' for 'flags')"
+        raise error(f"{what}: expected one of {expected}, got {value!r}")
+
+    @property
+    def product_name(self) -> str:
+        """The product's name on the command line and in sweep journals: fmdp, tau, exact."""
+        return "fmdp" if self is Memory.FLAGS else self.value
+
+    @property
+    def label(self) -> str:
+        """How tables and figures name it: ``F-MDP``, ``τ-MDP``, ``exact monitor``."""
+        return {"exact": "exact monitor", "flags": "F-MDP", "tau": "τ-MDP"}[self.value]
+
+#: The memories a policy may read (the values of :class:`Memory`).
+MEMORIES = tuple(member.value for member in Memory)
 
 
 @dataclass(frozen=True, eq=False)
@@ -26,9 +76,9 @@ class Policy:
 
     Parameters
     ----------
-    memory : {"exact", "flags", "tau"}
+    memory : Memory or {"exact", "flags", "tau"}
         What the policy reads besides the MDP state: the exact monitor's state, the
-        paper's flags (F-MDP states), or the τ-MDP's history.
+        paper's flags (F-MDP states), or the τ-MDP's history. Stored as a :class:`Memory`.
     actions : ndarray of int
         ``"exact"``/``"flags"``: shape ``(S, M)`` (stationary) or ``(T, S, M)``, the action in
         product state ``(s, m)`` (at time t); ``"tau"``: shape ``(n,)`` or ``(T, n)`` over
@@ -42,12 +92,11 @@ class Policy:
     (True, 0)
     """
 
-    memory: str
+    memory: Memory
     actions: np.ndarray
 
     def __post_init__(self) -> None:
-        if self.memory not in MEMORIES:
-            raise PolicyError(f"policy memory: expected one of {MEMORIES}, got {self.memory!r}")
+        object.__setattr__(self, "memory", Memory.parse(self.memory, "policy memory"))
         actions = np.asarray(self.actions)
         if actions.dtype.kind not in "iu":
             raise PolicyError(f"policy actions: expected integers, got dtype {actions.dtype}")

@@ -55,6 +55,7 @@ from stlverify.learn.schedules import (
     schedule_spec,
 )
 from stlverify.monitors.counter import DEFAULT_MEMORY_BUDGET
+from stlverify.policy import Memory
 
 __all__ = [
     "MEMORIES",
@@ -67,10 +68,11 @@ __all__ = [
     "integer_argument",
 ]
 
-#: What a run learns on: the paper's F-MDP, or the τ-MDP baseline.
-MEMORIES = ("fmdp", "tau")
+#: What a run learns on: the paper's F-MDP, or the τ-MDP baseline, spelled as in run keys
+#: (:attr:`Memory.product_name <stlverify.policy.Memory.product_name>`).
+MEMORIES = tuple(memory.product_name for memory in (Memory.FLAGS, Memory.TAU))
 #: Names of the memories in figures and summaries.
-MEMORY_LABELS = {"fmdp": "F-MDP", "tau": "τ-MDP"}
+MEMORY_LABELS = {memory.product_name: memory.label for memory in (Memory.FLAGS, Memory.TAU)}
 _REWARDS = ("paper", "count")
 #: The defaults of :func:`~stlverify.learn.qlearning.q_learning`: the paper's α_k = 0.95^k,
 #: and ε = 0.1 (the paper gives none).
@@ -490,7 +492,7 @@ def _product(spec: str, source: tuple, memory: str, memory_budget: int):
     # built once per worker process and reused by every run on it
     from stlverify.product import FlagMDP, TauMDP
 
-    cls = FlagMDP if memory == "fmdp" else TauMDP
+    cls = FlagMDP if Memory.parse(memory) is Memory.FLAGS else TauMDP
     return cls(_world(source), _decomposition(spec), memory_budget=memory_budget)
 
 
