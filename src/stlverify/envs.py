@@ -67,7 +67,7 @@ from stlverify.mdp.model import MDP
 from stlverify.monitors import ExactMonitor
 from stlverify.policy import Memory
 from stlverify.product import FlagMDP, TauMDP
-from stlverify.solve.objective import verdict
+from stlverify.solve.objective import check_reward_beta, verdict
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 
@@ -129,7 +129,7 @@ class _ProductEnv(gymnasium.Env):
         self.mdp = product.mdp
         self.decomposition = product.decomposition
         self.reward_form = reward
-        self.beta = _check_beta(beta, self.decomposition, reward)
+        self.beta = check_reward_beta(beta, self.decomposition, reward, EnvError)
         self.render_mode = render_mode
         self.time_in_observation = time_in_observation
         self.terminate_on_decision = terminate_on_decision
@@ -533,24 +533,6 @@ def _product_of(mdp: Any, formula: Any, kind: type) -> Any:
     if formula is None:
         raise EnvError("formula: expected a formula of the fragment with an MDP, got None")
     return kind(mdp, formula)
-
-
-def _check_beta(beta: Any, decomposition: Decomposition, reward: str) -> float:
-    if isinstance(beta, bool) or not isinstance(beta, numbers.Real):
-        raise EnvError(f"beta: expected a positive finite number, got {beta!r}")
-    beta = float(beta)
-    if not (beta > 0 and math.isfinite(beta)):
-        raise EnvError(f"beta: expected a positive finite number, got {beta!r}")
-    n = len(decomposition.window_times)
-    if reward == "paper" and decomposition.outer == "F" and beta >= math.log(
-        sys.float_info.max / n
-    ):
-        # an episode's return is at most n · e^β: keep it finite, as the kernel does
-        raise EnvError(
-            f"beta = {beta!r}: the paper's reward e^(beta·sat) overflows float64 over {n} "
-            "windows; use reward='count'"
-        )
-    return beta
 
 
 def _reward_table(sat: np.ndarray, outer: str, reward: str, beta: float) -> np.ndarray:

@@ -44,6 +44,8 @@ from stlverify.learn.schedules import (
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, TauMDP
 from stlverify.solve.backward import satisfaction_probability
+from stlverify.solve.objective import check_reward_beta
+from stlverify.validation import as_generator, check_count
 
 __all__ = ["LearningError", "QLearningResult", "q_learning", "greedy_policy", "REWARDS"]
 
@@ -147,12 +149,6 @@ def _check_product(product: object) -> None:
         )
 
 
-def _positive_integer(value: object, what: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise LearningError(f"{what}: expected a positive integer, got {value!r}")
-    return int(value)
-
-
 def _real_in(value: object, what: str, low: float, high: float, low_open: bool) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise LearningError(f"{what}: expected a real number, got {value!r}")
@@ -162,24 +158,6 @@ def _real_in(value: object, what: str, low: float, high: float, low_open: bool) 
         bracket = "(" if low_open else "["
         raise LearningError(f"{what}: expected a number in {bracket}{low}, {high}], got {value!r}")
     return value
-
-
-def _check_beta(beta: object, decomposition, reward: str) -> float:
-    if isinstance(beta, bool) or not isinstance(beta, numbers.Real):
-        raise LearningError(f"beta: expected a positive finite number, got {beta!r}")
-    beta = float(beta)
-    if not (beta > 0 and math.isfinite(beta)):
-        raise LearningError(f"beta: expected a positive finite number, got {beta!r}")
-    if reward == "paper" and decomposition.outer == "F":
-        # every |Q| is at most the largest return, n_windows · e^β
-        n = len(decomposition.window_times)
-        if beta >= math.log(sys.float_info.max / n):
-            raise LearningError(
-                f"beta = {beta!r}: the paper's reward e^(beta·sat) overflows float64 over "
-                f"{n} windows (n · e^beta > {sys.float_info.max:.3g}); use reward='count' "
-                "(r = sat, the count form), which never overflows"
-            )
-    return beta
 
 
 def q_learning(
@@ -274,14 +252,14 @@ def q_learning(
     True
     """
     _check_product(product)
-    episodes = _positive_integer(episodes, "episodes")
+    episodes = check_count(episodes, "episodes", error=LearningError)
     if reward not in REWARDS:
         raise LearningError(f"reward: expected one of {REWARDS}, got {reward!r}")
     decomposition = product.decomposition
-    beta = _check_beta(beta, decomposition, reward)
+    beta = check_reward_beta(beta, decomposition, reward, LearningError)
     gamma = _real_in(gamma, "gamma", 0.0, 1.0, low_open=True)
     if evaluate_every is not None:
-        evaluate_every = _positive_integer(evaluate_every, "evaluate_every")
+        evaluate_every = check_count(evaluate_every, "evaluate_every", error=LearningError)
     if memory_budget is None:
         memory_budget = product.memory_budget
     budget = MemoryBudget(memory_budget, used=getattr(product, "memory_bytes", 0))
@@ -297,18 +275,11 @@ def q_learning(
         + chunk * steps * UNIFORMS_PER_STEP * 8,  # one chunk's random numbers
         f"{episodes} episodes of Q-learning on {product.n_states} product states",
     )
-    if isinstance(seed, bool) or (
-        seed is not None and not isinstance(seed, np.random.Generator)
-        and not (isinstance(seed, int | np.integer) and seed >= 0)
-    ):
-        raise LearningError(
-            f"seed: expected a non-negative integer or a numpy Generator, got {seed!r}"
-        )
+    rng = as_generator(seed, error=LearningError)
     alphas = learning_rates(learning_rate, episodes)
     epsilons = exploration_rates(epsilon, episodes)
     start_state = product.initial_state(initial)
     tables = build_tables(product, reward, beta)
-    rng = np.random.default_rng(seed)
     steps = tables.steps
     # written now, so that first touches of the table's pages are not counted as training
     q = np.full(tables.n_states * tables.n_actions, 0.0)

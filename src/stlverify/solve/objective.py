@@ -17,10 +17,12 @@ graph precomputation and the environments; it imports none of them.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
+from stlverify import validation
 from stlverify.errors import StlVerifyError
 from stlverify.policy import Policy
 from stlverify.stl.fragment import Decomposition
@@ -32,6 +34,7 @@ __all__ = [
     "decide",
     "undecided",
     "check_beta",
+    "check_reward_beta",
     "reward_of_count",
 ]
 
@@ -216,20 +219,48 @@ def undecided(decomposition: Decomposition, t: int, sat: np.ndarray) -> np.ndarr
     return verdict(decomposition, t, sat) == 0
 
 
-def check_beta(beta: object) -> float:
-    """β as a float, or a :class:`StlVerifyError` unless it is a positive finite real number.
+def check_beta(beta: object, error: type[StlVerifyError] = StlVerifyError) -> float:
+    """β as a float, or `error` unless it is a positive finite real number.
+
+    The one β check (:func:`stlverify.validation.check_beta`) under the solvers' error class.
 
     Examples
     --------
     >>> check_beta(50), check_beta(np.float32(2.5))
     (50.0, 2.5)
     """
-    if isinstance(beta, bool | np.bool_) or not isinstance(beta, int | float | np.integer
-                                                          | np.floating):
-        raise StlVerifyError(f"beta: expected a positive finite number, got {beta!r}")
-    if not (beta > 0 and math.isfinite(beta)):
-        raise StlVerifyError(f"beta: expected a positive finite number, got {beta!r}")
-    return float(beta)
+    return validation.check_beta(beta, "beta", error=error)
+
+
+def check_reward_beta(
+    beta: object, decomposition: Decomposition, reward: str,
+    error: type[StlVerifyError] = StlVerifyError,
+) -> float:
+    """β for a learner's reward: :func:`check_beta`, and for the paper's reward e^(β·sat) under
+    an outer F, small enough that a return of ``n_windows · e^β`` stays a finite double.
+
+    The count form (``reward="count"``, r = sat) never overflows (docs/semantics.md, "Rewards
+    and the count form"); Q-learning and the environments share this rule.
+
+    Examples
+    --------
+    >>> from stlverify.stl.fragment import decompose
+    >>> from stlverify.stl.parse import parse
+    >>> d = decompose(parse("F[0,6] G[0,1] x > 4"))
+    >>> check_reward_beta(50, d, "paper"), check_reward_beta(1e6, d, "count")
+    (50.0, 1000000.0)
+    """
+    beta = check_beta(beta, error)
+    if reward == "paper" and decomposition.outer == "F":
+        n = len(decomposition.window_times)
+        if beta >= math.log(sys.float_info.max / n):
+            raise error(
+                f"beta = {beta!r}: the paper's reward e^(beta·sat) overflows float64 over "
+                f"{n} windows (n · e^beta > {sys.float_info.max:.3g}); use reward='count' "
+                "(--reward count on the command line: r = sat, the count form), which never "
+                "overflows"
+            )
+    return beta
 
 
 def reward_of_count(outer: str, n_windows: int, beta: float, count: float) -> float:
