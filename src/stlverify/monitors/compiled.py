@@ -558,6 +558,12 @@ class CompiledMonitor:
         """A residual formula the monitor state stands for, as text (``'true'``, ``'false'``)."""
         if not 0 <= state < self.n_states:
             raise ValueError(f"state: expected 0 <= state < {self.n_states}, got {state}")
+        # a decided state stands for true or false, whatever residual first reached it (an
+        # unsimplified tautology such as ¬a → ¬a is accepted, but not the constant true)
+        if self.verdict[state] == Verdict.ACCEPTED:
+            return "true"
+        if self.verdict[state] == Verdict.REJECTED:
+            return "false"
         return self._store.describe(int(self._representative[state]))
 
     def __repr__(self) -> str:
