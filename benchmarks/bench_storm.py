@@ -65,6 +65,7 @@ Absolute times depend on the machine and its load; ratios of runs taken side by 
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib.util
 import json
 import os
@@ -424,8 +425,16 @@ def _process_result(run: dict, what: str) -> dict:
     return json.loads(run["stdout"])
 
 
+def _describe_error(error: BaseException) -> str:
+    return f"{type(error).__name__}: {error}".splitlines()[0]
+
+
 def measure(instance: Instance, repeat: int, folder: Path) -> dict:
-    """Time one instance both ways, each the best of `repeat`, alternating Storm and stlverify."""
+    """Time one instance both ways, each the best of `repeat`, alternating Storm and stlverify.
+
+    A tool that fails (a crash, a refusal such as stlverify's ``SizeError``, running out of
+    memory) is recorded in ``errors`` and not run again; the other tool's figures are kept.
+    """
     program = folder / f"{instance.name}.prism"
     program.write_text(prism_program(instance))
     storm_argv = [sys.executable, "-c", _storm_process_code(), str(program), instance.violation]
@@ -434,60 +443,72 @@ def measure(instance: Instance, repeat: int, folder: Path) -> dict:
         "--init", instance.init, "--json",
     ]  # fmt: skip
     best: dict[str, float] = {}
-    values: dict[str, list[float]] = {
-        "storm, whole process": [],
-        "storm, in-process": [],
-        "stlverify, whole process": [],
-        "stlverify, in-process": [],
-    }
+    values: dict[str, list[float]] = {}
+    facts: dict[str, object] = {}
+    errors: dict[str, str] = {}
 
     def keep(key: str, value: float) -> None:
         best[key] = min(best.get(key, float("inf")), value)
 
-    for _ in range(repeat):
+    def storm_runs() -> None:
         run = run_process(storm_argv)
         storm = _process_result(run, "the Storm process")
         keep("storm_process_seconds", run["seconds"])
         keep("storm_process_peak_mib", run["peak_mib"])
-        run = run_process(ours_argv)
-        ours = _process_result(run, "stlverify solve")
-        keep("stlverify_process_seconds", run["seconds"])
-        keep("stlverify_process_peak_mib", run["peak_mib"])
-
         inside = storm_check(program, instance.violation)
         keep("storm_build_seconds", inside["build_seconds"])
         keep("storm_check_seconds", inside["check_seconds"])
         keep("storm_inprocess_seconds", inside["build_seconds"] + inside["check_seconds"])
+        # Storm checks the violation: Pmax[Φ] = 1 - Pmin[F[h,T+h] !"sat"]
+        values.setdefault("storm, whole process", []).append(1 - storm["value"])
+        values.setdefault("storm, in-process", []).append(1 - inside["value"])
+        facts.update(
+            storm_states=storm["states"],
+            storm_choices=storm["choices"],
+            storm_transitions=storm["transitions"],
+        )
+
+    def stlverify_runs() -> None:
+        run = run_process(ours_argv)
+        ours = _process_result(run, "stlverify solve")
+        keep("stlverify_process_seconds", run["seconds"])
+        keep("stlverify_process_peak_mib", run["peak_mib"])
         solved = stlverify_solve(instance)
         keep("stlverify_grid_seconds", solved["build_seconds"])
         keep("stlverify_solve_seconds", solved["solve_seconds"])
         keep("stlverify_inprocess_seconds", solved["build_seconds"] + solved["solve_seconds"])
-        # Storm checks the violation: Pmax[Φ] = 1 - Pmin[F[h,T+h] !"sat"]
-        values["storm, whole process"].append(1 - storm["value"])
-        values["storm, in-process"].append(1 - inside["value"])
-        values["stlverify, whole process"].append(ours["probability"])
-        values["stlverify, in-process"].append(solved["value"])
-    every = [value for runs in values.values() for value in runs]
-    difference = max(every) - min(every)
-    storm_pmax = values["storm, whole process"][0]
-    row = {
+        values.setdefault("stlverify, whole process", []).append(ours["probability"])
+        values.setdefault("stlverify, in-process", []).append(solved["value"])
+        facts.update(
+            stlverify_product_states=ours["product_states"],
+            stlverify_json={key: value for key, value in ours.items() if key != "spec"},
+        )
+
+    for _ in range(repeat):
+        for tool, runs in (("storm", storm_runs), ("stlverify", stlverify_runs)):
+            if tool in errors:
+                continue
+            try:
+                runs()
+            except Exception as error:  # noqa: BLE001 - any failure is a result to report
+                errors[tool] = _describe_error(error)
+    row: dict = {
         "instance": asdict(instance),
         "spec": instance.spec,
         "storm_property": instance.violation,
-        "pmax": storm_pmax,
         "values": values,
-        "difference": difference,
-        "agree": difference <= TOLERANCE,
-        "storm_states": storm["states"],
-        "storm_choices": storm["choices"],
-        "storm_transitions": storm["transitions"],
-        "stlverify_product_states": ours["product_states"],
-        "stlverify_reported_seconds": ours.get("seconds"),
-        "stlverify_json": {key: value for key, value in ours.items() if key != "spec"},
+        "errors": errors,
+        **facts,
         **best,
     }
-    for what in ("process_seconds", "inprocess_seconds", "process_peak_mib"):
-        row[f"ratio_{what}"] = row[f"storm_{what}"] / row[f"stlverify_{what}"]
+    if values:
+        every = [value for runs in values.values() for value in runs]
+        row["pmax"] = every[0]
+    if not errors:
+        row["difference"] = max(every) - min(every)
+        row["agree"] = row["difference"] <= TOLERANCE
+        for what in ("process_seconds", "inprocess_seconds", "process_peak_mib"):
+            row[f"ratio_{what}"] = row[f"storm_{what}"] / row[f"stlverify_{what}"]
     return row
 
 
@@ -529,6 +550,10 @@ def instance_table(instances: list[Instance]) -> str:
     return "\n".join(lines)
 
 
+def _cell(row: dict, key: str, fmt: str) -> str:
+    return format(row[key], fmt) if key in row else "—"
+
+
 def result_table(rows: list[dict]) -> str:
     lines = [
         (
@@ -540,20 +565,24 @@ def result_table(rows: list[dict]) -> str:
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in rows:
-        name = row["instance"]["name"]
-        if "error" in row:
-            lines.append(f"| {name} | {row['error']} |" + " |" * 9)
-            continue
+        c = functools.partial(_cell, row)
         lines.append(
-            f"| {name} | {row['pmax']:.9f} | {row['difference']:.1e} | "
-            f"{row['storm_states']:,} | {row['stlverify_product_states']:,} | "
-            f"{row['storm_process_seconds']:.2f} / {row['stlverify_process_seconds']:.2f} | "
-            f"{row['ratio_process_seconds']:.2f}× | "
-            f"{row['storm_build_seconds']:.2f} + {row['storm_check_seconds']:.2f} / "
-            f"{row['stlverify_inprocess_seconds']:.2f} | {row['ratio_inprocess_seconds']:.2f}× | "
-            f"{row['storm_process_peak_mib']:.0f} / {row['stlverify_process_peak_mib']:.0f} | "
-            f"{row['ratio_process_peak_mib']:.2f}× |"
+            f"| {row['instance']['name']} | {c('pmax', '.9f')} | {c('difference', '.1e')} | "
+            f"{c('storm_states', ',')} | {c('stlverify_product_states', ',')} | "
+            f"{c('storm_process_seconds', '.2f')} / {c('stlverify_process_seconds', '.2f')} | "
+            f"{c('ratio_process_seconds', '.2f')}× | "
+            f"{c('storm_build_seconds', '.2f')} + {c('storm_check_seconds', '.2f')} / "
+            f"{c('stlverify_inprocess_seconds', '.2f')} | {c('ratio_inprocess_seconds', '.2f')}× | "
+            f"{c('storm_process_peak_mib', '.0f')} / {c('stlverify_process_peak_mib', '.0f')} | "
+            f"{c('ratio_process_peak_mib', '.2f')}× |"
         )
+    failures = [
+        f"{row['instance']['name']}, {tool}: {message}"
+        for row in rows
+        for tool, message in row["errors"].items()
+    ]
+    if failures:
+        lines += ["", "Failed runs:", *(f"- {failure}" for failure in failures)]
     return "\n".join(lines)
 
 
@@ -756,24 +785,21 @@ def main(argv: list[str] | None = None) -> int:
     failed = False
     with tempfile.TemporaryDirectory() as folder:
         for instance in instances:
-            try:
-                row = measure(instance, args.repeat, Path(folder))
-            except (RuntimeError, json.JSONDecodeError) as error:
-                row = {"instance": asdict(instance), "error": str(error)}
-                failed = True
-            else:
-                failed |= not row["agree"]
+            row = measure(instance, args.repeat, Path(folder))
+            failed |= bool(row["errors"]) or not row.get("agree", False)
             report["rows"].append(row)
             print(json.dumps(row), file=sys.stderr)
+            if args.json:  # after every instance, so that a crash keeps what was measured
+                Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
     rows = report["rows"]
     print(f"Machine: {report['machine']}. Best of {args.repeat} runs.\n")
     print(instance_table(instances) + "\n")
     print(result_table(rows) + "\n")
-    good = [row for row in rows if "error" not in row]
-    if good:
-        print(state_count_note(good))
+    complete = [row for row in rows if not row["errors"]]
+    if complete:
+        print(state_count_note(complete))
     print("Ratios are Storm / stlverify: above 1, stlverify is faster (or smaller).")
-    for row in good:
+    for row in complete:
         if not row["agree"]:
             print(f"VALUES DISAGREE on {row['instance']['name']}: {row['values']}", file=sys.stderr)
     if args.startup:
