@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_storm.py                 # the four issue instances + scaling series
+    python benchmarks/bench_storm.py                 # issue instances, corners, scaling
     python benchmarks/bench_storm.py --quick         # only the two smallest instances
     python benchmarks/bench_storm.py --instances issue-40,corner-100 --repeat 3
     python benchmarks/bench_storm.py --large         # also 1000 x 1000, h = 20, T = 200
@@ -29,7 +29,7 @@ when some step in ``[h, T + h]`` reaches ``!"sat"`` and::
     Pmax[Φ] = 1 - Pmin=? [F[h,T+h] !"sat"]
 
 Storm's own sparse builder explores the program from its initial state
-(``stormpy.build_sparse_model``) and its step-bounded MDP check computes ``Pmin``. The value
+(``stormpy.build_model``; ``build_sparse_model`` before stormpy 2) and its step-bounded MDP check computes ``Pmin``. The value
 is Storm's alone: nothing of stlverify goes into the program or the check.
 
 **stlverify** gets the formula and the grid: ``stlverify solve --spec Φ --grid NXxNY --init
@@ -39,7 +39,8 @@ Each instance is measured, in the same run and alternating, in two ways:
 
 - *whole process*: a fresh ``python -c`` running stormpy (import, parse, build, check), and the
   ``stlverify`` command; wall time from spawn to exit, and the child's peak resident memory
-  (``ru_maxrss`` from ``os.wait4``);
+  (``ru_maxrss`` from ``os.wait4``, taken by a small launcher process so that the benchmark's
+  own size does not leak into it; the launcher's floor of about 10 MiB is in both peaks);
 - *in-process*: inside this one Python process, modules already imported: Storm's parse +
   build + check, and stlverify's ``GridWorld(...)`` + ``max_satisfaction`` (after one tiny
   warm-up solve, which loads the compiled kernels).
@@ -50,7 +51,7 @@ things: Storm's is ``model.nr_states`` of the model it built, the distinct ``(x,
 reachable from the start (no time); stlverify's is what its result reports as
 ``product_states`` (see the printed note).
 
-Instances (``--list`` prints them): with ``w = max(1, side // 50)``, the *centred* layout puts
+Instances (``--list`` prints them): with ``w = max(1, side // 50)`` (the shorter side), the *centred* layout puts
 A (``w × w`` cells) up-left and B (``w × w``) down-right of the grid's centre cell ``(c, c)``,
 ``c = side // 2``, two free cells between them in both directions (A: columns ``c-w-1 … c-2``,
 rows ``c+1 … c+w``; B: columns ``c+1 … c+w``, rows ``c-w-1 … c-2``), start at the centre cell,
@@ -58,6 +59,12 @@ or in A's lower-left cell ("start in A"). The *corner* layout (regions and start
 on the boundary, not symmetric under swapping x and y): A columns ``0 … w-1``, rows
 ``w+3 … 2w+2`` (on the left edge); B columns ``w+2 … 2w+1``, rows ``0 … w-1`` (on the bottom
 edge); start in cell ``(w, w)``.
+
+``--startup`` also times the smallest solve, ``stlverify solve --spec "F[0,6] G[0,1] (x>4 &
+y>4)" --grid 6x6 --init 1.5,1.5 --json``, as a whole process (best of 5), and runs it once under
+``python -X importtime``: import time by package (the own time of all its modules, so the
+packages add up to the total) with the module that first imported each, our modules by
+cumulative time, and the costliest single modules with the chain of imports that reached them.
 
 Absolute times depend on the machine and its load; ratios of runs taken side by side much less.
 """
@@ -67,6 +74,7 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib.util
+import inspect
 import json
 import os
 import platform
@@ -321,16 +329,14 @@ def storm_check(program_path: str | Path, prop: str) -> dict:
     }
 
 
-def _storm_process_code() -> str:
-    """The ``python -c`` program of the whole-process Storm run (no stlverify imported)."""
-    import inspect
-
-    return (
-        "import sys, time, json\n"
-        "from pathlib import Path\n"
-        + inspect.getsource(storm_check)
-        + "print(json.dumps(storm_check(sys.argv[1], sys.argv[2])))\n"
-    )
+# The ``python -c`` program of the whole-process Storm run: the same function, without
+# stlverify. Taken once, at import, so that editing this file during a run cannot change it.
+STORM_PROCESS = (
+    "import sys, time, json\n"
+    "from pathlib import Path\n"
+    + inspect.getsource(storm_check)
+    + "print(json.dumps(storm_check(sys.argv[1], sys.argv[2])))\n"
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -437,7 +443,7 @@ def measure(instance: Instance, repeat: int, folder: Path) -> dict:
     """
     program = folder / f"{instance.name}.prism"
     program.write_text(prism_program(instance))
-    storm_argv = [sys.executable, "-c", _storm_process_code(), str(program), instance.violation]
+    storm_argv = [sys.executable, "-c", STORM_PROCESS, str(program), instance.violation]
     ours_argv = stlverify_command() + [
         "solve", "--spec", instance.spec, "--grid", f"{instance.nx}x{instance.ny}",
         "--init", instance.init, "--json",
