@@ -366,6 +366,12 @@ def warm_up() -> None:
     stlverify_solve(centred("warm-up", 6, 2, 3))
 
 
+def solve_arguments(instance: Instance) -> list[str]:
+    """The ``stlverify solve ... --json`` arguments that pose `instance`."""
+    grid = f"{instance.nx}x{instance.ny}"
+    return ["solve", "--spec", instance.spec, "--grid", grid, "--init", instance.init, "--json"]
+
+
 def stlverify_command() -> list[str]:
     """The installed ``stlverify`` script (next to this interpreter, else on PATH)."""
     beside = Path(sys.executable).with_name("stlverify")
@@ -444,10 +450,7 @@ def measure(instance: Instance, repeat: int, folder: Path) -> dict:
     program = folder / f"{instance.name}.prism"
     program.write_text(prism_program(instance))
     storm_argv = [sys.executable, "-c", STORM_PROCESS, str(program), instance.violation]
-    ours_argv = stlverify_command() + [
-        "solve", "--spec", instance.spec, "--grid", f"{instance.nx}x{instance.ny}",
-        "--init", instance.init, "--json",
-    ]  # fmt: skip
+    ours_argv = stlverify_command() + solve_arguments(instance)
     best: dict[str, float] = {}
     values: dict[str, list[float]] = {}
     facts: dict[str, object] = {}
@@ -685,6 +688,9 @@ def import_chain(node: Import) -> str:
     return " → ".join(name for i, name in enumerate(kept) if i == 0 or name != kept[i - 1])
 
 
+KERNEL_SOLVE = INSTANCES[0]
+
+
 def startup(repeat: int = 5) -> dict:
     """Whole-process time of a tiny ``stlverify solve`` (best of `repeat`) and its imports."""
     runs = [run_process(stlverify_command() + STARTUP_ARGS) for _ in range(repeat)]
@@ -696,6 +702,11 @@ def startup(repeat: int = 5) -> dict:
         "seconds_all": [run["seconds"] for run in runs],
         "peak_mib": min(run["peak_mib"] for run in runs),
         "imports": import_costs(importtime(STARTUP_ARGS)),
+        # the tiny solve never loads the compiled kernel; a solve that does pays for numba too
+        "kernel_solve": {
+            "instance": KERNEL_SOLVE.name,
+            "imports": import_costs(importtime(solve_arguments(KERNEL_SOLVE))),
+        },
     }
 
 
@@ -728,6 +739,21 @@ def startup_report(result: dict) -> str:
         *(
             f"| {entry['module']} | {entry['own']:.3f} | {entry['chain']} |"
             for entry in imports["modules"]
+        ),
+    ]
+    kernel = result["kernel_solve"]
+    lines += [
+        "",
+        (
+            f"A solve that runs the compiled kernel ({kernel['instance']}) imports for "
+            f"{kernel['imports']['seconds']:.2f} s:"
+        ),
+        "",
+        "| package | import time, all its modules (s) | first imported by |",
+        "|---|---:|---|",
+        *(
+            f"| {entry['package']} | {entry['seconds']:.3f} | {entry['imported_by']} |"
+            for entry in kernel["imports"]["packages"][:8]
         ),
     ]
     return "\n".join(lines)
