@@ -560,7 +560,10 @@ def instance_table(instances: list[Instance]) -> str:
 
 
 def _cell(row: dict, key: str, fmt: str) -> str:
-    return format(row[key], fmt) if key in row else "—"
+    """``row[key]`` formatted (a trailing ``×`` is kept as a suffix), or a dash if missing."""
+    if key not in row:
+        return "—"
+    return format(row[key], fmt.removesuffix("×")) + ("×" if fmt.endswith("×") else "")
 
 
 def result_table(rows: list[dict]) -> str:
@@ -579,11 +582,11 @@ def result_table(rows: list[dict]) -> str:
             f"| {row['instance']['name']} | {c('pmax', '.9f')} | {c('difference', '.1e')} | "
             f"{c('storm_states', ',')} | {c('stlverify_product_states', ',')} | "
             f"{c('storm_process_seconds', '.2f')} / {c('stlverify_process_seconds', '.2f')} | "
-            f"{c('ratio_process_seconds', '.2f')}× | "
+            f"{c('ratio_process_seconds', '.2f×')} | "
             f"{c('storm_build_seconds', '.2f')} + {c('storm_check_seconds', '.2f')} / "
-            f"{c('stlverify_inprocess_seconds', '.2f')} | {c('ratio_inprocess_seconds', '.2f')}× | "
+            f"{c('stlverify_inprocess_seconds', '.2f')} | {c('ratio_inprocess_seconds', '.2f×')} | "
             f"{c('storm_process_peak_mib', '.0f')} / {c('stlverify_process_peak_mib', '.0f')} | "
-            f"{c('ratio_process_peak_mib', '.2f')}× |"
+            f"{c('ratio_process_peak_mib', '.2f×')} |"
         )
     failures = [
         f"{row['instance']['name']}, {tool}: {message}"
