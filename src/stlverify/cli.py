@@ -787,8 +787,7 @@ def _add_sweep(commands: argparse._SubParsersAction) -> None:
     command.add_argument("--out", metavar="PATH", help="journal and table stem")
     command.add_argument("--append", action="store_true",
                          help="add to an --out journal that holds runs of other parameters")
-    command.add_argument("--memory-budget", type=_byte_count, default=None, metavar="BYTES",
-                         help="memory each run may use, e.g. 4GiB (default 4 GiB)")
+    _add_limits(command)
     command.add_argument("--histogram", action="store_true", help="also draw Fig. 2b")
     command.add_argument("--no-progress", action="store_true")
     command.add_argument("--json", action="store_true", help="print one JSON object")

@@ -125,14 +125,17 @@ def test_bad_out_is_refused_before_any_work(tmp_path, capsys):
     ("--beta", "inf", "--beta: expected a positive finite number"),
     ("--beta", "-1", "--beta: expected a positive finite number"),
     ("--beta", "0", "--beta: expected a positive finite number"),
-    ("--memory-budget", "0", "--memory-budget: expected a positive size"),
-    ("--memory-budget", "-1GiB", "--memory-budget: expected a positive size"),
-    ("--memory-budget", "4XB", "--memory-budget: expected a positive size"),
-    ("--memory-budget", "lots", "--memory-budget: expected a positive size"),
-    ("--memory-budget", "nan", "--memory-budget: expected a positive size"),
+    ("--memory-budget", "0", "--memory-budget: expected a number of bytes"),
+    ("--memory-budget", "-1GiB", "--memory-budget: expected a number of bytes"),
+    ("--memory-budget", "4XB", "--memory-budget: expected a number of bytes"),
+    ("--memory-budget", "lots", "--memory-budget: expected a number of bytes"),
+    ("--memory-budget", "nan", "--memory-budget: expected a number of bytes"),
 ])
 def test_bad_numbers(flag, value, message, capsys, tmp_path):
-    line = refused([*SMALL, "--executor", "serial", "--out", str(tmp_path / "o"),
+    base = list(SMALL)
+    if flag in base:  # a flag given twice is refused as such: replace SMALL's value instead
+        del base[base.index(flag):base.index(flag) + 2]
+    line = refused([*base, "--executor", "serial", "--out", str(tmp_path / "o"),
                     f"{flag}={value}"], capsys)
     assert message in line
     assert os.listdir(tmp_path) == []
