@@ -26,10 +26,10 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 import scipy.sparse as sp
@@ -341,6 +341,12 @@ def _json_type(value: Any) -> str:
 # Export to Storm's DRN and PRISM's explicit files
 # ============================================================================================
 
+#: Transitions the exporters turn into text at a time: the files are written a chunk of
+#: states at a time, so an export holds about this many lines (~100 B each) whatever the size.
+EXPORT_CHUNK_ENTRIES = 2**15
+#: States per chunk of PRISM's ``.sta`` and ``.lab`` files.
+_EXPORT_CHUNK_STATES = 2**15
+
 #: Label names the exporters accept: identifiers, as PRISM requires; Storm reads them unquoted.
 _LABEL_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 #: A DRN label: quoted (no quotes inside) or a run of non-blank characters (Storm's rule).
@@ -439,16 +445,17 @@ def export_drn(
             1 : 1.0
     """
     checked = _export_labels(mdp, labels)
-    write_atomically(path, _drn_text(mdp, checked, valuations))
+    write_atomically(path, lambda stream: _write_drn(stream, mdp, checked, valuations))
     return ExportCounts(
         mdp.n_states, mdp.n_states * mdp.n_actions, mdp.n_transitions, (Path(path),)
     )
 
 
-def _drn_text(mdp: MDP, labels: dict[str, np.ndarray], valuations: bool) -> str:
-    """The DRN file: header, then the body lines placed by index arithmetic, not a loop."""
+def _write_drn(
+    stream: BinaryIO, mdp: MDP, labels: dict[str, np.ndarray], valuations: bool
+) -> None:
+    """Write the DRN file to `stream`: the header, then the body a chunk of states at a time."""
     S, A = mdp.n_states, mdp.n_actions
-    states, actions, next_states, probabilities = _sorted_transitions(mdp)
     header = [
         "// Exported by stlverify",
         "// actions: " + " ".join(f"{a}={json.dumps(name)}" for a, name in enumerate(mdp.actions)),
@@ -463,32 +470,41 @@ def _drn_text(mdp: MDP, labels: dict[str, np.ndarray], valuations: bool) -> str:
         str(S * A),
         "@model",
     ]
+    stream.write(("\n".join(header) + "\n").encode("utf-8"))
     per_state = 2 if valuations else 1  # the state line and its valuation comment
-    # Every row sums to 1, so every (state, action) group has an entry: group g = s·A + a is
-    # preceded by its action line, g earlier action lines and (s + 1) · per_state state lines.
-    group = states * A + actions
-    entry_line = np.arange(len(states)) + (states + 1) * per_state + group + 1
-    first_entry = np.searchsorted(group, np.arange(S * A))
-    action_line = first_entry + (np.arange(S * A) // A + 1) * per_state + np.arange(S * A)
-    state_line = action_line[::A] - per_state
-    body = np.empty(len(states) + S * A + S * per_state, dtype=object)
-    body[entry_line] = [
-        f"\t\t{k} : {p!r}" for k, p in zip(next_states.tolist(), probabilities.tolist())
-    ]
-    body[action_line] = [f"\taction {a}" for a in range(A)] * S
-    suffix = np.full(S, "", dtype=object)
-    for name, marked in labels.items():  # a loop over labels
-        suffix[marked] = suffix[marked] + " " + name
-    body[state_line] = [f"state {s}{text}" for s, text in enumerate(suffix.tolist())]
-    if valuations:
-        columns = [
-            [f"{_variable_text(name)}={_format_number(v)}" for v in mdp.signal[name].tolist()]
-            for name in mdp.variables
+    for lo, hi, states, actions, next_states, probabilities in _transition_chunks(mdp):
+        n = hi - lo
+        # Every row sums to 1, so every (state, action) group has an entry: group g = s·A + a
+        # is preceded by its action line, g earlier action lines and (s + 1) · per_state state
+        # lines (s and g counted from the chunk's first state).
+        local = states - lo
+        group = local * A + actions
+        entry_line = np.arange(len(states)) + (local + 1) * per_state + group + 1
+        first_entry = np.searchsorted(group, np.arange(n * A))
+        action_line = first_entry + (np.arange(n * A) // A + 1) * per_state + np.arange(n * A)
+        state_line = action_line[::A] - per_state
+        body = np.empty(len(states) + n * A + n * per_state, dtype=object)
+        body[entry_line] = [
+            f"\t\t{k} : {p!r}" for k, p in zip(next_states.tolist(), probabilities.tolist())
         ]
-        body[state_line + 1] = ["//[" + ", ".join(values) + "]" for values in zip(*columns)] or [
-            "//[]"
-        ] * S
-    return "\n".join(header + body.tolist()) + "\n"
+        body[action_line] = [f"\taction {a}" for a in range(A)] * n
+        suffix = np.full(n, "", dtype=object)
+        for name, marked in labels.items():  # a loop over labels
+            here = marked[lo:hi]
+            suffix[here] = suffix[here] + " " + name
+        body[state_line] = [f"state {lo + s}{text}" for s, text in enumerate(suffix.tolist())]
+        if valuations:
+            columns = [
+                [
+                    f"{_variable_text(name)}={_format_number(v)}"
+                    for v in mdp.signal[name][lo:hi].tolist()
+                ]
+                for name in mdp.variables
+            ]
+            body[state_line + 1] = [
+                "//[" + ", ".join(values) + "]" for values in zip(*columns)
+            ] or ["//[]"] * n
+        stream.write(("\n".join(body.tolist()) + "\n").encode("utf-8"))
 
 
 def _variable_text(name: str) -> str:
@@ -738,34 +754,54 @@ def export_prism(
                 f"variable {name!r} has the value {_format_number(values[s])} in state {s}; "
                 "PRISM's state variables are integers (choose others with variables=...)"
             )
-        columns.append([str(int(v)) for v in values.tolist()])
+        columns.append(values)
     if not names:
-        names, columns = ["s"], [[str(s) for s in range(S)]]
+        names, columns = ["s"], [np.arange(S, dtype=np.float64)]
 
-    states, actions, next_states, probabilities = _sorted_transitions(mdp)
-    tra = [f"{S} {S * A} {len(states)}"] + [
-        f"{s} {a} {t} {p!r}"
-        for s, a, t, p in zip(
-            states.tolist(), actions.tolist(), next_states.tolist(), probabilities.tolist()
-        )
-    ]
-    sta = ["(" + ",".join(names) + ")"] + [
-        f"{s}:(" + ",".join(values) + ")" for s, values in enumerate(zip(*columns))
-    ]
     # init and deadlock come first, as PRISM writes them; every action is enabled everywhere,
     # so no state is a deadlock unless the caller says so.
     declared = {"init": checked["init"], "deadlock": np.zeros(S, bool)}
     declared.update(checked)
-    ids = np.full(S, "", dtype=object)
-    for i, marked in enumerate(declared.values()):  # a loop over labels
-        ids[marked] = ids[marked] + f" {i}"
-    lab = [" ".join(f'{i}="{name}"' for i, name in enumerate(declared))] + [
-        f"{s}:{text}" for s, text in enumerate(ids.tolist()) if text
-    ]
+
+    def write_tra(stream: BinaryIO) -> None:
+        stream.write(f"{S} {S * A} {mdp.n_transitions}\n".encode("utf-8"))
+        for _, _, states, actions, next_states, probabilities in _transition_chunks(mdp):
+            lines = [
+                f"{s} {a} {t} {p!r}\n"
+                for s, a, t, p in zip(
+                    states.tolist(), actions.tolist(), next_states.tolist(),
+                    probabilities.tolist(),
+                )
+            ]
+            stream.write("".join(lines).encode("utf-8"))
+
+    def write_sta(stream: BinaryIO) -> None:
+        stream.write(("(" + ",".join(names) + ")\n").encode("utf-8"))
+        for lo in range(0, S, _EXPORT_CHUNK_STATES):  # a loop over chunks of states
+            texts = [
+                [str(int(v)) for v in column[lo : lo + _EXPORT_CHUNK_STATES].tolist()]
+                for column in columns
+            ]
+            rows = zip(*texts)
+            lines = [f"{lo + s}:(" + ",".join(values) + ")\n" for s, values in enumerate(rows)]
+            stream.write("".join(lines).encode("utf-8"))
+
+    def write_lab(stream: BinaryIO) -> None:
+        declarations = " ".join(f'{i}="{name}"' for i, name in enumerate(declared))
+        stream.write((declarations + "\n").encode("utf-8"))
+        for lo in range(0, S, _EXPORT_CHUNK_STATES):  # a loop over chunks of states
+            hi = min(S, lo + _EXPORT_CHUNK_STATES)
+            ids = np.full(hi - lo, "", dtype=object)
+            for i, marked in enumerate(declared.values()):  # a loop over labels
+                here = marked[lo:hi]
+                ids[here] = ids[here] + f" {i}"
+            lines = [f"{lo + s}:{text}\n" for s, text in enumerate(ids.tolist()) if text]
+            stream.write("".join(lines).encode("utf-8"))
+
     paths = tuple(Path(os.fspath(prefix) + extension) for extension in (".tra", ".sta", ".lab"))
-    for target, lines in zip(paths, (tra, sta, lab)):
-        write_atomically(target, "\n".join(lines) + "\n")
-    return ExportCounts(S, S * A, len(states), paths)
+    for target, writer in zip(paths, (write_tra, write_sta, write_lab)):
+        write_atomically(target, writer)
+    return ExportCounts(S, S * A, mdp.n_transitions, paths)
 
 
 def _export_labels(mdp: MDP, labels: Mapping[str, Any] | None) -> dict[str, np.ndarray]:
@@ -830,6 +866,49 @@ def _sorted_transitions(mdp: MDP) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
         next_states[order].astype(np.int64),
         probabilities[order],
     )
+
+
+def _transition_chunks(
+    mdp: MDP,
+) -> Iterator[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """The positive probabilities a chunk of states at a time, ordered as in a file.
+
+    Yields ``(lo, hi, states, actions, next_states, probabilities)`` for consecutive state
+    ranges ``lo:hi`` covering all states, each holding about :data:`EXPORT_CHUNK_ENTRIES`
+    entries (at least one state), ordered by state, then action, then next state. The
+    exporters write one chunk before building the next, so their memory does not grow with
+    the model.
+    """
+    S = mdp.n_states
+    matrices = mdp.transitions
+    lo = 0
+    while lo < S:  # a loop over chunks of states
+        base = sum(int(matrix.indptr[lo]) for matrix in matrices)
+        # the last hi whose entries from lo fit the chunk, by bisection on the row pointers
+        low, high = lo + 1, S
+        while low < high:
+            middle = (low + high + 1) // 2
+            if sum(int(m.indptr[middle]) for m in matrices) - base <= EXPORT_CHUNK_ENTRIES:
+                low = middle
+            else:
+                high = middle - 1
+        hi = low
+        parts = []
+        for a, matrix in enumerate(matrices):  # a loop over actions
+            begin, stop = int(matrix.indptr[lo]), int(matrix.indptr[hi])
+            degree = np.diff(matrix.indptr[lo : hi + 1])
+            parts.append((
+                np.repeat(np.arange(lo, hi, dtype=np.int64), degree),
+                np.full(stop - begin, a, np.int64),
+                matrix.indices[begin:stop].astype(np.int64),
+                matrix.data[begin:stop],
+            ))
+        states, actions, next_states, probabilities = (
+            np.concatenate([part[i] for part in parts]) for i in range(4)
+        )
+        order = np.lexsort((next_states, actions, states))
+        yield lo, hi, states[order], actions[order], next_states[order], probabilities[order]
+        lo = hi
 
 
 def _state_values(mdp: MDP) -> np.ndarray:
