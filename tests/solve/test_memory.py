@@ -150,3 +150,23 @@ def test_the_tau_mdp_estimate_bounds_its_construction(tracing):
     assert peak - base <= estimate
     with pytest.raises(SizeError):
         traced(lambda: TauMDP(world, spec, memory_budget=estimate - 1))
+
+
+@pytest.mark.parametrize("side, spec, at", [
+    (30, "F[0,12] G[0,3] (x>25 & y>25)", (15.5, 15.5)),
+    (40, SPEC.format(h=2).replace("G[0,20]", "G[0,10]"), (1.5, 1.5)),
+])
+def test_the_unrolled_estimate_bounds_its_construction(tracing, side, spec, at):
+    from stlverify.solve.unrolled import unrolled_product
+
+    world = GridWorld(side, side)
+    start = world.cell_of(*at)
+    estimate = unrolled_product(world, spec, start).memory_bytes  # a dry run
+    base = tracemalloc.get_traced_memory()[0] - model_bytes(world)
+    unrolled, peak = traced(lambda: unrolled_product(world, spec, start, int(estimate * 1.05)))
+    assert unrolled.n_transitions > 2000
+    assert peak - base <= unrolled.memory_bytes == estimate
+    del unrolled
+    with pytest.raises(SizeError, match="would need"):
+        traced(lambda: unrolled_product(world, spec, start, estimate - 1))
+    assert tracemalloc.get_traced_memory()[1] - base <= estimate - 1

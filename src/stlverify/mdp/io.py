@@ -34,6 +34,7 @@ from typing import Any, BinaryIO
 import numpy as np
 import scipy.sparse as sp
 
+from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget, model_bytes
 from stlverify.errors import ModelError
 from stlverify.files import write_atomically
 from stlverify.mdp.model import MDP
@@ -47,7 +48,9 @@ from stlverify.mdp.model import is_real as _is_real
 from stlverify.mdp.model import matrices_from_entries as _matrices_from_entries
 
 __all__ = [
+    "EXPORT_CHUNK_ENTRIES",
     "ExportCounts",
+    "export_bytes",
     "export_drn",
     "export_prism",
     "load_model",
@@ -341,11 +344,56 @@ def _json_type(value: Any) -> str:
 # Export to Storm's DRN and PRISM's explicit files
 # ============================================================================================
 
-#: Transitions the exporters turn into text at a time: the files are written a chunk of
-#: states at a time, so an export holds about this many lines (~100 B each) whatever the size.
+#: Transitions the exporters turn into text at a time (and states, for PRISM's ``.sta`` and
+#: ``.lab``): the files are written a chunk at a time, so an export's memory does not grow
+#: with the model.
 EXPORT_CHUNK_ENTRIES = 2**15
-#: States per chunk of PRISM's ``.sta`` and ``.lab`` files.
-_EXPORT_CHUNK_STATES = 2**15
+# Bytes while a chunk is built, measured with tracemalloc and rounded up: per transition (its
+# numbers as Python objects, its line, its slot in the list or object array, its share of the
+# joined chunk and of the UTF-8 copy), per other line, and per value of a valuation.
+_BYTES_PER_ENTRY = 400
+_BYTES_PER_LINE = 160
+_BYTES_PER_VALUE = 120
+_EXPORT_FIXED = 256 * 2**10
+
+
+def export_bytes(mdp: MDP, n_labels: int = 1) -> int:
+    """Bytes an export of `mdp` allocates at most, on top of the model: a chunk's text.
+
+    :func:`export_drn` and :func:`export_prism` write a chunk of states at a time (about
+    :data:`EXPORT_CHUNK_ENTRIES` transitions, or one state with more), so this does not grow
+    with the model but for the labels' Boolean arrays (one byte per state and label).
+
+    Examples
+    --------
+    >>> small = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 1.0]}, initial=0)
+    >>> export_bytes(small) < 2**20
+    True
+    """
+    S, A = mdp.n_states, mdp.n_actions
+    widest = max(int(np.diff(matrix.indptr).max()) for matrix in mdp.transitions)
+    entries = min(mdp.n_transitions, max(EXPORT_CHUNK_ENTRIES, A * widest))
+    # besides the entries: at most as many action lines, and per state its state line and
+    # valuation comment (PRISM's .sta: a chunk of states, a line each)
+    states = min(S, EXPORT_CHUNK_ENTRIES)
+    lines = entries + 2 * states
+    values = states * max(1, len(mdp.variables))
+    return (
+        entries * _BYTES_PER_ENTRY
+        + lines * _BYTES_PER_LINE
+        + values * _BYTES_PER_VALUE
+        + S * (n_labels + 2)
+        + _EXPORT_FIXED
+    )
+
+
+def _reserve_export(mdp: MDP, labels: dict[str, np.ndarray], memory_budget: int) -> None:
+    """Refuse an export whose text would not fit `memory_budget` next to the model."""
+    budget = MemoryBudget(memory_budget, used=model_bytes(mdp))
+    budget.reserve(
+        export_bytes(mdp, len(labels)),
+        f"the export's text (chunks of {EXPORT_CHUNK_ENTRIES} of {mdp.n_transitions} transitions)",
+    )
 
 #: Label names the exporters accept: identifiers, as PRISM requires; Storm reads them unquoted.
 _LABEL_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -382,6 +430,7 @@ def export_drn(
     labels: Mapping[str, Any] | None = None,
     *,
     valuations: bool = True,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> ExportCounts:
     """Write an MDP in Storm's explicit DRN format, atomically.
 
@@ -403,6 +452,10 @@ def export_drn(
         ``init``; when absent it marks ``mdp.initial``. Names must be identifiers.
     valuations : bool, optional
         Write ``//[x=0.5, y=1.5]`` after each state line (default True).
+    memory_budget : int, optional
+        Bytes the model and the export may take together (default 4 GiB). The text is written
+        a chunk of states at a time, so the export takes a few MB whatever the model's size
+        (:func:`export_bytes`).
 
     Returns
     -------
@@ -412,6 +465,8 @@ def export_drn(
     ------
     ModelError
         If a label is malformed, or there is neither an ``init`` label nor an initial state.
+    SizeError
+        Before writing anything, if the model and the export would exceed `memory_budget`.
 
     Examples
     --------
@@ -445,6 +500,7 @@ def export_drn(
             1 : 1.0
     """
     checked = _export_labels(mdp, labels)
+    _reserve_export(mdp, checked, memory_budget)
     write_atomically(path, lambda stream: _write_drn(stream, mdp, checked, valuations))
     return ExportCounts(
         mdp.n_states, mdp.n_states * mdp.n_actions, mdp.n_transitions, (Path(path),)
@@ -674,6 +730,7 @@ def export_prism(
     labels: Mapping[str, Any] | None = None,
     *,
     variables: Sequence[str] | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> ExportCounts:
     """Write an MDP as PRISM's explicit files ``prefix.tra``, ``prefix.sta`` and ``prefix.lab``.
 
@@ -696,6 +753,8 @@ def export_prism(
         The valuations to write to ``.sta`` (default all). PRISM's state variables are
         integers, so each must have whole-number values. A model without variables gets one,
         ``s``, the state index.
+    memory_budget : int, optional
+        As for :func:`export_drn`.
 
     Returns
     -------
@@ -707,6 +766,8 @@ def export_prism(
     ModelError
         For a malformed label, no initial state, an unknown variable, or one whose values are
         not whole numbers.
+    SizeError
+        Before writing anything, if the model and the export would exceed `memory_budget`.
 
     Examples
     --------
@@ -762,9 +823,10 @@ def export_prism(
     # so no state is a deadlock unless the caller says so.
     declared = {"init": checked["init"], "deadlock": np.zeros(S, bool)}
     declared.update(checked)
+    _reserve_export(mdp, declared, memory_budget)
 
     def write_tra(stream: BinaryIO) -> None:
-        stream.write(f"{S} {S * A} {mdp.n_transitions}\n".encode("utf-8"))
+        stream.write(f"{S} {S * A} {mdp.n_transitions}\n".encode())
         for _, _, states, actions, next_states, probabilities in _transition_chunks(mdp):
             lines = [
                 f"{s} {a} {t} {p!r}\n"
@@ -777,9 +839,9 @@ def export_prism(
 
     def write_sta(stream: BinaryIO) -> None:
         stream.write(("(" + ",".join(names) + ")\n").encode("utf-8"))
-        for lo in range(0, S, _EXPORT_CHUNK_STATES):  # a loop over chunks of states
+        for lo in range(0, S, EXPORT_CHUNK_ENTRIES):  # a loop over chunks of states
             texts = [
-                [str(int(v)) for v in column[lo : lo + _EXPORT_CHUNK_STATES].tolist()]
+                [str(int(v)) for v in column[lo : lo + EXPORT_CHUNK_ENTRIES].tolist()]
                 for column in columns
             ]
             rows = zip(*texts)
@@ -789,8 +851,8 @@ def export_prism(
     def write_lab(stream: BinaryIO) -> None:
         declarations = " ".join(f'{i}="{name}"' for i, name in enumerate(declared))
         stream.write((declarations + "\n").encode("utf-8"))
-        for lo in range(0, S, _EXPORT_CHUNK_STATES):  # a loop over chunks of states
-            hi = min(S, lo + _EXPORT_CHUNK_STATES)
+        for lo in range(0, S, EXPORT_CHUNK_ENTRIES):  # a loop over chunks of states
+            hi = min(S, lo + EXPORT_CHUNK_ENTRIES)
             ids = np.full(hi - lo, "", dtype=object)
             for i, marked in enumerate(declared.values()):  # a loop over labels
                 here = marked[lo:hi]

@@ -52,7 +52,7 @@ from types import MappingProxyType
 import numpy as np
 import scipy.sparse as sp
 
-from stlverify.errors import SizeError
+from stlverify.budget import MemoryBudget
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
 from stlverify.product import Product, exact_product
@@ -75,10 +75,23 @@ REJECT = 0
 #: Index of the absorbing state reached when Φ is satisfied.
 ACCEPT = 1
 
-# Bytes per transition entry and per state, counted generously: the per-layer (row, column,
-# probability) triplets, the CSR matrices, the MDP's validated copy and scipy's temporaries.
-_BYTES_PER_ENTRY = 96
-_BYTES_PER_STATE = 128
+# What the unrolling allocates, in bytes, measured with tracemalloc and rounded up
+# (tests/solve/test_memory.py holds the estimate above the measured peak):
+# per transition kept while the layers are built: its (row, column, probability) triplet;
+_KEPT_PER_ENTRY = 24
+# per transition of a layer's largest action, while it is found: the selected CSR rows and
+# their COO copy, the successor codes, their verdicts and places in the next layer;
+_SCRATCH_PER_ENTRY = 96
+# per transition of the largest action, while its matrix is assembled: the concatenated
+# triplets, scipy's COO -> CSR conversion and the CSR kept (at most the 24 B of the triplets
+# it replaces, so the matrices of earlier actions fit in what their triplets freed);
+_ASSEMBLY_PER_ENTRY = 64
+# per unrolled state: the (t, s, m) arrays and their temporaries, the valuations, the labels,
+# each action's row pointers (the last counted per action separately);
+_PER_STATE = 160
+_PER_STATE_AND_ACTION = 8
+# scipy's and numpy's fixed costs per call, whatever the size
+_FIXED = 64 * 2**10
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,6 +119,9 @@ class UnrolledProduct:
         ``T = b + H``.
     outer : {"F", "G"}
         Φ's outer operator.
+    memory_bytes : int
+        The largest running total of the construction (the model and product included): an
+        upper bound of what was allocated, and what the unrolled product holds at most.
     """
 
     mdp: MDP
@@ -117,6 +133,7 @@ class UnrolledProduct:
     initial: int
     horizon: int
     outer: str
+    memory_bytes: int = 0
 
     @property
     def n_states(self) -> int:
@@ -218,7 +235,8 @@ def unroll(
     initial : int, optional
         The MDP's initial state ``s_0``; defaults to ``product.mdp.initial``.
     memory_budget : int, optional
-        Bytes the construction may take; defaults to the product's budget.
+        Bytes the construction may take, counted on top of the product's ``memory_bytes``;
+        defaults to the product's budget.
 
     Returns
     -------
@@ -252,20 +270,15 @@ def unroll(
     def absorbing_index(judged: np.ndarray) -> np.ndarray:
         return np.where(judged > 0, ACCEPT, REJECT)
 
-    used = 0  # bytes committed so far, by the generous per-entry and per-state counts
-
-    def reserve(needed: int, what: str) -> None:
-        if used + needed > memory_budget:
-            raise SizeError(what, used + needed, memory_budget)
-
-    used = 2 * n_actions * _BYTES_PER_ENTRY + 2 * _BYTES_PER_STATE
-    reserve(0, "the unrolled product")
+    budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    budget.reserve(_FIXED, "the unrolled product")
     start_verdict = int(verdict(decomposition, 0, sat[[start]])[0])
-    layers = reachable_undecided(product, start)
+    layers = reachable_undecided(product, start, budget)
     # per action: lists of (global row, global column, probability) blocks, one per layer
     rows: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
     cols: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
     data: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
+    entries = np.zeros(n_actions, np.int64)  # per action, over all layers
     offset = 2  # index of the first state of the current layer
     for t in range(T):  # a loop over time layers; each step handles a whole layer at once
         codes = layers[t]
@@ -275,11 +288,13 @@ def unroll(
         counts = [
             int((matrix.indptr[s + 1] - matrix.indptr[s]).sum()) for matrix in mdp.transitions
         ]
-        # at most one new state per transition: refuse before building the layer
-        reserve(
-            sum(counts) * (_BYTES_PER_ENTRY + _BYTES_PER_STATE),
-            f"layer {t + 1} of the unrolled product (up to {sum(counts)} transitions)",
+        # refuse before building the layer: its triplets, kept, and the scratch of one action
+        scratch = max(counts) * _SCRATCH_PER_ENTRY + len(codes) * 64
+        budget.reserve(
+            sum(counts) * _KEPT_PER_ENTRY + scratch,
+            f"layer {t + 1} of the unrolled product ({sum(counts)} transitions)",
         )
+        entries += counts
         next_codes = layers[t + 1]
         next_offset = offset + len(codes)
         for a in range(n_actions):  # a loop over actions
@@ -293,8 +308,16 @@ def unroll(
             cols[a].append(index)
             data[a].append(probability)
         offset = next_offset
-        used += sum(counts) * _BYTES_PER_ENTRY + len(next_codes) * _BYTES_PER_STATE
+        budget.release(scratch)
 
+    n_states = 2 + sum(len(codes) for codes in layers[:T])
+    # the states' arrays, then one action's matrix at a time: assembled (its scratch counts
+    # the CSR kept), after which its triplets are dropped — they take more than the CSR
+    budget.reserve(
+        n_states * (_PER_STATE + n_actions * _PER_STATE_AND_ACTION)
+        + (int(entries.max()) + 2) * _ASSEMBLY_PER_ENTRY,
+        f"the unrolled product's {n_states} states and {int(entries.sum())} transitions",
+    )
     layer_sizes = np.array([len(codes) for codes in layers[:T]], np.int64)
     layer_bounds = np.concatenate([[2], 2 + np.cumsum(layer_sizes)]).astype(np.int64)
     n_states = int(layer_bounds[-1])
@@ -311,6 +334,7 @@ def unroll(
         row = np.concatenate([absorbing, *rows[a]])
         col = np.concatenate([absorbing, *cols[a]])
         value = np.concatenate([np.ones(2), *data[a]])
+        rows[a] = cols[a] = data[a] = []  # the layers' triplets, now copied
         # entries that meet in the same (row, column) — e.g. two successors both accepted —
         # are summed by the conversion; a sum of probabilities can round to just above 1
         matrix = sp.csr_matrix((value, (row, col)), shape=(n_states, n_states))
@@ -326,7 +350,8 @@ def unroll(
         "monitor": monitor_state.astype(np.float64),
         "verdict": verdict_value,
     }
-    unrolled_mdp = MDP(unrolled_matrices, valuations, actions=mdp.actions, initial=initial_index)
+    # the matrices are fresh canonical CSR float64: taken as they are (still checked), not copied
+    unrolled_mdp = MDP.from_checked(unrolled_matrices, valuations, mdp.actions, initial_index)
     labels = {
         "init": np.arange(n_states) == initial_index,
         "accept": np.arange(n_states) == ACCEPT,
@@ -344,6 +369,7 @@ def unroll(
         initial=initial_index,
         horizon=T,
         outer=outer,
+        memory_bytes=budget.peak,
     )
 
 
