@@ -170,3 +170,19 @@ def test_the_unrolled_estimate_bounds_its_construction(tracing, side, spec, at):
     with pytest.raises(SizeError, match="would need"):
         traced(lambda: unrolled_product(world, spec, start, estimate - 1))
     assert tracemalloc.get_traced_memory()[1] - base <= estimate - 1
+
+
+def test_the_tau_mdp_counts_what_it_holds_and_q_learning_starts_there(tracing):
+    from stlverify.learn import Constant, q_learning
+
+    world = GridWorld(12, 12)
+    held_before = tracemalloc.get_traced_memory()[0]
+    tau = TauMDP(world, "F[0,6] G[0,2] (x>4 & y>4)")
+    held = tracemalloc.get_traced_memory()[0] - held_before + model_bytes(world)
+    assert tau.n_states > 1000
+    assert held <= tau.memory_bytes
+    with pytest.raises(SizeError) as refused:
+        q_learning(tau, 10, 2.0, 0.99, Constant(0.1), Constant(0.1), seed=0,
+                   initial=world.cell_of(1.5, 1.5), memory_budget=1)
+    # the learner's total starts from the τ-MDP's bytes and adds at least its Q-table
+    assert refused.value.needed >= tau.memory_bytes + tau.n_states * tau.n_actions * 8

@@ -74,6 +74,8 @@ class HistoryMonitor:
         Bytes the histories may use; more raises :class:`SizeError` before enumerating.
     n_actions : int, optional
         Actions of the τ-MDP built on these histories, counted in the estimate.
+    used : int, optional
+        Bytes already held (the model, its labelling), counted against `memory_budget` too.
 
     Attributes
     ----------
@@ -111,6 +113,7 @@ class HistoryMonitor:
         truth: np.ndarray,
         memory_budget: int = DEFAULT_MEMORY_BUDGET,
         n_actions: int = 1,
+        used: int = 0,
     ) -> None:
         pattern = sp.csr_matrix(adjacency, dtype=bool)
         pattern.sort_indices()
@@ -126,10 +129,13 @@ class HistoryMonitor:
         # a probability and a CSR entry per action
         degree = pattern.nnz / max(n_mdp, 1)
         needed = int(total * (8 + 8 + 8 + 1) + total * degree * (88 + 20 * n_actions))
-        if needed > memory_budget:
+        if used + needed > memory_budget:
             raise SizeError(
-                f"a tau-MDP with {total} histories (tau = {self.tau})", needed, memory_budget
+                f"a tau-MDP with {total} histories (tau = {self.tau})", used + needed,
+                memory_budget,
             )
+        #: the running total after the histories and their moves: `used` plus their estimate
+        self.memory_bytes = used + needed
         if float(n_mdp) ** self.tau >= 2.0**62:
             raise SizeError(
                 f"history codes for {n_mdp} states and tau = {self.tau} (base-|S| integers "

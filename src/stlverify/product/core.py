@@ -143,6 +143,9 @@ class ProductModel:
         memory); shape ``(S, M)`` for a :class:`Product`, ``(n,)`` for a :class:`TauMDP`.
     memory_budget : int
         Bytes the product's own tables may take; what is built from it is held to it too.
+    memory_bytes : int
+        Bytes the model and the product's tables hold (an upper bound): where the running
+        total of what is built from it (:class:`~stlverify.budget.MemoryBudget`) starts.
     is_exact : bool
         Whether `sat` decides every window exactly.
 
@@ -167,6 +170,7 @@ class ProductModel:
     n_states: int
     n_actions: int
     memory_budget: int
+    memory_bytes: int
 
     def initial_state(self, state: int | None = None) -> int:  # pragma: no cover - abstract
         """The product state of MDP state `state` (default ``mdp.initial``) at t = 0."""
@@ -686,10 +690,15 @@ class TauMDP(ProductModel):
         self.mdp = mdp
         self.decomposition = as_decomposition(formula)
         self.labelling = label_states(mdp, self.decomposition)
+        n_sub = len(self.decomposition.subformulas)
         self.histories = HistoryMonitor(
             mdp.adjacency(), self.decomposition, self.labelling.truth, memory_budget,
             n_actions=mdp.n_actions,
+            used=model_bytes(mdp) + mdp.n_states * (2 * n_sub + 48),  # the model, its labels
         )
+        #: bytes the model, the labelling and the τ-MDP's tables hold (their construction's
+        #: estimate), the start of any running total — as :attr:`Product.memory_bytes`
+        self.memory_bytes = self.histories.memory_bytes
         self.memory_budget = memory_budget
         self.tau = self.histories.tau
         self.n_states = self.histories.n_states
