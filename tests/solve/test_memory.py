@@ -186,3 +186,35 @@ def test_the_tau_mdp_counts_what_it_holds_and_q_learning_starts_there(tracing):
                    initial=world.cell_of(1.5, 1.5), memory_budget=1)
     # the learner's total starts from the τ-MDP's bytes and adds at least its Q-table
     assert refused.value.needed >= tau.memory_bytes + tau.n_states * tau.n_actions * 8
+
+
+def test_the_rollout_estimate_bounds_the_simulation(tracing):
+    from stlverify.learn.rollout import rollout, simulation_bytes
+    from stlverify.solve.backward import max_satisfaction
+
+    world = GridWorld(10, 10)
+    spec = SPEC.format(h=3)
+    start = world.cell_of(1.5, 1.5)
+    best = max_satisfaction(world, spec, start)
+    product = exact_product(world, spec)
+
+    def run(n, budget):
+        return rollout(world, spec, best.policy, n=n, seed=0, initial=start, product=product,
+                       memory_budget=budget)
+
+    run(50, 2**30)  # caches filled
+    n = 8000
+    with pytest.raises(SizeError) as refused:
+        run(n, 1)
+    estimate = refused.value.needed
+    assert estimate == product.memory_bytes + simulation_bytes(spec, n)
+    base = tracemalloc.get_traced_memory()[0] - product.memory_bytes
+    result, peak = traced(lambda: run(n, int(estimate * 1.05)))
+    assert result.trajectories.shape == (n, 24)
+    assert peak - base <= estimate
+    del result
+    start_bytes = tracemalloc.get_traced_memory()[0]
+    tracemalloc.reset_peak()
+    with pytest.raises(SizeError):
+        run(n, estimate - 1)
+    assert tracemalloc.get_traced_memory()[1] - start_bytes < estimate / 10

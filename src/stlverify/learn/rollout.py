@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import binomtest
 
+from stlverify.budget import MemoryBudget, check_budget
 from stlverify.errors import RolloutError, SizeError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor
@@ -27,10 +28,20 @@ from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 from stlverify.stl.semantics import satisfaction_trace
 
-__all__ = ["INTERVALS", "RolloutError", "RolloutResult", "rollout", "sample_trajectory"]
+__all__ = [
+    "INTERVALS",
+    "RolloutError",
+    "RolloutResult",
+    "rollout",
+    "sample_trajectory",
+    "simulation_bytes",
+]
 
 #: Interval methods: Wilson's score interval and Clopper–Pearson's (``"exact"``).
 INTERVALS = ("wilson", "exact")
+
+# numpy's and scipy's fixed costs of one simulation, whatever its size
+_SIMULATION_FIXED = 64 * 2**10
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +102,7 @@ def rollout(
     interval: str = "wilson",
     *,
     product: Product | TauMDP | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> RolloutResult:
     """Simulate `n` trajectories of `policy` and estimate ``Pr^π[s_{0:T} ⊨ Φ]``.
 
@@ -119,6 +131,10 @@ def rollout(
         :class:`~stlverify.product.FlagMDP` or :class:`~stlverify.product.TauMDP` of the same
         `mdp` and `formula` — if already built; it is built otherwise. Worth passing for
         repeated roll-outs on large τ-MDPs.
+    memory_budget : int, optional
+        Bytes the product (built or given) and the simulation may take together (default
+        4 GiB): the trajectories, the signals laid end to end and STL's evaluation of them,
+        about ``n · (T + 1) · (24 + 16 · variables + 2 · nodes of Φ)`` bytes.
 
     Returns
     -------
@@ -138,7 +154,7 @@ def rollout(
     FragmentError
         If `formula` is outside the fragment.
     SizeError
-        If the trajectories would not fit the memory budget (4 GiB).
+        Before simulating, if the product and the trajectories would not fit `memory_budget`.
 
     Notes
     -----
@@ -179,7 +195,9 @@ def rollout(
     confidence = _check_confidence(confidence)
     method = _check_interval(interval)
     rng = _generator(seed)
-    trajectories = _simulate(mdp, decomposition, policy, n, rng, initial, product)
+    trajectories = _simulate(
+        mdp, decomposition, policy, n, rng, initial, product, memory_budget
+    )
     satisfied = _judge(mdp, decomposition, trajectories)
     successes = int(np.count_nonzero(satisfied))
     ci = binomtest(successes, n).proportion_ci(confidence_level=confidence, method=method)
@@ -208,13 +226,14 @@ def sample_trajectory(
     satisfied: bool | None = None,
     max_tries: int = 10_000,
     product: Product | TauMDP | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> np.ndarray:
     """One trajectory ``s_0 … s_T`` of `policy`, e.g. to draw in a figure.
 
     Parameters
     ----------
-    mdp, formula, policy, seed, initial, product
-        As for :func:`rollout`.
+    mdp, formula, policy, seed, initial, product, memory_budget
+        As for :func:`rollout` (trajectories are sampled 256 at a time).
     satisfied : bool, optional
         If given, the first sampled trajectory whose verdict on Φ is this one (the paper's
         Fig. 2c–e show satisfying ones).
@@ -246,7 +265,9 @@ def sample_trajectory(
     decomposition = as_decomposition(formula)
     rng = _generator(seed)
     if satisfied is None:
-        trajectories = _simulate(mdp, decomposition, policy, 1, rng, initial, product)
+        trajectories = _simulate(
+            mdp, decomposition, policy, 1, rng, initial, product, memory_budget
+        )
         return trajectories[0]
     max_tries = _check_count(max_tries, "max_tries")
     if not isinstance(satisfied, bool | np.bool_):
@@ -254,7 +275,9 @@ def sample_trajectory(
     tried = 0
     while tried < max_tries:
         batch = min(256, max_tries - tried)
-        trajectories = _simulate(mdp, decomposition, policy, batch, rng, initial, product)
+        trajectories = _simulate(
+            mdp, decomposition, policy, batch, rng, initial, product, memory_budget
+        )
         verdicts = _judge(mdp, decomposition, trajectories)
         hits = np.flatnonzero(verdicts == bool(satisfied))
         if hits.size:
@@ -278,8 +301,12 @@ def _simulate(
     rng: np.random.Generator,
     initial: int | None,
     product: Product | TauMDP | None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> np.ndarray:
-    """``(n, T + 1)`` states of `n` trajectories: a loop over time, vectorised over them."""
+    """``(n, T + 1)`` states of `n` trajectories: a loop over time, vectorised over them.
+
+    Reserves, on top of the product's bytes, what the simulation and :func:`_judge` allocate.
+    """
     if not isinstance(policy, Policy):
         raise PolicyError(
             f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
@@ -287,10 +314,13 @@ def _simulate(
     if not isinstance(mdp, MDP):
         raise RolloutError(f"mdp: expected a stlverify MDP, got {type(mdp).__name__}")
     T = decomposition.T
-    needed = n * (T + 1) * 8 * 3  # the trajectories, and the signal laid end to end to judge
-    if needed > DEFAULT_MEMORY_BUDGET:
-        raise SizeError(f"{n} trajectories of {T + 1} states", needed, DEFAULT_MEMORY_BUDGET)
-    memory = _memory_for(mdp, decomposition, policy, product)
+    memory_budget = check_budget(memory_budget)
+    needed = simulation_bytes(decomposition, n)
+    if product is None and needed > memory_budget:  # before building a product for nothing
+        raise SizeError(f"{n} trajectories of {T + 1} states", needed, memory_budget)
+    memory = _memory_for(mdp, decomposition, policy, product, memory_budget)
+    budget = MemoryBudget(memory_budget, used=getattr(memory, "memory_bytes", 0))
+    budget.reserve(needed, f"{n} trajectories of {T + 1} states")
     states = np.empty((n, T + 1), np.int64)
     if isinstance(memory, TauMDP):
         histories = np.full(n, memory.initial_state(initial), np.int64)
@@ -312,17 +342,41 @@ def _simulate(
     return states
 
 
+def simulation_bytes(formula: Formula | Decomposition | str, n: int) -> int:
+    """Bytes :func:`rollout` allocates for `n` trajectories of Φ, besides the product.
+
+    Per visited state: the trajectory's int64 entry, each variable's signal laid end to end
+    and its checked copy, and the Boolean arrays of STL's evaluation (a few per node of Φ); per
+    trajectory, one step's temporaries. Measured with tracemalloc (~43 B a visited state for
+    the paper's formulas) and rounded up.
+
+    Examples
+    --------
+    >>> simulation_bytes("F[0,6] G[0,1] (x>4 & y>4)", 1000) < 1000 * 8 * 100
+    True
+    """
+    decomposition = as_decomposition(formula)
+    visited = n * (decomposition.T + 1)
+    nodes = sum(1 for _ in decomposition.formula.walk())
+    variables = len(decomposition.formula.variables())
+    return visited * (24 + 16 * variables + 2 * nodes) + n * 128 + _SIMULATION_FIXED
+
+
 def _memory_for(
-    mdp: MDP, decomposition: Decomposition, policy: Policy, product: Product | TauMDP | None
+    mdp: MDP,
+    decomposition: Decomposition,
+    policy: Policy,
+    product: Product | TauMDP | None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> Product | TauMDP:
     """The product whose memory `policy` reads, built or checked; the policy checked on it."""
     if product is None:
         if policy.memory == "tau":
-            product = TauMDP(mdp, decomposition)
+            product = TauMDP(mdp, decomposition, memory_budget)
         elif policy.memory == "flags":
-            product = FlagMDP(mdp, decomposition)
+            product = FlagMDP(mdp, decomposition, memory_budget)
         else:
-            product = exact_product(mdp, decomposition)
+            product = exact_product(mdp, decomposition, memory_budget)
     else:
         expected = {
             "tau": (TauMDP, "a TauMDP"),
