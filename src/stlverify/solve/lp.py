@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from stlverify.budget import MemoryBudget
 from stlverify.errors import LinearProgramError, LinearProgramSizeError, StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
@@ -69,6 +70,7 @@ __all__ = [
     "LP_MAX_STATES",
     "LinearProgramError",
     "LinearProgramSizeError",
+    "lp_bytes",
     "max_expected_reward_lp",
     "max_satisfaction_lp",
     "satisfaction_lp",
@@ -92,6 +94,15 @@ DEFAULT_SOLVER_OPTIONS: Mapping[str, Mapping[str, Any]] = {
         "max_iter": 500,
     },
 }
+
+# What a linear program allocates, per nonzero of its stacked system ``(I − P_a)_a`` (the
+# transitions among the variables plus one diagonal entry per variable and action): the
+# sparse matrices built here, cvxpy's canonicalised copies and HiGHS's own model, presolve and
+# factors in C++ — invisible to tracemalloc, so calibrated by the peak RSS of child processes
+# (~390 B a nonzero for grid worlds of 2·10^4 to 2·10^6 nonzeros, both problems), rounded up;
+# plus cvxpy's fixed cost per solve.
+_LP_BYTES_PER_NONZERO = 512
+_LP_FIXED = 8 * 2**20
 
 # Tried in order when no solver is named: a simplex vertex first, an interior point if that fails.
 _FALLBACK_ORDER = ("HIGHS", "CLARABEL")
@@ -168,7 +179,8 @@ def max_satisfaction_lp(
         A cvxpy solver name (``"HIGHS"``, ``"CLARABEL"``, …). By default HiGHS, and Clarabel
         if HiGHS is missing or fails.
     memory_budget : int, optional
-        Bytes the unrolled product may take (default 4 GiB).
+        Bytes the product, the unrolled product and the linear program may take together
+        (default 4 GiB; the program's estimate, :func:`lp_bytes`, counts the solver's memory).
     max_states : int, optional
         Refuse unrolled products with more states than this (default :data:`LP_MAX_STATES`).
     solver_options : mapping, optional
@@ -259,6 +271,12 @@ def satisfaction_lp(
     if unrolled is None:
         unrolled = unroll(product, initial, memory_budget)
     _check_states(unrolled.n_states, max_states, "the unrolled product")
+    budget = MemoryBudget(memory_budget, used=max(unrolled.memory_bytes, product.memory_bytes))
+    budget.reserve(
+        lp_bytes(unrolled.n_transitions, unrolled.n_states, product.n_actions),
+        f"the linear program on {unrolled.n_states} unrolled states "
+        f"({unrolled.n_transitions} transitions)",
+    )
     variables = np.arange(2, unrolled.n_states)  # every state but reject and accept
     matrices, constants = [], []
     for matrix in unrolled.mdp.transitions:  # a loop over actions
@@ -291,6 +309,7 @@ def satisfaction_lp(
         horizon=T,
         method="lp",
         seconds=time.perf_counter() - start,
+        memory_bytes=budget.peak,
     )
 
 
@@ -325,7 +344,8 @@ def max_expected_reward_lp(
     solver : str, optional
         A cvxpy solver name; by default HiGHS, then Clarabel (see :func:`max_satisfaction_lp`).
     memory_budget : int, optional
-        Bytes the F-MDP may take (default 4 GiB).
+        Bytes the F-MDP, its unrolling and the linear program may take together (default 4 GiB;
+        see :func:`lp_bytes`).
     max_states : int, optional
         Refuse unrolled F-MDPs with more states than this (default :data:`LP_MAX_STATES`).
     solver_options : mapping, optional
@@ -403,9 +423,19 @@ def reward_lp(
     S, M = product.shape
     T = decomposition.T
     s0 = product.initial_state(initial)
-    layers = product.reachable_layers(s0, T)
+    budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    layers = product.reachable_layers(s0, T, budget=budget)
     sizes = np.array([len(codes) for codes in layers], np.int64)
     _check_states(int(sizes.sum()), max_states, "the unrolled F-MDP")
+    entries = sum(  # the transitions out of layers 0 … T−1, over all actions
+        int((matrix.indptr[codes // M + 1] - matrix.indptr[codes // M]).sum())
+        for codes in layers[:-1]
+        for matrix in product.mdp.transitions
+    )
+    budget.reserve(
+        lp_bytes(entries, int(sizes.sum()), product.n_actions),
+        f"the linear program on {int(sizes.sum())} unrolled F-MDP states ({entries} transitions)",
+    )
     bounds = np.concatenate([[0], np.cumsum(sizes)])
     codes = np.concatenate(layers)
     times = np.repeat(np.arange(T + 1), sizes)
@@ -443,7 +473,31 @@ def reward_lp(
         product_states=product.n_states,
         horizon=T,
         seconds=time.perf_counter() - start,
+        memory_bytes=budget.peak,
     )
+
+
+def lp_bytes(n_transitions: int, n_states: int, n_actions: int) -> int:
+    """Bytes a linear program on an unrolled model allocates at most, besides the model.
+
+    Its matrices, cvxpy's copies and the solver's (HiGHS's C++ memory included, calibrated
+    by peak RSS) grow with the nonzeros of the stacked system, at most `n_transitions` plus
+    one diagonal entry per state and action.
+
+    Parameters
+    ----------
+    n_transitions : int
+        Transitions of the unrolled model (over all actions).
+    n_states : int
+        Its states (those that become variables, or more).
+    n_actions : int
+
+    Examples
+    --------
+    >>> lp_bytes(10_000, 1_000, 9) // 2**20
+    17
+    """
+    return (int(n_transitions) + int(n_states) * int(n_actions)) * _LP_BYTES_PER_NONZERO + _LP_FIXED
 
 
 def _check_states(n_states: int, max_states: int, what: str) -> None:
