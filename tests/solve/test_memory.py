@@ -150,3 +150,71 @@ def test_the_tau_mdp_estimate_bounds_its_construction(tracing):
     assert peak - base <= estimate
     with pytest.raises(SizeError):
         traced(lambda: TauMDP(world, spec, memory_budget=estimate - 1))
+
+
+@pytest.mark.parametrize("side, spec, at", [
+    (30, "F[0,12] G[0,3] (x>25 & y>25)", (15.5, 15.5)),
+    (40, SPEC.format(h=2).replace("G[0,20]", "G[0,10]"), (1.5, 1.5)),
+])
+def test_the_unrolled_estimate_bounds_its_construction(tracing, side, spec, at):
+    from stlverify.solve.unrolled import unrolled_product
+
+    world = GridWorld(side, side)
+    start = world.cell_of(*at)
+    estimate = unrolled_product(world, spec, start).memory_bytes  # a dry run
+    base = tracemalloc.get_traced_memory()[0] - model_bytes(world)
+    unrolled, peak = traced(lambda: unrolled_product(world, spec, start, int(estimate * 1.05)))
+    assert unrolled.n_transitions > 2000
+    assert peak - base <= unrolled.memory_bytes == estimate
+    del unrolled
+    with pytest.raises(SizeError, match="would need"):
+        traced(lambda: unrolled_product(world, spec, start, estimate - 1))
+    assert tracemalloc.get_traced_memory()[1] - base <= estimate - 1
+
+
+def test_the_tau_mdp_counts_what_it_holds_and_q_learning_starts_there(tracing):
+    from stlverify.learn import Constant, q_learning
+
+    world = GridWorld(12, 12)
+    held_before = tracemalloc.get_traced_memory()[0]
+    tau = TauMDP(world, "F[0,6] G[0,2] (x>4 & y>4)")
+    held = tracemalloc.get_traced_memory()[0] - held_before + model_bytes(world)
+    assert tau.n_states > 1000
+    assert held <= tau.memory_bytes
+    with pytest.raises(SizeError) as refused:
+        q_learning(tau, 10, 2.0, 0.99, Constant(0.1), Constant(0.1), seed=0,
+                   initial=world.cell_of(1.5, 1.5), memory_budget=1)
+    # the learner's total starts from the τ-MDP's bytes and adds at least its Q-table
+    assert refused.value.needed >= tau.memory_bytes + tau.n_states * tau.n_actions * 8
+
+
+def test_the_rollout_estimate_bounds_the_simulation(tracing):
+    from stlverify.learn.rollout import rollout, simulation_bytes
+    from stlverify.solve.backward import max_satisfaction
+
+    world = GridWorld(10, 10)
+    spec = SPEC.format(h=3)
+    start = world.cell_of(1.5, 1.5)
+    best = max_satisfaction(world, spec, start)
+    product = exact_product(world, spec)
+
+    def run(n, budget):
+        return rollout(world, spec, best.policy, n=n, seed=0, initial=start, product=product,
+                       memory_budget=budget)
+
+    run(50, 2**30)  # caches filled
+    n = 8000
+    with pytest.raises(SizeError) as refused:
+        run(n, 1)
+    estimate = refused.value.needed
+    assert estimate == product.memory_bytes + simulation_bytes(spec, n)
+    base = tracemalloc.get_traced_memory()[0] - product.memory_bytes
+    result, peak = traced(lambda: run(n, int(estimate * 1.05)))
+    assert result.trajectories.shape == (n, 24)
+    assert peak - base <= estimate
+    del result
+    start_bytes = tracemalloc.get_traced_memory()[0]
+    tracemalloc.reset_peak()
+    with pytest.raises(SizeError):
+        run(n, estimate - 1)
+    assert tracemalloc.get_traced_memory()[1] - start_bytes < estimate / 10
