@@ -512,9 +512,9 @@ def _export(args: argparse.Namespace) -> dict[str, Any]:
     unrolled = unrolled_product(mdp, formula, initial, **_budget(args))
     try:
         if args.format == "drn":
-            counts = export_drn(unrolled.mdp, args.out, unrolled.labels)
+            counts = export_drn(unrolled.mdp, args.out, unrolled.labels, **_budget(args))
         else:
-            counts = export_prism(unrolled.mdp, args.out, unrolled.labels)
+            counts = export_prism(unrolled.mdp, args.out, unrolled.labels, **_budget(args))
     except OSError as error:  # the folder went away or filled up since the check
         raise UsageError(f"--out: cannot write {args.out}: {error.strerror or error}") from None
     return {
