@@ -1,0 +1,194 @@
+"""The robust Bellman backup on interval MDP × monitor: a numba kernel and its plain twin.
+
+For one row — a product state ``(s, m)`` and an action a, whose successors ``(j, m')`` have
+values ``v_j`` and intervals ``[l_j, u_j]`` — the adversary's best transition function inside
+the intervals is found exactly by the greedy sort: order the successors by value (ascending
+for the pessimistic adversary, descending for the optimistic one), give every successor its
+lower bound, then the remaining mass ``1 − Σ l`` to the successors in that order, each up to
+its upper bound. It is optimal because the feasible set is a box cut by one equality, whose
+optimum over a linear objective fills the cheapest coordinates first (a fractional knapsack).
+
+:func:`robust_q_values` computes ``q[i, m, a]`` for all rows at once, compiled;
+:func:`robust_q_values_plain` is the same arithmetic in plain Python, used only by the tests,
+which hold the two bit-identical. Both sort with a stable merge sort and add the terms in
+the sorted order.
+
+Examples
+--------
+>>> import numpy as np
+>>> values, low, high = np.array([0.0, 1.0]), np.array([0.2, 0.3]), np.array([0.7, 0.8])
+>>> round(robust_row(values, low, high, True), 12), robust_row(values, low, high, False)
+(0.3, 0.8)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["robust_row", "robust_q_values", "robust_q_values_plain", "stack_bounds"]
+
+
+def _robust_row(values: np.ndarray, low: np.ndarray, high: np.ndarray, pessimistic: bool) -> float:
+    """``min`` (pessimistic) or ``max`` of ``Σ p_j v_j`` over ``l ≤ p ≤ u``, ``Σ p = 1``."""
+    k = values.shape[0]
+    if pessimistic:
+        order = np.argsort(values, kind="mergesort")
+    else:
+        order = np.argsort(-values, kind="mergesort")
+    remaining = 1.0
+    for j in range(k):
+        remaining -= low[j]
+    if remaining < 0.0:
+        remaining = 0.0
+    total = 0.0
+    for position in range(k):
+        j = order[position]
+        extra = high[j] - low[j]
+        if extra > remaining:
+            extra = remaining
+        if extra < 0.0:
+            extra = 0.0
+        remaining -= extra
+        total += (low[j] + extra) * values[j]
+    return total
+
+
+_robust_row_compiled = njit(cache=True)(_robust_row)
+
+
+def robust_row(values: np.ndarray, low: np.ndarray, high: np.ndarray, pessimistic: bool) -> float:
+    """The adversary's optimum on one row (compiled): see the module docstring."""
+    return float(_robust_row_compiled(np.ascontiguousarray(values, np.float64),
+                                      np.ascontiguousarray(low, np.float64),
+                                      np.ascontiguousarray(high, np.float64), bool(pessimistic)))
+
+
+def stack_bounds(lower: tuple, upper: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One CSR structure for all actions (row ``a · S + s``), with the lower and upper data.
+
+    Returns
+    -------
+    indptr, indices : ndarray of int64
+    low, high : ndarray of float64
+    """
+    indptr = [np.zeros(1, np.int64)]
+    offset = 0
+    for matrix in upper:
+        indptr.append(matrix.indptr[1:].astype(np.int64) + offset)
+        offset += matrix.nnz
+    indices = np.concatenate([matrix.indices for matrix in upper]).astype(np.int64)
+    low = np.concatenate([matrix.data for matrix in lower]).astype(np.float64)
+    high = np.concatenate([matrix.data for matrix in upper]).astype(np.float64)
+    return np.concatenate(indptr), indices, low, high
+
+
+def _q_values(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    n_actions: int,
+    class_of: np.ndarray,
+    next_monitor: np.ndarray,
+    values_next: np.ndarray,
+    pessimistic: bool,
+    rows: np.ndarray,
+    out: np.ndarray,
+    row_function,
+) -> None:
+    n_states, n_monitor = values_next.shape
+    for i in range(rows.shape[0]):
+        s = rows[i]
+        update = next_monitor[class_of[s]]
+        for a in range(n_actions):
+            row = a * n_states + s
+            start, end = indptr[row], indptr[row + 1]
+            successors = indices[start:end]
+            buffer = np.empty(end - start)
+            for m in range(n_monitor):
+                column = update[m]
+                for j in range(end - start):
+                    buffer[j] = values_next[successors[j], column]
+                out[i, m, a] = row_function(buffer, low[start:end], high[start:end],
+                                            pessimistic)
+
+
+@njit(cache=True)
+def _q_values_compiled(indptr, indices, low, high, n_actions, class_of, next_monitor,
+                       values_next, pessimistic, rows, out):  # pragma: no cover - compiled
+    n_states, n_monitor = values_next.shape
+    for i in range(rows.shape[0]):
+        s = rows[i]
+        update = next_monitor[class_of[s]]
+        for a in range(n_actions):
+            row = a * n_states + s
+            start, end = indptr[row], indptr[row + 1]
+            successors = indices[start:end]
+            buffer = np.empty(end - start)
+            for m in range(n_monitor):
+                column = update[m]
+                for j in range(end - start):
+                    buffer[j] = values_next[successors[j], column]
+                out[i, m, a] = _robust_row_compiled(buffer, low[start:end], high[start:end],
+                                                    pessimistic)
+
+
+def robust_q_values(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    n_actions: int,
+    class_of: np.ndarray,
+    next_monitor: np.ndarray,
+    values_next: np.ndarray,
+    pessimistic: bool,
+    rows: np.ndarray,
+) -> np.ndarray:
+    """``q[i, m, a]``: the adversary's optimum of ``E[V_next]`` from ``(rows[i], m)`` under a.
+
+    Parameters
+    ----------
+    indptr, indices, low, high
+        From :func:`stack_bounds`: row ``a · S + s`` is action a's row s.
+    n_actions : int
+    class_of : ndarray of int64, shape ``(S,)``
+        The label class of each MDP state.
+    next_monitor : ndarray of int64, shape ``(L, M)``
+        The monitor state after leaving a state of class ℓ in monitor state m.
+    values_next : ndarray of float64, shape ``(S, M)``
+    pessimistic : bool
+        The adversary minimises (True) or maximises.
+    rows : ndarray of int64
+        The MDP states to compute.
+
+    Returns
+    -------
+    ndarray of float64, shape ``(len(rows), M, A)``
+    """
+    out = np.empty((len(rows), values_next.shape[1], n_actions))
+    _q_values_compiled(indptr, indices, low, high, n_actions, class_of, next_monitor,
+                       np.ascontiguousarray(values_next, np.float64), bool(pessimistic),
+                       np.asarray(rows, np.int64), out)
+    return out
+
+
+def robust_q_values_plain(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    n_actions: int,
+    class_of: np.ndarray,
+    next_monitor: np.ndarray,
+    values_next: np.ndarray,
+    pessimistic: bool,
+    rows: np.ndarray,
+) -> np.ndarray:
+    """The plain-Python twin of :func:`robust_q_values` (tests only; slow)."""
+    out = np.empty((len(rows), values_next.shape[1], n_actions))
+    _q_values(indptr, indices, low, high, n_actions, class_of, next_monitor,
+              np.ascontiguousarray(values_next, np.float64), bool(pessimistic),
+              np.asarray(rows, np.int64), out, _robust_row)
+    return out
