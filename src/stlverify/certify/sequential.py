@@ -600,7 +600,10 @@ def env_sampler(env: Any, policy: Any) -> Sampler:
 
         def act(observation: Any, info: Mapping[str, Any]) -> int:
             state = observation["state"] if isinstance(observation, dict) else observation
-            return int(table_policy.table(int(info["t"])).ravel()[int(state)])
+            t = int(info["t"])
+            if not table_policy.stationary and t >= table_policy.actions.shape[0]:
+                return 0  # the step at t = T only reads the last window; it does not move
+            return int(table_policy.table(t).ravel()[int(state)])
 
     elif callable(policy):
         act = policy
