@@ -561,7 +561,7 @@ def _dense_action(matrices: Any, a: int, A: int, S: int, what: str) -> np.ndarra
     array = matrix.toarray() if sp.issparse(matrix) else np.asarray(matrix)
     if array.shape != (S, S):
         raise ModelError(f"{what}[{a}]: expected shape ({S}, {S}), got {array.shape}")
-    if array.dtype.kind not in "iuf":
+    if array.dtype.kind not in "biuf":
         raise ModelError(f"{what}[{a}]: expected numbers, got an array of {array.dtype}")
     return array.astype(np.float64)
 
@@ -574,9 +574,11 @@ def _count_matrix(counts: Any, a: int, A: int, S: int, name: str) -> sp.csr_matr
     bad = ~((array >= 0) & (array == np.floor(array)) & np.isfinite(array))
     if bad.any():
         s, t = np.argwhere(bad)[0]
+        value = float(array[s, t])
+        shown = int(value) if math.isfinite(value) and value == int(value) else value
         raise ArgumentError(
             f"counts ({name!r}, state {s}, next state {t}): expected a non-negative integer, "
-            f"got {array[s, t]!r}"
+            f"got {shown!r}"
         )
     return sp.csr_matrix(array.astype(np.int64))
 
