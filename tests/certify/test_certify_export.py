@@ -1,0 +1,119 @@
+"""The unrolled interval product, its interval DRN, and Storm's robust answers on it."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from stlverify.certify.export import (
+    export_interval_drn,
+    read_interval_drn,
+    robust_reachability,
+    unrolled_interval_product,
+)
+from stlverify.certify.intervals import IntervalMDP, mdp_sampler, sample_interval_mdp
+from stlverify.certify.robust import robust_satisfaction
+from stlverify.solve import max_satisfaction
+from stlverify.strategies import instances
+from stlverify.unrolled import unrolled_product
+
+_DRAWN = instances(n_states=(2, 4), n_actions=(1, 3), max_bound=2, sparsity=0.3)
+
+
+@st.composite
+def _steered(draw):
+    # of up to 8 draws, the first with 0 < Pmax < 1 (the share is asserted)
+    for _ in range(8):
+        mdp, formula, _ = draw(_DRAWN)
+        if 0 < max_satisfaction(mdp, formula).probability < 1:
+            break
+    return mdp, formula, draw(st.integers(5, 200)), draw(st.integers(0, 2**32 - 1))
+
+
+def _stormpy_with_intervals():
+    stormpy = pytest.importorskip("stormpy")
+    if not hasattr(stormpy, "Interval") or not hasattr(stormpy, "UncertaintyResolutionMode"):
+        pytest.skip("this stormpy has no interval models (stormpy.Interval, "
+                    "UncertaintyResolutionMode): Storm >= 1.9 / stormpy 2 needed")
+    return stormpy
+
+
+def test_degenerate_unrolled_product_is_the_exact_one():
+    @settings(max_examples=30, deadline=None)
+    @given(_steered())
+    def check(drawn):
+        mdp, formula, _, _ = drawn
+        exact = unrolled_product(mdp, formula)
+        ours = unrolled_interval_product(IntervalMDP.exact(mdp), formula)
+        assert ours.n_states == exact.n_states and ours.initial == exact.initial
+        assert np.array_equal(ours.time, exact.time) and np.array_equal(ours.state, exact.state)
+        for a in range(mdp.n_actions):
+            expected = exact.mdp.transitions[a].toarray()
+            assert np.allclose(ours.lower[a].toarray(), expected, atol=1e-15)
+            assert np.allclose(ours.upper[a].toarray(), expected, atol=1e-15)
+
+    check()
+
+
+def test_robust_reachability_equals_robust_backward_induction_and_reads_back(tmp_path):
+    nontrivial = []
+
+    @settings(max_examples=40, deadline=None)
+    @given(_steered())
+    def check(drawn):
+        mdp, formula, n, seed = drawn
+        model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, seed=seed)
+        unrolled = unrolled_interval_product(model, formula)
+        for maximise in (True, False):
+            for pessimistic in (True, False):
+                implicit = robust_satisfaction(model, formula, maximise=maximise,
+                                               pessimistic=pessimistic).probability
+                layered = robust_reachability(unrolled, maximise, pessimistic)[unrolled.initial]
+                assert abs(implicit - layered) <= 1e-12
+        path = tmp_path / "model.drn"
+        export_interval_drn(unrolled, path)
+        lower, upper, labels = read_interval_drn(path)
+        for a in range(model.n_actions):
+            assert (lower[a] != unrolled.lower[a]).nnz == 0
+            assert (upper[a] != unrolled.upper[a]).nnz == 0
+        for name in ("init", "accept", "reject"):
+            assert np.array_equal(labels[name], unrolled.labels[name])
+        low = robust_satisfaction(model, formula).probability
+        high = robust_satisfaction(model, formula, pessimistic=False).probability
+        nontrivial.append(high - low > 1e-6)
+
+    check()
+    assert np.mean(nontrivial) >= 0.3, np.mean(nontrivial)
+
+
+def test_storm_robust_values_equal_stlverify(tmp_path):
+    _stormpy_with_intervals()
+    from stlverify.certify.export import check_interval_drn
+
+    nontrivial = []
+
+    @settings(max_examples=25, deadline=None)
+    @given(_steered())
+    def check(drawn):
+        mdp, formula, n, seed = drawn
+        model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, seed=seed)
+        path = tmp_path / "model.drn"
+        export_interval_drn(unrolled_interval_product(model, formula), path)
+        values = {}
+        for maximise in (True, False):
+            for pessimistic in (True, False):
+                ours = robust_satisfaction(model, formula, maximise=maximise,
+                                           pessimistic=pessimistic).probability
+                storm = check_interval_drn(path, maximise, pessimistic)
+                assert abs(ours - storm) <= 1e-9, (maximise, pessimistic, ours, storm)
+                values[maximise, pessimistic] = ours
+        # Storm's relative modes: robust = nature against the policy, cooperative = with it
+        for maximise in (True, False):
+            robust = check_interval_drn(path, maximise, resolution="robust")
+            cooperative = check_interval_drn(path, maximise, resolution="cooperative")
+            assert abs(robust - values[maximise, maximise]) <= 1e-9
+            assert abs(cooperative - values[maximise, not maximise]) <= 1e-9
+        nontrivial.append(values[True, False] - values[True, True] > 1e-6)
+
+    check()
+    assert np.mean(nontrivial) >= 0.3, np.mean(nontrivial)
