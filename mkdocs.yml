@@ -20,6 +20,7 @@ nav:
   - Exact answers: solve.md
   - Learning and the case studies: learning.md
   - Theorem 1: theorem.md
+  - Certified answers without the model: certify.md
   - Benchmarks: benchmarks.md
   - API reference:
       - Overview: api/index.md
@@ -35,6 +36,7 @@ nav:
       - Gymnasium environments: api/envs.md
       - Figures: api/plot.md
       - Storm: api/storm.md
+      - Certification: api/certify.md
       - Hypothesis strategies: api/strategies.md
       - Errors, validation and files: api/errors.md
 

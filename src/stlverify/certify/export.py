@@ -33,7 +33,7 @@ Examples
 >>> path = pathlib.Path(tempfile.mkdtemp()) / "coin.drn"
 >>> _ = export_interval_drn(unrolled, path)
 >>> lower, upper, labels = read_interval_drn(path)
->>> upper[0].toarray().tolist()[2], labels["accept"].tolist()
+>>> upper[0].toarray().round(12).tolist()[2], labels["accept"].tolist()
 ([0.6, 0.8, 0.0], [False, True, False])
 """
 
