@@ -119,7 +119,8 @@ def test_draw_model_lies_inside_and_vertices_are_vertices():
             assert model.contains(member)
             if vertex:  # at most one entry per row strictly between its bounds
                 for low, high, p in zip(model.lower, model.upper, member.transitions):
-                    data = np.asarray(p[high.nonzero()]).ravel()
+                    rows = np.repeat(np.arange(3), np.diff(high.indptr))
+                    data = np.asarray(p[rows, high.indices]).ravel()
                     strict = (data > low.data + 1e-12) & (data < high.data - 1e-12)
                     rows = np.repeat(np.arange(3), np.diff(high.indptr))
                     assert (np.bincount(rows, strict, minlength=3) <= 1).all()
@@ -149,6 +150,7 @@ def test_exact_and_from_bounds():
     ([np.array([[1, 1], [0, 2]])], dict(method="wilson"), ArgumentError,
      r"method: expected one of"),
     ([np.array([[1, 1, 0], [0, 2, 0]])], {}, ModelError, r"expected shape \(2, 2\)"),
+    ([np.array([[True, True], [False, True]])], {}, ArgumentError, r"got Booleans"),
 ])
 def test_bad_counts_and_arguments(counts, kwargs, error, message):
     with pytest.raises(error, match=message):

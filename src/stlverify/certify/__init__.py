@@ -13,6 +13,14 @@
 The semantics is that of docs/semantics.md, "Beyond the fragment" (interval MDPs).
 """
 
+from stlverify.certify.export import (
+    IntervalUnrolledProduct,
+    check_interval_drn,
+    export_interval_drn,
+    read_interval_drn,
+    robust_reachability,
+    unrolled_interval_product,
+)
 from stlverify.certify.intervals import (
     INTERVAL_METHODS,
     IntervalMDP,
@@ -32,6 +40,7 @@ from stlverify.certify.robust import (
 )
 from stlverify.certify.sequential import (
     ConfidenceSequence,
+    SequenceResult,
     SequentialTest,
     SprtResult,
     batched,
@@ -43,6 +52,12 @@ from stlverify.certify.sequential import (
 )
 
 __all__ = [
+    "IntervalUnrolledProduct",
+    "check_interval_drn",
+    "export_interval_drn",
+    "read_interval_drn",
+    "robust_reachability",
+    "unrolled_interval_product",
     "INTERVAL_METHODS",
     "IntervalMDP",
     "interval_mdp_from_counts",
@@ -57,6 +72,7 @@ __all__ = [
     "robust_evaluate",
     "robust_satisfaction",
     "ConfidenceSequence",
+    "SequenceResult",
     "SequentialTest",
     "SprtResult",
     "batched",

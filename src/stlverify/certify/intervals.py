@@ -249,10 +249,13 @@ class IntervalMDP:
         if mdp.n_states != self.n_states or mdp.n_actions != self.n_actions:
             return False
         for matrix, low, high in zip(mdp.transitions, self.lower, self.upper):
-            outside = matrix - matrix.multiply(high > 0)
+            rows = np.repeat(np.arange(self.n_states), np.diff(high.indptr))
+            support = sp.csr_matrix((np.ones(len(rows)), high.indices, high.indptr),
+                                    shape=high.shape)
+            outside = matrix - matrix.multiply(support)
             if outside.nnz and np.abs(outside.data).max() > tolerance:
                 return False
-            p = np.asarray(matrix[high.nonzero()]).ravel()
+            p = np.asarray(matrix[rows, high.indices]).ravel()  # on the structure, zeros too
             if (p < low.data - tolerance).any() or (p > high.data + tolerance).any():
                 return False
         return True
@@ -567,10 +570,12 @@ def _dense_action(matrices: Any, a: int, A: int, S: int, what: str) -> np.ndarra
 
 
 def _count_matrix(counts: Any, a: int, A: int, S: int, name: str) -> sp.csr_matrix:
-    try:
-        array = _dense_action(counts, a, A, S, "counts")
-    except ModelError:
-        raise
+    array = _dense_action(counts, a, A, S, "counts")
+    raw = counts[a]
+    if getattr(raw, "dtype", None) == bool or (
+        not hasattr(raw, "dtype") and np.asarray(raw).dtype == bool
+    ):
+        raise ArgumentError(f"counts[{a}]: expected non-negative integers, got Booleans")
     bad = ~((array >= 0) & (array == np.floor(array)) & np.isfinite(array))
     if bad.any():
         s, t = np.argwhere(bad)[0]

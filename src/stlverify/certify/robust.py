@@ -42,7 +42,7 @@ import numpy as np
 
 from stlverify.certify.intervals import IntervalMDP, mdp_sampler, sample_interval_mdp
 from stlverify.certify.kernels import robust_q_values, robust_q_values_plain, stack_bounds
-from stlverify.errors import ArgumentError, PolicyError
+from stlverify.errors import ArgumentError, PolicyError, SizeError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import ExactMonitor, JointMonitor
 from stlverify.policy import Policy
@@ -187,6 +187,15 @@ class _RobustProduct:
         self.next_monitor = np.ascontiguousarray(product.next_monitor, np.int64)
         self.rows = np.arange(model.n_states, dtype=np.int64)
         self.kernel = robust_q_values if compiled else robust_q_values_plain
+        self.check_memory()
+
+    def check_memory(self) -> None:
+        """Refuse, before allocating, a ``(S, M, A)`` layer of q-values over the budget."""
+        S, M = self.product.shape
+        needed = S * M * self.model.n_actions * 8 * 2
+        if needed > self.product.memory_budget:
+            raise SizeError(f"robust q-values of {S} x {M} states x {self.model.n_actions} "
+                            "actions", needed, self.product.memory_budget)
 
     def q_values(self, values_next: np.ndarray, pessimistic: bool) -> np.ndarray:
         """``(S, M, A)``: the adversary's optimum of ``E[V_next]`` per product state and action."""
