@@ -12,8 +12,9 @@ row sum (at least 1 for every pair). Interval constructions (``method``):
   ``counts`` out of ``n(s, a)`` at level ``1 − δ/m``, m the number of support entries — a
   union bound over the entries, so that every interval holds at once with probability
   ``≥ 1 − δ``. The default because it is exact for binomial counts (never below its level),
-  and narrow near 0 and 1, where most entries of a grid world lie; on the paper's grid it is
-  several times narrower than Hoeffding's (see docs/certify.md for the figures).
+  and narrow near 0 and 1, where most entries of a grid world lie; on the paper's grid the
+  certified Pmax interval is about 2.4 times narrower than with Hoeffding's (docs/certify.md
+  has the figures).
 - ``"hoeffding"``: ``p̂ ± sqrt(ln(2m/δ) / (2n))``, the same union bound.
 - ``"l1"``: Weissman et al.'s L1 ball per (s, a), ``‖p̂ − p‖₁ ≤ r`` with
   ``r = sqrt(2/n · ln((2^k − 2) · K/δ))`` (k the support size of the row, K the number of
