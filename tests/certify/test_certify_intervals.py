@@ -53,7 +53,8 @@ def test_hoeffding_and_l1_half_widths():
     like = MDP([sp.eye(3)], {"x": [0.0, 1.0, 2.0]})
     model = interval_mdp_from_counts(counts, like=like, delta=0.05, method="hoeffding")
     half = math.sqrt(math.log(2 * 5 / 0.05) / (2 * 100))
-    assert math.isclose(model.upper[0][0, 0], 0.5 + half) and math.isclose(model.lower[0][0, 1], 0.5 - half)
+    assert math.isclose(model.upper[0][0, 0], 0.5 + half)
+    assert math.isclose(model.lower[0][0, 1], 0.5 - half)
     assert model.lower[0][1, 1] == model.upper[0][1, 1] == 1.0   # one successor: certain
     l1 = interval_mdp_from_counts(counts, like=like, delta=0.05, method="l1")
     radius = math.sqrt(2 / 100 * math.log((2**2 - 2) * 3 / 0.05))
@@ -137,9 +138,9 @@ def test_exact_and_from_bounds():
 
 
 @pytest.mark.parametrize("counts, kwargs, error, message", [
-    ([np.array([[1, 1], [0, 2]])], dict(delta=0.0), ArgumentError,
+    ([np.array([[1, 1], [0, 2]])], {"delta": 0.0}, ArgumentError,
      r"delta: expected a number in \(0, 1\), got 0.0"),
-    ([np.array([[1, 1], [0, 2]])], dict(delta=1), ArgumentError,
+    ([np.array([[1, 1], [0, 2]])], {"delta": 1}, ArgumentError,
      r"delta: expected a number in \(0, 1\), got 1"),
     ([np.array([[1, 1], [0, 0]])], {}, ArgumentError,
      r"expected at least one sample from every \(state, action\), got 0 samples from \(state 1"),
@@ -147,7 +148,7 @@ def test_exact_and_from_bounds():
      r"expected a non-negative integer, got 1.5"),
     ([np.array([[-1, 1], [0, 2]])], {}, ArgumentError,
      r"expected a non-negative integer, got -1"),
-    ([np.array([[1, 1], [0, 2]])], dict(method="wilson"), ArgumentError,
+    ([np.array([[1, 1], [0, 2]])], {"method": "wilson"}, ArgumentError,
      r"method: expected one of"),
     ([np.array([[1, 1, 0], [0, 2, 0]])], {}, ModelError, r"expected shape \(2, 2\)"),
     ([np.array([[True, True], [False, True]])], {}, ArgumentError, r"got Booleans"),

@@ -175,9 +175,11 @@ def test_certify_known_on_case_study_1():
 def test_bad_arguments():
     world = GridWorld(3, 3)
     spec = "F[0,2] G[0,0] x > 2"
-    with pytest.raises(ArgumentError, match=r"expected a stlverify.certify.IntervalMDP, got GridWorld"):
+    with pytest.raises(ArgumentError,
+                       match=r"expected a stlverify.certify.IntervalMDP, got GridWorld"):
         robust_satisfaction(world, spec, 0)
     with pytest.raises(PolicyError, match=r"expected 'exact' or 'flags'"):
         robust_evaluate(IntervalMDP.exact(world), spec, Policy("tau", np.zeros(3, int)), 0)
     with pytest.raises(PolicyError, match=r"expected an action table of shape"):
-        robust_evaluate(IntervalMDP.exact(world), spec, Policy("exact", np.zeros((2, 9, 5), int)), 0)
+        robust_evaluate(IntervalMDP.exact(world), spec,
+                        Policy("exact", np.zeros((2, 9, 5), int)), 0)

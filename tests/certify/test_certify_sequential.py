@@ -47,7 +47,8 @@ REPS, LENGTH = 2000, 4000
 
 
 @pytest.mark.parametrize("bounds", ["ville", "wald"])
-@pytest.mark.parametrize("theta, epsilon, alpha, beta", [(0.5, 0.1, 0.05, 0.1), (0.9, 0.05, 0.1, 0.05)])
+@pytest.mark.parametrize("theta, epsilon, alpha, beta",
+                         [(0.5, 0.1, 0.05, 0.1), (0.9, 0.05, 0.1, 0.05)])
 def test_sprt_error_rates_are_within_alpha_and_beta(bounds, theta, epsilon, alpha, beta):
     test = SequentialTest(theta, epsilon, alpha, beta, bounds)
     rng = np.random.default_rng(12)
@@ -71,7 +72,7 @@ def test_sprt_decide_and_run_agree_with_a_loop():
     for row, verdict, count in zip(runs, accepted, used):
         assert (verdict, count) == _brute_force_sprt(row, 0.7, 0.5, test.upper, test.lower)
     # run() on a sampler reads the same stream as one long draw
-    coin = lambda n, g: g.random(n) < 0.6  # noqa: E731
+    coin = lambda n, g: g.random(n) < 0.6
     result = test.run(coin, seed=5, batch=7)
     verdict, count = _brute_force_sprt(np.random.default_rng(5).random(5000) < 0.6,
                                        0.7, 0.5, test.upper, test.lower)
@@ -79,7 +80,7 @@ def test_sprt_decide_and_run_agree_with_a_loop():
 
 
 def test_sprt_edge_thresholds_decide_at_once():
-    certain = lambda n, g: np.ones(n, bool)  # noqa: E731
+    certain = lambda n, g: np.ones(n, bool)
     assert sprt(lambda n, g: np.zeros(n, bool), 1.0, 0.1, seed=0).samples == 1  # a failure
     result = sprt(certain, 0.1, 0.1, seed=0)  # θ − ε = 0: one success rules H1 out
     assert result.accepted is True and result.samples == 1
@@ -91,11 +92,11 @@ def test_sprt_undecided_after_max_samples():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    (dict(threshold=1.5, epsilon=0.1), r"threshold: expected a number in \[0, 1\], got 1.5"),
-    (dict(threshold=0.5, epsilon=0.6), r"epsilon: expected a number in \(0, threshold\]"),
-    (dict(threshold=0.5, epsilon=0.1, alpha=0.0), r"alpha: expected a number in \(0, 1\)"),
-    (dict(threshold=0.5, epsilon=0.1, beta=1), r"beta: expected a number in \(0, 1\)"),
-    (dict(threshold=0.5, epsilon=0.1, bounds="x"), r"bounds: expected one of"),
+    ({"threshold": 1.5, "epsilon": 0.1}, r"threshold: expected a number in \[0, 1\], got 1.5"),
+    ({"threshold": 0.5, "epsilon": 0.6}, r"epsilon: expected a number in \(0, threshold\]"),
+    ({"threshold": 0.5, "epsilon": 0.1, "alpha": 0.0}, r"alpha: expected a number in \(0, 1\)"),
+    ({"threshold": 0.5, "epsilon": 0.1, "beta": 1}, r"beta: expected a number in \(0, 1\)"),
+    ({"threshold": 0.5, "epsilon": 0.1, "bounds": "x"}, r"bounds: expected one of"),
 ])
 def test_sprt_bad_arguments(kwargs, message):
     with pytest.raises(ArgumentError, match=message):
@@ -130,7 +131,7 @@ def test_confidence_sequence_martingale_is_the_beta_mixture():
     sequence = ConfidenceSequence(0.05, prior=(0.5, 0.5))
     for s, n, p in ((3, 10, 0.2), (40, 50, 0.9), (0, 7, 0.01)):
         # ∫ q^s (1−q)^(n−s) dBeta(1/2, 1/2), the weight q^(−1/2) (1−q)^(−1/2) handled by QUADPACK
-        mixture = integrate.quad(lambda q: q**s * (1 - q) ** (n - s) / math.pi, 0, 1,
+        mixture = integrate.quad(lambda q, s=s, n=n: q**s * (1 - q) ** (n - s) / math.pi, 0, 1,
                                  weight="alg", wvar=(-0.5, -0.5), epsabs=0, epsrel=1e-12)[0]
         expected = math.log(mixture) - (s * math.log(p) + (n - s) * math.log(1 - p))
         assert abs(float(sequence.log_martingale(p, s, n)) - expected) < 1e-7

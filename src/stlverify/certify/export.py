@@ -260,7 +260,8 @@ def export_interval_drn(
     n, A = unrolled.n_states, unrolled.n_actions
     lines = [
         "// Exported by stlverify (interval MDP x exact monitor x time)",
-        "// actions: " + " ".join(f"{a}={json.dumps(name)}" for a, name in enumerate(unrolled.actions)),
+        "// actions: "
+        + " ".join(f"{a}={json.dumps(name)}" for a, name in enumerate(unrolled.actions)),
         "@type: MDP",
         "@value_type: double-interval",
         "@parameters",
@@ -343,7 +344,7 @@ def read_interval_drn(
         elif line.startswith("action "):
             choice += 1
         else:
-            successor, colon, value = line.partition(":")
+            successor, _, value = line.partition(":")
             value = value.strip()
             try:
                 if value.startswith("["):

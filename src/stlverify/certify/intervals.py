@@ -531,7 +531,9 @@ def _template(
     sizes = {len(np.atleast_1d(values)) for values in valuations.values()}
     if n_states is None:
         if not sizes and counts is None:
-            raise ArgumentError("n_states: expected a number of states when there are no valuations")
+            raise ArgumentError(
+                "n_states: expected a number of states when there are no valuations"
+            )
         S = sizes.pop() if sizes else _count_shape(counts)[1]
     else:
         S = check_count(n_states, "n_states")

@@ -39,16 +39,11 @@ def _robust_row(values: np.ndarray, low: np.ndarray, high: np.ndarray, pessimist
     remaining = 1.0
     for j in range(k):
         remaining -= low[j]
-    if remaining < 0.0:
-        remaining = 0.0
+    remaining = max(remaining, 0.0)
     total = 0.0
     for position in range(k):
         j = order[position]
-        extra = high[j] - low[j]
-        if extra > remaining:
-            extra = remaining
-        if extra < 0.0:
-            extra = 0.0
+        extra = max(min(high[j] - low[j], remaining), 0.0)
         remaining -= extra
         total += (low[j] + extra) * values[j]
     return total
@@ -64,7 +59,9 @@ def robust_row(values: np.ndarray, low: np.ndarray, high: np.ndarray, pessimisti
                                       np.ascontiguousarray(high, np.float64), bool(pessimistic)))
 
 
-def stack_bounds(lower: tuple, upper: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def stack_bounds(
+    lower: tuple, upper: tuple
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One CSR structure for all actions (row ``a · S + s``), with the lower and upper data.
 
     Returns

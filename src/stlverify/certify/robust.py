@@ -325,7 +325,9 @@ def robust_evaluate(
     """
     model = _check_model(model)
     if not isinstance(policy, Policy):
-        raise PolicyError(f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}")
+        raise PolicyError(
+            f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
+        )
     decomposition = as_decomposition(formula)
     T = decomposition.T
     reader_of = None

@@ -6,7 +6,8 @@ outcomes, one per independent trajectory (True: the trajectory satisfies Φ), dr
 
 - a policy on a known MDP (:func:`policy_sampler`; roll-outs judged by STL's semantics),
 - a Gymnasium environment of the package (:func:`env_sampler`, :mod:`stlverify.envs`),
-- a user's own simulator: ``reset`` and ``step`` functions and the formula (:func:`simulator_sampler`),
+- a user's own simulator: ``reset`` and ``step`` functions and the formula
+  (:func:`simulator_sampler`),
 - a function returning one outcome at a time (:func:`batched`).
 
 The three tools:
