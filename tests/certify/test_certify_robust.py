@@ -183,3 +183,52 @@ def test_bad_arguments():
     with pytest.raises(PolicyError, match=r"expected an action table of shape"):
         robust_evaluate(IntervalMDP.exact(world), spec,
                         Policy("exact", np.zeros((2, 9, 5), int)), 0)
+
+
+def test_ball_row_is_the_linear_programs_optimum():
+    # min/max v·p over Σp = 1, p ≥ 0, ‖p − c‖₁ ≤ r, as an LP in (p, t) with t ≥ |p − c|
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        k = int(rng.integers(1, 7))
+        centre = rng.dirichlet(np.ones(k))
+        radius = float(rng.choice([0.0, 0.05, 0.3, 1.0, 2.5]))
+        values = rng.choice([0.0, 1.0, rng.random(), rng.random()], size=k)
+        eye = np.eye(k)
+        a_ub = np.block([[eye, -eye], [-eye, -eye], [np.zeros((1, k)), np.ones((1, k))]])
+        b_ub = np.concatenate([centre, -centre, [radius]])
+        a_eq = np.concatenate([np.ones(k), np.zeros(k)])[None, :]
+        for pessimistic in (True, False):
+            sign = 1.0 if pessimistic else -1.0
+            lp = linprog(np.concatenate([sign * values, np.zeros(k)]), A_ub=a_ub, b_ub=b_ub,
+                         A_eq=a_eq, b_eq=[1.0], bounds=[(0, None)] * (2 * k), method="highs")
+            assert lp.status == 0
+            got = robust_row(values, np.zeros(k), np.ones(k), pessimistic, centre, radius)
+            assert abs(got - sign * lp.fun) <= 1e-9
+
+
+def test_l1_balls_bracket_every_model_inside_them():
+    nontrivial = []
+
+    @settings(max_examples=30, deadline=None)
+    @given(SMALL, st.integers(0, 2**32 - 1), st.integers(20, 400))
+    def check(instance, seed, n):
+        from stlverify.certify.intervals import mdp_sampler, sample_interval_mdp
+
+        mdp, formula, _ = instance
+        rng = np.random.default_rng(seed)
+        model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, method="l1", seed=rng)
+        assert model.radius is not None
+        hull = IntervalMDP.from_bounds(model.lower, model.upper, model.nominal)
+        result = certify(model, formula)
+        relaxed = certify(hull, formula)  # the ball lies inside its hull
+        assert relaxed.lower - TOLERANCE <= result.lower
+        assert result.upper <= relaxed.upper + TOLERANCE
+        for k in range(4):
+            member = model.draw_model(rng, vertex=k % 2 == 0)
+            assert model.contains(member)
+            pmax = max_satisfaction(member, formula).probability
+            assert result.lower - TOLERANCE <= pmax <= result.upper + TOLERANCE
+        nontrivial.append(result.upper - result.lower > 1e-6)
+
+    check()
+    assert np.mean(nontrivial) >= 0.3, np.mean(nontrivial)

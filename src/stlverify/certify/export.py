@@ -13,6 +13,9 @@ summed bounds cut by the same constraint. Then, for every policy and adversary,
 (``Pmax=? [F "accept"]`` with an uncertainty resolution mode) answers the same question as
 :func:`stlverify.certify.robust.robust_satisfaction`.
 
+An interval MDP built with L1 balls (``method="l1"``) is unrolled with their interval hulls —
+Storm has no L1 balls — a sound relaxation whose robust values bound the ball's from outside.
+
 The file is Storm's DRN with ``@value_type: double-interval`` and entries ``k : [l, u]``
 (Storm's ``DirectEncodingParser``; stormpy reads it with
 ``stormpy.build_model_from_drn[stormpy.Interval]``).

@@ -13,14 +13,15 @@ row sum (at least 1 for every pair). Interval constructions (``method``):
   union bound over the entries, so that every interval holds at once with probability
   ``≥ 1 − δ``. The default because it is exact for binomial counts (never below its level),
   and narrow near 0 and 1, where most entries of a grid world lie; on the paper's grid the
-  certified Pmax interval is about 2.4 times narrower than with Hoeffding's (docs/certify.md
-  has the figures).
+  certified Pmax interval is about 2.4 times narrower than with Hoeffding's and 2.2 times
+  narrower than with the L1 balls (docs/certify.md has the figures).
 - ``"hoeffding"``: ``p̂ ± sqrt(ln(2m/δ) / (2n))``, the same union bound.
 - ``"l1"``: Weissman et al.'s L1 ball per (s, a), ``‖p̂ − p‖₁ ≤ r`` with
   ``r = sqrt(2/n · ln((2^k − 2) · K/δ))`` (k the support size of the row, K the number of
   (s, a) pairs, a union bound over the pairs), stored as its interval hull
-  ``p̂ ± r/2``: each entry of a distribution in the ball moves by at most r/2. The hull is
-  sound and looser than the ball itself.
+  with its interval hull ``p̂ ± r/2`` (each entry of a distribution in the ball moves by at
+  most r/2). The robust solvers optimise over the ball itself (:attr:`IntervalMDP.radius`);
+  the hull is what the interval DRN export writes, a sound relaxation.
 
 Every interval is then tightened to the part the row-sum constraint can reach,
 ``l_i ← max(l_i, 1 − Σ_{j≠i} u_j)`` and ``u_i ← min(u_i, 1 − Σ_{j≠i} l_j)``, which leaves the
@@ -102,6 +103,10 @@ class IntervalMDP:
         ``1 − confidence`` of the joint guarantee (0 when built from bounds: no randomness).
     method : str
         The construction, one of :data:`INTERVAL_METHODS`, or ``"bounds"``.
+    radius : ndarray of float64, shape ``(A, S)``, or None
+        For ``method="l1"``: the radius r of the L1 ball ``‖p − p̂‖₁ ≤ r`` around the
+        empirical distribution (`nominal`) of each (s, a) — the set the guarantee is about;
+        `lower` and `upper` are then its interval hull. None for interval constructions.
     """
 
     lower: tuple[sp.csr_matrix, ...]
@@ -110,6 +115,7 @@ class IntervalMDP:
     samples: np.ndarray
     delta: float
     method: str
+    radius: np.ndarray | None = None
 
     # -- what it shares with the MDP it approximates ------------------------------------------
 
@@ -259,6 +265,11 @@ class IntervalMDP:
             p = np.asarray(matrix[rows, high.indices]).ravel()  # on the structure, zeros too
             if (p < low.data - tolerance).any() or (p > high.data + tolerance).any():
                 return False
+        if self.radius is not None:
+            for a, (matrix, centre) in enumerate(zip(mdp.transitions, self.nominal.transitions)):
+                distance = np.abs((matrix - centre).toarray()).sum(axis=1)
+                if (distance > self.radius[a] + tolerance).any():
+                    return False
         return True
 
     def draw_model(self, seed: object = None, vertex: bool = False) -> MDP:
@@ -288,6 +299,8 @@ class IntervalMDP:
         True
         """
         rng = as_generator(seed)
+        if self.radius is not None:
+            return self._draw_in_balls(rng, vertex)
         matrices = []
         for low, high in zip(self.lower, self.upper):
             if vertex:
@@ -298,6 +311,39 @@ class IntervalMDP:
                 data = np.clip(data, low.data, high.data)
             matrices.append(sp.csr_matrix((data, high.indices, high.indptr), shape=high.shape))
         return _like(self.nominal, matrices)
+
+
+    def _draw_in_balls(self, rng: np.random.Generator, vertex: bool) -> MDP:
+        """Members of the L1 balls: the ball's optimum for random values (a vertex), or a mix."""
+        matrices = []
+        for a, (centre, high) in enumerate(zip(self.nominal.transitions, self.upper)):
+            data = np.empty(high.nnz)
+            for s in range(self.n_states):  # a loop over rows: drawing test models, not solving
+                entries = slice(high.indptr[s], high.indptr[s + 1])
+                k = high.indptr[s + 1] - high.indptr[s]
+                row_centre = np.asarray(centre[s, high.indices[entries]].toarray()).ravel()
+                members = [
+                    _ball_greedy(rng.random(k), row_centre, float(self.radius[a, s]))
+                    for _ in range(1 if vertex else 3)
+                ]
+                weights = np.ones(1) if vertex else rng.dirichlet(np.ones(3))
+                mixed = sum(w * member for w, member in zip(weights, members))
+                data[entries] = np.clip(mixed, 0.0, 1.0)  # the weights' sum may round past 1
+            matrices.append(sp.csr_matrix((data, high.indices, high.indptr), shape=high.shape))
+        return _like(self.nominal, matrices)
+
+
+def _ball_greedy(values: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
+    """UCRL2's greedy for ``min values · p`` over the ball: mass to the worst, from the best."""
+    order = np.argsort(values, kind="mergesort")
+    p = centre.copy()
+    moved = min(radius / 2.0, 1.0 - p[order[0]])
+    p[order[0]] += moved
+    for j in order[:0:-1]:
+        taken = min(p[j], moved)
+        p[j] -= taken
+        moved -= taken
+    return p
 
 
 # ---------------------------------------------------------------------------------------------
@@ -375,6 +421,7 @@ def interval_mdp_from_counts(
     supports = [_support(support, a, A, S, matrices[a], template.actions[a]) for a in range(A)]
     n_entries = sum(mask.nnz for mask in supports)
     lowers, uppers = [], []
+    radii = np.zeros((A, S))
     for a, (matrix, mask) in enumerate(zip(matrices, supports)):
         k = _on_support(mask, matrix.toarray()).data.astype(np.float64)
         rows = np.repeat(np.arange(S), np.diff(mask.indptr))
@@ -396,13 +443,15 @@ def interval_mdp_from_counts(
                 np.maximum(2.0 / n * (log_ways + math.log(S * A / delta)), 0.0)
             )
             low, high = k / n - radius / 2, k / n + radius / 2
+            radii[a, rows] = radius
         lowers.append(sp.csr_matrix((np.clip(low, 0, 1), mask.indices, mask.indptr),
                                     shape=(S, S)))
         uppers.append(sp.csr_matrix((np.clip(high, 0, 1), mask.indices, mask.indptr),
                                     shape=(S, S)))
     empirical = [sp.csr_matrix(matrix / np.maximum(totals[a], 1)[:, None])
                  for a, matrix in enumerate(matrices)]
-    return _assemble(lowers, uppers, template, totals, delta, method, empirical)
+    return _assemble(lowers, uppers, template, totals, delta, method, empirical,
+                     radii if method == "l1" else None)
 
 
 def sample_counts(
@@ -633,6 +682,7 @@ def _assemble(
     delta: float,
     method: str,
     nominal: list[sp.csr_matrix] | None,
+    radius: np.ndarray | None = None,
 ) -> IntervalMDP:
     """Check every row, tighten the bounds to what the row sum allows, and freeze."""
     tight_lowers, tight_uppers = [], []
@@ -666,8 +716,11 @@ def _assemble(
         ]
     samples = np.array(samples, np.int64)
     samples.flags.writeable = False
+    if radius is not None:
+        radius = np.array(radius, np.float64)
+        radius.flags.writeable = False
     return IntervalMDP(tuple(tight_lowers), tuple(tight_uppers), _like(template, nominal),
-                       samples, float(delta), method)
+                       samples, float(delta), method, radius)
 
 
 def _feasible_point(low: sp.csr_matrix, high: sp.csr_matrix) -> np.ndarray:

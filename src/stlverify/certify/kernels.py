@@ -8,6 +8,11 @@ lower bound, then the remaining mass ``1 − Σ l`` to the successors in that or
 its upper bound. It is optimal because the feasible set is a box cut by one equality, whose
 optimum over a linear objective fills the cheapest coordinates first (a fractional knapsack).
 
+A row may instead carry an L1 ball ``‖p − p̂‖₁ ≤ r`` around its centre p̂ (radius ``r ≥ 0``;
+``r < 0`` marks an interval row). Its optimum is the greedy of Jaksch et al. (UCRL2): move
+``min(r/2, 1 − p̂_w)`` of mass onto the worst (resp. best) successor w, taking it from the
+successors in the opposite order of value, each down to 0.
+
 :func:`robust_q_values` computes ``q[i, m, a]`` for all rows at once, compiled;
 :func:`robust_q_values_plain` is the same arithmetic in plain Python, used only by the tests,
 which hold the two bit-identical. Both sort with a stable merge sort and add the terms in
@@ -29,13 +34,44 @@ from numba import njit
 __all__ = ["robust_row", "robust_q_values", "robust_q_values_plain", "stack_bounds"]
 
 
-def _robust_row(values: np.ndarray, low: np.ndarray, high: np.ndarray, pessimistic: bool) -> float:
-    """``min`` (pessimistic) or ``max`` of ``Σ p_j v_j`` over ``l ≤ p ≤ u``, ``Σ p = 1``."""
+def _ball_row(values: np.ndarray, centre: np.ndarray, radius: float, order: np.ndarray) -> float:
+    """The optimum over ``‖p − p̂‖₁ ≤ r``, ``Σ p = 1``, `order` from the adversary's favourite."""
+    k = values.shape[0]
+    p = centre.copy()
+    target = order[0]
+    moved = min(radius / 2.0, 1.0 - p[target])
+    p[target] += moved
+    for position in range(k - 1, 0, -1):  # take it back from the other end
+        j = order[position]
+        taken = min(p[j], moved)
+        p[j] -= taken
+        moved -= taken
+    total = 0.0
+    for position in range(k):
+        j = order[position]
+        total += p[j] * values[j]
+    return total
+
+
+def _robust_row(
+    values: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    pessimistic: bool,
+    centre: np.ndarray,
+    radius: float,
+) -> float:
+    """``min`` (pessimistic) or ``max`` of ``Σ p_j v_j`` over ``l ≤ p ≤ u``, ``Σ p = 1``.
+
+    With ``radius ≥ 0``, over the L1 ball ``‖p − centre‖₁ ≤ radius`` instead.
+    """
     k = values.shape[0]
     if pessimistic:
         order = np.argsort(values, kind="mergesort")
     else:
         order = np.argsort(-values, kind="mergesort")
+    if radius >= 0.0:
+        return _ball_row(values, centre, radius, order)
     remaining = 1.0
     for j in range(k):
         remaining -= low[j]
@@ -49,25 +85,66 @@ def _robust_row(values: np.ndarray, low: np.ndarray, high: np.ndarray, pessimist
     return total
 
 
-_robust_row_compiled = njit(cache=True)(_robust_row)
+_ball_row_compiled = njit(cache=True)(_ball_row)
 
 
-def robust_row(values: np.ndarray, low: np.ndarray, high: np.ndarray, pessimistic: bool) -> float:
+@njit(cache=True)
+def _robust_row_compiled(values, low, high, pessimistic, centre, radius):  # pragma: no cover
+    k = values.shape[0]
+    if pessimistic:
+        order = np.argsort(values, kind="mergesort")
+    else:
+        order = np.argsort(-values, kind="mergesort")
+    if radius >= 0.0:
+        return _ball_row_compiled(values, centre, radius, order)
+    remaining = 1.0
+    for j in range(k):
+        remaining -= low[j]
+    remaining = max(remaining, 0.0)
+    total = 0.0
+    for position in range(k):
+        j = order[position]
+        extra = max(min(high[j] - low[j], remaining), 0.0)
+        remaining -= extra
+        total += (low[j] + extra) * values[j]
+    return total
+
+
+def robust_row(
+    values: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    pessimistic: bool,
+    centre: np.ndarray | None = None,
+    radius: float = -1.0,
+) -> float:
     """The adversary's optimum on one row (compiled): see the module docstring."""
-    return float(_robust_row_compiled(np.ascontiguousarray(values, np.float64),
-                                      np.ascontiguousarray(low, np.float64),
-                                      np.ascontiguousarray(high, np.float64), bool(pessimistic)))
+    values = np.ascontiguousarray(values, np.float64)
+    centre = np.zeros_like(values) if centre is None else np.ascontiguousarray(centre, np.float64)
+    return float(_robust_row_compiled(values, np.ascontiguousarray(low, np.float64),
+                                      np.ascontiguousarray(high, np.float64), bool(pessimistic),
+                                      centre, float(radius)))
 
 
 def stack_bounds(
-    lower: tuple, upper: tuple
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One CSR structure for all actions (row ``a · S + s``), with the lower and upper data.
+    lower: tuple, upper: tuple, centre: tuple | None = None, radius: np.ndarray | None = None
+) -> tuple[np.ndarray, ...]:
+    """One CSR structure for all actions (row ``a · S + s``), with the rows' data.
+
+    Parameters
+    ----------
+    lower, upper : tuple of csr_matrix
+        Per action, on one structure.
+    centre : tuple of csr_matrix, optional
+        Per action, the L1 balls' centres on the same structure (zeros if not given).
+    radius : ndarray of float, shape ``(A, S)``, optional
+        The balls' radii; −1 (interval rows) if not given.
 
     Returns
     -------
     indptr, indices : ndarray of int64
-    low, high : ndarray of float64
+    low, high, centre : ndarray of float64, per entry
+    radius : ndarray of float64, per stacked row
     """
     indptr = [np.zeros(1, np.int64)]
     offset = 0
@@ -77,7 +154,16 @@ def stack_bounds(
     indices = np.concatenate([matrix.indices for matrix in upper]).astype(np.int64)
     low = np.concatenate([matrix.data for matrix in lower]).astype(np.float64)
     high = np.concatenate([matrix.data for matrix in upper]).astype(np.float64)
-    return np.concatenate(indptr), indices, low, high
+    if centre is None:
+        centres = np.zeros_like(high)
+    else:
+        centres = np.concatenate([
+            np.asarray(c[np.repeat(np.arange(u.shape[0]), np.diff(u.indptr)), u.indices]).ravel()
+            for c, u in zip(centre, upper)
+        ]).astype(np.float64)
+    rows = sum(matrix.shape[0] for matrix in upper)
+    radii = np.full(rows, -1.0) if radius is None else np.asarray(radius, np.float64).ravel()
+    return np.concatenate(indptr), indices, low, high, centres, radii
 
 
 def _q_values(
@@ -85,6 +171,8 @@ def _q_values(
     indices: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
+    centre: np.ndarray,
+    radius: np.ndarray,
     n_actions: int,
     class_of: np.ndarray,
     next_monitor: np.ndarray,
@@ -108,12 +196,12 @@ def _q_values(
                 for j in range(end - start):
                     buffer[j] = values_next[successors[j], column]
                 out[i, m, a] = row_function(buffer, low[start:end], high[start:end],
-                                            pessimistic)
+                                            pessimistic, centre[start:end], radius[row])
 
 
 @njit(cache=True)
-def _q_values_compiled(indptr, indices, low, high, n_actions, class_of, next_monitor,
-                       values_next, pessimistic, rows, out):  # pragma: no cover - compiled
+def _q_values_compiled(indptr, indices, low, high, centre, radius, n_actions, class_of,
+                       next_monitor, values_next, pessimistic, rows, out):  # pragma: no cover
     n_states, n_monitor = values_next.shape
     for i in range(rows.shape[0]):
         s = rows[i]
@@ -128,7 +216,7 @@ def _q_values_compiled(indptr, indices, low, high, n_actions, class_of, next_mon
                 for j in range(end - start):
                     buffer[j] = values_next[successors[j], column]
                 out[i, m, a] = _robust_row_compiled(buffer, low[start:end], high[start:end],
-                                                    pessimistic)
+                                                    pessimistic, centre[start:end], radius[row])
 
 
 def robust_q_values(
@@ -136,6 +224,8 @@ def robust_q_values(
     indices: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
+    centre: np.ndarray,
+    radius: np.ndarray,
     n_actions: int,
     class_of: np.ndarray,
     next_monitor: np.ndarray,
@@ -147,8 +237,9 @@ def robust_q_values(
 
     Parameters
     ----------
-    indptr, indices, low, high
-        From :func:`stack_bounds`: row ``a · S + s`` is action a's row s.
+    indptr, indices, low, high, centre, radius
+        From :func:`stack_bounds`: row ``a · S + s`` is action a's row s; a row with a
+        radius ``≥ 0`` is an L1 ball around its centre, the others are intervals.
     n_actions : int
     class_of : ndarray of int64, shape ``(S,)``
         The label class of each MDP state.
@@ -165,7 +256,8 @@ def robust_q_values(
     ndarray of float64, shape ``(len(rows), M, A)``
     """
     out = np.empty((len(rows), values_next.shape[1], n_actions))
-    _q_values_compiled(indptr, indices, low, high, n_actions, class_of, next_monitor,
+    _q_values_compiled(indptr, indices, low, high, centre, radius, n_actions, class_of,
+                       next_monitor,
                        np.ascontiguousarray(values_next, np.float64), bool(pessimistic),
                        np.asarray(rows, np.int64), out)
     return out
@@ -176,6 +268,8 @@ def robust_q_values_plain(
     indices: np.ndarray,
     low: np.ndarray,
     high: np.ndarray,
+    centre: np.ndarray,
+    radius: np.ndarray,
     n_actions: int,
     class_of: np.ndarray,
     next_monitor: np.ndarray,
@@ -185,7 +279,7 @@ def robust_q_values_plain(
 ) -> np.ndarray:
     """The plain-Python twin of :func:`robust_q_values` (tests only; slow)."""
     out = np.empty((len(rows), values_next.shape[1], n_actions))
-    _q_values(indptr, indices, low, high, n_actions, class_of, next_monitor,
+    _q_values(indptr, indices, low, high, centre, radius, n_actions, class_of, next_monitor,
               np.ascontiguousarray(values_next, np.float64), bool(pessimistic),
               np.asarray(rows, np.int64), out, _robust_row)
     return out

@@ -182,7 +182,11 @@ class _RobustProduct:
     def __init__(self, model: IntervalMDP, product: Product, compiled: bool) -> None:
         self.model = model
         self.product = product
-        self.bounds = stack_bounds(model.lower, model.upper)
+        if model.radius is None:
+            self.bounds = stack_bounds(model.lower, model.upper)
+        else:  # L1 balls around the empirical distributions
+            self.bounds = stack_bounds(model.lower, model.upper, model.nominal.transitions,
+                                       model.radius)
         self.class_of = np.ascontiguousarray(product.labelling.class_of, np.int64)
         self.next_monitor = np.ascontiguousarray(product.next_monitor, np.int64)
         self.rows = np.arange(model.n_states, dtype=np.int64)
