@@ -912,6 +912,195 @@ def _render_reproduce(result: dict[str, Any]) -> str:
     return markdown_table(report) + f"\n{result['seconds']:.1f} s" + files
 
 
+# -- certify and test ------------------------------------------------------------------------
+
+
+def _check_open_unit(value: float, flag: str) -> None:
+    """Refuse an error probability outside the open interval (0, 1)."""
+    if not 0 < value < 1:
+        raise UsageError(f"{flag}: expected a number in (0, 1), got {value!r}")
+
+
+def _add_certify(commands: argparse._SubParsersAction) -> None:
+    command = commands.add_parser(
+        "certify",
+        help="certified bounds on Pmax and on a policy from sampled transitions",
+        description="Sample N transitions per (state, action) of the model, build an interval "
+        "MDP at joint confidence 1 - DELTA, and certify by robust backward induction: a lower "
+        "and an upper bound on Pmax, the robust policy's certified lower bound and the "
+        "certified optimality gap. The model being known here, the exact Pmax and the "
+        "certified policy's exact probability are printed beside (docs/certify.md).",
+    )
+    _add_model_arguments(command)
+    command.add_argument("--samples", type=int, required=True,
+                         help="transitions sampled per (state, action) pair")
+    command.add_argument("--delta", type=float, required=True,
+                         help="the bounds hold jointly with probability 1 - DELTA")
+    command.add_argument("--seed", type=int, required=True, help="seed of the sampling")
+    command.add_argument("--method", choices=("clopper-pearson", "hoeffding", "l1"),
+                         default="clopper-pearson",
+                         help="interval per entry (Clopper-Pearson, Hoeffding; union bound) or "
+                         "an L1 ball per pair (default clopper-pearson)")
+    command.add_argument("--support", choices=("observed", "all"), default="observed",
+                         help="successors an interval may give mass to: those observed "
+                         "(default) or every state")
+    command.set_defaults(run=_certify, render=_render_certify)
+
+
+def _certify(args: argparse.Namespace) -> dict[str, Any]:
+    if args.samples < 1:
+        raise UsageError(f"--samples: expected a positive integer, got {args.samples}")
+    _check_open_unit(args.delta, "--delta")
+    if args.seed < 0:
+        raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
+    formula = _parse_spec(args.spec)
+    mdp, initial = _load_world(args)
+    import time
+
+    import numpy as np
+
+    from stlverify.certify import certify_known
+    from stlverify.solve import satisfaction_probability
+
+    start = time.perf_counter()
+    check = certify_known(
+        mdp, formula, args.samples, None, initial, delta=args.delta, method=args.method,
+        support=None if args.support == "observed" else "all", seed=args.seed,
+    )
+    certificate = check.certificate
+    # the certified policy is the robust one, which attains the lower bound on Pmax
+    policy_lower = certificate.lower
+    robust_exact = satisfaction_probability(mdp, formula, certificate.robust_policy, initial)
+    return {
+        "spec": str(formula),
+        "initial": initial,
+        "lower": certificate.lower,
+        "upper": certificate.upper,
+        "policy_lower": policy_lower,
+        "gap": certificate.upper - policy_lower,
+        "samples": args.samples,
+        "samples_total": int(np.sum(certificate.samples)),
+        "delta": certificate.delta,
+        "method": args.method,
+        "support": args.support,
+        "pmax_exact": check.pmax_exact,
+        "policy_exact": robust_exact,
+        "contains_pmax": certificate.lower - 1e-12 <= check.pmax_exact
+        <= certificate.upper + 1e-12,
+        "policy_bound_holds": policy_lower <= robust_exact + 1e-12,
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def _render_certify(result: dict[str, Any]) -> str:
+    return (
+        f"Pmax[{result['spec']}] in [{result['lower']:.6f}, {result['upper']:.6f}] with "
+        f"confidence {1 - result['delta']:g} ({result['samples']} samples per pair, "
+        f"{result['method']})\n"
+        f"  robust policy: Pr >= {result['policy_lower']:.6f}, certified gap "
+        f"{result['gap']:.6f}\n"
+        f"  exactly (the model is known): Pmax = {result['pmax_exact']:.6f}, the robust "
+        f"policy's Pr = {result['policy_exact']:.6f}"
+    )
+
+
+def _add_test(commands: argparse._SubParsersAction) -> None:
+    command = commands.add_parser(
+        "test",
+        help="Wald's sequential test of Pr >= THRESHOLD on roll-outs of the optimal policy",
+        description="Run Wald's SPRT of Pr >= THRESHOLD against Pr <= THRESHOLD - EPSILON "
+        "with error probabilities ALPHA and BETA on roll-outs of a policy (the exact optimum "
+        "of Problem 1, or with --learn N the greedy policy of N episodes of Q-learning on "
+        "the F-MDP), stopping as soon as it can decide; the policy's exact probability is "
+        "printed beside.",
+    )
+    _add_model_arguments(command)
+    command.add_argument("--threshold", type=float, required=True, help="θ in [0, 1]")
+    command.add_argument("--epsilon", type=float, default=0.05,
+                         help="indifference region: Pr <= θ - ε is the alternative (0.05)")
+    command.add_argument("--alpha", type=float, default=0.05,
+                         help="probability of rejecting when Pr >= θ (0.05)")
+    command.add_argument("--beta", type=float, default=0.05,
+                         help="probability of accepting when Pr <= θ - ε (0.05)")
+    command.add_argument("--seed", type=int, required=True, help="seed of the roll-outs")
+    command.add_argument("--max-samples", type=int, default=1_000_000,
+                         help="roll-outs at most before giving up undecided (1000000)")
+    command.add_argument("--learn", type=int, default=None, metavar="EPISODES",
+                         help="test a Q-learned policy instead of the optimum")
+    command.set_defaults(run=_test, render=_render_test)
+
+
+def _test(args: argparse.Namespace) -> dict[str, Any]:
+    _check_range(args.threshold, "--threshold", 0, 1, low_open=False)
+    for flag, value in (("--alpha", args.alpha), ("--beta", args.beta)):
+        _check_open_unit(value, flag)
+    _check_range(args.epsilon, "--epsilon", 0, 1)
+    if args.epsilon > args.threshold:
+        raise UsageError(
+            f"--epsilon: expected at most --threshold ({args.threshold:g}) so that "
+            f"θ - ε >= 0, got {args.epsilon!r}"
+        )
+    if args.seed < 0:
+        raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.max_samples < 1:
+        raise UsageError(f"--max-samples: expected a positive integer, got {args.max_samples}")
+    if args.learn is not None and args.learn < 1:
+        raise UsageError(f"--learn: expected a positive number of episodes, got {args.learn}")
+    formula = _parse_spec(args.spec)
+    mdp, initial = _load_world(args)
+    from stlverify.certify import policy_sampler, sprt
+    from stlverify.solve import max_satisfaction, satisfaction_probability
+
+    if args.learn is None:
+        policy = max_satisfaction(mdp, formula, initial, **_budget(args)).policy
+        which = "optimal"
+    else:
+        from stlverify.experiments.case_studies import TUNED_EPSILON, TUNED_LEARNING_RATE
+        from stlverify.learn import Constant, Linear, q_learning
+        from stlverify.product import FlagMDP
+
+        learned = q_learning(
+            FlagMDP(mdp, formula, **_budget(args)), args.learn, 50.0, 0.9999,
+            Constant(TUNED_LEARNING_RATE), Linear(*TUNED_EPSILON), seed=args.seed,
+            initial=initial, progress=False,
+        )
+        policy, which = learned.policy, "learned"
+    result = sprt(
+        policy_sampler(mdp, formula, policy, initial), args.threshold, args.epsilon,
+        args.alpha, args.beta, seed=args.seed, max_samples=args.max_samples,
+    )
+    decision = {True: "accept", False: "reject", None: "undecided"}[result.accepted]
+    return {
+        "spec": str(formula),
+        "initial": initial,
+        "policy": which,
+        "threshold": args.threshold,
+        "epsilon": args.epsilon,
+        "alpha": args.alpha,
+        "beta": args.beta,
+        "decision": decision,
+        "samples": result.samples,
+        "successes": result.successes,
+        "estimate": result.successes / result.samples if result.samples else 0.0,
+        "policy_exact": satisfaction_probability(mdp, formula, policy, initial),
+    }
+
+
+def _render_test(result: dict[str, Any]) -> str:
+    verdict = {
+        "accept": f"Pr >= {result['threshold']:g} accepted",
+        "reject": f"Pr <= {result['threshold'] - result['epsilon']:g} accepted "
+                  f"(Pr >= {result['threshold']:g} rejected)",
+        "undecided": "undecided",
+    }[result["decision"]]
+    return (
+        f"SPRT on the {result['policy']} policy for {result['spec']}: {verdict} after "
+        f"{result['samples']} roll-outs ({result['successes']} satisfied; alpha "
+        f"{result['alpha']:g}, beta {result['beta']:g})\n"
+        f"  the policy's exact Pr = {result['policy_exact']:.6f}"
+    )
+
+
 # -- entry point -----------------------------------------------------------------------------
 
 _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
@@ -922,6 +1111,8 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_sweep,
     _add_monitor,
     _add_export,
+    _add_certify,
+    _add_test,
 )
 
 

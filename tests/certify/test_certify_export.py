@@ -15,7 +15,7 @@ from stlverify.certify.intervals import IntervalMDP, mdp_sampler, sample_interva
 from stlverify.certify.robust import robust_satisfaction
 from stlverify.solve import max_satisfaction
 from stlverify.strategies import instances
-from stlverify.unrolled import unrolled_product
+from stlverify.solve.unrolled import unrolled_product
 
 _DRAWN = instances(n_states=(2, 4), n_actions=(1, 3), max_bound=2, sparsity=0.3)
 

@@ -1,6 +1,6 @@
 """The time-unrolled interval product for Storm: build, robust solve, write and read interval DRN.
 
-As :mod:`stlverify.unrolled` does for a known model, :func:`unrolled_interval_product` unrolls
+As :mod:`stlverify.solve.unrolled` does for a known model, :func:`unrolled_interval_product` unrolls
 interval MDP × exact monitor × time into states ``(t, s, m)``, ``t = 0 … T − 1``, the
 undecided ones reachable from ``(0, s_0, initial)`` through the support, plus the absorbing
 ``reject`` (index 0) and ``accept`` (index 1); a transition that would enter a decided state
@@ -62,7 +62,7 @@ from stlverify.mdp.model import MDP
 from stlverify.monitors import ExactMonitor
 from stlverify.product import Product, as_decomposition
 from stlverify.solve.backward import decide
-from stlverify.unrolled import ACCEPT, REJECT, unrolled_product
+from stlverify.solve.unrolled import ACCEPT, REJECT, unrolled_product
 
 __all__ = [
     "IntervalUnrolledProduct",
@@ -125,7 +125,7 @@ def unrolled_interval_product(
 ) -> IntervalUnrolledProduct:
     """Unroll interval MDP × exact monitor over time ``0 … T − 1`` (see the module docstring).
 
-    The states are those of :func:`stlverify.unrolled.unrolled_product` on a model with the
+    The states are those of :func:`stlverify.solve.unrolled.unrolled_product` on a model with the
     interval MDP's support, in the same order.
 
     Parameters
