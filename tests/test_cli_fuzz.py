@@ -37,7 +37,7 @@ MEMORY_CEILING = 2**30  # bytes of peak RSS a refusal may take
 CASE_1 = "F[0,6] G[0,1] (x>4 & y>4)"
 GRID = ["--grid", "6x6", "--init", "1"]
 HUGE_HORIZON = "F[0,3] G[0,99999999] x>1"
-SUBCOMMANDS = ("reproduce", "solve", "learn", "bound", "monitor", "export")
+SUBCOMMANDS = ("reproduce", "solve", "learn", "bound", "monitor", "export", "certify", "test")
 QUICK = settings(
     max_examples=40, deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
@@ -183,6 +183,8 @@ def child_cases(hostile):
     learn = ["--episodes", "10", "--beta", "1", "--seed", "0"]
     drn = ["--format", "drn", "--out"]
     prism = ["--format", "prism", "--out"]
+    certify = ["--samples", "10", "--delta", "0.1", "--seed", "0"]
+    sprt = ["--threshold", "0.5", "--seed", "0"]
     return [
         ("solve", "huge digits", ["--spec", CASE_1, "--model", h["huge_digits"]], digits),
         ("solve", "/dev/zero input", ["--spec", CASE_1, "--model", "/dev/zero"], zero),
@@ -235,6 +237,28 @@ def child_cases(hostile):
         ("export", "missing parent", ["--spec", CASE_1, *GRID, *drn,
                                       h["root"] / "missing" / "x.drn"],
          r"--out: folder .*missing does not exist"),
+        ("certify", "huge digits", ["--spec", CASE_1, "--model", h["huge_digits"], *certify],
+         digits),
+        ("certify", "/dev/zero input", ["--spec", CASE_1, "--model", "/dev/zero", *certify],
+         zero),
+        ("certify", "huge horizon", ["--spec", HUGE_HORIZON, *GRID, *certify], product),
+        ("certify", "delta outside (0, 1)", ["--spec", CASE_1, *GRID, "--samples", "10",
+                                             "--delta", "1.5", "--seed", "0"],
+         r"--delta: expected a number in \(0, 1\), got 1\.5$"),
+        ("certify", "zero samples", ["--spec", CASE_1, *GRID, "--samples", "0", "--delta",
+                                     "0.1", "--seed", "0"],
+         r"--samples: expected a positive integer, got 0$"),
+        ("certify", "non-integer samples", ["--spec", CASE_1, *GRID, "--samples", "2.5",
+                                            "--delta", "0.1", "--seed", "0"],
+         r"argument --samples: invalid int value: '2\.5'"),
+        ("test", "huge digits", ["--spec", CASE_1, "--model", h["huge_digits"], *sprt],
+         digits),
+        ("test", "huge horizon", ["--spec", HUGE_HORIZON, *GRID, *sprt], product),
+        ("test", "threshold outside [0, 1]", ["--spec", CASE_1, *GRID, "--threshold", "-0.5",
+                                              "--seed", "0"],
+         r"--threshold: expected a number in \[0, 1\], got -0\.5$"),
+        ("test", "duplicated flag", ["--spec", CASE_1, *GRID, *sprt, "--seed", "1"],
+         r"argument --seed: given more than once"),
         ("reproduce", "empty --out", ["--quick", "--out", ""], r"expected a path, got an empty"),
         ("reproduce", "missing parent", ["--quick", "--out", "/nonexistent/x"],
          r"--out: folder /nonexistent does not exist"),
@@ -250,10 +274,10 @@ def test_every_subcommand_has_child_cases(hostile):
     assert covered == set(SUBCOMMANDS)
 
 
-@pytest.mark.parametrize("index", range(34))
+@pytest.mark.parametrize("index", range(44))
 def test_hostile_input_in_a_child_process(hostile, index):
     cases = child_cases(hostile)
-    assert len(cases) == 34
+    assert len(cases) == 44
     command, _, argv, pattern = cases[index]
     assert_refused(run_child([command, *argv], hostile["root"]), pattern)
     untouched(hostile)
@@ -344,9 +368,18 @@ GOOD = {
                "{root}/e.drn", "--json", "--memory-budget", "1GiB", "--p-intended", "0.9",
                "--max-input-size", "1MiB"],
 }
+GOOD["certify"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--samples", "20",
+                   "--delta", "0.1", "--seed", "0", "--method", "hoeffding", "--support",
+                   "all", "--json", "--p-intended", "0.9", "--memory-budget", "1GiB",
+                   "--max-input-size", "1MiB"]
+GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold", "0.5",
+                "--epsilon", "0.1", "--alpha", "0.1", "--beta", "0.1", "--seed", "0",
+                "--max-samples", "50", "--learn", "5", "--json", "--p-intended", "0.9",
+                "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
-NOT_IN_GOOD = {"solve": {"--model", "--min"}, "learn": {"--model"}, "bound": {"--model"},
-               "export": {"--model"}}
+NOT_IN_GOOD = {"solve": {"--model", "--min"}, "learn": {"--model"},
+               "bound": {"--model", "--counterexample"}, "export": {"--model"},
+               "certify": {"--model"}, "test": {"--model"}}
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)

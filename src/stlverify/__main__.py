@@ -4,4 +4,5 @@ import sys
 
 from stlverify.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # importing the module (doc tools, walkers) runs nothing
+    sys.exit(main())

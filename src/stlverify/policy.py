@@ -28,8 +28,8 @@ class Memory(StrEnum):
 
     Examples
     --------
-    >>> Memory.parse("fmdp"), Memory.parse("tau"), Memory("exact")
-    (<Memory.FLAGS: 'flags'>, <Memory.TAU: 'tau'>, <Memory.EXACT: 'exact'>)
+    >>> Memory.parse("fmdp") is Memory.FLAGS, Memory.parse("tau"), Memory("exact")
+    (True, 'tau', 'exact')
     >>> Memory.FLAGS.product_name, Memory.FLAGS.label
     ('fmdp', 'F-MDP')
     """
@@ -40,6 +40,10 @@ class Memory(StrEnum):
     FLAGS = "flags"
     #: The τ-MDP's history of the last τ states (docs/semantics.md, "τ-MDP").
     TAU = "tau"
+
+    def __repr__(self) -> str:
+        # shown as the string it equals, so that results print as they did before the enum
+        return repr(self.value)
 
     @classmethod
     def parse(cls, value: object, what: str = "memory", error: type = PolicyError) -> Memory:
