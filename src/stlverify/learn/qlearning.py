@@ -43,7 +43,7 @@ from stlverify.learn.schedules import (
 )
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, TauMDP
-from stlverify.solve.backward import satisfaction_probability
+from stlverify.solve.backward import evaluate_satisfaction
 
 __all__ = ["LearningError", "QLearningResult", "q_learning", "greedy_policy", "REWARDS"]
 
@@ -225,8 +225,10 @@ def q_learning(
         else 0; ``"count"``: ``sat`` at window times (docs/semantics.md, "Rewards and the count
         form"), which never overflows.
     evaluate_every : int, optional
-        Every so many episodes, evaluate the greedy policy exactly
-        (:func:`~stlverify.solve.backward.satisfaction_probability`) into ``evaluations``.
+        Every so many episodes, evaluate the greedy policy exactly on `product`
+        (:func:`~stlverify.solve.backward.evaluate_satisfaction`; a flag policy on
+        :meth:`FlagMDP.judged <stlverify.product.FlagMDP.judged>`, built once) into
+        ``evaluations``.
     progress : bool
         Show a progress bar on stderr for long runs (off by default: library code does not
         print unless asked).
@@ -343,7 +345,7 @@ def q_learning(
                 bar.update(end - begin)
             if evaluate_every is not None and end % evaluate_every == 0:
                 policy = greedy_policy(product, q)
-                value = satisfaction_probability(product.mdp, decomposition, policy, initial)
+                value = evaluate_satisfaction(product, policy, initial)
                 evaluations.append((end, value))
             begin = end
     finally:

@@ -15,6 +15,7 @@ from stlverify.product.core import (
     TauMDP,
     as_decomposition,
     check_initial_state,
+    check_variables,
     exact_product,
     label_states,
 )
@@ -29,5 +30,6 @@ __all__ = [
     "exact_product",
     "as_decomposition",
     "check_initial_state",
+    "check_variables",
     "COMPILED_FROM",
 ]

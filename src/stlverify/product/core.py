@@ -39,6 +39,7 @@ from stlverify.stl.semantics import evaluate_state_formula
 __all__ = [
     "Labelling",
     "label_states",
+    "check_variables",
     "ProductModel",
     "Product",
     "FlagMDP",
@@ -100,15 +101,7 @@ def label_states(mdp: MDP, decomposition: Decomposition) -> Labelling:
     >>> int(labels.truth.sum()), labels.classes.tolist()    # the top-right 2 x 2 cells
     (4, [[False], [True]])
     """
-    missing = sorted(
-        {name for sub in decomposition.subformulas for name in sub.state_formula.variables()}
-        - set(mdp.variables)
-    )
-    if missing:
-        raise ModelError(
-            f"the formula reads variable {missing[0]!r}, which the model's states do not have "
-            f"(they have {', '.join(map(repr, mdp.variables)) or 'no variables'})"
-        )
+    check_variables(mdp, decomposition)
     signal = mdp.signal
     truth = np.stack(
         [evaluate_state_formula(sub.state_formula, signal) for sub in decomposition.subformulas],
@@ -120,6 +113,34 @@ def label_states(mdp: MDP, decomposition: Decomposition) -> Labelling:
     bounds = np.searchsorted(class_of[order], np.arange(len(classes) + 1))
     rows = tuple(order[bounds[i] : bounds[i + 1]] for i in range(len(classes)))
     return Labelling(truth, classes, class_of, rows)
+
+
+def check_variables(mdp: MDP, decomposition: Decomposition) -> None:
+    """Raise :class:`ModelError` unless the MDP's states have every variable the formula reads.
+
+    Raises
+    ------
+    ModelError
+        Naming the first variable (alphabetically) the states lack.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> check_variables(GridWorld(6, 6), as_decomposition("F[0,3] G[0,0] z > 1"))
+    Traceback (most recent call last):
+    ...
+    stlverify.errors.ModelError: the formula reads variable 'z', which the model's states do \
+not have (they have 'x', 'y')
+    """
+    missing = sorted(
+        {name for sub in decomposition.subformulas for name in sub.state_formula.variables()}
+        - set(mdp.variables)
+    )
+    if missing:
+        raise ModelError(
+            f"the formula reads variable {missing[0]!r}, which the model's states do not have "
+            f"(they have {', '.join(map(repr, mdp.variables)) or 'no variables'})"
+        )
 
 
 class ProductModel:
@@ -615,6 +636,7 @@ class FlagMDP(Product):
     ) -> None:
         decomposition = as_decomposition(formula)
         super().__init__(mdp, FlagMonitor(decomposition, memory_budget), None, memory_budget)
+        self._judged: Product | None = None
 
     @property
     def is_exact(self) -> bool:
@@ -629,13 +651,17 @@ class FlagMDP(Product):
     def judged(self) -> Product:
         """MDP × flags × exact monitor: where a flag policy's true Pr[Φ] is computed.
 
-        When the formula is aligned this is the F-MDP itself.
+        When the formula is aligned this is the F-MDP itself. Built on the first call and kept,
+        so that every policy judged on this F-MDP (Q-learning's evaluations, Theorem 1's check)
+        shares one.
         """
         if self.is_exact:
             return self
-        exact = ExactMonitor(self.decomposition, self.memory_budget)
-        joint = JointMonitor(self.monitor, exact)
-        return Product(self.mdp, joint, self.labelling, self.memory_budget)
+        if self._judged is None:
+            exact = ExactMonitor(self.decomposition, self.memory_budget)
+            joint = JointMonitor(self.monitor, exact)
+            self._judged = Product(self.mdp, joint, self.labelling, self.memory_budget)
+        return self._judged
 
 
 def exact_product(

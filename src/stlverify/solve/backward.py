@@ -479,7 +479,11 @@ def satisfaction_probability(
 
 
 def evaluate_satisfaction(
-    product: Product | TauMDP, policy: Policy, initial: int | None = None
+    product: Product | TauMDP,
+    policy: Policy,
+    initial: int | None = None,
+    *,
+    judged: Product | None = None,
 ) -> float:
     """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic policy, on the product it reads.
 
@@ -495,6 +499,9 @@ def evaluate_satisfaction(
     policy : Policy
     initial : int, optional
         Defaults to ``product.mdp.initial``.
+    judged : Product, optional
+        For a ``"flags"`` policy: the F-MDP's MDP × flags × exact monitor, if built already
+        (``product.judged()`` otherwise).
 
     Returns
     -------
@@ -503,7 +510,8 @@ def evaluate_satisfaction(
     Raises
     ------
     StlVerifyError
-        If `policy` is no Policy or reads another memory than `product` has.
+        If `policy` is no Policy or reads another memory than `product` has, or `judged` is
+        not a judge of `product`.
     PolicyError
         If its table does not fit the product (from :meth:`Policy.check`).
 
@@ -541,7 +549,17 @@ def evaluate_satisfaction(
     else:
         flags = product
         policy.check(mdp.n_actions, flags.shape, T)
-        product = flags.judged()
+        if judged is None:
+            product = flags.judged()
+        elif (judged is flags and flags.is_exact) or (
+            isinstance(judged, Product) and isinstance(judged.monitor, JointMonitor)
+            and judged.mdp is flags.mdp and judged.decomposition == decomposition
+        ):
+            product = judged
+        else:
+            raise StlVerifyError(
+                f"judged: expected the F-MDP's MDP x flags x exact monitor, got {judged!r}"
+            )
         reader_of = (
             product.monitor.reader_state(np.arange(product.shape[1]))
             if isinstance(product.monitor, JointMonitor)

@@ -22,13 +22,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stlverify.errors import SizeError, StlVerifyError
+from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, JointMonitor
 from stlverify.policy import Policy
-from stlverify.product import FlagMDP, Product, as_decomposition, exact_product
-from stlverify.solve import satisfaction_probability
-from stlverify.solve.backward import check_beta, decide
+from stlverify.product import FlagMDP, Product, TauMDP, as_decomposition, exact_product
+from stlverify.solve.backward import (
+    check_beta,
+    decide,
+    evaluate_satisfaction,
+    solve_reward,
+    solve_satisfaction,
+)
 from stlverify.solve.qualitative import reachable_undecided
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
@@ -108,47 +113,6 @@ class BoundCheck:
     learned_lower_holds: bool | None = None
 
 
-def _problem_1(exact: Product, start: int) -> float:
-    """``max_π Pr^π[Φ]`` from product state `start`, by backward induction on MDP × exact monitor.
-
-    The recursion of :func:`stlverify.solve.max_satisfaction` (docs/semantics.md, "Problems 1
-    and 3"), run on the given product so that it is not built again.
-    """
-    decomposition = exact.decomposition
-    values = decide(decomposition, decomposition.T, exact.sat, np.zeros(exact.shape))
-    for t in range(decomposition.T - 1, -1, -1):
-        best, _ = exact.backup(values, True)
-        values = decide(decomposition, t, exact.sat, best)
-    s0, m0 = exact.decode(start)
-    return float(np.clip(values[s0, m0], 0.0, 1.0))
-
-
-def _problem_3(flags: FlagMDP, start: int, tie_tolerance: float) -> tuple[float, np.ndarray]:
-    """Problem 3's optimal expected count of satisfied windows, and every optimal action.
-
-    The count form of :func:`stlverify.solve.max_expected_reward` with ``action_sets=True``
-    (docs/semantics.md, "Rewards and the count form"), on the given F-MDP. The optimal actions
-    are a ``(T, S, M, A)`` array of bool: those within ``tie_tolerance · max(1, |best|)``.
-    """
-    decomposition = flags.decomposition
-    T = decomposition.T
-    needed = T * flags.n_states * flags.n_actions
-    if needed > flags.memory_budget:
-        raise SizeError("the optimal action sets", needed, flags.memory_budget)
-    windows = decomposition.window_times
-    reward = flags.sat.astype(np.float64)
-    values = reward if T in windows else np.zeros(flags.shape)
-    optimal = np.zeros((T, *flags.shape, flags.n_actions), bool)
-    for t in range(T - 1, -1, -1):
-        q = flags.q_values(values)
-        best = q.max(axis=0)
-        slack = tie_tolerance * np.maximum(1.0, np.abs(best))
-        optimal[t] = np.moveaxis(q >= best - slack, 0, -1)
-        values = best + reward if t in windows else best
-    s0, m0 = flags.decode(start)
-    return float(values[s0, m0]), optimal
-
-
 def _reader(judged: Product) -> np.ndarray | None:
     """The F-MDP state each state of the judged product's monitor reads, if it is a joint one."""
     if not isinstance(judged.monitor, JointMonitor):
@@ -156,25 +120,8 @@ def _reader(judged: Product) -> np.ndarray | None:
     return judged.monitor.reader_state(np.arange(judged.shape[1]))
 
 
-def _evaluate(product: Product, policy: Policy, start: int, reader: np.ndarray | None) -> float:
-    """Exact Pr[Φ] of a deterministic policy on `product` (:func:`satisfaction_probability`).
-
-    `reader` maps the product's monitor states to the states of the monitor the policy
-    reads (a flag policy on MDP × flags × exact monitor), or None if it reads them all.
-    """
-    decomposition = product.decomposition
-    values = decide(decomposition, decomposition.T, product.sat, np.zeros(product.shape))
-    for t in range(decomposition.T - 1, -1, -1):
-        table = policy.table(t)
-        if reader is not None:
-            table = table[:, reader]  # the flag component of each joint monitor state
-        values = decide(decomposition, t, product.sat, product.evaluate_step(values, table))
-    s0, m0 = product.decode(start)
-    return float(np.clip(values[s0, m0], 0.0, 1.0))
-
-
 def _range_over_optimal(
-    judged: Product, optimal: np.ndarray, initial: int
+    flags: FlagMDP, judged: Product, optimal: np.ndarray, initial: int
 ) -> tuple[float, float, float, float]:
     """min and max of Pr[Φ] over policies choosing, at every (t, s, k), an optimal action.
 
@@ -208,7 +155,9 @@ def _range_over_optimal(
             values = decide(decomposition, t, judged.sat, best)
         bounds.append(float(np.clip(values[s0, m0], 0.0, 1.0)))
         if joint:
-            attained.append(_evaluate(judged, Policy("flags", table), start, reader))
+            attained.append(
+                evaluate_satisfaction(flags, Policy("flags", table), initial, judged=judged)
+            )
         else:
             attained.append(bounds[-1])
     return bounds[0], bounds[1], attained[0], attained[1]
@@ -238,13 +187,19 @@ def check_bound(
     flags: FlagMDP | None = None,
     exact: Product | None = None,
     judged: Product | None = None,
+    tau_mdp: TauMDP | None = None,
 ) -> BoundCheck:
     """Check Theorem 1 on one instance: both sides, over every Problem-3-optimal policy.
 
     Three products are built, once each: the F-MDP (Problem 3), MDP × exact monitor
     (Problem 1) and MDP × flags × exact monitor, where flag policies are judged (the F-MDP
-    itself when the formula is aligned). Products already built for `mdp` and `formula` can be
-    passed in instead, and are then not built again.
+    itself when the formula is aligned). Problems 1 and 3 and the policies' values are computed
+    by the solvers of :mod:`stlverify.solve.backward` on these products
+    (:func:`~stlverify.solve.backward.solve_satisfaction`,
+    :func:`~stlverify.solve.backward.solve_reward` with the optimal action sets,
+    :func:`~stlverify.solve.backward.evaluate_satisfaction`); only the range over Problem 3's
+    optimal policies is computed here. Products already built for `mdp` and `formula` can be
+    passed in instead, and are then not built again; :class:`stlverify.Problem` does that.
 
     Parameters
     ----------
@@ -268,6 +223,9 @@ def check_bound(
         ``exact_product(mdp, formula)``.
     judged : Product, optional
         ``flags.judged()``.
+    tau_mdp : TauMDP, optional
+        ``TauMDP(mdp, formula)``, where a learned ``"tau"`` policy is judged (built for it
+        otherwise).
 
     Returns
     -------
@@ -316,17 +274,24 @@ def check_bound(
     exact = _given(exact, lambda: exact_product(mdp, decomposition, memory_budget), "exact",
                    mdp, decomposition)
     judged = _given(judged, flags.judged, "judged", mdp, decomposition)
+    if tau_mdp is not None:
+        tau_mdp = _given(tau_mdp, None, "tau_mdp", mdp, decomposition)
     start = flags.initial_state(initial)
     s0 = int(flags.decode(start)[0])
-    pr_optimal = _problem_1(exact, exact.initial_state(s0))
-    expected_count, optimal_actions = _problem_3(flags, start, tie_tolerance)
-    low, high, low_attained, high_attained = _range_over_optimal(judged, optimal_actions, s0)
+    pr_optimal = solve_satisfaction(exact, s0).probability
+    surrogate = solve_reward(flags, beta, s0, action_sets=True, tie_tolerance=tie_tolerance)
+    expected_count, optimal_actions = surrogate.expected_count, surrogate.optimal_actions
+    low, high, low_attained, high_attained = _range_over_optimal(
+        flags, judged, optimal_actions, s0
+    )
     T, tau = decomposition.T, decomposition.H + 1
     gap = math.log(T - tau + 2) / beta
     lower_bound = pr_optimal - gap
     pr_learned = learned_holds = None
     if learned is not None:
-        pr_learned = _learned_probability(learned, flags, exact, judged, s0, memory_budget)
+        pr_learned = _learned_probability(
+            learned, flags, exact, judged, tau_mdp, s0, memory_budget
+        )
         learned_holds = lower_bound <= pr_learned + TOLERANCE
     lower_holds = lower_bound <= low + TOLERANCE
     upper_holds = high <= pr_optimal + TOLERANCE
@@ -362,18 +327,16 @@ def check_bound(
 
 
 def _learned_probability(
-    learned: Policy, flags: FlagMDP, exact: Product, judged: Product, initial: int,
-    memory_budget: int,
+    learned: Policy, flags: FlagMDP, exact: Product, judged: Product,
+    tau_mdp: TauMDP | None, initial: int, memory_budget: int,
 ) -> float:
-    """The exact Pr[Φ] of `learned`, on the products at hand where it reads one of them."""
-    if not isinstance(learned, Policy) or learned.memory == "tau":
-        # the τ-MDP is built for this one evaluation (and a non-policy refused there)
-        return satisfaction_probability(
-            flags.mdp, flags.decomposition, learned, initial, memory_budget
-        )
-    T = flags.decomposition.T
+    """The exact Pr[Φ] of `learned`, on the product whose memory it reads."""
+    if not isinstance(learned, Policy):
+        return evaluate_satisfaction(flags, learned, initial)  # refuses it
+    if learned.memory == "tau":
+        if tau_mdp is None:  # built for this one evaluation
+            tau_mdp = TauMDP(flags.mdp, flags.decomposition, memory_budget)
+        return evaluate_satisfaction(tau_mdp, learned, initial)
     if learned.memory == "exact":
-        learned.check(exact.n_actions, exact.shape, T)
-        return _evaluate(exact, learned, exact.initial_state(initial), None)
-    learned.check(flags.n_actions, flags.shape, T)
-    return _evaluate(judged, learned, judged.initial_state(initial), _reader(judged))
+        return evaluate_satisfaction(exact, learned, initial)
+    return evaluate_satisfaction(flags, learned, initial, judged=judged)
