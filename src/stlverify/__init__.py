@@ -37,6 +37,7 @@ _EXPORTS = {
     "q_learning": "stlverify.learn.qlearning",
     "rollout": "stlverify.learn.rollout",
     "check_bound": "stlverify.theorem",
+    "Problem": "stlverify.problem",
     "StlVerifyError": "stlverify.errors",
     "ParseError": "stlverify.errors",
     "FormulaError": "stlverify.errors",
