@@ -18,12 +18,14 @@ nav:
   - Semantics (normative): semantics.md
   - The language: stl.md
   - Models, monitors and products: models.md
+  - One problem, every answer: problem.md
   - Exact answers: solve.md
   - Learning and the case studies: learning.md
   - Theorem 1: theorem.md
   - Benchmarks: benchmarks.md
   - API reference:
       - Overview: api/index.md
+      - The Problem object: api/problem.md
       - STL: api/stl.md
       - MDPs: api/mdp.md
       - Monitors: api/monitors.md

@@ -59,7 +59,8 @@ ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize(
-    "document", ["README.md", "docs/stl.md", "docs/models.md", "docs/solve.md", "docs/learning.md"]
+    "document", ["README.md", "docs/stl.md", "docs/models.md", "docs/solve.md", "docs/learning.md",
+                 "docs/problem.md"]
 )
 def test_documentation_examples(document):
     result = doctest.testfile(
