@@ -76,6 +76,9 @@ PRODUCTS = ("exact_product", "flag_mdp", "judged", "tau_mdp", "unrolled")
 #: Where Q-learning runs: ``"fmdp"``, the paper's F-MDP, or ``"tau"``, the τ-MDP.
 LEARN_ON = ("fmdp", "tau")
 
+# the product whose memory a policy reads, by its Policy.memory
+_PRODUCT_READ = {"exact": "exact_product", "flags": "flag_mdp", "tau": "tau_mdp"}
+
 
 class Problem:
     """A model, a formula Φ and an initial state, with the products built once for every question.
@@ -538,11 +541,7 @@ class Problem:
 
         product = None
         if isinstance(policy, Policy):  # anything else is refused by rollout
-            product = {
-                "exact": lambda: self.exact_product,
-                "flags": lambda: self.flag_mdp,
-                "tau": lambda: self.tau_mdp,
-            }[policy.memory]()
+            product = getattr(self, _PRODUCT_READ[policy.memory])
         return rollout(
             self.model, self.decomposition, policy, n, seed, self.initial, confidence, interval,
             product=product,
