@@ -31,7 +31,7 @@ from stlverify.learn.rollout import rollout
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
-from stlverify.product import FlagMDP, Product, TauMDP
+from stlverify.product import FlagMDP, Product, TauMDP, as_decomposition
 from stlverify.solve import (
     max_expected_reward,
     max_satisfaction,
@@ -411,6 +411,15 @@ def test_repr_names_the_problem_and_what_is_built():
     assert repr(problem).endswith("built=flag_mdp)")
     chain = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 1.0]}, initial=0)
     assert "on MDP(2 states, 1 actions)" in repr(Problem(chain, "F[0,1] G[0,0] x > 0"))
+
+
+def test_formula_may_be_text_a_formula_or_a_decomposition():
+    world = GridWorld(6, 6)
+    expected = max_satisfaction(world, CASE_1, 7)
+    for formula in (CASE_1, parse(CASE_1), as_decomposition(CASE_1)):
+        problem = Problem(world, formula, 7)
+        assert problem.formula == parse(CASE_1) and problem.horizon == 7  # 6 + 1 by hand
+        assert_same(problem.max_probability(), expected)
 
 
 def test_problem_is_exported_at_the_top_level():
