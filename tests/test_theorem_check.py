@@ -84,7 +84,23 @@ def test_products_of_another_model_or_formula_are_refused():
         check_bound(world, ALIGNED, 10.0, 0, judged=flags.judged())
 
 
-def test_both_sides_agree_with_the_solvers():
+@pytest.fixture
+def no_local_constants(monkeypatch):
+    """Pin the constants Hypothesis mixes into its draws from the local modules loaded (empty).
+
+    Hypothesis (6.13x on) also draws literals found in every loaded module outside
+    site-packages, so without this the derandomized draws below change whenever any module of
+    the package or of the tests does, or another set of them is loaded: 13 of 60 uncertain
+    draws run alone, 7 of 60 in the whole suite. Pinned, the draws are the same in any run.
+    """
+    providers = pytest.importorskip("hypothesis.internal.conjecture.providers")
+    if hasattr(providers, "_get_local_constants") and hasattr(providers, "CONSTANTS_CACHE"):
+        empty = providers.Constants()
+        monkeypatch.setattr(providers, "_get_local_constants", lambda: empty)
+        monkeypatch.setattr(providers, "CONSTANTS_CACHE", type(providers.CONSTANTS_CACHE)(1024))
+
+
+def test_both_sides_agree_with_the_solvers(no_local_constants):
     uncertain = []
 
     @settings(FAST, max_examples=60, derandomize=True)  # the same draws: a stable share
