@@ -17,7 +17,7 @@ from stlverify.errors import PolicyError
 __all__ = ["Policy", "MEMORIES"]
 
 #: The memories a policy may read.
-MEMORIES = ("exact", "flags", "tau")
+MEMORIES = ("exact", "flags", "tau", "automaton")
 
 
 @dataclass(frozen=True, eq=False)
@@ -26,12 +26,13 @@ class Policy:
 
     Parameters
     ----------
-    memory : {"exact", "flags", "tau"}
+    memory : {"exact", "flags", "tau", "automaton"}
         What the policy reads besides the MDP state: the exact monitor's state, the
-        paper's flags (F-MDP states), or the τ-MDP's history.
+        paper's flags (F-MDP states), the τ-MDP's history, or the state of the compiled
+        monitor of any bounded formula (:class:`~stlverify.product.automaton.AutomatonProduct`).
     actions : ndarray of int
-        ``"exact"``/``"flags"``: shape ``(S, M)`` (stationary) or ``(T, S, M)``, the action in
-        product state ``(s, m)`` (at time t); ``"tau"``: shape ``(n,)`` or ``(T, n)`` over
+        ``"exact"``/``"flags"``/``"automaton"``: shape ``(S, M)`` (stationary) or
+        ``(T, S, M)``, the action in product state ``(s, m)`` (at time t); ``"tau"``: shape ``(n,)`` or ``(T, n)`` over
         histories.
 
     Examples
@@ -76,7 +77,7 @@ class Policy:
         if memory is None and self.memory != "tau":
             raise PolicyError(
                 f"{self.memory} policy: action() needs memory=, the "
-                f"{'monitor' if self.memory == 'exact' else 'flag'} state, besides state="
+                f"{'flag' if self.memory == 'flags' else 'monitor'} state, besides state="
             )
         table = self.table(t)
         return int(table[state] if self.memory == "tau" else table[state, memory])
