@@ -54,6 +54,7 @@ __all__ = [
     "state_formulas",
     "formulas",
     "fragment_formulas",
+    "bounded_formulas",
     "signals",
     "signals_for",
     "mdps",
@@ -298,6 +299,90 @@ def fragment_formulas(
     return _fragment_over(
         lambda draw, _: draw(bodies), aligned, outer, max_subformulas, max_bound
     )
+
+
+def bounded_formulas(
+    predicates: Sequence[Predicate] | st.SearchStrategy[Predicate],
+    max_depth: int = 3,
+    max_horizon: int = 6,
+) -> st.SearchStrategy[Formula]:
+    """Bounded STL formulas of depth <= `max_depth` and horizon <= `max_horizon`, every operator.
+
+    ``!``, ``&``, ``|``, ``->``, ``<->`` (written ``(l -> r) & (r -> l)``: the AST has no node
+    for it), ``F``, ``G`` and ``U`` with random ``[a,b]``. Temporal operators are drawn more
+    often near the root, so that most formulas are not decided by their first state — what the
+    compiled monitor and the solvers of :mod:`stlverify.solve.general` need to be exercised.
+    Unlike :func:`formulas`, the horizon (not each interval) is bounded, which keeps the
+    trajectories a brute-force reference enumerates short.
+
+    Parameters
+    ----------
+    predicates : sequence of Predicate, or SearchStrategy of Predicate
+        The atoms: a fixed pool (say, predicates that split the states of a model), or a
+        strategy such as :func:`predicates`.
+    max_depth : int, default 3
+        Most operators on a path from the root to a predicate.
+    max_horizon : int, default 6
+        Largest ``hrz(Φ)``.
+
+    Returns
+    -------
+    SearchStrategy of Formula
+
+    Examples
+    --------
+    >>> from hypothesis import given, settings
+    >>> from stlverify.stl.parse import parse
+    >>> pool = [parse("x > 1"), parse("y > 2")]
+    >>> @settings(max_examples=20, deadline=None)
+    ... @given(bounded_formulas(pool, max_depth=2, max_horizon=4))
+    ... def test_horizon_bounded(formula):
+    ...     assert formula.horizon <= 4
+    >>> test_horizon_bounded()
+    """
+    _check_count(max_depth, "max_depth", 0)
+    _check_count(max_horizon, "max_horizon", 0)
+    if isinstance(predicates, st.SearchStrategy):
+        atoms = predicates
+    else:
+        pool = tuple(predicates)
+        if not pool or not all(isinstance(atom, Predicate) for atom in pool):
+            raise InvalidArgument(
+                f"predicates: expected a non-empty sequence of Predicate, got {predicates!r}"
+            )
+        atoms = st.sampled_from(pool)
+    temporal = ("F", "G", "U")
+    boolean = ("not", "and", "or", "implies", "iff")
+
+    @st.composite
+    def build(draw: st.DrawFn, depth: int, budget: int, top: bool) -> Formula:
+        if depth == 0:
+            return draw(atoms)
+        kinds = [*boolean, *temporal] + ([*temporal] * 2 if top and budget else ["atom"])
+        kind = draw(st.sampled_from(kinds))
+        if kind in temporal and budget == 0:
+            kind = "and"
+        if kind == "atom":
+            return draw(atoms)
+        if kind in temporal:
+            a = draw(st.integers(0, budget))
+            b = draw(st.integers(a, budget))
+            rest = budget - b
+            if kind == "U":
+                left = draw(build(depth - 1, rest, False))
+                right = draw(build(depth - 1, rest, False))
+                return Until(a, b, left, right)
+            operand = draw(build(depth - 1, rest, top))
+            return (Eventually if kind == "F" else Always)(a, b, operand)
+        if kind == "not":
+            return Not(draw(build(depth - 1, budget, top)))
+        left = draw(build(depth - 1, budget, top))
+        right = draw(build(depth - 1, budget, False))
+        if kind == "iff":
+            return And(Implies(left, right), Implies(right, left))
+        return {"and": And, "or": Or, "implies": Implies}[kind](left, right)
+
+    return build(max_depth, max_horizon, True)
 
 
 def signals(

@@ -26,18 +26,12 @@ from stlverify.monitors.compiled import (
     label_classes,
 )
 from stlverify.stl.ast import (
-    Always,
-    And,
-    Eventually,
-    Implies,
-    Not,
-    Or,
     Predicate,
-    Until,
     horizon,
 )
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfaction_trace, satisfies
+from stlverify.strategies import bounded_formulas as public_bounded_formulas
 from stlverify.strategies import predicates
 
 # ---------------------------------------------------------------------------------------------
@@ -55,46 +49,8 @@ POINTS = tuple({"x": x, "y": y} for x in (0.0, 2.0, 3.0) for y in (0.0, 3.0))
 
 
 def bounded_formulas(predicates=POOL, max_depth=3, max_horizon=6):
-    """Bounded STL formulas of depth <= max_depth and horizon <= max_horizon, every operator.
-
-    ``!``, ``&``, ``|``, ``->``, ``<->`` (written ``(l -> r) & (r -> l)``, the AST has no
-    node for it), ``F``, ``G`` and ``U`` with random ``[a,b]``; temporal operators are drawn
-    more often near the root, so that most formulas are not decided by their first state.
-    (Meant to become ``stlverify.strategies.bounded_formulas``.)
-    """
-    atoms = st.sampled_from(predicates)
-    temporal = ("F", "G", "U")
-    boolean = ("not", "and", "or", "implies", "iff")
-
-    @st.composite
-    def build(draw, depth, budget, top):
-        if depth == 0:
-            return draw(atoms)
-        kinds = [*boolean, *temporal] + ([*temporal] * 2 if top and budget else ["atom"])
-        kind = draw(st.sampled_from(kinds))
-        if kind in temporal and budget == 0:
-            kind = "and"
-        if kind == "atom":
-            return draw(atoms)
-        if kind in temporal:
-            a = draw(st.integers(0, budget))
-            b = draw(st.integers(a, budget))
-            rest = budget - b
-            if kind == "U":
-                left = draw(build(depth - 1, rest, False))
-                right = draw(build(depth - 1, rest, False))
-                return Until(a, b, left, right)
-            operand = draw(build(depth - 1, rest, top))
-            return (Eventually if kind == "F" else Always)(a, b, operand)
-        if kind == "not":
-            return Not(draw(build(depth - 1, budget, top)))
-        left = draw(build(depth - 1, budget, top))
-        right = draw(build(depth - 1, budget, False))
-        if kind == "iff":
-            return And(Implies(left, right), Implies(right, left))
-        return {"and": And, "or": Or, "implies": Implies}[kind](left, right)
-
-    return build(max_depth, max_horizon, True)
+    """:func:`stlverify.strategies.bounded_formulas` over this module's pool by default."""
+    return public_bounded_formulas(predicates, max_depth, max_horizon)
 
 
 def points_signal(points, order):
