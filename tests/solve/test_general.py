@@ -8,10 +8,14 @@ induction on the paper's fragment, and Storm on the exported unrolled product.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
+from histories import (  # tests/solve/histories.py, the brute-force reference
+    optimum_over_histories,
+    policy_value_over_trajectories,
+    satisfied,
+    small_mdps,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -36,7 +40,6 @@ from stlverify.solve.general import (
 from stlverify.solve.unrolled import reachability_probability
 from stlverify.stl.ast import Predicate, horizon
 from stlverify.stl.parse import parse
-from stlverify.stl.semantics import satisfies
 from stlverify.strategies import bounded_formulas, instances
 
 #: The six formulas of issue 13, each refused by the fragment's constructions.
@@ -58,80 +61,7 @@ POOL = (
 
 
 # ---------------------------------------------------------------------------------------------
-# brute force over histories: nothing of stlverify's monitors or products
-
-
-def signal_of(mdp, history):
-    return {name: np.asarray(values)[list(history)] for name, values in mdp.signal.items()}
-
-
-def optimum_over_histories(mdp, T, leaf, s0, best):
-    """``best_π E^π[leaf(s_0 … s_T)]`` over deterministic history-dependent π, by expectimax."""
-    P = mdp.to_dense()
-    memo = {}
-
-    def value(history):
-        if len(history) == T + 1:
-            return float(leaf(history))
-        if history not in memo:
-            s = history[-1]
-            memo[history] = best(
-                sum(P[a, s, s2] * value((*history, s2)) for s2 in np.flatnonzero(P[a, s]))
-                for a in range(mdp.n_actions)
-            )
-        return memo[history]
-
-    return value((s0,))
-
-
-def satisfied(mdp, formula):
-    return lambda history: satisfies(formula, signal_of(mdp, history))
-
-
-def policy_value_over_trajectories(mdp, product, policy, leaf, s0, T=None):
-    """``E^π[leaf(s_0 … s_T)]`` by the sum over trajectories, the policy fed the monitor's run."""
-    P = mdp.to_dense()
-    T = product.horizon if T is None else T
-    truth = product.labelling.truth
-    total = 0.0
-
-    def walk(history, probability):
-        nonlocal total
-        t = len(history) - 1
-        if t == T:
-            total += probability * float(leaf(history))
-            return
-        states, _ = product.monitor.run(truth[list(history[:-1])])
-        action = policy.action(t, history[-1], int(states[-1]))
-        for s2 in np.flatnonzero(P[action, history[-1]]):
-            walk((*history, s2), probability * P[action, history[-1], s2])
-
-    walk((s0,), 1.0)
-    return total
-
-
-# ---------------------------------------------------------------------------------------------
 # 1. Pmax and Pmin against expectimax over histories, random MDPs and formulas
-
-
-@st.composite
-def small_mdps(draw):
-    """2 or 3 states whose valuations split the atoms of POOL, 1 or 2 actions, random rows.
-
-    Steered towards non-trivial problems: every state has its own x (so x > 1 and x >= 3 tell
-    states apart), rows put weight on a random successor and on the state itself.
-    """
-    S = draw(st.integers(2, 3))
-    A = draw(st.integers(1, 2))
-    P = np.zeros((A, S, S))
-    for a, s in itertools.product(range(A), range(S)):
-        weights = np.array([draw(st.integers(0, 2)) for _ in range(S)], float)
-        weights[draw(st.integers(0, S - 1))] += 1
-        weights[s] += draw(st.integers(0, 1))
-        P[a, s] = weights / weights.sum()
-    x = draw(st.permutations((0.0, 2.0, 3.0)))[:S]
-    y = [draw(st.sampled_from((0.0, 1.0))) for _ in range(S)]
-    return MDP.from_dense(P, {"x": list(x), "y": y}, initial=draw(st.integers(0, S - 1)))
 
 
 def test_pmax_and_pmin_are_expectimax_over_histories_and_most_draws_are_nontrivial():
