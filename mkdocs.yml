@@ -6,7 +6,6 @@ docs_dir: docs
 # The griffe extension that docs/api/sphinx_roles.py holds is code, not a page.
 exclude_docs: |
   *.py
-  *-draft.md
 strict: true
 
 theme:

@@ -384,7 +384,7 @@ def check_product_recipe(formula, P, states_of):
     valuations = points_signal(POINTS, states_of)
     s0 = 0
     T = horizon(formula)
-    # the recipe documented in docs/compiled-monitor-draft.md
+    # the recipe documented in docs/stl.md, "Any bounded formula on an MDP"
     truth = atom_truth(formula, valuations)
     classes, class_of = label_classes(truth)
     monitor = CompiledMonitor(formula, classes)
