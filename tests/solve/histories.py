@@ -73,10 +73,11 @@ def small_mdps(draw):
     """2 or 3 states whose valuations split the atoms of POOL, 1 or 2 actions, random rows.
 
     Steered towards non-trivial problems: every state has its own x (so x > 1 and x >= 3 tell
-    states apart), rows put weight on a random successor and on the state itself.
+    states apart), mostly two actions, rows put weight on a random successor and on the state
+    itself.
     """
     S = draw(st.integers(2, 3))
-    A = draw(st.integers(1, 2))
+    A = draw(st.sampled_from((2, 1, 2)))  # mostly two actions: Pmin and Pmax differ
     P = np.zeros((A, S, S))
     for a, s in itertools.product(range(A), range(S)):
         weights = np.array([draw(st.integers(0, 2)) for _ in range(S)], float)
@@ -88,3 +89,12 @@ def small_mdps(draw):
     return MDP.from_dense(P, {"x": list(x), "y": y}, initial=draw(st.integers(0, S - 1)))
 
 
+def open_formulas(formulas, least_states=4):
+    """Formulas whose compiled monitor over all letters has at least `least_states` states.
+
+    Steering only (no value is taken from the monitor): drops formulas decided by their first
+    state or equivalent to a constant, which would make the problem trivial.
+    """
+    from stlverify.monitors.compiled import CompiledMonitor
+
+    return formulas.filter(lambda formula: CompiledMonitor(formula).n_states >= least_states)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from histories import (  # tests/solve/histories.py, the brute-force reference
+    open_formulas,
     optimum_over_histories,
     policy_value_over_trajectories,
     satisfied,
@@ -68,7 +69,8 @@ def test_pmax_and_pmin_are_expectimax_over_histories_and_most_draws_are_nontrivi
     shares = []
 
     @settings(max_examples=60, deadline=None)
-    @given(mdp=small_mdps(), formula=bounded_formulas(POOL, max_depth=3, max_horizon=5))
+    @given(mdp=small_mdps(),
+           formula=open_formulas(bounded_formulas(POOL, max_depth=3, max_horizon=6)))
     def check(mdp, formula):
         T = horizon(formula)
         s0 = mdp.initial
