@@ -327,7 +327,7 @@ def evaluate_probability(
     PolicyError
         If its table does not fit (:meth:`Policy.check`).
     SizeError
-        If the joint value layers would pass ``product.memory_budget``.
+        If the value layers (joint ones with `reads`) would pass ``product.memory_budget``.
 
     Examples
     --------
@@ -352,6 +352,9 @@ def evaluate_probability(
     s0 = product.initial_state(initial)
     S0, M0 = product.decode(s0)
     if reader is product:
+        S, M = product.shape
+        budget = MemoryBudget(product.memory_budget, used=product.memory_bytes)
+        budget.reserve(S * M * 8 * 3, f"evaluating a policy on {S} x {M} product states")
         values = _terminal(product)
         for t in range(T - 1, -1, -1):  # a loop over time layers
             following = values
