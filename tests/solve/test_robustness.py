@@ -13,7 +13,7 @@ from histories import optimum_over_histories, satisfied, signal_of, small_mdps
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stlverify.errors import PolicyError, StlVerifyError
+from stlverify.errors import PolicyError, SizeError, StlVerifyError
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
@@ -162,3 +162,9 @@ def test_distribution_of_a_policy_against_another_formula_and_bad_policies():
                                 reads=AutomatonProduct(world, "!F[0,3] x>4"))
     with pytest.raises(StlVerifyError, match="automaton"):
         robustness_distribution(world, spec, Policy("exact", np.zeros((7, 36, 2), int)), 0)
+
+
+def test_profile_refuses_a_budget_it_cannot_meet():
+    world = GridWorld(6, 6)
+    with pytest.raises(SizeError, match="budget"):
+        robustness_profile(world, "G[0,10] (x > 1 -> F[0,3] y > 2)", 0, memory_budget=20_000)
