@@ -40,6 +40,8 @@ class Memory(StrEnum):
     FLAGS = "flags"
     #: The τ-MDP's history of the last τ states (docs/semantics.md, "τ-MDP").
     TAU = "tau"
+    #: The compiled monitor of any bounded formula (docs/semantics.md, "Beyond the fragment").
+    AUTOMATON = "automaton"
 
     def __repr__(self) -> str:
         # shown as the string it equals, so that results print as they did before the enum
@@ -68,7 +70,8 @@ class Memory(StrEnum):
     @property
     def label(self) -> str:
         """How tables and figures name it: ``F-MDP``, ``τ-MDP``, ``exact monitor``."""
-        return {"exact": "exact monitor", "flags": "F-MDP", "tau": "τ-MDP"}[self.value]
+        return {"exact": "exact monitor", "flags": "F-MDP", "tau": "τ-MDP",
+                "automaton": "compiled monitor"}[self.value]
 
 #: The memories a policy may read (the values of :class:`Memory`).
 MEMORIES = tuple(member.value for member in Memory)
@@ -80,13 +83,15 @@ class Policy:
 
     Parameters
     ----------
-    memory : Memory or {"exact", "flags", "tau"}
+    memory : Memory or {"exact", "flags", "tau", "automaton"}
         What the policy reads besides the MDP state: the exact monitor's state, the
-        paper's flags (F-MDP states), or the τ-MDP's history. Stored as a :class:`Memory`.
+        paper's flags (F-MDP states), the τ-MDP's history, or the state of the compiled
+        monitor of any bounded formula
+        (:class:`~stlverify.product.automaton.AutomatonProduct`). Stored as a :class:`Memory`.
     actions : ndarray of int
-        ``"exact"``/``"flags"``: shape ``(S, M)`` (stationary) or ``(T, S, M)``, the action in
-        product state ``(s, m)`` (at time t); ``"tau"``: shape ``(n,)`` or ``(T, n)`` over
-        histories.
+        ``"exact"``/``"flags"``/``"automaton"``: shape ``(S, M)`` (stationary) or
+        ``(T, S, M)``, the action in product state ``(s, m)`` (at time t); ``"tau"``: shape
+        ``(n,)`` or ``(T, n)`` over histories.
 
     Examples
     --------
@@ -129,7 +134,7 @@ class Policy:
         if memory is None and self.memory != "tau":
             raise PolicyError(
                 f"{self.memory} policy: action() needs memory=, the "
-                f"{'monitor' if self.memory == 'exact' else 'flag'} state, besides state="
+                f"{'flag' if self.memory == 'flags' else 'monitor'} state, besides state="
             )
         table = self.table(t)
         return int(table[state] if self.memory == "tau" else table[state, memory])
