@@ -358,7 +358,7 @@ def _render_monitor(result: dict[str, Any]) -> str:
 
 
 def _add_model_arguments(command: argparse.ArgumentParser) -> None:
-    command.add_argument("--spec", required=True, help="the STL formula (the paper's fragment)")
+    command.add_argument("--spec", required=True, help="the STL formula")
     source = command.add_mutually_exclusive_group(required=True)
     source.add_argument(
         "--grid", metavar="NXxNY",
@@ -433,30 +433,34 @@ def _initial_state(mdp, text: str | None, on_grid: bool, error: type[Exception])
 def _add_solve(commands: argparse._SubParsersAction) -> None:
     command = commands.add_parser(
         "solve",
-        help="exact maximal satisfaction probability (Problem 1)",
-        description="Compute max over policies of Pr[s_0..s_T satisfies SPEC] exactly, by "
-        "backward induction on MDP x exact monitor x time, or as a linear program.",
+        help="exact maximal (or minimal) satisfaction probability (Problem 1)",
+        description="Compute max (or min) over policies of Pr[s_0..s_T satisfies SPEC] "
+        "exactly: by backward induction on MDP x exact monitor x time, or as a linear "
+        "program, for a formula of the paper's fragment; by backward induction on MDP x the "
+        "monitor compiled from SPEC for any other bounded formula.",
     )
     _add_model_arguments(command)
     command.add_argument("--method", choices=("backward", "lp"), default="backward")
+    command.add_argument("--min", action="store_true", help="the minimum over policies instead")
     command.add_argument(
-        "--min", action="store_true", help="the minimum over policies instead (backward only)"
+        "--robustness-profile", action="store_true",
+        help="also the exact step function r -> max (min) Pr[robustness >= r] and "
+        "Pr[robustness > r] at its breakpoints",
     )
     command.set_defaults(run=_solve, render=_render_solve)
 
 
 def _solve(args: argparse.Namespace) -> dict[str, Any]:
-    if args.min and args.method != "backward":
-        raise UsageError("--min is computed by backward induction only (--method backward)")
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)
-    from stlverify.solve.backward import max_satisfaction, min_satisfaction
+    from stlverify.problem import Problem
 
+    problem = Problem(mdp, formula, initial, **_budget(args))
     if args.min:
-        result = min_satisfaction(mdp, formula, initial, **_budget(args))
+        result = problem.min_probability(method=args.method)
     else:
-        result = max_satisfaction(mdp, formula, initial, method=args.method, **_budget(args))
-    return {
+        result = problem.max_probability(method=args.method)
+    report = {
         "spec": str(formula),
         "probability": result.probability,
         "optimum": "min" if args.min else "max",
@@ -464,20 +468,37 @@ def _solve(args: argparse.Namespace) -> dict[str, Any]:
         "product_states": result.product_states,
         "mdp_states": mdp.n_states,
         "monitor_states": result.monitor_states,
+        "monitor": "exact" if problem.in_fragment else "compiled",
         "horizon": result.horizon,
         "method": result.method,
         "seconds": result.seconds,
     }
+    if args.robustness_profile:
+        profile = problem.robustness_profile(maximise=not args.min)
+        report["robustness_profile"] = {
+            "breakpoints": profile.breakpoints.tolist(),
+            "at_least": profile.values.tolist(),
+            "greater_than": profile.greater_values.tolist(),
+        }
+    return report
 
 
 def _render_solve(result: dict[str, Any]) -> str:
-    return (
+    text = (
         f"{result['optimum']} Pr[{result['spec']}] = {result['probability']:.12g}\n"
         f"  from state {result['initial']}; {result['mdp_states']} MDP states x "
-        f"{result['monitor_states']} monitor states = {result['product_states']} product "
-        f"states per step, T = {result['horizon']}; {result['method']} in "
-        f"{result['seconds']:.3g} s"
+        f"{result['monitor_states']} {result['monitor']} monitor states = "
+        f"{result['product_states']} product states per step, T = {result['horizon']}; "
+        f"{result['method']} in {result['seconds']:.3g} s"
     )
+    profile = result.get("robustness_profile")
+    if profile:
+        text += f"\n  robustness profile, {result['optimum']} over policies:"
+        for r, at_least, greater in zip(
+            profile["breakpoints"], profile["at_least"], profile["greater_than"], strict=True
+        ):
+            text += f"\n    r = {r:<10.6g} Pr[rho >= r] = {at_least:.9f}   Pr[rho > r] = {greater:.9f}"
+    return text
 
 
 # -- export ----------------------------------------------------------------------------------
@@ -507,9 +528,15 @@ def _export(args: argparse.Namespace) -> dict[str, Any]:
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)
     from stlverify.mdp.io import export_drn, export_prism
-    from stlverify.solve.unrolled import unrolled_product
+    from stlverify.problem import Problem
 
-    unrolled = unrolled_product(mdp, formula, initial, **_budget(args))
+    problem = Problem(mdp, formula, initial, **_budget(args))
+    if problem.in_fragment:
+        unrolled = problem.unrolled
+    else:  # any other bounded formula: unrolled on the monitor compiled from it
+        from stlverify.solve.general import unroll_automaton
+
+        unrolled = unroll_automaton(problem.automaton_product, initial)
     try:
         if args.format == "drn":
             counts = export_drn(unrolled.mdp, args.out, unrolled.labels, **_budget(args))
@@ -598,26 +625,23 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)
-    from stlverify.product import FlagMDP, TauMDP
-
-    budget = _budget(args)
     from stlverify.policy import Memory
+    from stlverify.problem import Problem
 
+    problem = Problem(mdp, formula, initial, **_budget(args))
     on_flags = Memory.parse(args.on, "--on", UsageError) is Memory.FLAGS
-    learner_memory = FlagMDP if on_flags else TauMDP
-    product = learner_memory(mdp, formula, **budget)  # refused before the learner is even loaded
-    from stlverify.learn import Constant, Exponential, q_learning, rollout
-    from stlverify.solve.backward import max_satisfaction, satisfaction_probability
+    # built first, so that an oversized product is refused before the learner is even loaded
+    product = problem.flag_mdp if on_flags else problem.tau_mdp
+    from stlverify.learn import Constant, Exponential
 
     rate = Exponential(0.95) if args.learning_rate is None else Constant(args.learning_rate)
-    learned = q_learning(
-        product, args.episodes, args.beta, args.gamma, rate, Constant(args.epsilon), args.seed,
-        initial=initial, reward=args.reward, progress=False,
+    learned = problem.q_learning(
+        args.episodes, args.beta, args.gamma, rate, Constant(args.epsilon), args.seed,
+        on=args.on, reward=args.reward,
     )
-    exact = satisfaction_probability(mdp, formula, learned.policy, initial, **budget)
-    rolled = rollout(mdp, formula, learned.policy, n=args.rollouts, seed=args.seed + 1,
-                     initial=initial, product=product)
-    best = max_satisfaction(mdp, formula, initial, **budget)
+    exact = problem.probability(learned.policy)
+    rolled = problem.rollout(learned.policy, args.rollouts, seed=args.seed + 1)
+    best = problem.max_probability()
     return {
         "spec": str(formula),
         "on": args.on,

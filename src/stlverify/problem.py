@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, check_budget
-from stlverify.errors import LearningError, ModelError, StlVerifyError
+from stlverify.errors import FragmentError, LearningError, ModelError, StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
 from stlverify.product import (
@@ -56,13 +56,16 @@ from stlverify.product import (
     check_variables,
     exact_product,
 )
+from stlverify.product.automaton import AutomatonProduct
 from stlverify.solve.backward import evaluate_satisfaction, solve_reward, solve_satisfaction
+from stlverify.solve.general import evaluate_probability, solve_probability
 from stlverify.solve.objective import RewardResult, SatisfactionResult, check_beta
 from stlverify.solve.unrolled import UnrolledProduct, unroll
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 
 if TYPE_CHECKING:  # the learner and the theorem are imported when first asked for
+    from stlverify.solve.robustness import RobustnessDistribution, RobustnessProfile
     from stlverify.learn.qlearning import QLearningResult
     from stlverify.learn.rollout import RolloutResult
     from stlverify.learn.schedules import Schedule
@@ -70,8 +73,20 @@ if TYPE_CHECKING:  # the learner and the theorem are imported when first asked f
 
 __all__ = ["Problem", "PRODUCTS"]
 
+
+def _as_formula(formula: Formula | str) -> Formula:
+    if isinstance(formula, str):
+        from stlverify.stl.parse import parse
+
+        return parse(formula)
+    if isinstance(formula, Decomposition):
+        return formula.formula
+    if not isinstance(formula, Formula):
+        raise StlVerifyError(f"formula: expected a Formula or its text, got {formula!r}")
+    return formula
+
 #: The products a :class:`Problem` builds on first use, in the order :attr:`Problem.built` lists.
-PRODUCTS = ("exact_product", "flag_mdp", "judged", "tau_mdp", "unrolled")
+PRODUCTS = ("exact_product", "flag_mdp", "judged", "tau_mdp", "unrolled", "automaton_product")
 
 #: Where Q-learning runs: ``"fmdp"``, the paper's F-MDP, or ``"tau"``, the τ-MDP.
 LEARN_ON = ("fmdp", "tau")
@@ -167,24 +182,53 @@ class Problem:
         if not isinstance(model, MDP):
             raise ModelError(f"model: expected a stlverify MDP, got {type(model).__name__}")
         self.model = model
-        self.decomposition = as_decomposition(formula)
-        self.formula = self.decomposition.formula
-        self.horizon = self.decomposition.T
         self.memory_budget = check_budget(memory_budget)
-        check_variables(model, self.decomposition)
+        try:
+            self.decomposition: Decomposition | None = as_decomposition(formula)
+        except FragmentError as error:
+            # any bounded formula: solved exactly on the compiled monitor; the paper's
+            # constructions (F-MDP, τ-MDP, Problem 3, Theorem 1) need the fragment
+            self.decomposition, self._outside_fragment = None, error
+            self.formula = _as_formula(formula)
+            self.horizon = self.formula.horizon
+            missing = sorted(self.formula.variables() - set(model.variables))
+            if missing:
+                raise ModelError(
+                    f"the formula reads variable {missing[0]!r}, which the model's states do "
+                    f"not have (they have {', '.join(map(repr, model.variables)) or 'none'})"
+                ) from None
+        else:
+            self.formula = self.decomposition.formula
+            self.horizon = self.decomposition.T
+            check_variables(model, self.decomposition)
         self.initial = check_initial_state(model, initial)
+
+    @property
+    def in_fragment(self) -> bool:
+        """Whether Φ is in the paper's fragment, where the F-MDP, the τ-MDP, Problem 3 and
+        Theorem 1 are defined; every formula is solved exactly either way."""
+        return self.decomposition is not None
+
+    def _fragment(self, what: str) -> Decomposition:
+        if self.decomposition is None:
+            raise FragmentError(
+                self._outside_fragment.layer, self._outside_fragment.node,
+                f"{what} is the paper's construction for its fragment; "
+                f"{self._outside_fragment.reason}",
+            )
+        return self.decomposition
 
     # -- the products, each built on first use --------------------------------------------------
 
     @cached_property
     def exact_product(self) -> Product:
-        """MDP × exact monitor (:func:`~stlverify.product.exact_product`)."""
-        return exact_product(self.model, self.decomposition, self.memory_budget)
+        """MDP × exact monitor (:func:`~stlverify.product.exact_product`); the fragment only."""
+        return exact_product(self.model, self._fragment("the exact monitor"), self.memory_budget)
 
     @cached_property
     def flag_mdp(self) -> FlagMDP:
         """The paper's F-MDP (:class:`~stlverify.product.FlagMDP`)."""
-        return FlagMDP(self.model, self.decomposition, self.memory_budget)
+        return FlagMDP(self.model, self._fragment("the F-MDP"), self.memory_budget)
 
     @cached_property
     def judged(self) -> Product:
@@ -197,7 +241,7 @@ class Problem:
     @cached_property
     def tau_mdp(self) -> TauMDP:
         """The τ-MDP (:class:`~stlverify.product.TauMDP`)."""
-        return TauMDP(self.model, self.decomposition, self.memory_budget)
+        return TauMDP(self.model, self._fragment("the τ-MDP"), self.memory_budget)
 
     @cached_property
     def unrolled(self) -> UnrolledProduct:
@@ -206,6 +250,12 @@ class Problem:
         :func:`~stlverify.solve.unrolled.unroll` of :attr:`exact_product`.
         """
         return unroll(self.exact_product, self.initial, self.memory_budget)
+
+    @cached_property
+    def automaton_product(self) -> AutomatonProduct:
+        """MDP × the monitor compiled from Φ (:class:`~stlverify.product.automaton.
+        AutomatonProduct`): how a formula outside the fragment is solved."""
+        return AutomatonProduct(self.model, self.formula, memory_budget=self.memory_budget)
 
     @property
     def built(self) -> tuple[str, ...]:
@@ -274,6 +324,17 @@ class Problem:
     def _satisfaction(
         self, maximise: bool, method: str, every_state: bool, solver: str | None
     ) -> SatisfactionResult:
+        if method not in ("backward", "lp"):
+            raise StlVerifyError(f"method: expected 'backward' or 'lp', got {method!r}")
+        if not self.in_fragment:
+            if method == "lp":
+                raise StlVerifyError(
+                    f"method='lp' is posed on the paper's fragment; {self.formula} is outside "
+                    "it: use method='backward' (it runs on the compiled monitor)"
+                )
+            return solve_probability(
+                self.automaton_product, self.initial, maximise, self.memory_budget
+            )
         if method == "lp":
             from stlverify.solve.lp import satisfaction_lp
 
@@ -330,6 +391,8 @@ class Problem:
             raise StlVerifyError(
                 f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
             )
+        if policy.memory == "automaton":
+            return evaluate_probability(self.automaton_product, policy, self.initial)
         if policy.memory == "tau":
             return evaluate_satisfaction(self.tau_mdp, policy, self.initial)
         if policy.memory == "exact":
@@ -434,7 +497,7 @@ class Problem:
         beta = check_beta(beta)  # before any product is built
         reads_tau = isinstance(learned, Policy) and learned.memory == "tau"
         return check_bound(
-            self.model, self.decomposition, beta, self.initial, learned, tie_tolerance,
+            self.model, self._fragment("Theorem 1"), beta, self.initial, learned, tie_tolerance,
             self.memory_budget, flags=self.flag_mdp, exact=self.exact_product,
             judged=self.judged, tau_mdp=self.tau_mdp if reads_tau else None,
         )
@@ -543,8 +606,41 @@ class Problem:
         if isinstance(policy, Policy):  # anything else is refused by rollout
             product = getattr(self, _PRODUCT_READ[policy.memory])
         return rollout(
-            self.model, self.decomposition, policy, n, seed, self.initial, confidence, interval,
-            product=product,
+            self.model, self._fragment("rollout"), policy, n, seed, self.initial, confidence,
+            interval, product=product,
+        )
+
+    # -- robustness -----------------------------------------------------------------------------
+
+    def robustness_profile(self, maximise: bool = True) -> RobustnessProfile:
+        """``r ↦ max_π Pr^π[ρ(Φ) ≥ r]`` exactly, as a step function of r (any bounded Φ).
+
+        See :func:`~stlverify.solve.robustness.robustness_profile`, which it equals, for the
+        convention at the breakpoints.
+
+        Examples
+        --------
+        >>> from stlverify import GridWorld, Problem
+        >>> world = GridWorld(6, 6)
+        >>> profile = Problem(world, "F[0,6] (x>4 & y>4)", world.cell_of(1.5, 1.5)).robustness_profile()
+        >>> round(profile.greater_than(0), 6), round(profile.at_least(0.5), 6)
+        (0.999887, 0.999887)
+        """
+        from stlverify.solve.robustness import robustness_profile
+
+        return robustness_profile(
+            self.model, self.formula, self.initial, maximise, self.memory_budget
+        )
+
+    def robustness_distribution(self, policy: Policy) -> RobustnessDistribution:
+        """The exact distribution of ρ(Φ) under an ``"automaton"`` policy (one that
+        :meth:`max_probability` returns for a formula outside the fragment, or any policy
+        reading :attr:`automaton_product`'s monitor); see
+        :func:`~stlverify.solve.robustness.robustness_distribution`."""
+        from stlverify.solve.robustness import robustness_distribution
+
+        return robustness_distribution(
+            self.model, self.formula, policy, self.initial, memory_budget=self.memory_budget
         )
 
     def __repr__(self) -> str:
