@@ -36,23 +36,24 @@ from stlverify.solve.objective import (
     decide,
     reward_of_count,
 )
-from stlverify.solve.qualitative import reachable_undecided, settled_rows
+from stlverify.solve.qualitative import settled_rows
+from stlverify.solve.reachable import reachable_satisfaction
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition, as_decomposition
 
 __all__ = [
-    "SatisfactionResult",
     "RewardResult",
+    "SatisfactionResult",
+    "check_beta",
+    "decide",
+    "evaluate_satisfaction",
+    "max_expected_reward",
     "max_satisfaction",
     "min_satisfaction",
-    "max_expected_reward",
-    "satisfaction_probability",
-    "solve_satisfaction",
-    "solve_reward",
-    "evaluate_satisfaction",
-    "decide",
-    "check_beta",
     "reward_of_count",
+    "satisfaction_probability",
+    "solve_reward",
+    "solve_satisfaction",
 ]
 
 
@@ -120,8 +121,8 @@ def solve_satisfaction(
             f"backward induction over every one of {S * M} product states",
         )
     actions = np.zeros((T, S, M), np.int16)
-    adjacency = product.mdp.adjacency()
     if every_state:
+        adjacency = product.mdp.adjacency()
         values = decide(decomposition, T, sat, np.zeros(product.shape))
         for t in range(T - 1, -1, -1):
             # graph-based: rows whose successors are all 0 or all 1 need no arithmetic
@@ -131,7 +132,12 @@ def solve_satisfaction(
             continuation[rows], actions[t, rows] = product.backup(values, maximise, rows=rows)
             values = decide(decomposition, t, sat, continuation)
     else:
-        values = _reachable_backward(product, s0, maximise, actions, adjacency, budget)
+        # docs/semantics.md, "Implicit product": only the (t, s, m) the start reaches undecided
+        budget.reserve(S * M * 8, f"the values of {S * M} product states at t = 0")
+        values = np.full((S, M), np.nan)
+        values[product.decode(s0)] = reachable_satisfaction(
+            product, s0, maximise, actions, budget
+        ).value
     np.clip(values, 0.0, 1.0, out=values)
     S0, M0 = product.decode(s0)
     return SatisfactionResult(
@@ -148,67 +154,6 @@ def solve_satisfaction(
         seconds=time.perf_counter() - start,
         memory_bytes=budget.peak,
     )
-
-
-def _reachable_backward(
-    product: Product,
-    s0: int,
-    maximise: bool,
-    actions: np.ndarray,
-    adjacency,
-    budget: MemoryBudget,
-) -> np.ndarray:
-    """Backward induction over the rows the initial state reaches with Φ undecided.
-
-    Step t computes the undecided reachable rows of layer t and writes V_t on the rows that
-    step t − 1 reads (the successors of its rows); nothing else is touched, so the work
-    follows the reachable part of the product, not its full ``S × M`` layers.
-    """
-    decomposition = product.decomposition
-    T = decomposition.T
-    S, M = product.shape
-    budget.reserve(S * M * 8 * 2, f"two value layers of {S * M} product states")
-    values = np.full((S, M), np.nan)
-    if T == 0:  # the first window decides
-        row = np.array([s0 // M])
-        values[row] = decide(decomposition, 0, product.sat[row], np.zeros((1, M)))
-        return values
-    layers = reachable_undecided(product, s0, budget)
-    degree = np.diff(adjacency.indptr)
-    rows, needed = [], []
-    for t, codes in enumerate(layers):  # a loop over time layers
-        # the rows (kept) and, for t < T, the rows step t reads: adjacency[rows] is copied
-        budget.reserve(len(codes) * 8 * 4, f"the MDP states of layer {t}")
-        rows.append(np.unique(codes // M))
-        if t < T:
-            edges = int(degree[rows[t]].sum())
-            budget.reserve(edges * (5 + 8 + 8 + 8) + len(rows[t]) * 8, f"the reads of step {t}")
-            needed.append(np.unique(adjacency[rows[t]].indices) if len(rows[t]) else rows[t])
-    budget.release(sum(len(codes) * 8 * 3 for codes in layers))
-    budget.reserve(product.kernel_bytes(), "the compiled backup's tables")
-    last = needed[T - 1]
-    values[last] = decide(decomposition, T, product.sat[last], np.zeros((len(last), M)))
-    for t in range(T - 1, -1, -1):
-        here = rows[t]
-        target = needed[t - 1] if t > 0 else np.array([s0 // M])
-        # the backup, the continuation, the search for computed rows, and decide's temporaries
-        step = product.backup_bytes(len(here)) + len(target) * (M * (8 + 1 + 17) + 18)
-        budget.reserve(step, f"backward step {t} ({len(here)} rows)")
-        best, actions[t, here] = product.backup(values, maximise, rows=here)
-        # V_t on the rows step t-1 reads: computed rows get their continuation, the others
-        # (decided now, or undecided only in unreachable monitor states) are settled by decide
-        continuation = np.full((len(target), M), np.nan)
-        if len(here):
-            position = np.searchsorted(here, target)
-            found = position < len(here)
-            computed = found & (here[np.where(found, position, 0)] == target)
-            continuation[computed] = best[position[computed]]
-        values[target] = decide(decomposition, t, product.sat[target], continuation)
-        budget.release(step)
-    # only the initial state's row holds V_0; the other rows are left from later layers
-    result = np.full((S, M), np.nan)
-    result[s0 // M] = values[s0 // M]
-    return result
 
 
 def max_satisfaction(
