@@ -7,7 +7,6 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from stlverify.errors import FormulaError, SignalError
 from stlverify.stl.ast import (
@@ -181,10 +180,11 @@ class _Algebra:
     window_meet: Callable[[np.ndarray, int, int, int], np.ndarray]
 
 
-def _filtered_window(
-    filter1d: Callable[..., np.ndarray],
-) -> Callable[[np.ndarray, int, int, int], np.ndarray]:
+def _filtered_window(filter_name: str) -> Callable[[np.ndarray, int, int, int], np.ndarray]:
     def window(x: np.ndarray, a: int, b: int, n: int) -> np.ndarray:
+        import scipy.ndimage  # on first use: ~0.1 s that `stlverify solve` does not need
+
+        filter1d = getattr(scipy.ndimage, filter_name)
         # A size-w filter at origin 0 puts x[j - w//2 : j - w//2 + w] at output j (checked in
         # the tests), so output t + a + w//2 is the window [t+a, t+b]. Those windows lie
         # inside x, so the boundary mode never matters. O(len(x)) regardless of w.
@@ -224,8 +224,8 @@ _ROBUSTNESS = _Algebra(
     top=np.inf,
     bottom=-np.inf,
     dtype=np.float64,
-    window_join=_filtered_window(maximum_filter1d),
-    window_meet=_filtered_window(minimum_filter1d),
+    window_join=_filtered_window("maximum_filter1d"),
+    window_meet=_filtered_window("minimum_filter1d"),
 )
 
 _BOOLEAN = _Algebra(
