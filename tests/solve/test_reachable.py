@@ -194,3 +194,20 @@ def test_the_paper_grid_counts_far_fewer_reachable_states_than_full_layers():
     layers = explicit_layers(product, start)
     assert result.layer_sizes == tuple(len(layer) for layer in layers)
     assert result.reachable_states < (product.decomposition.T + 1) * product.n_states / 5
+
+
+def test_the_dense_policy_table_is_dropped_when_it_alone_would_not_fit():
+    world = GridWorld(40, 40)
+    spec = "G[0,20] (F[0,8] (x>1 & x<2 & y>3 & y<4) & F[0,8] (x>2 & x<3 & y>2 & y<3))"
+    product = exact_product(world, spec)
+    start = world.cell_of(1.5, 1.5)
+    everywhere = solve_satisfaction(product, start, every_state=True)
+    S, M = product.shape
+    table = product.decomposition.T * S * M * 2
+    tight = solve_satisfaction(product, start, memory_budget=product.memory_bytes + table - 1)
+    assert tight.policy is None
+    assert abs(tight.probability - everywhere.probability) <= 1e-12
+    assert tight.memory_bytes < product.memory_bytes + table
+    roomy = solve_satisfaction(product, start, memory_budget=product.memory_bytes + 4 * table)
+    assert roomy.policy is not None
+    assert roomy.policy.actions.shape == (product.decomposition.T, S, M)

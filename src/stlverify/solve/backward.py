@@ -91,7 +91,16 @@ def solve_satisfaction(
     ModelError
         For a bad initial state.
     SizeError
-        If the policy table would exceed the memory budget.
+        If the computation would exceed the memory budget; with `every_state`, also if the
+        policy table would.
+
+    Notes
+    -----
+    Without `every_state` the work and the memory follow the product states the initial
+    state reaches with Φ undecided (:func:`stlverify.solve.reachable.reachable_satisfaction`),
+    except for the result's dense ``(S, M)`` values and ``(T, S, M)`` policy table. The
+    policy table is kept only when it fits the memory budget; otherwise ``result.policy`` is
+    None and the probability is computed all the same.
 
     Examples
     --------
@@ -111,7 +120,12 @@ def solve_satisfaction(
     S, M = product.shape
     s0 = product.initial_state(initial)
     budget = MemoryBudget(memory_budget, used=product.memory_bytes)
-    budget.reserve(T * S * M * 2, f"the optimal policy's table ({T} x {S * M} actions)")
+    table = f"the optimal policy's table ({T} x {S * M} actions)"
+    if every_state or budget.used + T * S * M * 2 <= budget.limit:
+        budget.reserve(T * S * M * 2, table)
+        actions = np.zeros((T, S, M), np.int16)
+    else:  # the probability does not need the dense table: dropped when it would not fit
+        actions = None
     sat = product.sat
     if every_state:
         # a value layer, the continuation, decide's verdict and its two float temporaries,
@@ -120,7 +134,6 @@ def solve_satisfaction(
             S * M * (8 + 8 + 17) + S * 48 + product.backup_bytes(S) + product.kernel_bytes(),
             f"backward induction over every one of {S * M} product states",
         )
-    actions = np.zeros((T, S, M), np.int16)
     if every_state:
         adjacency = product.mdp.adjacency()
         values = decide(decomposition, T, sat, np.zeros(product.shape))
@@ -145,7 +158,7 @@ def solve_satisfaction(
         maximise=maximise,
         initial=int(S0),
         initial_product_state=s0,
-        policy=Policy("exact", actions),
+        policy=None if actions is None else Policy("exact", actions),
         values=values,
         product_states=product.n_states,
         monitor_states=product.shape[1],

@@ -50,8 +50,9 @@ class SatisfactionResult:
         The MDP's initial state.
     initial_product_state : int
         Index ``s_0 · M + m_0`` in the product.
-    policy : Policy
-        An optimal time-indexed policy on MDP × exact monitor, actions of shape ``(T, S, M)``.
+    policy : Policy or None
+        An optimal time-indexed policy on MDP × exact monitor, actions of shape ``(T, S, M)``;
+        None if that table would not fit the memory budget (without ``every_state``).
     values : ndarray of float64, shape ``(S, M)``
         The optimal probability from product states at t = 0: every one with
         ``every_state=True``, else those reached (NaN elsewhere).
