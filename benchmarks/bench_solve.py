@@ -5,6 +5,7 @@ Usage::
     python benchmarks/bench_solve.py            # the table, plus Storm if stormpy is installed
     python benchmarks/bench_solve.py --quick    # a few small sizes
     python benchmarks/bench_solve.py --markdown docs/benchmarks.md   # also write the table
+    python benchmarks/bench_solve.py --reachable   # only the long-horizon patrolling table
 
 Every configuration runs in a fresh subprocess so that its peak memory (``ru_maxrss``) is its
 own. The problem is the paper's patrolling specification stretched over a larger grid,
@@ -17,6 +18,13 @@ initial states at once); peak memory is the larger of the two;
 "Storm" is export of the unrolled product to DRN + ``build_model_from_drn`` + sound value
 iteration to 1e-12 — the same problem, the two values compared. Ratios are of times measured
 in the same run; absolute times depend on the machine and its load.
+
+"Long horizon" is ``G[0,T] (F[0,h] A & F[0,h] B)`` with ``T = 100`` on 100 × 100 and 200 × 200
+grids, where the reachable product states are a small share of the layers: it reports the
+undecided product states reachable over all layers (what the solve visits), the end-to-end
+time of ``max_satisfaction`` (product, forward search, backward induction, the policy table)
+and the process's peak memory, with a 16 GiB budget so that the ``(T, S, M)`` policy table is
+kept.
 """
 
 from __future__ import annotations
@@ -35,6 +43,10 @@ FULL_GRID = [(side, h) for side in (10, 25, 50, 100) for h in (2, 5, 10, 15)]
 QUICK_GRID = [(10, 2), (25, 5), (50, 10)]
 STORM_FULL = [(10, 5), (25, 5), (50, 10), (100, 10)]
 STORM_QUICK = [(10, 5), (25, 5)]
+LONG_SPEC = "G[0,{T}] (F[0,{h}] (x>1 & x<2 & y>3 & y<4) & F[0,{h}] (x>2 & x<3 & y>2 & y<3))"
+LONG_GRID = [(100, 10, 100), (200, 20, 100)]
+LONG_QUICK = [(50, 10, 50)]
+LONG_BUDGET = 16 * 2**30
 
 
 def run_one(side: int, h: int, storm: bool) -> dict:
@@ -98,6 +110,75 @@ def run_one(side: int, h: int, storm: bool) -> dict:
     return row
 
 
+def run_long(side: int, h: int, T: int) -> dict:
+    """One long-horizon configuration in this process: time, peak memory, reachable states."""
+    import numpy as np
+
+    from stlverify.mdp.gridworld import GridWorld
+    from stlverify.product import exact_product
+    from stlverify.solve import max_satisfaction
+
+    world = GridWorld(side, side)
+    initial = world.cell_of(1.5, 1.5)
+    spec = LONG_SPEC.format(h=h, T=T)
+    # load the compiled kernels (numba's disk cache) beforehand, in every version
+    warm = exact_product(GridWorld(6, 6), LONG_SPEC.format(h=2, T=3))
+    warm.backup(np.zeros(warm.shape), compiled=True)
+    try:
+        from stlverify.solve.reachable import reachable_satisfaction
+    except ImportError:  # a version before the reachable solve
+        reachable_satisfaction = None
+    else:
+        reachable_satisfaction(warm, warm.initial_state(0), compiled=True)
+    start = time.perf_counter()
+    result = max_satisfaction(world, spec, initial, memory_budget=LONG_BUDGET)
+    seconds = time.perf_counter() - start
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    row = {
+        "side": side, "h": h, "T": T, "probability": result.probability, "seconds": seconds,
+        "peak_mib": peak, "reserved_mib": result.memory_bytes / 2**20,
+        "product_states": result.product_states, "layers": result.horizon + 1,
+        "policy_kept": result.policy is not None,
+    }
+    if reachable_satisfaction is None:
+        return row
+    product = exact_product(world, spec, LONG_BUDGET)
+    reached = reachable_satisfaction(product, product.initial_state(initial))
+    row["reachable_states"] = reached.reachable_states
+    row["widest_layer"] = max(reached.layer_sizes)
+    return row
+
+
+def long_table(rows: list[dict]) -> str:
+    lines = [
+        ("| grid | h | T | product states per layer × layers | reachable undecided (all layers) "
+         "| widest layer | Pmax | time (s) | peak memory (MiB) |"),
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        if "error" in row:
+            lines.append(f"| {row['side']}² | {row['h']} | {row['T']} | {row['error']} "
+                         "| | | | | |")
+            continue
+        lines.append(
+            f"| {row['side']}×{row['side']} | {row['h']} | {row['T']} | "
+            f"{row['product_states']:,} × {row['layers']} | {row.get('reachable_states', 0):,} | "
+            f"{row.get('widest_layer', 0):,} | {row['probability']:.9f} | "
+            f"{row['seconds']:.2f} | {row['peak_mib']:.0f} |"
+        )
+    return "\n".join(lines)
+
+
+def measure_long(side: int, h: int, T: int) -> dict:
+    done = subprocess.run(
+        [sys.executable, __file__, "--long", str(side), str(h), str(T)],
+        capture_output=True, text=True, check=False,
+    )
+    if done.returncode != 0:
+        return {"side": side, "h": h, "T": T, "error": done.stderr.strip().splitlines()[-1]}
+    return json.loads(done.stdout)
+
+
 def measure(side: int, h: int, storm: bool) -> dict:
     done = subprocess.run(
         [sys.executable, __file__, "--one", str(side), str(h)] + (["--storm"] if storm else []),
@@ -152,9 +233,25 @@ def main() -> None:
     parser.add_argument("--markdown", metavar="PATH", help="also write the tables here")
     parser.add_argument("--one", nargs=2, type=int, help=argparse.SUPPRESS)
     parser.add_argument("--storm", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--long", nargs=3, type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--reachable", action="store_true",
+                        help="only the long-horizon table")
     args = parser.parse_args()
     if args.one:
         print(json.dumps(run_one(*args.one, storm=args.storm)))
+        return
+    if args.long:
+        print(json.dumps(run_long(*args.long)))
+        return
+    long_rows = []
+    for side, h, T in LONG_QUICK if args.quick else LONG_GRID:
+        long_rows.append(measure_long(side, h, T))
+        print(json.dumps(long_rows[-1]), file=sys.stderr)
+    long_text = "## Long horizon: the reachable product states only\n\n" + long_table(long_rows)
+    if args.reachable:
+        print(long_text)
+        if args.markdown:
+            Path(args.markdown).write_text(long_text + "\n")
         return
     try:
         import stormpy  # noqa: F401
@@ -175,6 +272,7 @@ def main() -> None:
         text += "\n## Against Storm, same run\n\n" + storm_table(storm_rows) + "\n"
     else:
         text += "\n(stormpy is not installed: pip install 'stlverify[storm]' for the comparison)\n"
+    text += "\n" + long_text + "\n"
     print(text)
     if args.markdown:
         Path(args.markdown).write_text(text)

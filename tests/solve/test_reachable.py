@@ -28,7 +28,7 @@ from stlverify.product.reachable_kernels import (
     reachable_tables,
 )
 from stlverify.solve.backward import evaluate_satisfaction, solve_satisfaction
-from stlverify.solve.objective import verdict
+from stlverify.solve.objective import decide, verdict
 from stlverify.solve.qualitative import reachable_undecided
 from stlverify.solve.reachable import reachable_evaluation, reachable_satisfaction
 from stlverify.strategies import fragment_formulas
@@ -89,7 +89,8 @@ def test_reachable_optimum_equals_every_state_and_its_policy_attains_it(case, ma
     reached = solve_satisfaction(product, s0, maximise)
     assert abs(reached.probability - everywhere.probability) <= 1e-12
     # the policy table is filled where it matters: judged on full layers, it attains the optimum
-    assert abs(evaluate_satisfaction(product, reached.policy, s0) - reached.probability) <= 1e-12
+    judged = full_layer_evaluation(product, reached.policy, s0)
+    assert abs(judged - reached.probability) <= 1e-12
 
 
 FORMULAS = [
@@ -167,6 +168,17 @@ def test_kernels_equal_their_twins_to_the_last_bit():
             )
 
 
+def full_layer_evaluation(product, policy, s0):
+    """Pr^π[Φ] by backward induction over every product state of every layer."""
+    decomposition = product.decomposition
+    values = decide(decomposition, decomposition.T, product.sat, np.zeros(product.shape))
+    for t in range(decomposition.T - 1, -1, -1):
+        values = decide(decomposition, t, product.sat,
+                        product.evaluate_step(values, policy.table(t)))
+    S0, M0 = product.decode(product.initial_state(s0))
+    return float(np.clip(values[S0, M0], 0, 1))
+
+
 @pytest.mark.parametrize("compiled", [False, True])
 def test_reachable_evaluation_equals_full_layer_evaluation(compiled):
     rng = np.random.default_rng(8)
@@ -176,7 +188,8 @@ def test_reachable_evaluation_equals_full_layer_evaluation(compiled):
         T = product.decomposition.T
         policy = Policy("exact", rng.integers(0, 3, (T, *product.shape)))
         start = product.initial_state(2)
-        expected = evaluate_satisfaction(product, policy, 2)
+        expected = full_layer_evaluation(product, policy, 2)
+        assert abs(evaluate_satisfaction(product, policy, 2) - expected) <= 1e-12
         result = reachable_evaluation(product, start, lambda t, s, m, table=policy.actions: table[t, s, m],
                                       compiled=compiled)
         assert abs(np.clip(result.value, 0, 1) - expected) <= 1e-12

@@ -200,8 +200,15 @@ def _successor_values(
         if mode == REJECT_IF_UNSAT and not sat[code]:
             out[k] = 0.0
             continue
-        # the row's codes ascend, so each search starts where the last one ended
-        hi = n
+        # the row's codes ascend, so each search starts where the last one ended, galloping
+        # out from there first: the next successor is rarely far along the layer
+        step = 1
+        hi = lo
+        while hi < n and next_codes[hi] < code:
+            lo = hi + 1
+            hi = lo + step
+            step *= 2
+        hi = min(hi, n)
         while lo < hi:
             mid = (lo + hi) // 2
             if next_codes[mid] < code:

@@ -37,7 +37,7 @@ from stlverify.solve.objective import (
     reward_of_count,
 )
 from stlverify.solve.qualitative import settled_rows
-from stlverify.solve.reachable import reachable_satisfaction
+from stlverify.solve.reachable import reachable_evaluation, reachable_satisfaction
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition, as_decomposition
 
@@ -506,14 +506,16 @@ def evaluate_satisfaction(
             else None
         )
     s0 = product.initial_state(initial)
-    values = decide(decomposition, T, product.sat, np.zeros(product.shape))
-    for t in range(T - 1, -1, -1):
-        table = policy.table(t)
-        if reader_of is not None:
-            table = table[:, reader_of]  # the flag component of each joint monitor state
-        values = decide(decomposition, t, product.sat, product.evaluate_step(values, table))
-    S0, M0 = product.decode(s0)
-    return float(np.clip(values[S0, M0], 0.0, 1.0))
+
+    def table_of(t: int, s: np.ndarray, m: np.ndarray) -> np.ndarray:
+        # with a joint monitor, the policy reads the flag component of its state
+        return policy.table(t)[s, m if reader_of is None else reader_of[m]]
+
+    # over the (t, s, m) the start reaches with Φ undecided only (docs/semantics.md,
+    # "Implicit product")
+    budget = MemoryBudget(product.memory_budget, used=product.memory_bytes)
+    value = reachable_evaluation(product, s0, table_of, budget).value
+    return float(np.clip(value, 0.0, 1.0))
 
 
 def _evaluate_tau(tau: TauMDP, policy: Policy, initial: int | None) -> float:
