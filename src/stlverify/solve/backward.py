@@ -121,11 +121,8 @@ def solve_satisfaction(
     s0 = product.initial_state(initial)
     budget = MemoryBudget(memory_budget, used=product.memory_bytes)
     table = f"the optimal policy's table ({T} x {S * M} actions)"
-    if every_state or budget.used + T * S * M * 2 <= budget.limit:
+    if every_state:
         budget.reserve(T * S * M * 2, table)
-        actions = np.zeros((T, S, M), np.int16)
-    else:  # the probability does not need the dense table: dropped when it would not fit
-        actions = None
     sat = product.sat
     if every_state:
         # a value layer, the continuation, decide's verdict and its two float temporaries,
@@ -135,6 +132,7 @@ def solve_satisfaction(
             f"backward induction over every one of {S * M} product states",
         )
     if every_state:
+        actions = np.zeros((T, S, M), np.int16)
         adjacency = product.mdp.adjacency()
         values = decide(decomposition, T, sat, np.zeros(product.shape))
         for t in range(T - 1, -1, -1):
@@ -147,10 +145,15 @@ def solve_satisfaction(
     else:
         # docs/semantics.md, "Implicit product": only the (t, s, m) the start reaches undecided
         budget.reserve(S * M * 8, f"the values of {S * M} product states at t = 0")
+        reached = reachable_satisfaction(product, s0, maximise, budget)
         values = np.full((S, M), np.nan)
-        values[product.decode(s0)] = reachable_satisfaction(
-            product, s0, maximise, actions, budget
-        ).value
+        values[product.decode(s0)] = reached.value
+        # the probability does not need the dense table: it is kept only if it fits
+        actions = None
+        if budget.used + T * S * M * 2 <= budget.limit:
+            budget.reserve(T * S * M * 2, table)
+            actions = np.zeros((T, S, M), np.int16)
+            reached.fill_policy(actions)
     np.clip(values, 0.0, 1.0, out=values)
     S0, M0 = product.decode(s0)
     return SatisfactionResult(

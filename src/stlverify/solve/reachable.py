@@ -45,11 +45,23 @@ class ReachableValue:
         Undecided product states reachable at each time ``t = 0 … T``.
     compiled : bool
         Whether the compiled kernel ran (else its NumPy twin).
+    layers : tuple of ndarray of int64
+        Those states, sorted product codes ``s · M + m`` per time.
+    choices : tuple of ndarray of int16
+        For an optimum, the first optimal action in each state of ``layers[t]``,
+        ``t = 0 … T − 1`` (empty for an evaluation).
     """
 
     value: float
     layer_sizes: tuple[int, ...]
     compiled: bool
+    layers: tuple[np.ndarray, ...] = ()
+    choices: tuple[np.ndarray, ...] = ()
+
+    def fill_policy(self, actions: np.ndarray) -> None:
+        """Write the optimal actions into a ``(T, S, M)`` table at the reachable (t, s, m)."""
+        for t, choice in enumerate(self.choices):  # a loop over time layers
+            actions[t].reshape(-1)[self.layers[t]] = choice
 
     @property
     def reachable_states(self) -> int:
@@ -61,7 +73,6 @@ def reachable_satisfaction(
     product: Product,
     initial_product_state: int,
     maximise: bool = True,
-    actions: np.ndarray | None = None,
     budget: MemoryBudget | None = None,
     compiled: bool | None = None,
 ) -> ReachableValue:
@@ -75,11 +86,9 @@ def reachable_satisfaction(
         ``s_0 · M + m_0``.
     maximise : bool
         ``max_π`` (default) or ``min_π``.
-    actions : ndarray of int16, shape ``(T, S, M)``, optional
-        If given, the optimal action is written into it at every reachable undecided
-        ``(t, s, m)`` (the other entries are left as they are).
     budget : MemoryBudget, optional
-        The layers, the kernel's tables and each step's arrays are reserved here first.
+        The layers, the kernel's tables, each step's arrays and the optimal actions
+        (``result.choices``, two bytes per state) are reserved here first.
     compiled : bool, optional
         Run the compiled kernel or its NumPy twin; they agree exactly. By default the
         kernel runs when the reachable state-action pairs number at least ``COMPILED_FROM``.
@@ -110,6 +119,7 @@ def reachable_satisfaction(
     decomposition = product.decomposition
     T = decomposition.T
     next_codes, next_values = layers[T], np.zeros(0)
+    choices = [np.zeros(0, np.int16)] * T
     for t in range(T - 1, -1, -1):  # a loop over time layers, each one pass over its codes
         codes, mode = layers[t], verdict_mode(decomposition, t + 1)
         if budget is not None:
@@ -122,13 +132,13 @@ def reachable_satisfaction(
         else:
             best, choice = layer_backup_twin(transitions, class_of, next_monitor, sat, codes,
                                              next_codes, next_values, mode, maximise)
-        if actions is not None:
-            actions[t].reshape(-1)[codes] = choice
+        choices[t] = choice
         if budget is not None:
-            budget.release(step(len(codes)) - best.nbytes)  # best stays, as layer t's values
+            # best stays as layer t's values, choice as its optimal actions
+            budget.release(step(len(codes)) - best.nbytes - choice.nbytes)
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, best
-    return _answer(product, initial_product_state, layers, next_values, compiled)
+    return _answer(product, initial_product_state, layers, next_values, compiled, choices)
 
 
 def reachable_evaluation(
@@ -226,7 +236,7 @@ def _prepare(product, start, budget, compiled):
     return layers, stacked, compiled, step
 
 
-def _answer(product, start, layers, values_0, compiled) -> ReachableValue:
+def _answer(product, start, layers, values_0, compiled, choices=()) -> ReachableValue:
     """V_0 of the start: its layer-0 value if undecided at 0, else the verdict."""
     sizes = tuple(len(layer) for layer in layers)
     if len(layers[0]):
@@ -236,4 +246,4 @@ def _answer(product, start, layers, values_0, compiled) -> ReachableValue:
         empty = np.zeros(0, np.int64)
         value = float(successor_values(np.array([start]), product.sat.ravel(), mode, empty,
                                        np.zeros(0))[0])
-    return ReachableValue(value, sizes, compiled)
+    return ReachableValue(value, sizes, compiled, tuple(layers), tuple(choices))
