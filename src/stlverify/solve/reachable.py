@@ -33,7 +33,7 @@ from stlverify.solve.qualitative import reachable_undecided
 __all__ = ["ReachableValue", "reachable_evaluation", "reachable_satisfaction"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ReachableValue:
     """Problem 1's value from one initial product state, computed over its reachable part.
 
