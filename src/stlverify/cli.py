@@ -703,9 +703,9 @@ def _bound(args: argparse.Namespace) -> dict[str, Any]:
     mdp, initial = _load_world(args)
     from dataclasses import asdict
 
-    from stlverify.theorem import check_bound
+    from stlverify.problem import Problem
 
-    check = check_bound(mdp, formula, args.beta, initial, **_budget(args))
+    check = Problem(mdp, formula, initial, **_budget(args)).check_bound(args.beta)
     if not math.isfinite(check.gap):
         # log(T - tau + 2) / beta overflows only for a subnormal beta: no bound to check
         raise UsageError(
