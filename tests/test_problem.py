@@ -353,8 +353,13 @@ def test_bad_inputs_raise_what_the_free_functions_raise():
         Problem({}, CASE_1, 0)
     with pytest.raises(ParseError):
         Problem(world, "F[0,2", 0)
+    outside = Problem(world, "x > 1", 0)  # any bounded formula is solved exactly ...
+    assert not outside.in_fragment
+    assert outside.max_probability().probability == 0.0  # x = 0.5 in state 0
+    with pytest.raises(FragmentError):  # ... but the paper's constructions need the fragment
+        outside.flag_mdp
     with pytest.raises(FragmentError):
-        Problem(world, "x > 1", 0)
+        outside.check_bound(5.0)
     for bad in (16, -1, 1.5):
         with pytest.raises(ModelError) as free:
             max_satisfaction(world, CASE_1, bad)
@@ -391,14 +396,16 @@ def test_bad_arguments_of_the_methods_are_refused_before_building(constructions)
 
 def test_memory_budget_applies_to_each_product_as_in_the_free_functions():
     world = GridWorld(6, 6)
-    budget = 100_000  # case study 1 needs 89 876 bytes at its peak, case study 2 (h = 2) more
-    problem = Problem(world, CASE_1, 7, memory_budget=budget)
-    assert_same(problem.max_probability(), max_satisfaction(world, CASE_1, 7,
+    # over the reachable product states, case study 2 (h = 2) needs about 56 kB at its peak
+    # and case study 1 about 62 kB: a budget between them admits one and refuses the other
+    budget = 60_000
+    problem = Problem(world, CASE_2, 7, memory_budget=budget)
+    assert_same(problem.max_probability(), max_satisfaction(world, CASE_2, 7,
                                                             memory_budget=budget))
     with pytest.raises(stlverify.SizeError) as free:
-        max_satisfaction(world, CASE_2, 7, memory_budget=budget)
+        max_satisfaction(world, CASE_1, 7, memory_budget=budget)
     with pytest.raises(stlverify.SizeError, match=re.escape(str(free.value))):
-        Problem(world, CASE_2, 7, memory_budget=budget).max_probability()
+        Problem(world, CASE_1, 7, memory_budget=budget).max_probability()
 
 
 def test_repr_names_the_problem_and_what_is_built():

@@ -367,23 +367,9 @@ def solve_reward(
             best, actions[t] = product.backup(values)
         values = best + reward if t in windows else best
     S0, M0 = product.decode(s0)
-    count = float(values[S0, M0])
-    n = len(windows)
-    expected_reward = reward_of_count(decomposition.outer, n, beta, count)
-    return RewardResult(
-        expected_count=count,
-        expected_reward=float(expected_reward),
-        beta=float(beta),
-        n_windows=n,
-        policy=Policy("flags", actions),
-        optimal_actions=optimal,
-        values=values,
-        initial=int(S0),
-        initial_product_state=s0,
-        product_states=product.n_states,
-        horizon=T,
-        seconds=time.perf_counter() - start,
-        memory_bytes=budget.peak,
+    return RewardResult.of_count(
+        product, s0, float(values[S0, M0]), beta, actions, values, optimal,
+        time.perf_counter() - start, budget.peak,
     )
 
 

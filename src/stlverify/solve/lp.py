@@ -59,7 +59,6 @@ from stlverify.solve.objective import (
     RewardResult,
     SatisfactionResult,
     check_beta,
-    reward_of_count,
 )
 from stlverify.solve.unrolled import ACCEPT, UnrolledProduct, unroll
 from stlverify.stl.ast import Formula
@@ -458,22 +457,9 @@ def reward_lp(
     values = np.full((S, M), np.nan)
     S0, M0 = product.decode(s0)
     values[S0, M0] = count
-    n = len(windows)
-    expected_reward = reward_of_count(decomposition.outer, n, beta, count)
-    return RewardResult(
-        expected_count=count,
-        expected_reward=float(expected_reward),
-        beta=float(beta),
-        n_windows=n,
-        policy=Policy("flags", actions),
-        optimal_actions=None,
-        values=values,
-        initial=int(S0),
-        initial_product_state=s0,
-        product_states=product.n_states,
-        horizon=T,
-        seconds=time.perf_counter() - start,
-        memory_bytes=budget.peak,
+    return RewardResult.of_count(
+        product, s0, count, beta, actions, values, None, time.perf_counter() - start,
+        budget.peak,
     )
 
 

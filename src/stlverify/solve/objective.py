@@ -129,6 +129,33 @@ class RewardResult:
     seconds: float
     memory_bytes: int = 0
 
+    @classmethod
+    def of_count(
+        cls, flags, initial_product_state: int, count: float, beta: float, actions: np.ndarray,
+        values: np.ndarray, optimal_actions: np.ndarray | None, seconds: float,
+        memory_bytes: int,
+    ) -> RewardResult:
+        """The result of a Problem 3 solver (backward induction or the LP) on the F-MDP
+        `flags`, from the optimal expected count of satisfied windows."""
+        decomposition = flags.decomposition
+        n = len(decomposition.window_times)
+        S0, _ = flags.decode(initial_product_state)
+        return cls(
+            expected_count=count,
+            expected_reward=float(reward_of_count(decomposition.outer, n, beta, count)),
+            beta=float(beta),
+            n_windows=n,
+            policy=Policy("flags", actions),
+            optimal_actions=optimal_actions,
+            values=values,
+            initial=int(S0),
+            initial_product_state=initial_product_state,
+            product_states=flags.n_states,
+            horizon=decomposition.T,
+            seconds=seconds,
+            memory_bytes=memory_bytes,
+        )
+
 
 def verdict(decomposition: Decomposition, t: int, sat: np.ndarray) -> np.ndarray:
     """Whether Φ is decided at time `t`: +1 satisfied, −1 violated, 0 undecided.
