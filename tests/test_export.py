@@ -7,13 +7,13 @@ implicit product written out in this file; the files are parsed back by readers 
 """
 
 import tempfile
-import time
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from conftest import brute_force_optimum
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import breadth_first_order
@@ -25,7 +25,6 @@ from stlverify.mdp.model import MDP
 from stlverify.product import exact_product
 from stlverify.stl.fragment import decompose
 from stlverify.stl.parse import parse
-from stlverify.stl.semantics import satisfies
 from stlverify.strategies import fragment_formulas
 from stlverify.unrolled import ACCEPT, REJECT, reachability_probability, unrolled_product
 
@@ -69,30 +68,18 @@ def instances(max_states=3, max_actions=2, max_bound=2):
 
 
 def brute_force(mdp, formula, maximise=True):
-    """Problem 1 over history-dependent policies: best action at every history, by recursion.
+    """Problem 1 over history-dependent policies: the shared expectimax of tests/conftest.py.
 
     The value of a full trajectory ``s_0 … s_T`` is whether STL's semantics says it satisfies
     Φ at time 0; a shorter history is worth the best (or worst) action's expected value.
     """
-    T = formula.horizon
-    P = mdp.to_dense()
-    x, y = np.asarray(mdp.signal["x"]), np.asarray(mdp.signal["y"])
-    pick = max if maximise else min
-
-    def value(history):
-        if len(history) == T + 1:
-            index = list(history)
-            return float(satisfies(formula, {"x": x[index], "y": y[index]}))
-        s = history[-1]
-        reachable = np.flatnonzero(P[:, s, :].sum(axis=0) > 0)
-        following = {t: value((*history, int(t))) for t in reachable}
-        return pick(sum(P[a, s, t] * following[t] for t in reachable) for a in range(mdp.n_actions))
-
-    return value((mdp.initial,))
+    return brute_force_optimum(mdp, formula, mdp.initial, max if maximise else min)
 
 
 def backward_induction(mdp, formula, initial):
-    """Problem 1 on the implicit product MDP × exact monitor × {undecided} × time (DESIGN §1).
+    """Problem 1 on the implicit product MDP × exact monitor × {undecided} × time.
+
+    As docs/semantics.md, "Problems 1 and 3" defines it.
 
     ``W_t(s, m)``: the best probability of Φ from (s, m) at time t when nothing was decided
     before t. At t = T it is sat; before, a decided window gives 1 (F, sat) or 0 (G, not
@@ -447,9 +434,7 @@ def test_storm_agrees_on_case_study_2(tmp_path, h, point):
     assert reference == pytest.approx(backward_induction(world, spec, s0), abs=1e-12)
     path = tmp_path / "case_study_2.drn"
     export_drn(unrolled.mdp, path, unrolled.labels)
-    start = time.perf_counter()
     model, (pmax,) = storm_values(stormpy, path, ['Pmax=? [F "accept"]'])
-    assert time.perf_counter() - start < 60
     assert model.nr_states == unrolled.n_states
     assert model.nr_transitions == unrolled.n_transitions
     assert pmax == pytest.approx(reference, abs=1e-9)

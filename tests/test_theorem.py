@@ -1,12 +1,14 @@
 """Tests of stlverify.theorem: check_bound against brute force, and the counterexample search.
 
-Nothing here assumes that Theorem 1 holds (DESIGN §1). Every number check_bound reports is
-compared with one computed here without the package's monitors, products or solvers:
+Nothing here assumes that Theorem 1 holds (docs/semantics.md, "Theorem 1"). Every number
+check_bound reports is compared with one computed here without the package's monitors,
+products or solvers:
 
 - Problem 3's optimal policies by enumerating every deterministic time-indexed policy on the
-  F-MDP, (t, s, k) -> action, with flags coded here from DESIGN §1, and each policy's
-  Pr[Φ] by summing over trajectories judged by STL semantics (``satisfies``);
-- Problem 1 by expectimax over histories (all history-dependent policies);
+  F-MDP, (t, s, k) -> action, with the flags of docs/semantics.md, "Flags (F-MDP)" (shared in
+  tests/conftest.py), and each policy's Pr[Φ] by summing over trajectories judged by STL
+  semantics (``satisfies``);
+- Problem 1 by expectimax over histories (all history-dependent policies; tests/conftest.py);
 - on the grid world, by a dense backward induction written here.
 """
 
@@ -19,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import Spec, Verdicts, brute_force_optimum, flags_along
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.errors import InvalidArgument
@@ -29,9 +32,8 @@ from stlverify.experiments.case_studies import CASE_STUDIES
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.io import load_model
 from stlverify.mdp.model import MDP
-from stlverify.stl.ast import Always, And, Eventually, Or, Predicate
+from stlverify.stl.ast import Predicate
 from stlverify.stl.parse import parse
-from stlverify.stl.semantics import satisfies
 from stlverify.strategies import instances, mdps
 from stlverify.theorem import TOLERANCE, Counterexample, check_bound, search_counterexamples
 
@@ -44,66 +46,8 @@ MORE = settings(FAST, max_examples=120)
 # Brute force, independent of the package
 
 
-def split(formula):
-    """Φ's outer operator, [a, b], sub-formulae (op, c, d, ϕ) and φ's combination of bits."""
-    outer = "F" if isinstance(formula, Eventually) else "G"
-    subs = []
-
-    def tree(node):
-        match node:
-            case And(left, right):
-                first, second = tree(left), tree(right)
-                return lambda bits: first(bits) and second(bits)
-            case Or(left, right):
-                first, second = tree(left), tree(right)
-                return lambda bits: first(bits) or second(bits)
-            case Eventually(c, d, body) | Always(c, d, body):
-                index = len(subs)
-                subs.append(("F" if isinstance(node, Eventually) else "G", c, d, body))
-                return lambda bits: bits[index]
-        raise AssertionError(f"not in the fragment: {node}")
-
-    combine = tree(formula.operand)
-    return outer, formula.a, formula.b, subs, combine
-
-
-def flag_step(subs, flags, label):
-    """DESIGN §1: the flags after leaving a state with these sub-formula labels."""
-    new = []
-    for (op, _, d, _), k, holds in zip(subs, flags, label):
-        if d == 0:
-            new.append(0)
-        elif op == "F":
-            new.append(d if holds else max(k - 1, 0))
-        else:
-            new.append(min(k + 1, d) if holds else 0)
-    return tuple(new)
-
-
-def flag_sat(subs, combine, flags, label):
-    """DESIGN §1: the F-MDP's sat of φ in a state with these labels and flags."""
-    bits = []
-    for (op, _, d, _), k, holds in zip(subs, flags, label):
-        if d == 0:
-            bits.append(holds)
-        elif op == "F":
-            bits.append(k > 0 or holds)
-        else:
-            bits.append(k == d and holds)
-    return bool(combine(bits))
-
-
-def state_holds(body, mdp, s):
-    return satisfies(body, {name: [column[s]] for name, column in mdp.valuations.items()})
-
-
-def trajectory_signal(mdp, states):
-    return {name: np.array([column[s] for s in states]) for name, column in mdp.valuations.items()}
-
-
-def horizon_of(subs, b):
-    H = max(d for _, _, d, _ in subs)
-    return H, b + H
+def valuations_of(mdp):
+    return {name: np.asarray(column, float) for name, column in mdp.valuations.items()}
 
 
 def enumerate_policies(mdp, formula, initial, most=4096):
@@ -113,16 +57,16 @@ def enumerate_policies(mdp, formula, initial, most=4096):
     `most` policies.
     """
     P = mdp.to_dense()
-    A, S, _ = P.shape
-    _, a, b, subs, combine = split(formula)
-    H, T = horizon_of(subs, b)
-    windows = range(a + H, b + H + 1)
-    labels = [tuple(state_holds(body, mdp, s) for *_, body in subs) for s in range(S)]
+    A = P.shape[0]
+    spec = Spec(formula)
+    valuations = valuations_of(mdp)
+    labels = spec.truth(valuations)
+    verdict = Verdicts(spec, valuations)
     possible = P.max(axis=0) > 0
     sequences = []
 
     def extend(states):
-        if len(states) == T + 1:
+        if len(states) == spec.T + 1:
             sequences.append(tuple(states))
             return
         for following in np.flatnonzero(possible[states[-1]]):
@@ -131,14 +75,11 @@ def enumerate_policies(mdp, formula, initial, most=4096):
     extend([initial])
     points, rows = {}, []
     for states in sequences:
-        flags, history = tuple(0 for _ in subs), []
-        for s in states:
-            history.append(flags)
-            flags = flag_step(subs, flags, labels[s])
-        count = sum(flag_sat(subs, combine, history[t], labels[states[t]]) for t in windows)
-        truth = satisfies(formula, trajectory_signal(mdp, states))
-        decisions = [points.setdefault((t, states[t], history[t]), len(points)) for t in range(T)]
-        rows.append((states, decisions, count, truth))
+        history = flags_along(spec, labels, states)
+        count = sum(spec.flag_sat(history[t], labels[states[t]]) for t in spec.windows)
+        decisions = [points.setdefault((t, states[t], history[t]), len(points))
+                     for t in range(spec.T)]
+        rows.append((states, decisions, count, verdict(states)))
     if A ** len(points) > most:
         return None
     policies = np.array(list(itertools.product(range(A), repeat=len(points))), dtype=np.int64)
@@ -147,29 +88,11 @@ def enumerate_policies(mdp, formula, initial, most=4096):
     probabilities = np.zeros(len(policies))
     for states, decisions, count, truth in rows:
         weight = np.ones(len(policies))
-        for t in range(T):
+        for t in range(spec.T):
             weight *= P[policies[:, decisions[t]], states[t], states[t + 1]]
         counts += weight * count
         probabilities += weight * truth
     return counts, probabilities
-
-
-def brute_pr1(mdp, formula, initial):
-    """max over history-dependent policies of Pr[Φ], by expectimax over histories."""
-    P = mdp.to_dense()
-    _, _, b, subs, _ = split(formula)
-    _, T = horizon_of(subs, b)
-
-    def value(states):
-        if len(states) == T + 1:
-            return float(satisfies(formula, trajectory_signal(mdp, states)))
-        s = states[-1]
-        return max(
-            sum(P[action, s, n] * value([*states, int(n)]) for n in np.flatnonzero(P[action, s]))
-            for action in range(mdp.n_actions)
-        )
-
-    return value([initial])
 
 
 def brute_force(mdp, formula, initial, most=4096):
@@ -179,15 +102,14 @@ def brute_force(mdp, formula, initial, most=4096):
         return None
     counts, probabilities = enumerated
     optimal = counts >= counts.max() - 1e-12
-    return (brute_pr1(mdp, formula, initial), counts.max(),
+    return (brute_force_optimum(mdp, formula, initial), counts.max(),
             probabilities[optimal].min(), probabilities[optimal].max())
 
 
 def claimed_gap(formula, beta):
     """log(T − τ + 2)/β with T = b + H and τ = H + 1, from the formula's own intervals."""
-    _, _, b, subs, _ = split(formula)
-    H, T = horizon_of(subs, b)
-    return math.log(T - (H + 1) + 2) / beta
+    spec = Spec(formula)
+    return math.log(spec.T - (spec.H + 1) + 2) / beta
 
 
 # ---------------------------------------------------------------------------------------------
@@ -371,16 +293,14 @@ def test_learned_policy_is_evaluated():
 # The case studies, against an independent dense computation
 
 
-def dense_numbers(P, labels, subs, combine, outer, a, b, initial):
+def dense_numbers(P, labels, spec, initial):
     """Pr1, best count, min/max Pr over count-optimal policies, on MDP × flags (aligned)."""
     A, S, _ = P.shape
-    sizes = [d + 1 if d > 0 else 1 for _, _, d, _ in subs]
-    combos = list(itertools.product(*(range(n) for n in sizes)))
+    combos = list(itertools.product(*(range(n) for n in spec.flag_sizes)))
     index = {k: i for i, k in enumerate(combos)}
-    update = np.array([[index[flag_step(subs, k, labels[s])] for k in combos] for s in range(S)])
-    sat = np.array([[flag_sat(subs, combine, k, labels[s]) for k in combos] for s in range(S)])
-    H, T = horizon_of(subs, b)
-    windows = set(range(a + H, b + H + 1))
+    update = np.array([[index[spec.flags_after(k, labels[s])] for k in combos] for s in range(S)])
+    sat = np.array([[spec.flag_sat(k, labels[s]) for k in combos] for s in range(S)])
+    outer, T, windows = spec.outer, spec.T, set(spec.windows)
 
     def q(values):
         return np.stack([np.take_along_axis(P[x] @ values, update, axis=1) for x in range(A)])
@@ -433,9 +353,8 @@ def test_case_studies_against_dense_computation(study, p_intended):
     world = GridWorld(6, 6, p_intended=p_intended)
     initial = int(world.cell_of(*study.initial_point))
     formula = parse(study.spec)
-    outer, a, b, subs, combine = split(formula)
-    numbers = dense_numbers(world.to_dense(), grid_labels(world, study.spec), subs, combine,
-                            outer, a, b, initial)
+    numbers = dense_numbers(world.to_dense(), grid_labels(world, study.spec), Spec(formula),
+                            initial)
     pr1, _, low, high = numbers
     for beta in (1.0, 50.0, 1e3, 1e5):
         check = check_bound(world, formula, beta, initial)
@@ -453,9 +372,8 @@ def test_slippery_grid_loses_probability():
     study = CASE_STUDIES[2]
     world = GridWorld(6, 6, p_intended=0.65)
     initial = int(world.cell_of(*study.initial_point))
-    outer, a, b, subs, combine = split(parse(study.spec))
-    pr1, _, low, _ = dense_numbers(world.to_dense(), grid_labels(world, study.spec), subs,
-                                   combine, outer, a, b, initial)
+    pr1, _, low, _ = dense_numbers(world.to_dense(), grid_labels(world, study.spec),
+                                   Spec(study.spec), initial)
     assert 1e-3 < pr1 - low < 1e-2
     threshold = math.log(13) / (pr1 - low)
     assert check_bound(world, study.spec, 0.9 * threshold, initial).holds
@@ -704,7 +622,7 @@ def test_instances(instance):
     mdp, formula, beta = instance
     assert isinstance(mdp, MDP) and beta in (2.0, 3.0)
     assert formula.variables() <= set(mdp.variables)
-    split(formula)  # in the fragment
+    Spec(formula)  # in the fragment
     for node in formula.walk():
         if isinstance(node, Predicate):  # splits {0, 1, 2}, ties with none
             assert node.bound in (0.5, 1.5) and node.op in ("<", ">")

@@ -1,8 +1,9 @@
 """Tests of stlverify.solve.backward against brute force over histories and trajectories.
 
-Every reference here is written from the definitions (DESIGN §1): satisfaction of the whole Φ
-on ``s_0 … s_T`` by :func:`stlverify.stl.semantics.satisfies`, the paper's flag updates written
-out once more, and backward induction over explicit histories. From the code under test come
+Every reference here is written from the definitions (docs/semantics.md, "Windows"):
+satisfaction of the whole Φ on ``s_0 … s_T`` by :func:`stlverify.stl.semantics.satisfies`, the
+paper's flag updates written out once more, and backward induction over explicit histories
+(the shared ones in tests/conftest.py). From the code under test come
 only the policy tables it returns (which are what is judged) and, to read an exact-monitor
 policy along a history, :meth:`ExactMonitor.run` (tested in tests/monitors).
 """
@@ -12,6 +13,13 @@ import math
 
 import numpy as np
 import pytest
+from conftest import (
+    Spec,
+    Verdicts,
+    combine,
+    flags_along,
+    optimum_over_histories,
+)
 from hypothesis import HealthCheck, Phase, find, given, settings
 from hypothesis import strategies as st
 
@@ -27,7 +35,6 @@ from stlverify.solve.backward import (
     min_satisfaction,
     satisfaction_probability,
 )
-from stlverify.stl.ast import Always, And, Eventually, Or
 from stlverify.stl.fragment import decompose
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
@@ -37,127 +44,9 @@ TOLERANCE = 1e-9
 PROPERTY = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 # ---------------------------------------------------------------------------------------------
-# The reference: the fragment read straight off the formula tree, the flags of DESIGN §1, and
-# brute force over histories. Nothing from stlverify's monitors or products is used here.
-
-
-def outer_parts(formula):
-    """``(outer, a, b, φ)`` of ``Φ = F[a,b] φ`` or ``G[a,b] φ``."""
-    match formula:
-        case Eventually(a, b, inner):
-            return "F", a, b, inner
-        case Always(a, b, inner):
-            return "G", a, b, inner
-    raise AssertionError(f"not an outer F/G: {formula}")
-
-
-def leaves(inner):
-    """The sub-formulae ``(op, c, d, ϕ)`` of φ, left to right."""
-    match inner:
-        case And(left, right) | Or(left, right):
-            return leaves(left) + leaves(right)
-        case Eventually(c, d, body):
-            return [("F", c, d, body)]
-        case Always(c, d, body):
-            return [("G", c, d, body)]
-    raise AssertionError(f"not a sub-formula layer: {inner}")
-
-
-def combine(inner, bits):
-    """φ's value from one value per leaf (left to right): ∧ is min, ∨ is max."""
-    position = iter(range(len(bits)))
-
-    def walk(node):
-        match node:
-            case And(left, right):
-                return np.minimum(walk(left), walk(right))
-            case Or(left, right):
-                return np.maximum(walk(left), walk(right))
-        return bits[next(position)]
-
-    return walk(inner)
-
-
-class Spec:
-    """Φ's pieces as the test computes them: H, T, the windows, the sub-formulae."""
-
-    def __init__(self, formula):
-        self.formula = formula if not isinstance(formula, str) else parse(formula)
-        self.outer, self.a, self.b, self.inner = outer_parts(self.formula)
-        self.leaves = leaves(self.inner)
-        self.H = max(d for _, _, d, _ in self.leaves)
-        self.T = self.b + self.H
-        self.windows = range(self.a + self.H, self.b + self.H + 1)
-        self.flag_sizes = tuple(d + 1 for _, _, d, _ in self.leaves)
-
-    def truth(self, valuations):
-        """``truth[s][i]``: state s satisfies ϕ_i, each judged by `satisfies` on one sample."""
-        n = len(next(iter(valuations.values())))
-        return [
-            tuple(
-                satisfies(body, {k: [float(v[s])] for k, v in valuations.items()})
-                for _, _, _, body in self.leaves
-            )
-            for s in range(n)
-        ]
-
-    # the paper's flags, DESIGN §1 (min/max the right way round)
-    def flags_after(self, flags, label):
-        new = []
-        for (op, _, d, _), k, holds in zip(self.leaves, flags, label):
-            if op == "F":
-                new.append(d if holds else max(k - 1, 0))
-            else:
-                new.append(min(k + 1, d) if holds else 0)
-        return tuple(new)
-
-    def flag_sat(self, flags, label):
-        bits = [
-            (k > 0 or holds) if op == "F" else (k == d and holds)
-            for (op, _, d, _), k, holds in zip(self.leaves, flags, label)
-        ]
-        return bool(combine(self.inner, bits))
-
-    def flag_index(self, flags):
-        return int(np.ravel_multi_index(flags, self.flag_sizes))
-
-
-def signal_of(valuations, trajectory):
-    return {
-        name: np.asarray(values, float)[list(trajectory)] for name, values in valuations.items()
-    }
-
-
-class Verdicts:
-    """``s_{0:T} ⊨ Φ`` by STL semantics of the whole formula, cached per trajectory."""
-
-    def __init__(self, spec, valuations):
-        self.spec, self.valuations, self.cache = spec, valuations, {}
-
-    def __call__(self, trajectory):
-        if trajectory not in self.cache:
-            signal = signal_of(self.valuations, trajectory)
-            self.cache[trajectory] = satisfies(self.spec.formula, signal)
-        return self.cache[trajectory]
-
-
-def optimum_over_histories(P, spec, verdict, s0, best):
-    """``best_π Pr^π[Φ]`` over deterministic history-dependent π: the best action per history."""
-    A, S, _ = P.shape
-    memo = {}
-
-    def value(history):
-        if len(history) == spec.T + 1:
-            return float(verdict(history))
-        if history not in memo:
-            last = history[-1]
-            memo[history] = best(
-                sum(P[a, last, s] * value(history + (s,)) for s in range(S) if P[a, last, s] > 0)
-                for a in range(A)
-            )
-        return memo[history]
-
-    return value((s0,))
+# The reference: the fragment read straight off the formula tree, the paper's flags
+# (docs/semantics.md, "Flags (F-MDP)") and brute force over histories, shared in
+# tests/conftest.py. Nothing from stlverify's monitors or products is used there.
 
 
 def expectation_over_trajectories(P, spec, s0, choose, payoff):
@@ -174,14 +63,6 @@ def expectation_over_trajectories(P, spec, s0, choose, payoff):
         if probability:
             total += probability * payoff(trajectory)
     return total
-
-
-def flags_along(spec, truth, trajectory):
-    """The paper's flags at every time of `trajectory` (all 0 at t = 0)."""
-    flags = [tuple(0 for _ in spec.leaves)]
-    for s in trajectory[:-1]:
-        flags.append(spec.flags_after(flags[-1], truth[s]))
-    return flags
 
 
 def feasible_histories(P, length):
@@ -617,7 +498,7 @@ def test_problem_3_policy_achieves_the_expected_count(data):
 @pytest.mark.parametrize("beta", [708.0, 709.0, 709.5])
 def test_problem_3_reward_is_finite_where_exp_beta_is(beta):
     # e^709.5 ≈ 1.5e308 is a finite double; with one window satisfied with probability 1 the
-    # reward n + (e^β − 1)·1 is finite too (DESIGN §1: "no overflow for any β").
+    # reward n + (e^β − 1)·1 is finite too (docs/semantics.md, "Rewards and the count form": no overflow for any β).
     mdp = build(np.array([[[1.0, 0.0], [0.0, 1.0]]]), {"x": [1, 0]})
     spec = Spec("F[0,0] G[0,0] x > 0")
     expected = 1 + math.expm1(beta) * 1.0
@@ -858,7 +739,7 @@ def test_case_study_2_matches_history_dp(world, h):
 
 
 def flag_count_reference(world, text):
-    """Problem 3's optimal expected count over F-MDP states × time, flags per DESIGN §1."""
+    """Problem 3's optimal expected count over F-MDP states × time, flags per docs/semantics.md, "Flags (F-MDP)"."""
     spec = Spec(text)
     P = np.stack([m.toarray() for m in world.transitions])
     truth = spec.truth({k: np.asarray(v) for k, v in world.signal.items()})

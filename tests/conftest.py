@@ -1,0 +1,219 @@
+"""Shared test setup: the hypothesis profile, and the references several test files compare with.
+
+The references are written from the definitions (docs/semantics.md, "Windows", "Flags (F-MDP)"
+and "Problems 1 and 3"), using nothing from stlverify's monitors, products or solvers:
+
+- :class:`Spec`: Φ's pieces read straight off the formula tree, and the paper's flags;
+- :class:`Verdicts`: ``s_{0:T} ⊨ Φ`` by STL semantics of the whole formula (``satisfies``);
+- :func:`optimum_over_histories`: Problem 1's max (or min) over deterministic
+  history-dependent policies, by expectimax over every history;
+- :class:`Tally`: the share of property-test draws that are non-trivial, asserted per module.
+
+Test files import them with ``from conftest import ...`` (``tests/`` is on ``sys.path`` because
+this file is collected from it).
+"""
+
+import numpy as np
+from hypothesis import settings
+
+from stlverify.stl.ast import Always, And, Eventually, Or
+from stlverify.stl.parse import parse
+from stlverify.stl.semantics import satisfies
+
+# No wall-clock limits anywhere: a slow machine must not fail a correct test.
+settings.register_profile("stlverify", deadline=None)
+settings.load_profile("stlverify")
+
+
+# ---------------------------------------------------------------------------------------------
+# The fragment and the paper's flags
+
+
+def outer_parts(formula):
+    """``(outer, a, b, φ)`` of ``Φ = F[a,b] φ`` or ``G[a,b] φ``."""
+    match formula:
+        case Eventually(a, b, inner):
+            return "F", a, b, inner
+        case Always(a, b, inner):
+            return "G", a, b, inner
+    raise AssertionError(f"not an outer F/G: {formula}")
+
+
+def leaves(inner):
+    """The sub-formulae ``(op, c, d, ϕ)`` of φ, left to right."""
+    match inner:
+        case And(left, right) | Or(left, right):
+            return leaves(left) + leaves(right)
+        case Eventually(c, d, body):
+            return [("F", c, d, body)]
+        case Always(c, d, body):
+            return [("G", c, d, body)]
+    raise AssertionError(f"not a sub-formula layer: {inner}")
+
+
+def combine(inner, bits):
+    """φ's value from one value per leaf (left to right): ∧ is min, ∨ is max."""
+    position = iter(range(len(bits)))
+
+    def walk(node):
+        match node:
+            case And(left, right):
+                return np.minimum(walk(left), walk(right))
+            case Or(left, right):
+                return np.maximum(walk(left), walk(right))
+        return bits[next(position)]
+
+    return walk(inner)
+
+
+class Spec:
+    """Φ's pieces as the tests compute them: H, T, the windows, the sub-formulae, the flags."""
+
+    def __init__(self, formula):
+        self.formula = formula if not isinstance(formula, str) else parse(formula)
+        self.outer, self.a, self.b, self.inner = outer_parts(self.formula)
+        self.leaves = leaves(self.inner)
+        self.H = max(d for _, _, d, _ in self.leaves)
+        self.T = self.b + self.H
+        self.windows = range(self.a + self.H, self.b + self.H + 1)
+        self.flag_sizes = tuple(d + 1 for _, _, d, _ in self.leaves)
+        self.aligned = all((c, d) == (0, self.H) for _, c, d, _ in self.leaves)
+
+    def truth(self, valuations):
+        """``truth[s][i]``: state s satisfies ϕ_i, each judged by `satisfies` on one sample."""
+        n = len(next(iter(valuations.values())))
+        return [
+            tuple(
+                satisfies(body, {k: [float(v[s])] for k, v in valuations.items()})
+                for _, _, _, body in self.leaves
+            )
+            for s in range(n)
+        ]
+
+    # docs/semantics.md, "Flags (F-MDP)": min/max the right way round
+    def flags_after(self, flags, label):
+        """The flags after leaving a state with these sub-formula labels."""
+        new = []
+        for (op, _, d, _), k, holds in zip(self.leaves, flags, label):
+            if op == "F":
+                new.append(d if holds else max(k - 1, 0))
+            else:
+                new.append(min(k + 1, d) if holds else 0)
+        return tuple(new)
+
+    def flag_sat(self, flags, label):
+        """The F-MDP's sat of φ in a state with these labels and flags."""
+        bits = [
+            (k > 0 or holds) if op == "F" else (k == d and holds)
+            for (op, _, d, _), k, holds in zip(self.leaves, flags, label)
+        ]
+        return bool(combine(self.inner, bits))
+
+    def flag_index(self, flags):
+        return int(np.ravel_multi_index(flags, self.flag_sizes))
+
+
+def flags_along(spec, truth, trajectory):
+    """The paper's flags at every time of `trajectory` (all 0 at t = 0)."""
+    flags = [tuple(0 for _ in spec.leaves)]
+    for s in trajectory[:-1]:
+        flags.append(spec.flags_after(flags[-1], truth[s]))
+    return flags
+
+
+# ---------------------------------------------------------------------------------------------
+# Problem 1 by brute force
+
+
+def signal_of(valuations, trajectory):
+    """The signal a trajectory of states gives: each variable's values along it."""
+    return {
+        name: np.asarray(values, float)[list(trajectory)] for name, values in valuations.items()
+    }
+
+
+class Verdicts:
+    """``s_{0:T} ⊨ Φ`` by STL semantics of the whole formula at time 0, cached per trajectory.
+
+    `spec` is a :class:`Spec`, or any bounded formula (a ``Formula`` or its text).
+    """
+
+    def __init__(self, spec, valuations):
+        formula = spec.formula if isinstance(spec, Spec) else spec
+        self.formula = parse(formula) if isinstance(formula, str) else formula
+        self.valuations, self.cache = valuations, {}
+
+    def __call__(self, trajectory):
+        trajectory = tuple(int(s) for s in trajectory)
+        if trajectory not in self.cache:
+            signal = signal_of(self.valuations, trajectory)
+            self.cache[trajectory] = satisfies(self.formula, signal)
+        return self.cache[trajectory]
+
+
+def optimum_over_histories(P, spec, verdict, s0, best=max):
+    """``best_π Pr^π[Φ]`` over deterministic history-dependent π: the best action per history.
+
+    `P` is the dense ``(A, S, S)`` array; `spec` a :class:`Spec` or the horizon ``T`` as an
+    int; `verdict` a :class:`Verdicts` (or any function of a trajectory ``s_0 … s_T``); `best`
+    is ``max`` or ``min``.
+    """
+    A, S, _ = P.shape
+    T = spec.T if isinstance(spec, Spec) else int(spec)
+    memo = {}
+
+    def value(history):
+        if len(history) == T + 1:
+            return float(verdict(history))
+        if history not in memo:
+            last = history[-1]
+            memo[history] = best(
+                sum(P[a, last, s] * value(history + (s,)) for s in range(S) if P[a, last, s] > 0)
+                for a in range(A)
+            )
+        return memo[history]
+
+    return value((int(s0),))
+
+
+def brute_force_optimum(mdp, formula, s0=None, best=max):
+    """Problem 1 on an :class:`~stlverify.mdp.model.MDP` by :func:`optimum_over_histories`.
+
+    Any bounded formula: it is judged on ``s_0 … s_T`` with ``T = hrz(Φ)``.
+    """
+    formula = parse(formula) if isinstance(formula, str) else formula
+    valuations = {name: np.asarray(column, float) for name, column in mdp.valuations.items()}
+    s0 = mdp.initial if s0 is None else s0
+    return optimum_over_histories(mdp.to_dense(), formula.horizon, Verdicts(formula, valuations),
+                                  s0, best)
+
+
+# ---------------------------------------------------------------------------------------------
+# Non-trivial draws
+
+
+class Tally:
+    """Counts, per name, how many property-test draws were non-trivial.
+
+    A property test calls ``TALLY.record("name", nontrivial)`` for each draw; a final test of
+    the module calls ``TALLY.assert_share(0.3)``, which checks every name recorded at least
+    ``least`` times (so a run that selected only some tests does not fail it).
+    """
+
+    def __init__(self):
+        self.counts = {}
+
+    def record(self, name, nontrivial):
+        seen, good = self.counts.get(name, (0, 0))
+        self.counts[name] = (seen + 1, good + bool(nontrivial))
+        return bool(nontrivial)
+
+    def shares(self):
+        return {name: good / seen for name, (seen, good) in self.counts.items()}
+
+    def assert_share(self, share=0.3, least=10):
+        checked = {name: counts for name, counts in self.counts.items() if counts[0] >= least}
+        low = {name: f"{good}/{seen}" for name, (seen, good) in checked.items()
+               if good < share * seen}
+        assert not low, f"non-trivial share below {share:.0%}: {low}"
+        return checked
