@@ -13,6 +13,8 @@ Test files import them with ``from conftest import ...`` (``tests/`` is on ``sys
 this file is collected from it).
 """
 
+import itertools
+
 import numpy as np
 from hypothesis import settings
 
@@ -186,6 +188,55 @@ def brute_force_optimum(mdp, formula, s0=None, best=max):
     s0 = mdp.initial if s0 is None else s0
     return optimum_over_histories(mdp.to_dense(), formula.horizon, Verdicts(formula, valuations),
                                   s0, best)
+
+
+def dense_numbers(P, labels, spec, initial):
+    """Pr1, best count, min/max Pr over count-optimal policies, on MDP × flags (aligned).
+
+    A dense backward induction over MDP × the paper's flags × time: `P` the ``(A, S, S)``
+    array, ``labels[s]`` the sub-formula labels of state s, `spec` a :class:`Spec` whose
+    sub-formulae are all ``[0, H]`` (then the flags are exact and Problem 1's optimum is
+    Markov in MDP × flags × decided).
+    """
+    assert spec.aligned, "dense_numbers needs an aligned formula"
+    A, S, _ = P.shape
+    combos = list(itertools.product(*(range(n) for n in spec.flag_sizes)))
+    index = {k: i for i, k in enumerate(combos)}
+    update = np.array([[index[spec.flags_after(k, labels[s])] for k in combos] for s in range(S)])
+    sat = np.array([[spec.flag_sat(k, labels[s]) for k in combos] for s in range(S)])
+    outer, T, windows = spec.outer, spec.T, set(spec.windows)
+
+    def q(values):
+        return np.stack([np.take_along_axis(P[x] @ values, update, axis=1) for x in range(A)])
+
+    def decide(t, continuation):
+        if t not in windows:
+            return continuation
+        if t == T:
+            return sat.astype(float)
+        return np.where(sat, 1.0, continuation) if outer == "F" else np.where(sat, continuation, 0)
+
+    values = sat.astype(float) if T in windows else np.zeros(sat.shape)
+    optimal = [None] * T
+    for t in reversed(range(T)):
+        Q = q(values)
+        best = Q.max(axis=0)
+        optimal[t] = Q >= best - 1e-12 * np.maximum(1.0, np.abs(best))
+        values = best + (sat if t in windows else 0.0)
+    count = values[initial, 0]
+    results = []
+    for choose in (None, np.min, np.max):
+        values = decide(T, None)
+        for t in reversed(range(T)):
+            Q = q(values)
+            if choose is None:
+                best = Q.max(axis=0)
+            else:
+                masked = np.where(optimal[t], Q, np.inf if choose is np.min else -np.inf)
+                best = choose(masked, axis=0)
+            values = decide(t, best)
+        results.append(values[initial, 0])
+    return results[0], count, results[1], results[2]
 
 
 # ---------------------------------------------------------------------------------------------
