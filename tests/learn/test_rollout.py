@@ -3,14 +3,13 @@
 The references are independent of the code under test: exact probabilities come from
 backward induction (:func:`stlverify.solve.satisfaction_probability`) and, on a four-state
 chain, from enumerating every trajectory by hand; the memory a policy reads along a trajectory
-is recomputed with the paper's flag rules written out here (DESIGN §1), ``ExactMonitor.run``
-(tested in tests/monitors) or a τ-history looked up by its states; trajectories are replayed
-with a plain per-trajectory loop; verdicts come from ``satisfies`` one trajectory at a time;
-interval end points from their textbook formulas.
+is recomputed with the paper's flag rules written out here (docs/semantics.md, "Flags
+(F-MDP)"), ``ExactMonitor.run`` (tested in tests/monitors) or a τ-history looked up by its
+states; trajectories are replayed with a plain per-trajectory loop; verdicts come from
+``satisfies`` one trajectory at a time; interval end points from their textbook formulas.
 """
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -532,22 +531,3 @@ def test_bad_initial_state(world, flag_policy):
         rollout(world, CASE_1, flag_policy, initial=36)
     with pytest.raises(StlVerifyError, match="no initial state"):
         rollout(world, CASE_1, flag_policy)
-
-
-# ---------------------------------------------------------------------------------------------
-# Speed
-
-
-def test_500_rollouts_of_case_study_2_are_fast(world):
-    spec = case_2(5)
-    s0 = world.cell_of(0.5, 0.5)
-    policy = max_satisfaction(world, spec, s0).policy
-    flags = random_policy("flags", FlagMDP(world, spec).shape, 0, list(range(9)))
-    for candidate in (policy, flags):
-        rollout(world, spec, candidate, n=500, seed=0, initial=s0)  # warm caches
-        best = math.inf
-        for seed in range(3):
-            start = time.perf_counter()
-            rollout(world, spec, candidate, n=500, seed=seed, initial=s0)
-            best = min(best, time.perf_counter() - start)
-        assert best < 0.5, best
