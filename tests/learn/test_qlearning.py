@@ -2,14 +2,17 @@
 
 Hand-worked numbers come from eq. (5) worked through on paper (in the comments); frequencies are
 compared with the transition matrices and the uniform distribution; learned policies are judged
-by the exact solvers of stlverify.solve (tested in tests/solve); the kernel is held to its
-plain-Python twin bit for bit.
+by the exact solvers of stlverify.solve (tested in tests/solve) on planted problems, whose
+optimum is known by construction and by expectimax over histories (tests/conftest.py), so the
+learner must reach it; the kernel is held to its plain-Python twin bit for bit.
 """
 
+import itertools
 import math
 
 import numpy as np
 import pytest
+from conftest import brute_force_optimum
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -29,7 +32,9 @@ from stlverify.learn.schedules import learning_rates
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.product import FlagMDP, TauMDP, exact_product
-from stlverify.solve.backward import max_satisfaction, min_satisfaction, satisfaction_probability
+from stlverify.solve.backward import max_satisfaction, satisfaction_probability
+from stlverify.stl.parse import parse
+from stlverify.stl.semantics import satisfies
 from stlverify.strategies import fragment_formulas
 
 PROPERTY = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -305,17 +310,59 @@ def test_next_states_are_sampled_with_the_transition_probabilities():
 # What is learned, judged exactly
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(learning_problems(max_episodes=300))
-def test_every_learned_policy_is_within_the_exact_min_and_max(problem):
-    mdp, formula, product, episodes, options = problem
-    result = learn(product, episodes, evaluate_every=max(1, episodes // 3), **options)
-    s0 = options["initial"]
-    pmax = max_satisfaction(mdp, formula, s0).probability
-    pmin = min_satisfaction(mdp, formula, s0).probability
-    pr = satisfaction_probability(mdp, formula, result.policy, s0)
-    assert pmin - 1e-9 <= pr <= pmax + 1e-9
-    assert all(pmin - 1e-9 <= value <= pmax + 1e-9 for _, value in result.evaluations)
+@st.composite
+def planted_problems(draw):
+    """A chain with one sure way to the goal, planted at a drawn action in every state.
+
+    States ``0 … n−1`` form a chain, ``n`` is the goal (x = 1) and ``n + 1`` a trap (x = 0),
+    both absorbing. In chain state i the planted action moves to ``i + 1`` surely; every other
+    action falls into the trap with a drawn probability ``p > 0`` and stays at i otherwise.
+    Φ = ``F[0,b] G[0,h] x > 0.5`` with ``b ≥ n``: the planted actions reach the goal surely
+    (Pmax = 1), any other choice in a chain state risks the trap (Pr < 1).
+    """
+    n = draw(st.integers(1, 3))
+    A = draw(st.integers(2, 3))
+    S = n + 2
+    goal, trap = n, n + 1
+    P = np.zeros((A, S, S))
+    planted = [draw(st.integers(0, A - 1)) for _ in range(n)]
+    for i in range(n):
+        for a in range(A):
+            if a == planted[i]:
+                P[a, i, i + 1] = 1.0
+            else:
+                p = draw(st.sampled_from([0.25, 0.5, 0.75, 1.0]))
+                P[a, i, trap], P[a, i, i] = p, 1.0 - p
+    P[:, goal, goal] = P[:, trap, trap] = 1.0
+    x = np.zeros(S)
+    x[goal] = 1.0
+    mdp = MDP.from_dense(P, {"x": x}, initial=0)
+    formula = f"F[0,{draw(st.integers(n, n + 2))}] G[0,{draw(st.integers(0, 1))}] x > 0.5"
+    kind = draw(st.sampled_from([FlagMDP, TauMDP]))
+    options = {
+        "beta": draw(st.sampled_from([5.0, 50.0])),
+        "gamma": draw(st.sampled_from([0.99, 0.9999, 1.0])),
+        "learning_rate": draw(st.sampled_from([0.1, 0.3])),
+        "epsilon": Linear(1.0, 0.05),
+        "seed": draw(st.integers(0, 2**32)),
+        "reward": draw(st.sampled_from(["paper", "count"])),
+        "initial": 0,
+    }
+    return mdp, formula, kind(mdp, formula), options
+
+
+@settings(max_examples=30, suppress_health_check=[HealthCheck.too_slow])
+@given(planted_problems())
+def test_learning_finds_the_planted_optimum(problem):
+    mdp, formula, product, options = problem
+    # Pmax and Pmin by expectimax over every history (tests/conftest.py): the choice matters
+    pmax = brute_force_optimum(mdp, formula, 0, max)
+    assert pmax == 1.0 and brute_force_optimum(mdp, formula, 0, min) < 1.0
+    result = learn(product, 1500, evaluate_every=500, **options)
+    assert satisfaction_probability(mdp, formula, result.policy, 0) == pytest.approx(pmax,
+                                                                                    abs=1e-12)
+    # the curve ends at the optimum too: the last evaluation is the final greedy policy
+    assert result.evaluations[-1][1] == pytest.approx(pmax, abs=1e-12)
 
 
 @pytest.mark.parametrize("kind", [FlagMDP, TauMDP])
@@ -385,8 +432,34 @@ def test_tau_mdp_learning_at_tau_6(case_2_tau, world, start):
     assert result.updates == 300 * CASE_2_STEPS
     visited_rows = np.count_nonzero(np.abs(result.q).sum(axis=1))
     assert 0 < visited_rows <= result.updates
-    pr = satisfaction_probability(world, CASE_2, result.policy, start)
-    assert 0.0 <= pr <= max_satisfaction(world, CASE_2, start).probability + 1e-9
+
+
+def zigzag_line():
+    """Four cells in a line, moves left, stay and right, all sure; x is the cell's index."""
+    P = np.zeros((3, 4, 4))
+    for s in range(4):
+        P[0, s, max(s - 1, 0)] = P[1, s, s] = P[2, s, min(s + 1, 3)] = 1.0
+    return MDP.from_dense(P, {"x": np.arange(4.0)}, initial=0)
+
+
+def test_tau_mdp_at_tau_6_learns_a_policy_that_needs_its_memory():
+    # Φ: both ends of the line in every 6 consecutive cells, 5 windows long, from cell 0. Only
+    # the zigzag 0 1 2 3 2 1 0 1 2 3 does it, and no policy of the cell alone can: cells 1 and
+    # 2 are passed going right and going left. The τ-MDP (τ = H + 1 = 6) remembers the way.
+    mdp = zigzag_line()
+    spec = "G[0,4] (F[0,5] x < 0.5 & F[0,5] x > 2.5)"
+    zigzag = [0, 1, 2, 3, 2, 1, 0, 1, 2, 3]
+    assert satisfies(parse(spec), {"x": np.array(zigzag, float)})  # so Pmax = 1 (all sure)
+    for table in itertools.product(range(3), repeat=4):  # every policy of the cell alone
+        cells = [0]
+        for _ in range(9):
+            cells.append(int(np.flatnonzero(mdp.to_dense()[table[cells[-1]], cells[-1]])[0]))
+        assert not satisfies(parse(spec), {"x": np.array(cells, float)})
+    product = TauMDP(mdp, spec)
+    assert product.tau == 6
+    result = learn(product, 20_000, learning_rate=0.1, epsilon=Linear(1.0, 0.05), seed=4,
+                   initial=0)
+    assert satisfaction_probability(mdp, spec, result.policy, 0) == 1.0
 
 
 # ---------------------------------------------------------------------------------------------
