@@ -16,11 +16,13 @@ this file is collected from it).
 import itertools
 
 import numpy as np
-from hypothesis import settings
+from hypothesis import reject, settings, target
+from hypothesis import strategies as st
 
 from stlverify.stl.ast import Always, And, Eventually, Or
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
+from stlverify.strategies import fragment_formulas, instances
 
 # No wall-clock limits anywhere: a slow machine must not fail a correct test.
 settings.register_profile("stlverify", deadline=None)
@@ -240,6 +242,57 @@ def dense_numbers(P, labels, spec, initial):
 
 
 # ---------------------------------------------------------------------------------------------
+# Random models and formulas, steered towards non-trivial probabilities
+
+
+@st.composite
+def mixing_models(draw, n_states=(2, 3), n_actions=(2, 2), values=(0, 1, 2),
+                  variables=("x", "y")):
+    """``(P, valuations, s0)``: a dense ``(A, S, S)`` stochastic array and small valuations.
+
+    Weights are integers 0-3 and every row has at least two successors (when S > 1), so that
+    probabilities mix and are rarely 0 or 1; zeros remain where S > 2. Valuations are drawn
+    from `values`, which :func:`split_formulas`' thresholds fall between.
+    """
+    S = draw(st.integers(*n_states))
+    A = draw(st.integers(*n_actions))
+    P = np.zeros((A, S, S))
+    for a in range(A):
+        for s in range(S):
+            weights = np.array(draw(st.lists(st.integers(0, 3), min_size=S, max_size=S)), float)
+            first = draw(st.integers(0, S - 1))
+            weights[[first, (first + 1) % S]] += 1.0  # two successors at least
+            P[a, s] = weights / weights.sum()
+    valuations = {name: np.array([draw(st.sampled_from(values)) for _ in range(S)], float)
+                  for name in variables}
+    return P, valuations, draw(st.integers(0, S - 1))
+
+
+def split_formulas(variables=("x", "y"), values=(0, 1, 2), **fragment):
+    """Fragment formulas whose predicates ``v > θ``, ``v < θ`` put θ between two of `values`.
+
+    These are :func:`stlverify.strategies.instances`' formulas; `fragment` takes its
+    ``max_bound``, ``max_subformulas``, ``aligned`` and ``outer``.
+    """
+    drawn = instances(n_states=1, n_actions=1, variables=variables, values=values, **fragment)
+    return drawn.map(lambda instance: instance[1])
+
+
+def steered_formulas(variables=("x", "y"), values=(0, 1, 2), **fragment):
+    """Mostly :func:`split_formulas`; one draw in four any fragment formula (affine predicates,
+    negations, ties with the values) from :func:`stlverify.strategies.fragment_formulas`."""
+    state_depth = fragment.pop("state_depth", 1)
+    split = split_formulas(variables, values, **fragment)
+    return st.one_of(split, split, split,
+                     fragment_formulas(variables, state_depth=state_depth, **fragment))
+
+
+def is_strict(probability):
+    """Strictly between 0 and 1 (beyond rounding)."""
+    return 1e-12 < probability < 1 - 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
 # Non-trivial draws
 
 
@@ -258,6 +311,19 @@ class Tally:
         seen, good = self.counts.get(name, (0, 0))
         self.counts[name] = (seen + 1, good + bool(nontrivial))
         return bool(nontrivial)
+
+    def steer(self, name, nontrivial, keep_trivial):
+        """Record a draw, after rejecting a trivial one unless `keep_trivial`.
+
+        Call it at the end of a property test, after its assertions (a rejected draw was
+        checked all the same): `keep_trivial` is a drawn boolean, so about half the trivial
+        draws are replaced by new ones, and ``target`` steers generation towards non-trivial
+        ones. Returns whether the draw was non-trivial.
+        """
+        target(float(bool(nontrivial)), label=f"non-trivial {name}")
+        if not nontrivial and not keep_trivial:
+            reject()
+        return self.record(name, nontrivial)
 
     def shares(self):
         return {name: good / seen for name, (seen, good) in self.counts.items()}

@@ -15,10 +15,14 @@ import numpy as np
 import pytest
 from conftest import (
     Spec,
+    Tally,
     Verdicts,
     combine,
     flags_along,
+    is_strict,
+    mixing_models,
     optimum_over_histories,
+    steered_formulas,
 )
 from hypothesis import HealthCheck, Phase, find, given, settings
 from hypothesis import strategies as st
@@ -38,10 +42,10 @@ from stlverify.solve.backward import (
 from stlverify.stl.fragment import decompose
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
-from stlverify.strategies import fragment_formulas
 
 TOLERANCE = 1e-9
-PROPERTY = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+PROPERTY = settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow,
+                                                      HealthCheck.filter_too_much])
 
 # ---------------------------------------------------------------------------------------------
 # The reference: the fragment read straight off the formula tree, the paper's flags
@@ -79,25 +83,9 @@ def feasible_histories(P, length):
 # Tiny random models
 
 
-@st.composite
-def tiny_models(draw):
-    """2-3 states, 2 actions, a random dense stochastic array with zeros, small integer x, y."""
-    S = draw(st.integers(2, 3))
-    A = 2
-    weights = np.array(
-        draw(st.lists(st.integers(0, 3), min_size=A * S * S, max_size=A * S * S)), float
-    ).reshape(A, S, S)
-    for a in range(A):
-        for s in range(S):
-            if weights[a, s].sum() == 0:
-                weights[a, s, draw(st.integers(0, S - 1))] = 1.0
-    P = weights / weights.sum(axis=2, keepdims=True)
-    valuations = {
-        "x": draw(st.lists(st.integers(-4, 4), min_size=S, max_size=S)),
-        "y": draw(st.lists(st.integers(-4, 4), min_size=S, max_size=S)),
-    }
-    s0 = draw(st.integers(0, S - 1))
-    return P, valuations, s0
+def tiny_models():
+    """2-3 states, 2 actions, rows that mix (tests/conftest.py), x and y in {0, 1, 2}."""
+    return mixing_models(n_states=(2, 3), n_actions=(2, 2))
 
 
 def build(P, valuations):
@@ -105,9 +93,17 @@ def build(P, valuations):
 
 
 def formulas_for(outer, aligned):
-    return fragment_formulas(
-        ("x", "y"), aligned=aligned, outer=outer, max_subformulas=2, max_bound=2
-    )
+    """Mostly formulas whose thresholds split {0, 1, 2}; one in four any fragment formula."""
+    return steered_formulas(aligned=aligned, outer=outer, max_subformulas=2, max_bound=2)
+
+
+# Steering: a trivial draw (every probability 0 or 1) is kept one time in two, and the share
+# of non-trivial draws each property test saw is asserted at the end of this file.
+TALLY = Tally()
+
+
+def steer(data, name, nontrivial):
+    return TALLY.steer(name, nontrivial, data.draw(st.booleans()))
 
 
 OUTER_AND_ALIGNMENT = pytest.mark.parametrize(
@@ -181,7 +177,9 @@ def test_values_without_every_state_are_nan_or_right():
 def test_max_and_min_equal_brute_force_over_history_dependent_policies(outer, aligned, data):
     P, valuations, s0 = data.draw(tiny_models())
     formula = data.draw(formulas_for(outer, aligned))
-    check_optimum(P, valuations, s0, formula)
+    # trivial: Pmin and Pmax both in {0, 1}
+    _, _, high, low = check_optimum(P, valuations, s0, formula)
+    steer(data, "max and min", is_strict(high.probability) or is_strict(low.probability))
 
 
 @pytest.mark.parametrize("text", MISALIGNED)
@@ -263,6 +261,7 @@ def test_optimal_policies_achieve_their_value(outer, aligned, data):
         assert evaluated == pytest.approx(result.probability, abs=TOLERANCE)
         followed = follow_exact_policy(P, spec, valuations, formula, result.policy, s0)
         assert followed == pytest.approx(result.probability, abs=TOLERANCE)
+    steer(data, "optimal policies", any(is_strict(result.probability) for result in results))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -315,6 +314,7 @@ def test_flag_policy_probability_equals_sum_over_trajectories(aligned, stationar
     expected = flag_policy_probability(P, spec, valuations, table, s0)
     got = satisfaction_probability(mdp, formula, Policy("flags", table), s0)
     assert got == pytest.approx(expected, abs=TOLERANCE)
+    steer(data, "flag policies", is_strict(expected))
 
 
 @pytest.mark.parametrize("aligned", [True, False])
@@ -335,6 +335,7 @@ def test_tau_policy_probability_equals_sum_over_trajectories(aligned, stationary
     assert [tau_mdp.histories.history(i) for i in range(n)] == histories
     got = satisfaction_probability(mdp, formula, Policy("tau", table), s0)
     assert got == pytest.approx(expected, abs=TOLERANCE)
+    steer(data, "tau policies", is_strict(expected))
 
 
 def test_tau_policy_with_one_state_histories():
@@ -470,6 +471,8 @@ def test_problem_3_equals_brute_force_and_is_beta_invariant(outer, aligned, data
         mine = [a for a, value in enumerate(q) if value >= best - TOLERANCE]
         assert np.flatnonzero(optimal[t, s, m]).tolist() == mine, (history, q)
         assert int(first.policy.actions[t, s, m]) in mine
+    # trivial: a whole number of windows, surely
+    steer(data, "problem 3", abs(count - round(count)) > 1e-9)
 
 
 @PROPERTY
@@ -493,12 +496,14 @@ def test_problem_3_policy_achieves_the_expected_count(data):
 
     followed = expectation_over_trajectories(P, spec, s0, choose, satisfied_windows)
     assert followed == pytest.approx(result.expected_count, abs=TOLERANCE)
+    steer(data, "problem 3 policy", abs(followed - round(followed)) > 1e-9)
 
 
 @pytest.mark.parametrize("beta", [708.0, 709.0, 709.5])
 def test_problem_3_reward_is_finite_where_exp_beta_is(beta):
     # e^709.5 ≈ 1.5e308 is a finite double; with one window satisfied with probability 1 the
-    # reward n + (e^β − 1)·1 is finite too (docs/semantics.md, "Rewards and the count form": no overflow for any β).
+    # reward n + (e^β − 1)·1 is finite too (docs/semantics.md, "Rewards and the count form":
+    # no overflow for any β).
     mdp = build(np.array([[[1.0, 0.0], [0.0, 1.0]]]), {"x": [1, 0]})
     spec = Spec("F[0,0] G[0,0] x > 0")
     expected = 1 + math.expm1(beta) * 1.0
@@ -534,6 +539,9 @@ def test_random_policies_lie_between_min_and_max(outer, aligned, data):
     for policy in policies:
         value = satisfaction_probability(mdp, formula, policy, s0)
         assert low.probability - 1e-12 <= value <= high.probability + 1e-12
+    # trivial: nothing between min and max, or both in {0, 1}
+    steer(data, "random policies", low.probability < high.probability - 1e-9
+          and (is_strict(low.probability) or is_strict(high.probability)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -869,3 +877,13 @@ def test_initial_state_defaults_to_the_models():
     result = max_satisfaction(mdp, MISALIGNED[0])
     assert result.initial == 1
     assert result.probability == pytest.approx(expected, abs=TOLERANCE)
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    checked = TALLY.assert_share(0.3)
+    if not checked:
+        pytest.skip("no property test of this file ran")
