@@ -19,6 +19,7 @@ import numpy as np
 from hypothesis import reject, settings, target
 from hypothesis import strategies as st
 
+from stlverify.mdp.model import MDP
 from stlverify.stl.ast import Always, And, Eventually, Or
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
@@ -263,9 +264,26 @@ def mixing_models(draw, n_states=(2, 3), n_actions=(2, 2), values=(0, 1, 2),
             first = draw(st.integers(0, S - 1))
             weights[[first, (first + 1) % S]] += 1.0  # two successors at least
             P[a, s] = weights / weights.sum()
-    valuations = {name: np.array([draw(st.sampled_from(values)) for _ in range(S)], float)
-                  for name in variables}
+    valuations = {}
+    for name in variables:
+        column = [draw(st.sampled_from(values)) for _ in range(S)]
+        if S > 1 and len(set(column)) == 1:  # a constant variable splits nothing
+            column[-1] = values[(values.index(column[-1]) + 1) % len(values)]
+        valuations[name] = np.array(column, float)
     return P, valuations, draw(st.integers(0, S - 1))
+
+
+def mixing_instances(n_states=(2, 3), n_actions=(2, 2), variables=("x",), values=(0, 1, 2),
+                     betas=(1.0, 10.0, 50.0, 1000.0), **fragment):
+    """``(mdp, formula, beta)`` like :func:`stlverify.strategies.instances`, steered: the model
+    from :func:`mixing_models`, the formula from :func:`split_formulas`."""
+
+    def build(model, formula, beta):
+        P, valuations, s0 = model
+        return MDP.from_dense(P, valuations, initial=s0), formula, beta
+
+    return st.builds(build, mixing_models(n_states, n_actions, values, variables),
+                     split_formulas(variables, values, **fragment), st.sampled_from(betas))
 
 
 def split_formulas(variables=("x", "y"), values=(0, 1, 2), **fragment):

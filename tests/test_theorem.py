@@ -21,7 +21,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import Spec, Verdicts, brute_force_optimum, dense_numbers, flags_along
+from conftest import (
+    Spec,
+    Tally,
+    Verdicts,
+    brute_force_optimum,
+    dense_numbers,
+    flags_along,
+    is_strict,
+    mixing_instances,
+)
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.errors import InvalidArgument
@@ -234,23 +243,44 @@ def compare(mdp, formula, beta, exact, brute=None):
     return check
 
 
+# Steering: models whose rows mix and whose states the thresholds split (tests/conftest.py),
+# beside the package's own `instances`; a draw with Pr1 in {0, 1} is kept one time in four,
+# and the share of the others is asserted at the end of this file.
+TALLY = Tally()
+
+
+def steer(name, check, keep):
+    return TALLY.steer(name, is_strict(check.pr_optimal), keep == 0)
+
+
 @FAST
-@given(instances(n_states=(1, 3), n_actions=(1, 2), max_bound=1, aligned=True))
-def test_check_bound_equals_enumeration_aligned(instance):
-    compare(*instance, exact=True)
+@given(mixing_instances(n_states=(2, 3), n_actions=(1, 2), max_bound=1, aligned=True),
+       st.integers(0, 3))
+def test_check_bound_equals_enumeration_aligned(instance, keep):
+    steer("aligned", compare(*instance, exact=True), keep)
 
 
 @MORE
-@given(instances(n_states=(2, 3), n_actions=2, variables=("x", "y"), max_bound=2, aligned=True,
-                 denominator=4))
-def test_check_bound_equals_enumeration_aligned_longer(instance):
-    compare(*instance, exact=True)
+@given(st.one_of(
+    mixing_instances(n_states=(2, 3), n_actions=(2, 2), variables=("x", "y"), max_bound=2,
+                     aligned=True),
+    mixing_instances(n_states=(2, 3), n_actions=(2, 2), variables=("x", "y"), max_bound=2,
+                     aligned=True),
+    instances(n_states=(2, 3), n_actions=2, variables=("x", "y"), max_bound=2, aligned=True,
+              denominator=4),
+), st.integers(0, 3))
+def test_check_bound_equals_enumeration_aligned_longer(instance, keep):
+    steer("aligned, longer", compare(*instance, exact=True), keep)
 
 
 @MORE
-@given(instances(n_states=(2, 3), n_actions=(1, 2), max_bound=2, aligned=False))
-def test_check_bound_contains_enumeration_misaligned(instance):
-    compare(*instance, exact=False)
+@given(st.one_of(
+    mixing_instances(n_states=(2, 3), n_actions=(1, 2), max_bound=2, aligned=False),
+    mixing_instances(n_states=(2, 3), n_actions=(1, 2), max_bound=2, aligned=False),
+    instances(n_states=(2, 3), n_actions=(1, 2), max_bound=2, aligned=False),
+), st.integers(0, 3))
+def test_check_bound_contains_enumeration_misaligned(instance, keep):
+    steer("misaligned", compare(*instance, exact=False), keep)
 
 
 @pytest.fixture(scope="module")
@@ -269,14 +299,16 @@ def test_check_bound_equals_enumeration_on_drawn_violations(drawn_violations):
     assert compared >= 2
 
 
-@settings(deadline=None, max_examples=10)
-@given(instances(n_states=(2, 3), n_actions=2, max_bound=1), st.sampled_from((0.5, 3.0, 1e3)))
-def test_numbers_do_not_depend_on_beta(instance, other):
+@settings(max_examples=10)
+@given(mixing_instances(n_states=(2, 3), n_actions=(2, 2), max_bound=1),
+       st.sampled_from((0.5, 3.0, 1e3)), st.integers(0, 3))
+def test_numbers_do_not_depend_on_beta(instance, other, keep):
     mdp, formula, beta = instance
     first, second = check_bound(mdp, formula, beta), check_bound(mdp, formula, other)
     for field in ("pr_optimal", "pr_lse_min", "pr_lse_max", "expected_count"):
         assert getattr(first, field) == getattr(second, field)
     assert first.gap * first.beta == pytest.approx(second.gap * second.beta, rel=1e-15)
+    steer("beta", first, keep)
 
 
 def test_learned_policy_is_evaluated():
@@ -619,3 +651,12 @@ def test_theorem_document_examples():
         optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS,
     )
     assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed"
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")

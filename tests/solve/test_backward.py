@@ -97,13 +97,14 @@ def formulas_for(outer, aligned):
     return steered_formulas(aligned=aligned, outer=outer, max_subformulas=2, max_bound=2)
 
 
-# Steering: a trivial draw (every probability 0 or 1) is kept one time in two, and the share
-# of non-trivial draws each property test saw is asserted at the end of this file.
+# Steering: a trivial draw (every probability 0 or 1) is kept one time in three (or in
+# `one_in`), and the share of non-trivial draws each property test saw is asserted at the end
+# of this file.
 TALLY = Tally()
 
 
-def steer(data, name, nontrivial):
-    return TALLY.steer(name, nontrivial, data.draw(st.booleans()))
+def steer(data, name, nontrivial, one_in=3):
+    return TALLY.steer(name, nontrivial, data.draw(st.integers(0, one_in - 1)) == 0)
 
 
 OUTER_AND_ALIGNMENT = pytest.mark.parametrize(
@@ -496,7 +497,7 @@ def test_problem_3_policy_achieves_the_expected_count(data):
 
     followed = expectation_over_trajectories(P, spec, s0, choose, satisfied_windows)
     assert followed == pytest.approx(result.expected_count, abs=TOLERANCE)
-    steer(data, "problem 3 policy", abs(followed - round(followed)) > 1e-9)
+    steer(data, "problem 3 policy", abs(followed - round(followed)) > 1e-9, one_in=5)
 
 
 @pytest.mark.parametrize("beta", [708.0, 709.0, 709.5])

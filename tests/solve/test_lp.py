@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import Tally, is_strict, mixing_models, steered_formulas
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -33,10 +34,10 @@ from stlverify.solve.lp import (
     max_satisfaction_lp,
 )
 from stlverify.stl.fragment import decompose
-from stlverify.strategies import fragment_formulas
 
 AGREEMENT = 1e-7
-PROPERTY = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+PROPERTY = settings(max_examples=30, suppress_health_check=[HealthCheck.too_slow,
+                                                      HealthCheck.filter_too_much])
 
 WORLD = GridWorld(6, 6)
 CASE_STUDY_1 = "F[0,6] G[0,1] (x>4 & y>4)"
@@ -148,24 +149,15 @@ def test_falls_back_to_clarabel_when_highs_fails(monkeypatch):
 # 2. Random small models and formulas
 
 
-@st.composite
-def small_models(draw):
-    """2-4 states, 2-3 actions, a random stochastic array with zeros, small integer x, y."""
-    S = draw(st.integers(2, 4))
-    A_ = draw(st.integers(2, 3))
-    weights = np.array(
-        draw(st.lists(st.integers(0, 3), min_size=A_ * S * S, max_size=A_ * S * S)), float
-    ).reshape(A_, S, S)
-    for a in range(A_):
-        for s in range(S):
-            if weights[a, s].sum() == 0:
-                weights[a, s, draw(st.integers(0, S - 1))] = 1.0
-    valuations = {
-        name: np.array(draw(st.lists(st.integers(-2, 2), min_size=S, max_size=S)), float)
-        for name in ("x", "y")
-    }
-    mdp = MDP.from_dense(weights / weights.sum(axis=2, keepdims=True), valuations)
-    return mdp, draw(st.integers(0, S - 1))
+def small_models():
+    """(mdp, s0): 2-4 states, 2-3 actions, rows that mix, x and y in {0, 1, 2} (conftest)."""
+    build = lambda model: (MDP.from_dense(model[0], model[1]), model[2])
+    return mixing_models(n_states=(2, 4), n_actions=(2, 3)).map(build)
+
+
+# Steering: a draw with Pmax and Pmin in {0, 1} is kept one time in three; the share of the
+# others is asserted at the end of this file.
+TALLY = Tally()
 
 
 @pytest.mark.parametrize("outer, aligned", [("F", True), ("F", False), ("G", True), ("G", False)])
@@ -174,10 +166,14 @@ def small_models(draw):
 def test_random_models_agree_with_backward(outer, aligned, data):
     mdp, s0 = data.draw(small_models())
     formula = data.draw(
-        fragment_formulas(("x", "y"), aligned=aligned, outer=outer, max_subformulas=2, max_bound=2)
+        steered_formulas(aligned=aligned, outer=outer, max_subformulas=2, max_bound=2)
     )
     assert decompose(formula).is_aligned == aligned
     check_against_backward(mdp, formula, s0)
+    high = max_satisfaction(mdp, formula, s0).probability
+    low = min_satisfaction(mdp, formula, s0).probability
+    TALLY.steer("random models", is_strict(high) or is_strict(low),
+                data.draw(st.integers(0, 2)) == 0)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -267,3 +263,12 @@ def test_nothing_is_printed_on_stdout():
     )
     assert run.returncode == 0, run.stderr
     assert run.stdout == ""
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")
