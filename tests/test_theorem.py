@@ -283,6 +283,51 @@ def test_check_bound_contains_enumeration_misaligned(instance, keep):
     steer("misaligned", compare(*instance, exact=False), keep)
 
 
+def outer_bound_instance():
+    """A misaligned instance whose outer range's minimum no extracted flag policy attains.
+
+    Found by a search over random 3-state, 2-action models and misaligned formulas (inputs
+    only are kept here; every number the test checks is computed from them).
+    """
+    P = np.array([
+        [[1 / 2, 1 / 2, 0], [2 / 3, 0, 1 / 3], [0, 0, 1]],
+        [[1 / 5, 2 / 5, 2 / 5], [1, 0, 0], [1 / 4, 3 / 8, 3 / 8]],
+    ])
+    mdp = MDP.from_dense(P, {"x": [1.0, 2.0, 0.0]}, initial=1)
+    return mdp, parse("G[0,1] (G[0,0] (x > 0.5) | F[2,2] (x < 1.5))")
+
+
+@pytest.mark.parametrize("beta", [10.0, 1e4])
+def test_outer_bound_branch_reports_an_uncertain_failure(beta):
+    # For a misaligned formula check_bound's range is an outer bound of the F-MDP policies'
+    # range. Here the bound fails on it while the flag policy extracted from its minimum
+    # satisfies it: check_bound must say the bound fails, and that this is not certain.
+    mdp, formula = outer_bound_instance()
+    # by enumeration of every time-indexed flag policy: Theorem 1's lower inequality fails for
+    # some count-optimal flag policy and holds for another
+    brute = brute_force(mdp, formula, 1)
+    pr1, _, true_low, true_high = brute
+    lower_bound = pr1 - claimed_gap(formula, beta)
+    assert true_low + TOLERANCE < lower_bound <= true_high
+    check = compare(mdp, formula, beta, exact=False, brute=brute)
+    assert not check.aligned and not check.range_exact
+    assert check.pr_lse_min <= true_low + 1e-9 and true_high <= check.pr_lse_max + 1e-9
+    assert not check.lower_holds and not check.holds and check.lower_holds_for_some
+    assert check.pr_lse_min_attained >= lower_bound - TOLERANCE  # no certificate of failure
+    assert check.certain is False
+
+
+def test_outer_bound_instance_with_a_certain_verdict():
+    # the same instance at β = 5: the gap log(2)/5 is more than Pr1 − min, so by enumeration
+    # the bound holds for every count-optimal flag policy; check_bound says so, certainly
+    mdp, formula = outer_bound_instance()
+    brute = brute_force(mdp, formula, 1)
+    pr1, _, true_low, _ = brute
+    assert pr1 - claimed_gap(formula, 5.0) <= true_low
+    check = compare(mdp, formula, 5.0, exact=False, brute=brute)
+    assert check.holds and check.certain and not check.range_exact
+
+
 @pytest.fixture(scope="module")
 def drawn_violations():
     # the search's own draws, as drawn: bigger and less regular than the hand examples
