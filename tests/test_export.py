@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from conftest import brute_force_optimum
+from conftest import Tally, brute_force_optimum, is_strict, mixing_models, steered_formulas
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import breadth_first_order
@@ -158,14 +158,39 @@ def read_prism(prefix):
 # The unrolled product
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(instances())
-def test_unrolled_value_is_problem_1_by_brute_force(instance):
+def steered_instances(max_states=3, max_actions=2, max_bound=2):
+    """(mdp, formula), steered towards probabilities strictly inside (0, 1): rows that mix
+    and thresholds between the states' values (tests/conftest.py); one draw in three from
+    :func:`instances` as it is."""
+
+    def build(model, formula):
+        P, valuations, s0 = model
+        return MDP.from_dense(P, valuations, initial=s0), formula
+
+    steered = st.builds(
+        build, mixing_models(n_states=(1, max_states), n_actions=(1, max_actions)),
+        steered_formulas(max_subformulas=2, max_bound=max_bound),
+    )
+    return st.one_of(steered, steered, instances(max_states, max_actions, max_bound))
+
+
+# A draw with Pmax and Pmin in {0, 1} is kept one time in three; the share of the others is
+# asserted at the end of this file.
+TALLY = Tally()
+
+
+@settings(max_examples=100, suppress_health_check=[HealthCheck.too_slow,
+                                                   HealthCheck.filter_too_much])
+@given(steered_instances(), st.integers(0, 2))
+def test_unrolled_value_is_problem_1_by_brute_force(instance, keep):
     mdp, formula = instance
     unrolled = unrolled_product(mdp, formula)
+    values = []
     for maximise in (True, False):
         value = reachability_probability(unrolled, maximise)[unrolled.initial]
         assert value == pytest.approx(brute_force(mdp, formula, maximise), abs=1e-12)
+        values.append(value)
+    TALLY.steer("unrolled", any(is_strict(value) for value in values), keep == 0)
 
 
 @settings(max_examples=60, deadline=None)
@@ -399,9 +424,9 @@ def storm_values(stormpy, path, properties):
     return model, values
 
 
-@settings(max_examples=30, deadline=None)
-@given(instances(max_states=3, max_actions=2, max_bound=2))
-def test_storm_agrees_on_random_instances(instance):
+@settings(max_examples=30, suppress_health_check=[HealthCheck.filter_too_much])
+@given(steered_instances(max_states=3, max_actions=2, max_bound=2), st.integers(0, 2))
+def test_storm_agrees_on_random_instances(instance, keep):
     stormpy = pytest.importorskip("stormpy")
     mdp, formula = instance
     unrolled = unrolled_product(mdp, formula)
@@ -419,6 +444,7 @@ def test_storm_agrees_on_random_instances(instance):
     assert list(model.initial_states) == [unrolled.initial]
     assert pmax == pytest.approx(brute_force(mdp, formula, True), abs=1e-9)
     assert pmin == pytest.approx(brute_force(mdp, formula, False), abs=1e-9)
+    TALLY.steer("storm", is_strict(pmax) or is_strict(pmin), keep == 0)
 
 
 @pytest.mark.parametrize("h", [2, 4, 5])
@@ -456,3 +482,12 @@ def test_storm_reads_the_probabilities_exactly(tmp_path):
     assert all(same_matrix(a, b) for a, b in zip(matrices, unrolled.mdp.transitions))
     for name, marked in unrolled.labels.items():
         assert np.array_equal(labels[name], marked)
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")
