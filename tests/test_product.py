@@ -11,7 +11,8 @@ import operator
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from conftest import Tally, steered_formulas
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from stlverify.errors import ModelError, SizeError
@@ -164,18 +165,38 @@ def build(kind, mdp, formula):
     return FlagMDP(mdp, formula).judged()
 
 
+# Steering: a draw is trivial when every sub-formula label is the same in every state (then the
+# monitor moves alike everywhere); formulas are mostly ones whose thresholds split the values
+# (tests/conftest.py), half the trivial draws are redrawn, and the share of the others is
+# asserted at the end of this file.
+TALLY = Tally()
+
+
+def labels_vary(truth):
+    """Some sub-formula holds in some states and not in others."""
+    truth = np.asarray(truth, bool)
+    return bool((truth.any(axis=0) & ~truth.all(axis=0)).any())
+
+
+def steered_fragment_formulas(max_subformulas, max_bound):
+    return steered_formulas(values=(-1, 0, 1), max_subformulas=max_subformulas,
+                            max_bound=max_bound)
+
+
 @st.composite
 def products(draw):
     mdp, P, valuations = draw(random_mdps())
-    formula = draw(fragment_formulas(("x", "y"), max_subformulas=2, max_bound=2))
+    formula = draw(steered_fragment_formulas(max_subformulas=2, max_bound=2))
     kind = draw(st.sampled_from(["flags", "exact", "judged"]))
     product = build(kind, mdp, formula)
     truth = truth_table(formula, valuations, mdp.n_states)
+    if not labels_vary(truth):
+        assume(draw(st.booleans()))
     seed = draw(st.integers(0, 2**32 - 1))
     return product, P, truth, np.random.default_rng(seed)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, suppress_health_check=[HealthCheck.filter_too_much])
 @given(products())
 def test_explicit_matrix_is_the_product_of_mdp_and_monitor(case):
     product, P, truth = case[:3]
@@ -191,12 +212,14 @@ def test_explicit_matrix_is_the_product_of_mdp_and_monitor(case):
         assert np.array_equal(np.asarray(matrix.sum(axis=1)).ravel(), np.ones(S * M))
     for s in range(S):
         assert np.array_equal(product.sat[s], product.monitor.sat(truth[s : s + 1])[0])
+    TALLY.record("explicit matrix", labels_vary(truth))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, suppress_health_check=[HealthCheck.filter_too_much])
 @given(products())
 def test_implicit_operators_agree_with_the_explicit_matrix(case):
-    product, P, _, rng = case
+    product, P, truth, rng = case
+    TALLY.record("implicit operators", labels_vary(truth))
     A, S, _ = P.shape
     M = product.monitor.n_states
     V = rng.integers(0, 3, size=(S, M)).astype(float)
@@ -336,7 +359,9 @@ def test_label_states_on_the_grid_by_hand():
 @st.composite
 def tau_cases(draw):
     mdp, P, valuations = draw(random_mdps(max_states=4))
-    formula = draw(fragment_formulas(("x", "y"), max_subformulas=2, max_bound=3))
+    formula = draw(steered_fragment_formulas(max_subformulas=2, max_bound=3))
+    if not labels_vary(truth_table(formula, valuations, mdp.n_states)):
+        assume(draw(st.booleans()))
     seed = draw(st.integers(0, 2**32 - 1))
     return TauMDP(mdp, formula), mdp, P, formula, valuations, seed
 
@@ -346,10 +371,11 @@ def shifted(history, state, tau):
     return kept + (state,)
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50, suppress_health_check=[HealthCheck.filter_too_much])
 @given(tau_cases())
 def test_tau_mdp_matrix_and_expectation_by_brute_force(case):
-    tau_mdp, _, P, formula, valuations, seed = case
+    tau_mdp, mdp, P, formula, valuations, seed = case
+    TALLY.record("tau matrix", labels_vary(truth_table(formula, valuations, mdp.n_states)))
     A = len(P)
     tau = horizon_of(formula) + 1
     assert tau_mdp.tau == tau
@@ -376,7 +402,7 @@ def test_tau_mdp_matrix_and_expectation_by_brute_force(case):
         assert bool(tau_mdp.sat[i]) == (full and holds(formula.operand, window, 0))
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, suppress_health_check=[HealthCheck.filter_too_much])
 @given(tau_cases())
 def test_tau_mdp_step_moves_to_the_shifted_history(case):
     tau_mdp, mdp, seed = case[0], case[1], case[-1]
@@ -600,3 +626,12 @@ def test_tau_mdp_with_one_state_histories_is_the_mdp():
         assert tau_mdp.tau == 1 and tau_mdp.n_states == S
         for a in range(2):
             assert np.allclose(tau_mdp.transition_matrix(a).toarray(), P[a])
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")
