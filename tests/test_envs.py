@@ -1,7 +1,7 @@
 """Tests of stlverify.envs: the Gymnasium environments over the F-MDP and the τ-MDP.
 
-Window verdicts and rewards are recomputed here from the trajectory's cells by hand (DESIGN
-§1); the learned policy is judged by the exact solvers of stlverify.solve, and the
+Window verdicts and rewards are recomputed here from the trajectory's cells by hand
+(docs/semantics.md, "Windows" and "Rewards and the count form"); the learned policy is judged by the exact solvers of stlverify.solve, and the
 environment's returns are compared in distribution with the Q-learning kernel's.
 """
 

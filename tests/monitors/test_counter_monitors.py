@@ -1,6 +1,7 @@
 """Tests of the counter monitors (flags, exact, joint) against window satisfaction written out.
 
-The reference is DESIGN §1: "window t satisfies φ" means STL's semantics of φ at time t − H.
+The reference is docs/semantics.md, "Windows": "window t satisfies φ" means STL's semantics of
+φ at time t − H.
 It is computed here twice — by a plain recursive evaluator written in this file, and by
 :func:`stlverify.stl.semantics.satisfies` — and the labels the monitors read are evaluated by
 the same plain evaluator, never by the code under test. Sub-formulae, intervals and horizons
@@ -13,7 +14,8 @@ import operator
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from conftest import Tally
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from stlverify.errors import FragmentError, SizeError
@@ -93,7 +95,21 @@ def formula_and_signal(draw, aligned, max_bound=4, extra=12):
     b, H = formula.b, horizon_of(formula)
     # long enough for Φ at time 0 (T + 1 samples), sometimes longer
     signal = draw(signals(("x", "y"), min_length=b + H + 1, max_length=b + H + 1 + extra))
+    if not windows_mixed(formula, signal):  # redraw half the signals where φ never changes
+        assume(draw(st.booleans()))
     return formula, signal
+
+
+# Steering: a draw is trivial when every window of the signal gets the same verdict; half of
+# those are redrawn, and the share of the others is asserted at the end of this file.
+TALLY = Tally()
+
+
+def windows_mixed(formula, signal):
+    """Some window of the signal satisfies φ and another does not."""
+    n, H = len(signal["x"]), horizon_of(formula)
+    verdicts = {satisfies(formula.operand, signal, t) for t in range(n - H)}
+    return len(verdicts) == 2
 
 
 def check_windows(monitor, formula, signal):
@@ -107,6 +123,7 @@ def check_windows(monitor, formula, signal):
         expected = holds(inner, signal, t - H)
         assert bool(sat[t]) == expected, f"window {t} of {formula}"
         assert satisfies(inner, signal, t - H) == expected  # both references agree
+    TALLY.record("windows", len(set(sat[H:].tolist())) == 2)
     return sat
 
 
@@ -114,7 +131,7 @@ def check_windows(monitor, formula, signal):
 # Monitors against window satisfaction
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, suppress_health_check=[HealthCheck.filter_too_much])
 @given(formula_and_signal(aligned=True))
 def test_flags_decide_every_window_of_aligned_formulas(case):
     formula, signal = case
@@ -124,17 +141,18 @@ def test_flags_decide_every_window_of_aligned_formulas(case):
     check_windows(ExactMonitor(formula), formula, signal)
 
 
-@settings(max_examples=120, deadline=None)
+@settings(max_examples=120, suppress_health_check=[HealthCheck.filter_too_much])
 @given(formula_and_signal(aligned=False))
 def test_exact_monitor_decides_every_window_of_misaligned_formulas(case):
     formula, signal = case
     check_windows(ExactMonitor(formula), formula, signal)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=80, suppress_health_check=[HealthCheck.filter_too_much])
 @given(formula_and_signal(aligned=None))
 def test_windows_decide_the_outer_formula_as_stl_at_time_zero(case):
-    # DESIGN §1: Φ = F[a,b] φ holds on s_0:T iff some window t in [a+H, b+H] satisfies φ;
+    # docs/semantics.md, "Windows": Φ = F[a,b] φ holds on s_0:T iff some window t in
+    # [a+H, b+H] satisfies φ;
     # G[a,b] φ iff all do — which must be STL's semantics of Φ at time 0.
     formula, signal = case
     outer = "F" if isinstance(formula, Eventually) else "G"
@@ -145,7 +163,7 @@ def test_windows_decide_the_outer_formula_as_stl_at_time_zero(case):
     assert verdict == holds(formula, signal, 0) == satisfies(formula, signal)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=80, suppress_health_check=[HealthCheck.filter_too_much])
 @given(formula_and_signal(aligned=False))
 def test_flags_on_misaligned_formulas_are_the_papers_flags(case):
     # The paper's construction kept as it is: flag i tests φ_i's operator on the last d_i + 1
@@ -366,3 +384,12 @@ def test_a_monitor_over_the_budget_is_refused(monitor):
     with pytest.raises(SizeError, match="memory budget"):
         monitor(formula, memory_budget=999)
     assert monitor(formula).n_states == 1000
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")

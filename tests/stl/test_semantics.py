@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from conftest import Tally
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.ndimage import maximum_filter1d
 
@@ -104,8 +105,21 @@ def length(signal):
 @st.composite
 def formula_and_signal(draw, max_depth=3, max_bound=3, extra=4):
     formula = draw(formulas(("x", "y"), max_depth=max_depth, max_bound=max_bound))
-    signal = draw(signals_for(formula, extra=draw(st.integers(0, extra))))
+    signal = draw(signals_for(formula, extra=draw(st.integers(1, extra))))
+    if not verdicts_mixed(formula, signal):  # redraw half the cases with one verdict throughout
+        assume(draw(st.booleans()))
     return formula, signal
+
+
+# Steering: a draw is trivial when the formula has the same verdict at every time of the
+# signal; half of those are redrawn, and the share of the others is asserted at the end.
+TALLY = Tally()
+
+
+def verdicts_mixed(formula, signal):
+    """The formula holds at some time of the signal and fails at another (by the reference)."""
+    n_times = length(signal) - formula.horizon
+    return len({reference_satisfaction(formula, signal, t) for t in range(n_times)}) == 2
 
 
 def p(coefficients, op, bound):
@@ -118,7 +132,7 @@ def p(coefficients, op, bound):
 # operations in the same order, everything else is min / max / negation.
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, suppress_health_check=[HealthCheck.filter_too_much])
 @given(formula_and_signal())
 def test_robustness_trace_equals_recursive_definition(case):
     formula, signal = case
@@ -128,9 +142,10 @@ def test_robustness_trace_equals_recursive_definition(case):
     assert trace.shape == (n_times,)
     expected = [reference_robustness(formula, signal, t) for t in range(n_times)]
     assert trace.tolist() == expected
+    TALLY.record("robustness", verdicts_mixed(formula, signal))
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, suppress_health_check=[HealthCheck.filter_too_much])
 @given(formula_and_signal())
 def test_satisfaction_trace_equals_recursive_definition(case):
     formula, signal = case
@@ -139,6 +154,7 @@ def test_satisfaction_trace_equals_recursive_definition(case):
     assert trace.dtype == np.bool_
     assert trace.shape == (n_times,)
     assert trace.tolist() == [reference_satisfaction(formula, signal, t) for t in range(n_times)]
+    TALLY.record("satisfaction", len(set(trace.tolist())) == 2)
 
 
 @st.composite
@@ -166,7 +182,7 @@ def test_wide_windows_equal_recursive_definition(case):
     ]
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=80, suppress_health_check=[HealthCheck.filter_too_much])
 @given(formula_and_signal(max_depth=2, max_bound=2, extra=3))
 def test_pointwise_functions_agree_with_traces(case):
     formula, signal = case
@@ -179,7 +195,7 @@ def test_pointwise_functions_agree_with_traces(case):
         assert value == rho[t] and verdict == sat[t]
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, suppress_health_check=[HealthCheck.filter_too_much])
 @given(formula_and_signal())
 def test_sign_of_robustness_agrees_with_verdict(case):
     formula, signal = case
@@ -187,6 +203,7 @@ def test_sign_of_robustness_agrees_with_verdict(case):
     sat = satisfaction_trace(formula, signal)
     assert np.all(sat[rho > 0])
     assert not np.any(sat[rho < 0])
+    TALLY.record("sign", len(set(sat.tolist())) == 2)
 
 
 def test_sliding_window_filter_convention():
@@ -511,3 +528,12 @@ def test_evaluate_state_formula_example():
 def test_evaluate_state_formula_rejects_temporal_operators(formula, node):
     with pytest.raises(FormulaError, match=r"expected a state formula.*temporal operator " + node):
         evaluate_state_formula(formula, {"x": [1.0, 2.0, 3.0]})
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")
