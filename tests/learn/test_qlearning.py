@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import brute_force_optimum
+from conftest import Tally, brute_force_optimum
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -97,6 +97,10 @@ def small_models(draw):
     return MDP.from_dense(weights / weights.sum(axis=2, keepdims=True), valuations), s0
 
 
+# The share of property draws where learning told actions apart, asserted at the end.
+TALLY = Tally()
+
+
 @st.composite
 def learning_problems(draw, max_episodes):
     mdp, s0 = draw(small_models())
@@ -127,6 +131,8 @@ def test_kernel_and_twin_learn_the_same_q_table_bit_for_bit(problem):
     twin = learn(product, episodes, compiled=False, **options)
     assert same_run(kernel, twin)
     assert np.array_equal(kernel.policy.actions, twin.policy.actions)
+    # trivial: nothing told the actions apart (at most one distinct nonzero Q-value)
+    TALLY.record("kernel and twin", len(np.unique(kernel.q[kernel.q != 0])) > 1)
 
 
 @pytest.mark.parametrize("learning_rate", [Exponential(0.95), Constant(0.3)])
@@ -539,3 +545,12 @@ def test_products_other_than_f_mdp_and_tau_mdp_are_refused(world, kind):
     name = type(product).__name__
     with pytest.raises(LearningError, match=f"expected a FlagMDP or a TauMDP, got {name}"):
         learn(product, 10)
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")
