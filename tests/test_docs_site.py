@@ -39,9 +39,9 @@ def test_site_builds_without_warnings(tmp_path):
     pytest.importorskip("mkdocstrings")
     pytest.importorskip("mkdocstrings_handlers.python")
     site = tmp_path / "site"
-    result = subprocess.run(
+    result = subprocess.run(  # the timeout is a hang guard for CI, not a speed requirement
         [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)],
-        cwd=ROOT, capture_output=True, text=True, timeout=600, check=False,
+        cwd=ROOT, capture_output=True, text=True, timeout=900, check=False,
     )
     output = result.stdout + result.stderr
     assert result.returncode == 0, output

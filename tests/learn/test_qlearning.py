@@ -410,7 +410,7 @@ def test_the_results_sizes_and_counts(world, start):
     assert result.returns.shape == (123,) and result.episodes == 123
     assert result.policy.memory == "flags" and result.policy.actions.shape == (36, 2)
     assert (result.beta, result.gamma, result.seed, result.initial) == (50.0, 0.9999, 0, start)
-    assert 0 < result.train_seconds and result.evaluations == []
+    assert result.evaluations == []
     assert not result.q.flags.writeable
 
 

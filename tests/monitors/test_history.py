@@ -12,7 +12,8 @@ from collections import namedtuple
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import assume, given, settings
+from conftest import Tally, steered_formulas
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from stlverify.errors import SizeError
@@ -21,7 +22,6 @@ from stlverify.stl.ast import Always, And, Eventually, Implies, Not, Or, Predica
 from stlverify.stl.fragment import decompose
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
-from stlverify.strategies import fragment_formulas
 
 COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 GRID = [k / 2 for k in range(-6, 7)]
@@ -74,9 +74,9 @@ def walks(adjacency, n):
 
 
 @st.composite
-def graphs(draw, max_states=4):
+def graphs(draw, max_states=4, min_states=1):
     """A random sparse adjacency (every state has a successor, as in an MDP's)."""
-    S = draw(st.integers(1, max_states))
+    S = draw(st.integers(min_states, max_states))
     rows = []
     for _ in range(S):
         row = draw(st.lists(st.booleans(), min_size=S, max_size=S))
@@ -92,18 +92,34 @@ Case = namedtuple("Case", "adjacency formula valuations monitor H")
 @st.composite
 def cases(draw, min_horizon=0):
     """(adjacency, formula, valuations, truth, monitor) with τ = H + 1 >= min_horizon + 1."""
-    adjacency = draw(graphs())
+    adjacency = draw(graphs(min_states=2))  # one state has one full history: one verdict
     S = len(adjacency)
-    formula = draw(fragment_formulas(("x", "y"), max_bound=3))
+    # mostly thresholds between -1, 0 and 1, which split the GRID values (tests/conftest.py)
+    formula = draw(steered_formulas(values=(-1, 0, 1), max_bound=3, max_subformulas=3))
     states, H = leaves(formula.operand)
     assume(H >= min_horizon)
-    valuations = {
-        name: np.array(draw(st.lists(st.sampled_from(GRID), min_size=S, max_size=S)))
-        for name in ("x", "y")
-    }
+    valuations = {}
+    for name in ("x", "y"):
+        column = draw(st.lists(st.sampled_from(GRID), min_size=S, max_size=S))
+        if len(set(column)) == 1:  # a constant variable splits nothing
+            column[-1] = GRID[(GRID.index(column[-1]) + 3) % len(GRID)]
+        valuations[name] = np.array(column)
     truth = np.array([[holds(phi, valuations, s) for phi in states] for s in range(S)], dtype=bool)
     monitor = HistoryMonitor(sp.csr_matrix(np.array(adjacency)), decompose(formula), truth)
+    if not full_sat_mixed(monitor):  # redraw 2 in 3 of the cases where φ is constant on them
+        assume(draw(st.integers(0, 2)) == 0)
     return Case(adjacency, formula, valuations, monitor, H)
+
+
+# Steering: a draw is trivial when every full history gets the same verdict; two in three of
+# those are redrawn, and the share of the others is asserted at the end of this file.
+TALLY = Tally()
+
+
+def full_sat_mixed(monitor):
+    """Some full history satisfies φ and another does not."""
+    full = monitor.length == monitor.tau
+    return len(set(np.asarray(monitor.sat)[full].tolist())) == 2
 
 
 @settings(max_examples=80, deadline=None)
@@ -127,7 +143,7 @@ def test_histories_are_exactly_the_feasible_sequences(case):
         assert monitor.history(monitor.initial_state(s)) == (s,)
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=120, suppress_health_check=[HealthCheck.filter_too_much])
 @given(cases())
 def test_sat_of_a_full_history_is_stl_on_its_window(case):
     monitor, inner = case.monitor, case.formula.operand
@@ -140,6 +156,7 @@ def test_sat_of_a_full_history_is_stl_on_its_window(case):
         expected = holds(inner, window, 0)
         assert bool(monitor.sat[i]) == expected, (str(case.formula), history)
         assert satisfies(inner, window, 0) == expected
+    TALLY.record("full histories", full_sat_mixed(monitor))
 
 
 @settings(max_examples=80, deadline=None)
@@ -256,3 +273,12 @@ def test_histories_over_the_budget_are_refused():
     formula = decompose(parse("F[0,2] F[0,3] x > 0"))
     with pytest.raises(SizeError, match="memory budget"):
         HistoryMonitor(adjacency, formula, np.ones((36, 1), bool), memory_budget=1024)
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")

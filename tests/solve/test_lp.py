@@ -258,8 +258,8 @@ def test_nothing_is_printed_on_stdout():
         "from stlverify.solve.lp import max_satisfaction_lp\n"
         f"max_satisfaction_lp(GridWorld(6, 6), {CASE_STUDY_1!r}, 7)\n"
     )
-    run = subprocess.run(
-        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120
+    run = subprocess.run(  # the timeout is a hang guard for CI, not a speed requirement
+        [sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=900
     )
     assert run.returncode == 0, run.stderr
     assert run.stdout == ""
