@@ -12,10 +12,12 @@ Every number checked here is computed a second way, in this file or in tests/con
   the dense induction's optimum;
 - the paper's reported values from the paper's text (§5).
 
-``stlverify reproduce --quick`` runs twice, in two processes, and the two ``results.json``
-must agree in everything but the timings.
+``stlverify reproduce --quick`` runs twice, in two processes (a child and the test's own), and
+the two ``results.json`` must agree in everything but the timings.
 """
 
+import contextlib
+import io
 import json
 import math
 import subprocess
@@ -41,7 +43,7 @@ PAPER_VALUES = [0.996, 0.6794, 0.8237, 0.8432]
 # The fields of results.json that are wall-clock measurements, named explicitly: everything
 # else must be the same in two runs.
 TIMING_FIELDS = {"seconds", "fmdp_train_seconds", "tau_train_seconds"}
-# Hang guard for one `stlverify reproduce --quick` (about 15 s): only so CI cannot block.
+# Hang guard for the child `stlverify reproduce --quick` (about 15 s): only so CI cannot block.
 HANG_GUARD = 900
 ACTIONS = 9  # the grid world's moves: eight directions and staying
 
@@ -128,26 +130,24 @@ def keys_of(value):
 
 @pytest.fixture(scope="module")
 def two_runs(tmp_path_factory):
-    """Both runs' folders; each wrote ``out/`` relative to its own working folder."""
+    """Both runs' folders and printed reports: one in a child process, one in this process
+    (so two processes, with their own hash seeds), each writing ``out/`` relative to its own
+    working folder. The child starts first, so the two run side by side."""
     folders = [tmp_path_factory.mktemp(f"reproduce_{i}") for i in (1, 2)]
-    command = [sys.executable, "-m", "stlverify.cli", "reproduce", "--quick", "--json",
-               "--out", "out"]
-    processes = [
-        subprocess.Popen(command, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
-        for folder in folders
-    ]
-    outputs = []
+    arguments = ["reproduce", "--quick", "--json", "--out", "out"]
+    child = subprocess.Popen([sys.executable, "-m", "stlverify.cli", *arguments],
+                             cwd=folders[0], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
     try:
-        for process in processes:
-            outputs.append(process.communicate(timeout=HANG_GUARD))
+        printed = io.StringIO()
+        with contextlib.chdir(folders[1]), contextlib.redirect_stdout(printed):
+            assert main(arguments) == 0
+        out, err = child.communicate(timeout=HANG_GUARD)
     finally:
-        for process in processes:
-            if process.poll() is None:
-                process.kill()
-    for process, (_, err) in zip(processes, outputs, strict=True):
-        assert process.returncode == 0, err
-    return folders, [json.loads(out) for out, _ in outputs]
+        if child.poll() is None:
+            child.kill()
+    assert child.returncode == 0, err
+    return folders, [json.loads(out), json.loads(printed.getvalue())]
 
 
 @pytest.fixture(scope="module")
