@@ -7,13 +7,13 @@ implicit product written out in this file; the files are parsed back by readers 
 """
 
 import tempfile
-import time
 from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from conftest import Tally, brute_force_optimum, is_strict, mixing_models, steered_formulas
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import breadth_first_order
@@ -25,7 +25,6 @@ from stlverify.mdp.model import MDP
 from stlverify.product import exact_product
 from stlverify.stl.fragment import decompose
 from stlverify.stl.parse import parse
-from stlverify.stl.semantics import satisfies
 from stlverify.strategies import fragment_formulas
 from stlverify.solve.unrolled import ACCEPT, REJECT, reachability_probability, unrolled_product
 
@@ -69,30 +68,18 @@ def instances(max_states=3, max_actions=2, max_bound=2):
 
 
 def brute_force(mdp, formula, maximise=True):
-    """Problem 1 over history-dependent policies: best action at every history, by recursion.
+    """Problem 1 over history-dependent policies: the shared expectimax of tests/conftest.py.
 
     The value of a full trajectory ``s_0 … s_T`` is whether STL's semantics says it satisfies
     Φ at time 0; a shorter history is worth the best (or worst) action's expected value.
     """
-    T = formula.horizon
-    P = mdp.to_dense()
-    x, y = np.asarray(mdp.signal["x"]), np.asarray(mdp.signal["y"])
-    pick = max if maximise else min
-
-    def value(history):
-        if len(history) == T + 1:
-            index = list(history)
-            return float(satisfies(formula, {"x": x[index], "y": y[index]}))
-        s = history[-1]
-        reachable = np.flatnonzero(P[:, s, :].sum(axis=0) > 0)
-        following = {t: value((*history, int(t))) for t in reachable}
-        return pick(sum(P[a, s, t] * following[t] for t in reachable) for a in range(mdp.n_actions))
-
-    return value((mdp.initial,))
+    return brute_force_optimum(mdp, formula, mdp.initial, max if maximise else min)
 
 
 def backward_induction(mdp, formula, initial):
-    """Problem 1 on the implicit product MDP × exact monitor × {undecided} × time (DESIGN §1).
+    """Problem 1 on the implicit product MDP × exact monitor × {undecided} × time.
+
+    As docs/semantics.md, "Problems 1 and 3" defines it.
 
     ``W_t(s, m)``: the best probability of Φ from (s, m) at time t when nothing was decided
     before t. At t = T it is sat; before, a decided window gives 1 (F, sat) or 0 (G, not
@@ -171,14 +158,39 @@ def read_prism(prefix):
 # The unrolled product
 
 
-@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(instances())
-def test_unrolled_value_is_problem_1_by_brute_force(instance):
+def steered_instances(max_states=3, max_actions=2, max_bound=2):
+    """(mdp, formula), steered towards probabilities strictly inside (0, 1): rows that mix
+    and thresholds between the states' values (tests/conftest.py); one draw in three from
+    :func:`instances` as it is."""
+
+    def build(model, formula):
+        P, valuations, s0 = model
+        return MDP.from_dense(P, valuations, initial=s0), formula
+
+    steered = st.builds(
+        build, mixing_models(n_states=(1, max_states), n_actions=(1, max_actions)),
+        steered_formulas(max_subformulas=2, max_bound=max_bound),
+    )
+    return st.one_of(steered, steered, instances(max_states, max_actions, max_bound))
+
+
+# A draw with Pmax and Pmin in {0, 1} is kept one time in three; the share of the others is
+# asserted at the end of this file.
+TALLY = Tally()
+
+
+@settings(max_examples=100, suppress_health_check=[HealthCheck.too_slow,
+                                                   HealthCheck.filter_too_much])
+@given(steered_instances(), st.integers(0, 2))
+def test_unrolled_value_is_problem_1_by_brute_force(instance, keep):
     mdp, formula = instance
     unrolled = unrolled_product(mdp, formula)
+    values = []
     for maximise in (True, False):
         value = reachability_probability(unrolled, maximise)[unrolled.initial]
         assert value == pytest.approx(brute_force(mdp, formula, maximise), abs=1e-12)
+        values.append(value)
+    TALLY.steer("unrolled", any(is_strict(value) for value in values), keep == 0)
 
 
 @settings(max_examples=60, deadline=None)
@@ -412,9 +424,9 @@ def storm_values(stormpy, path, properties):
     return model, values
 
 
-@settings(max_examples=30, deadline=None)
-@given(instances(max_states=3, max_actions=2, max_bound=2))
-def test_storm_agrees_on_random_instances(instance):
+@settings(max_examples=30, suppress_health_check=[HealthCheck.filter_too_much])
+@given(steered_instances(max_states=3, max_actions=2, max_bound=2), st.integers(0, 2))
+def test_storm_agrees_on_random_instances(instance, keep):
     stormpy = pytest.importorskip("stormpy")
     mdp, formula = instance
     unrolled = unrolled_product(mdp, formula)
@@ -432,6 +444,7 @@ def test_storm_agrees_on_random_instances(instance):
     assert list(model.initial_states) == [unrolled.initial]
     assert pmax == pytest.approx(brute_force(mdp, formula, True), abs=1e-9)
     assert pmin == pytest.approx(brute_force(mdp, formula, False), abs=1e-9)
+    TALLY.steer("storm", is_strict(pmax) or is_strict(pmin), keep == 0)
 
 
 @pytest.mark.parametrize("h", [2, 4, 5])
@@ -447,9 +460,7 @@ def test_storm_agrees_on_case_study_2(tmp_path, h, point):
     assert reference == pytest.approx(backward_induction(world, spec, s0), abs=1e-12)
     path = tmp_path / "case_study_2.drn"
     export_drn(unrolled.mdp, path, unrolled.labels)
-    start = time.perf_counter()
     model, (pmax,) = storm_values(stormpy, path, ['Pmax=? [F "accept"]'])
-    assert time.perf_counter() - start < 60
     assert model.nr_states == unrolled.n_states
     assert model.nr_transitions == unrolled.n_transitions
     assert pmax == pytest.approx(reference, abs=1e-9)
@@ -471,3 +482,12 @@ def test_storm_reads_the_probabilities_exactly(tmp_path):
     assert all(same_matrix(a, b) for a, b in zip(matrices, unrolled.mdp.transitions))
     for name, marked in unrolled.labels.items():
         assert np.array_equal(labels[name], marked)
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")

@@ -1,12 +1,14 @@
 """Tests of stlverify.theorem: check_bound against brute force, and the counterexample search.
 
-Nothing here assumes that Theorem 1 holds (DESIGN §1). Every number check_bound reports is
-compared with one computed here without the package's monitors, products or solvers:
+Nothing here assumes that Theorem 1 holds (docs/semantics.md, "Theorem 1"). Every number
+check_bound reports is compared with one computed here without the package's monitors,
+products or solvers:
 
 - Problem 3's optimal policies by enumerating every deterministic time-indexed policy on the
-  F-MDP, (t, s, k) -> action, with flags coded here from DESIGN §1, and each policy's
-  Pr[Φ] by summing over trajectories judged by STL semantics (``satisfies``);
-- Problem 1 by expectimax over histories (all history-dependent policies);
+  F-MDP, (t, s, k) -> action, with the flags of docs/semantics.md, "Flags (F-MDP)" (shared in
+  tests/conftest.py), and each policy's Pr[Φ] by summing over trajectories judged by STL
+  semantics (``satisfies``);
+- Problem 1 by expectimax over histories (all history-dependent policies; tests/conftest.py);
 - on the grid world, by a dense backward induction written here.
 """
 
@@ -19,6 +21,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import (
+    Spec,
+    Tally,
+    Verdicts,
+    brute_force_optimum,
+    dense_numbers,
+    flags_along,
+    is_strict,
+    mixing_instances,
+)
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.errors import InvalidArgument
@@ -29,9 +41,8 @@ from stlverify.experiments.case_studies import CASE_STUDIES
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.io import load_model
 from stlverify.mdp.model import MDP
-from stlverify.stl.ast import Always, And, Eventually, Or, Predicate
+from stlverify.stl.ast import Predicate
 from stlverify.stl.parse import parse
-from stlverify.stl.semantics import satisfies
 from stlverify.strategies import instances, mdps
 from stlverify.theorem import TOLERANCE, Counterexample, check_bound, search_counterexamples
 
@@ -44,66 +55,8 @@ MORE = settings(FAST, max_examples=120)
 # Brute force, independent of the package
 
 
-def split(formula):
-    """Φ's outer operator, [a, b], sub-formulae (op, c, d, ϕ) and φ's combination of bits."""
-    outer = "F" if isinstance(formula, Eventually) else "G"
-    subs = []
-
-    def tree(node):
-        match node:
-            case And(left, right):
-                first, second = tree(left), tree(right)
-                return lambda bits: first(bits) and second(bits)
-            case Or(left, right):
-                first, second = tree(left), tree(right)
-                return lambda bits: first(bits) or second(bits)
-            case Eventually(c, d, body) | Always(c, d, body):
-                index = len(subs)
-                subs.append(("F" if isinstance(node, Eventually) else "G", c, d, body))
-                return lambda bits: bits[index]
-        raise AssertionError(f"not in the fragment: {node}")
-
-    combine = tree(formula.operand)
-    return outer, formula.a, formula.b, subs, combine
-
-
-def flag_step(subs, flags, label):
-    """DESIGN §1: the flags after leaving a state with these sub-formula labels."""
-    new = []
-    for (op, _, d, _), k, holds in zip(subs, flags, label):
-        if d == 0:
-            new.append(0)
-        elif op == "F":
-            new.append(d if holds else max(k - 1, 0))
-        else:
-            new.append(min(k + 1, d) if holds else 0)
-    return tuple(new)
-
-
-def flag_sat(subs, combine, flags, label):
-    """DESIGN §1: the F-MDP's sat of φ in a state with these labels and flags."""
-    bits = []
-    for (op, _, d, _), k, holds in zip(subs, flags, label):
-        if d == 0:
-            bits.append(holds)
-        elif op == "F":
-            bits.append(k > 0 or holds)
-        else:
-            bits.append(k == d and holds)
-    return bool(combine(bits))
-
-
-def state_holds(body, mdp, s):
-    return satisfies(body, {name: [column[s]] for name, column in mdp.valuations.items()})
-
-
-def trajectory_signal(mdp, states):
-    return {name: np.array([column[s] for s in states]) for name, column in mdp.valuations.items()}
-
-
-def horizon_of(subs, b):
-    H = max(d for _, _, d, _ in subs)
-    return H, b + H
+def valuations_of(mdp):
+    return {name: np.asarray(column, float) for name, column in mdp.valuations.items()}
 
 
 def enumerate_policies(mdp, formula, initial, most=4096):
@@ -113,16 +66,16 @@ def enumerate_policies(mdp, formula, initial, most=4096):
     `most` policies.
     """
     P = mdp.to_dense()
-    A, S, _ = P.shape
-    _, a, b, subs, combine = split(formula)
-    H, T = horizon_of(subs, b)
-    windows = range(a + H, b + H + 1)
-    labels = [tuple(state_holds(body, mdp, s) for *_, body in subs) for s in range(S)]
+    A = P.shape[0]
+    spec = Spec(formula)
+    valuations = valuations_of(mdp)
+    labels = spec.truth(valuations)
+    verdict = Verdicts(spec, valuations)
     possible = P.max(axis=0) > 0
     sequences = []
 
     def extend(states):
-        if len(states) == T + 1:
+        if len(states) == spec.T + 1:
             sequences.append(tuple(states))
             return
         for following in np.flatnonzero(possible[states[-1]]):
@@ -131,14 +84,11 @@ def enumerate_policies(mdp, formula, initial, most=4096):
     extend([initial])
     points, rows = {}, []
     for states in sequences:
-        flags, history = tuple(0 for _ in subs), []
-        for s in states:
-            history.append(flags)
-            flags = flag_step(subs, flags, labels[s])
-        count = sum(flag_sat(subs, combine, history[t], labels[states[t]]) for t in windows)
-        truth = satisfies(formula, trajectory_signal(mdp, states))
-        decisions = [points.setdefault((t, states[t], history[t]), len(points)) for t in range(T)]
-        rows.append((states, decisions, count, truth))
+        history = flags_along(spec, labels, states)
+        count = sum(spec.flag_sat(history[t], labels[states[t]]) for t in spec.windows)
+        decisions = [points.setdefault((t, states[t], history[t]), len(points))
+                     for t in range(spec.T)]
+        rows.append((states, decisions, count, verdict(states)))
     if A ** len(points) > most:
         return None
     policies = np.array(list(itertools.product(range(A), repeat=len(points))), dtype=np.int64)
@@ -147,29 +97,11 @@ def enumerate_policies(mdp, formula, initial, most=4096):
     probabilities = np.zeros(len(policies))
     for states, decisions, count, truth in rows:
         weight = np.ones(len(policies))
-        for t in range(T):
+        for t in range(spec.T):
             weight *= P[policies[:, decisions[t]], states[t], states[t + 1]]
         counts += weight * count
         probabilities += weight * truth
     return counts, probabilities
-
-
-def brute_pr1(mdp, formula, initial):
-    """max over history-dependent policies of Pr[Φ], by expectimax over histories."""
-    P = mdp.to_dense()
-    _, _, b, subs, _ = split(formula)
-    _, T = horizon_of(subs, b)
-
-    def value(states):
-        if len(states) == T + 1:
-            return float(satisfies(formula, trajectory_signal(mdp, states)))
-        s = states[-1]
-        return max(
-            sum(P[action, s, n] * value([*states, int(n)]) for n in np.flatnonzero(P[action, s]))
-            for action in range(mdp.n_actions)
-        )
-
-    return value([initial])
 
 
 def brute_force(mdp, formula, initial, most=4096):
@@ -179,15 +111,14 @@ def brute_force(mdp, formula, initial, most=4096):
         return None
     counts, probabilities = enumerated
     optimal = counts >= counts.max() - 1e-12
-    return (brute_pr1(mdp, formula, initial), counts.max(),
+    return (brute_force_optimum(mdp, formula, initial), counts.max(),
             probabilities[optimal].min(), probabilities[optimal].max())
 
 
 def claimed_gap(formula, beta):
     """log(T − τ + 2)/β with T = b + H and τ = H + 1, from the formula's own intervals."""
-    _, _, b, subs, _ = split(formula)
-    H, T = horizon_of(subs, b)
-    return math.log(T - (H + 1) + 2) / beta
+    spec = Spec(formula)
+    return math.log(spec.T - (spec.H + 1) + 2) / beta
 
 
 # ---------------------------------------------------------------------------------------------
@@ -312,23 +243,89 @@ def compare(mdp, formula, beta, exact, brute=None):
     return check
 
 
+# Steering: models whose rows mix and whose states the thresholds split (tests/conftest.py),
+# beside the package's own `instances`; a draw with Pr1 in {0, 1} is kept one time in four,
+# and the share of the others is asserted at the end of this file.
+TALLY = Tally()
+
+
+def steer(name, check, keep):
+    return TALLY.steer(name, is_strict(check.pr_optimal), keep == 0)
+
+
 @FAST
-@given(instances(n_states=(1, 3), n_actions=(1, 2), max_bound=1, aligned=True))
-def test_check_bound_equals_enumeration_aligned(instance):
-    compare(*instance, exact=True)
+@given(mixing_instances(n_states=(2, 3), n_actions=(1, 2), max_bound=1, aligned=True),
+       st.integers(0, 3))
+def test_check_bound_equals_enumeration_aligned(instance, keep):
+    steer("aligned", compare(*instance, exact=True), keep)
 
 
 @MORE
-@given(instances(n_states=(2, 3), n_actions=2, variables=("x", "y"), max_bound=2, aligned=True,
-                 denominator=4))
-def test_check_bound_equals_enumeration_aligned_longer(instance):
-    compare(*instance, exact=True)
+@given(st.one_of(
+    mixing_instances(n_states=(2, 3), n_actions=(2, 2), variables=("x", "y"), max_bound=2,
+                     aligned=True),
+    mixing_instances(n_states=(2, 3), n_actions=(2, 2), variables=("x", "y"), max_bound=2,
+                     aligned=True),
+    instances(n_states=(2, 3), n_actions=2, variables=("x", "y"), max_bound=2, aligned=True,
+              denominator=4),
+), st.integers(0, 3))
+def test_check_bound_equals_enumeration_aligned_longer(instance, keep):
+    steer("aligned, longer", compare(*instance, exact=True), keep)
 
 
 @MORE
-@given(instances(n_states=(2, 3), n_actions=(1, 2), max_bound=2, aligned=False))
-def test_check_bound_contains_enumeration_misaligned(instance):
-    compare(*instance, exact=False)
+@given(st.one_of(
+    mixing_instances(n_states=(2, 3), n_actions=(1, 2), max_bound=2, aligned=False),
+    mixing_instances(n_states=(2, 3), n_actions=(1, 2), max_bound=2, aligned=False),
+    instances(n_states=(2, 3), n_actions=(1, 2), max_bound=2, aligned=False),
+), st.integers(0, 3))
+def test_check_bound_contains_enumeration_misaligned(instance, keep):
+    steer("misaligned", compare(*instance, exact=False), keep)
+
+
+def outer_bound_instance():
+    """A misaligned instance whose outer range's minimum no extracted flag policy attains.
+
+    Found by a search over random 3-state, 2-action models and misaligned formulas (inputs
+    only are kept here; every number the test checks is computed from them).
+    """
+    P = np.array([
+        [[1 / 2, 1 / 2, 0], [2 / 3, 0, 1 / 3], [0, 0, 1]],
+        [[1 / 5, 2 / 5, 2 / 5], [1, 0, 0], [1 / 4, 3 / 8, 3 / 8]],
+    ])
+    mdp = MDP.from_dense(P, {"x": [1.0, 2.0, 0.0]}, initial=1)
+    return mdp, parse("G[0,1] (G[0,0] (x > 0.5) | F[2,2] (x < 1.5))")
+
+
+@pytest.mark.parametrize("beta", [10.0, 1e4])
+def test_outer_bound_branch_reports_an_uncertain_failure(beta):
+    # For a misaligned formula check_bound's range is an outer bound of the F-MDP policies'
+    # range. Here the bound fails on it while the flag policy extracted from its minimum
+    # satisfies it: check_bound must say the bound fails, and that this is not certain.
+    mdp, formula = outer_bound_instance()
+    # by enumeration of every time-indexed flag policy: Theorem 1's lower inequality fails for
+    # some count-optimal flag policy and holds for another
+    brute = brute_force(mdp, formula, 1)
+    pr1, _, true_low, true_high = brute
+    lower_bound = pr1 - claimed_gap(formula, beta)
+    assert true_low + TOLERANCE < lower_bound <= true_high
+    check = compare(mdp, formula, beta, exact=False, brute=brute)
+    assert not check.aligned and not check.range_exact
+    assert check.pr_lse_min <= true_low + 1e-9 and true_high <= check.pr_lse_max + 1e-9
+    assert not check.lower_holds and not check.holds and check.lower_holds_for_some
+    assert check.pr_lse_min_attained >= lower_bound - TOLERANCE  # no certificate of failure
+    assert check.certain is False
+
+
+def test_outer_bound_instance_with_a_certain_verdict():
+    # the same instance at β = 5: the gap log(2)/5 is more than Pr1 − min, so by enumeration
+    # the bound holds for every count-optimal flag policy; check_bound says so, certainly
+    mdp, formula = outer_bound_instance()
+    brute = brute_force(mdp, formula, 1)
+    pr1, _, true_low, _ = brute
+    assert pr1 - claimed_gap(formula, 5.0) <= true_low
+    check = compare(mdp, formula, 5.0, exact=False, brute=brute)
+    assert check.holds and check.certain and not check.range_exact
 
 
 @pytest.fixture(scope="module")
@@ -347,14 +344,16 @@ def test_check_bound_equals_enumeration_on_drawn_violations(drawn_violations):
     assert compared >= 2
 
 
-@settings(deadline=None, max_examples=10)
-@given(instances(n_states=(2, 3), n_actions=2, max_bound=1), st.sampled_from((0.5, 3.0, 1e3)))
-def test_numbers_do_not_depend_on_beta(instance, other):
+@settings(max_examples=10)
+@given(mixing_instances(n_states=(2, 3), n_actions=(2, 2), max_bound=1),
+       st.sampled_from((0.5, 3.0, 1e3)), st.integers(0, 3))
+def test_numbers_do_not_depend_on_beta(instance, other, keep):
     mdp, formula, beta = instance
     first, second = check_bound(mdp, formula, beta), check_bound(mdp, formula, other)
     for field in ("pr_optimal", "pr_lse_min", "pr_lse_max", "expected_count"):
         assert getattr(first, field) == getattr(second, field)
     assert first.gap * first.beta == pytest.approx(second.gap * second.beta, rel=1e-15)
+    steer("beta", first, keep)
 
 
 def test_learned_policy_is_evaluated():
@@ -368,51 +367,7 @@ def test_learned_policy_is_evaluated():
 
 
 # ---------------------------------------------------------------------------------------------
-# The case studies, against an independent dense computation
-
-
-def dense_numbers(P, labels, subs, combine, outer, a, b, initial):
-    """Pr1, best count, min/max Pr over count-optimal policies, on MDP × flags (aligned)."""
-    A, S, _ = P.shape
-    sizes = [d + 1 if d > 0 else 1 for _, _, d, _ in subs]
-    combos = list(itertools.product(*(range(n) for n in sizes)))
-    index = {k: i for i, k in enumerate(combos)}
-    update = np.array([[index[flag_step(subs, k, labels[s])] for k in combos] for s in range(S)])
-    sat = np.array([[flag_sat(subs, combine, k, labels[s]) for k in combos] for s in range(S)])
-    H, T = horizon_of(subs, b)
-    windows = set(range(a + H, b + H + 1))
-
-    def q(values):
-        return np.stack([np.take_along_axis(P[x] @ values, update, axis=1) for x in range(A)])
-
-    def decide(t, continuation):
-        if t not in windows:
-            return continuation
-        if t == T:
-            return sat.astype(float)
-        return np.where(sat, 1.0, continuation) if outer == "F" else np.where(sat, continuation, 0)
-
-    values = sat.astype(float) if T in windows else np.zeros(sat.shape)
-    optimal = [None] * T
-    for t in reversed(range(T)):
-        Q = q(values)
-        best = Q.max(axis=0)
-        optimal[t] = Q >= best - 1e-12 * np.maximum(1.0, np.abs(best))
-        values = best + (sat if t in windows else 0.0)
-    count = values[initial, 0]
-    results = []
-    for choose in (None, np.min, np.max):
-        values = decide(T, None)
-        for t in reversed(range(T)):
-            Q = q(values)
-            if choose is None:
-                best = Q.max(axis=0)
-            else:
-                masked = np.where(optimal[t], Q, np.inf if choose is np.min else -np.inf)
-                best = choose(masked, axis=0)
-            values = decide(t, best)
-        results.append(values[initial, 0])
-    return results[0], count, results[1], results[2]
+# The case studies, against an independent dense computation (dense_numbers, tests/conftest.py)
 
 
 def grid_labels(world, spec):
@@ -433,9 +388,8 @@ def test_case_studies_against_dense_computation(study, p_intended):
     world = GridWorld(6, 6, p_intended=p_intended)
     initial = int(world.cell_of(*study.initial_point))
     formula = parse(study.spec)
-    outer, a, b, subs, combine = split(formula)
-    numbers = dense_numbers(world.to_dense(), grid_labels(world, study.spec), subs, combine,
-                            outer, a, b, initial)
+    numbers = dense_numbers(world.to_dense(), grid_labels(world, study.spec), Spec(formula),
+                            initial)
     pr1, _, low, high = numbers
     for beta in (1.0, 50.0, 1e3, 1e5):
         check = check_bound(world, formula, beta, initial)
@@ -453,9 +407,8 @@ def test_slippery_grid_loses_probability():
     study = CASE_STUDIES[2]
     world = GridWorld(6, 6, p_intended=0.65)
     initial = int(world.cell_of(*study.initial_point))
-    outer, a, b, subs, combine = split(parse(study.spec))
-    pr1, _, low, _ = dense_numbers(world.to_dense(), grid_labels(world, study.spec), subs,
-                                   combine, outer, a, b, initial)
+    pr1, _, low, _ = dense_numbers(world.to_dense(), grid_labels(world, study.spec),
+                                   Spec(study.spec), initial)
     assert 1e-3 < pr1 - low < 1e-2
     threshold = math.log(13) / (pr1 - low)
     assert check_bound(world, study.spec, 0.9 * threshold, initial).holds
@@ -704,7 +657,7 @@ def test_instances(instance):
     mdp, formula, beta = instance
     assert isinstance(mdp, MDP) and beta in (2.0, 3.0)
     assert formula.variables() <= set(mdp.variables)
-    split(formula)  # in the fragment
+    Spec(formula)  # in the fragment
     for node in formula.walk():
         if isinstance(node, Predicate):  # splits {0, 1, 2}, ties with none
             assert node.bound in (0.5, 1.5) and node.op in ("<", ">")
@@ -743,3 +696,12 @@ def test_theorem_document_examples():
         optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS,
     )
     assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed"
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial():
+    if not TALLY.assert_share(0.3):
+        pytest.skip("no property test of this file ran")
