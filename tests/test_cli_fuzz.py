@@ -355,6 +355,7 @@ def flags_of(command):
 GOOD = {
     "reproduce": ["--quick", "--seed", "3", "--json", "--out", "{root}/r"],
     "solve": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--method", "lp", "--json",
+              "--robustness-profile",
               "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB"],
     "learn": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--episodes", "5", "--beta", "2",
               "--seed", "0", "--on", "tau", "--gamma", "0.9", "--epsilon", "0.2",
