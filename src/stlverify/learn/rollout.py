@@ -27,6 +27,7 @@ from stlverify.product import FlagMDP, Product, TauMDP, as_decomposition, exact_
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 from stlverify.stl.semantics import satisfaction_trace
+from stlverify.validation import as_generator
 
 __all__ = [
     "INTERVALS",
@@ -480,11 +481,4 @@ def _check_interval(value: object) -> str:
 
 
 def _generator(seed: object) -> np.random.Generator:
-    if isinstance(seed, bool | np.bool_):
-        raise RolloutError(f"seed: expected None, an integer or a numpy Generator, got {seed!r}")
-    try:
-        return np.random.default_rng(seed)  # a Generator is returned as it is
-    except (TypeError, ValueError):
-        raise RolloutError(
-            f"seed: expected None, a non-negative integer or a numpy Generator, got {seed!r}"
-        ) from None
+    return as_generator(seed, error=RolloutError)  # the one seed rule (stlverify.validation)
