@@ -353,7 +353,8 @@ def flags_of(command):
 
 
 GOOD = {
-    "reproduce": ["--quick", "--seed", "3", "--json", "--out", "{root}/r"],
+    "reproduce": ["--quick", "--seed", "3", "--json", "--out", "{root}/r", "--memory-budget",
+                  "2GiB"],
     "solve": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--method", "lp", "--json",
               "--robustness-profile",
               "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB"],

@@ -911,6 +911,10 @@ def _add_reproduce(commands: argparse._SubParsersAction) -> None:
     command.add_argument("--out", metavar="DIR", help="folder for results.md, .json, figures")
     command.add_argument("--seed", type=int, default=0, help="base seed (0)")
     command.add_argument("--json", action="store_true", help="print one JSON object")
+    command.add_argument(
+        "--memory-budget", type=_byte_count, default=None, metavar="BYTES",
+        help="memory each product, solve and learning run may take (default 4GiB)",
+    )
     command.set_defaults(run=_reproduce, render=_render_reproduce)
 
 
@@ -922,7 +926,7 @@ def _reproduce(args: argparse.Namespace) -> dict[str, Any]:
     from stlverify.experiments import reproduce
 
     try:
-        report = reproduce(quick=args.quick, out=args.out, seed=args.seed)
+        report = reproduce(quick=args.quick, out=args.out, seed=args.seed, **_budget(args))
     except OSError as error:
         raise UsageError(f"--out: cannot write to {args.out}: {error.strerror or error}") from None
     return report.as_json()

@@ -35,6 +35,7 @@ from stlverify.experiments.case_studies import (
     TUNED_LEARNING_RATE,
     CaseStudy,
 )
+from stlverify.budget import DEFAULT_MEMORY_BUDGET
 from stlverify.files import write_atomically
 
 __all__ = ["reproduce", "Report", "EPSILON", "HISTOGRAM_RUNS"]
@@ -66,7 +67,8 @@ class Report:
 
 
 def _learn_and_judge(
-    world, study: CaseStudy, initial: int, product, episodes: int, seed: int, tuned: bool
+    world, study: CaseStudy, initial: int, product, episodes: int, seed: int, tuned: bool,
+    budget: int,
 ):
     from stlverify.learn import Constant, Exponential, Linear, q_learning
     from stlverify.solve import satisfaction_probability
@@ -77,31 +79,34 @@ def _learn_and_judge(
         rate, epsilon = Exponential(LEARNING_RATE_BASE), Constant(EPSILON)
     learned = q_learning(
         product, episodes, BETA, GAMMA, rate, epsilon, seed, initial=initial, progress=False,
+        memory_budget=budget,
     )
-    exact = satisfaction_probability(world, study.spec, learned.policy, initial)
+    exact = satisfaction_probability(world, study.spec, learned.policy, initial, budget)
     return learned, exact
 
 
-def _case_study_row(world, study: CaseStudy, index: int, quick: bool, seed: int) -> dict:
+def _case_study_row(
+    world, study: CaseStudy, index: int, quick: bool, seed: int, budget: int
+) -> dict:
     from stlverify.learn import rollout
     from stlverify.product import FlagMDP, TauMDP
     from stlverify.solve import max_satisfaction
 
     initial = int(world.cell_of(*study.initial_point))
-    best = max_satisfaction(world, study.spec, initial)
-    fmdp = FlagMDP(world, study.spec)
+    best = max_satisfaction(world, study.spec, initial, memory_budget=budget)
+    fmdp = FlagMDP(world, study.spec, budget)
     episodes = max(study.episodes // 10, 200) if quick else study.episodes
     learned, exact = _learn_and_judge(world, study, initial, fmdp, episodes, seed + index,
-                                      tuned=False)
+                                      tuned=False, budget=budget)
     rolled = rollout(world, study.spec, learned.policy, n=500, seed=seed + 1000 + index,
-                     initial=initial)
+                     initial=initial, memory_budget=budget)
     tuned, tuned_exact = _learn_and_judge(world, study, initial, fmdp, episodes,
-                                          seed + 3000 + index, tuned=True)
+                                          seed + 3000 + index, tuned=True, budget=budget)
     tuned_rolled = rollout(world, study.spec, tuned.policy, n=500, seed=seed + 4000 + index,
-                           initial=initial)
-    tau = TauMDP(world, study.spec)
+                           initial=initial, memory_budget=budget)
+    tau = TauMDP(world, study.spec, budget)
     tau_learned, tau_exact = _learn_and_judge(world, study, initial, tau, episodes,
-                                              seed + 2000 + index, tuned=True)
+                                              seed + 2000 + index, tuned=True, budget=budget)
     return {
         "name": study.name,
         "spec": study.spec,
@@ -132,7 +137,7 @@ def _case_study_row(world, study: CaseStudy, index: int, quick: bool, seed: int)
     }
 
 
-def _histogram(world, quick: bool, seed: int) -> dict:
+def _histogram(world, quick: bool, seed: int, budget: int) -> dict:
     from stlverify.product import FlagMDP, TauMDP
     from stlverify.solve import max_satisfaction
 
@@ -141,18 +146,19 @@ def _histogram(world, quick: bool, seed: int) -> dict:
     runs = 15 if quick else HISTOGRAM_RUNS
     episodes = 2000 if quick else study.episodes
     samples: dict[str, list[float]] = {"F-MDP": [], "tau-MDP": []}
-    products = {"F-MDP": FlagMDP(world, study.spec), "tau-MDP": TauMDP(world, study.spec)}
+    products = {"F-MDP": FlagMDP(world, study.spec, budget),
+                "tau-MDP": TauMDP(world, study.spec, budget)}
     for run in range(runs):  # independent runs: one learning problem each
         for label, product in products.items():
             offset = 0 if label == "F-MDP" else 500_000
             _, exact = _learn_and_judge(world, study, initial, product, episodes,
-                                        seed + 10_000 + offset + run, tuned=True)
+                                        seed + 10_000 + offset + run, tuned=True, budget=budget)
             samples[label].append(exact)
     return {
         "name": study.name,
         "runs": runs,
         "episodes": episodes,
-        "pmax": max_satisfaction(world, study.spec, initial).probability,
+        "pmax": max_satisfaction(world, study.spec, initial, memory_budget=budget).probability,
         "samples": samples,
         "mean": {label: float(np.mean(values)) for label, values in samples.items()},
     }
@@ -218,7 +224,10 @@ def _figures(world, report: Report, out: Path) -> list[str]:
     return files
 
 
-def reproduce(quick: bool = False, out: str | os.PathLike[str] | None = None, seed: int = 0) -> Report:
+def reproduce(
+    quick: bool = False, out: str | os.PathLike[str] | None = None, seed: int = 0,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> Report:
     """Run the paper's case studies and compare with the exact numbers.
 
     Parameters
@@ -229,6 +238,8 @@ def reproduce(quick: bool = False, out: str | os.PathLike[str] | None = None, se
         Folder for ``results.md``, ``results.json`` and the figures (PNG and SVG).
     seed : int
         Base seed; every learning run and roll-out batch derives its own from it.
+    memory_budget : int, optional
+        Bytes each product, solve and learning run may take (default 4 GiB).
 
     Returns
     -------
@@ -237,12 +248,12 @@ def reproduce(quick: bool = False, out: str | os.PathLike[str] | None = None, se
     from stlverify.mdp.gridworld import GridWorld
 
     start = time.perf_counter()
-    world = GridWorld(6, 6)
+    world = GridWorld(6, 6, memory_budget=memory_budget)
     rows = [
-        _case_study_row(world, study, index, quick, seed)
+        _case_study_row(world, study, index, quick, seed, memory_budget)
         for index, study in enumerate(CASE_STUDIES)
     ]
-    histogram = _histogram(world, quick, seed)
+    histogram = _histogram(world, quick, seed, memory_budget)
     parameters = {
         "beta": BETA, "gamma": GAMMA, "learning_rate": f"{LEARNING_RATE_BASE}^k",
         "epsilon": EPSILON, "seed": seed, "quick": quick, "grid": "6x6, p_intended 0.93",
