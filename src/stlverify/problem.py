@@ -56,15 +56,14 @@ from stlverify.product import (
     check_variables,
     exact_product,
 )
-from stlverify.product.automaton import AutomatonProduct
 from stlverify.solve.backward import evaluate_satisfaction, solve_reward, solve_satisfaction
-from stlverify.solve.general import evaluate_probability, solve_probability
 from stlverify.solve.objective import RewardResult, SatisfactionResult, check_beta
 from stlverify.solve.unrolled import UnrolledProduct, unroll
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 
 if TYPE_CHECKING:  # the learner and the theorem are imported when first asked for
+    from stlverify.product.automaton import AutomatonProduct
     from stlverify.solve.robustness import RobustnessDistribution, RobustnessProfile
     from stlverify.learn.qlearning import QLearningResult
     from stlverify.learn.rollout import RolloutResult
@@ -255,6 +254,8 @@ class Problem:
     def automaton_product(self) -> AutomatonProduct:
         """MDP × the monitor compiled from Φ (:class:`~stlverify.product.automaton.
         AutomatonProduct`): how a formula outside the fragment is solved."""
+        from stlverify.product.automaton import AutomatonProduct
+
         return AutomatonProduct(self.model, self.formula, memory_budget=self.memory_budget)
 
     @property
@@ -332,6 +333,8 @@ class Problem:
                     f"method='lp' is posed on the paper's fragment; {self.formula} is outside "
                     "it: use method='backward' (it runs on the compiled monitor)"
                 )
+            from stlverify.solve.general import solve_probability
+
             return solve_probability(
                 self.automaton_product, self.initial, maximise, self.memory_budget
             )
@@ -392,6 +395,8 @@ class Problem:
                 f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
             )
         if policy.memory == "automaton":
+            from stlverify.solve.general import evaluate_probability
+
             return evaluate_probability(self.automaton_product, policy, self.initial)
         if policy.memory == "tau":
             return evaluate_satisfaction(self.tau_mdp, policy, self.initial)
