@@ -36,9 +36,9 @@ import numpy as np
 from stlverify.certify import certify, mdp_sampler, sample_interval_mdp
 from stlverify.experiments.case_studies import (
     BETA,
+    CASE_STUDIES,
     GAMMA,
     LEARNING_RATE_BASE,
-    CASE_STUDIES,
     patrol_spec,
 )
 from stlverify.learn.qlearning import q_learning
@@ -112,8 +112,8 @@ def run_case(args, world, start, name, spec, episodes):
                 gaps.append(result.gap)
             seconds = (time.perf_counter() - began) / seeds
             print(f"{method:<16} {n:>8} {seeds:>5} {inside / seeds:>8.2f} "
-                  f"{policy_ok / seeds:>7.2f} {np.mean(widths):>10.4f} {np.max(widths):>9.4f} "
-                  f"{np.mean(gaps):>8.4f} {seconds:>9.2f}", flush=True)
+                  f"{policy_ok / seeds:>7.2f} {np.mean(widths):>10.3g} {np.max(widths):>9.3g} "
+                  f"{np.mean(gaps):>8.3g} {seconds:>9.2f}", flush=True)
             lines.setdefault((name, method), []).append((n, float(np.mean(widths))))
     print()
     print(f"true gap Pmax - Pr(policy) = {pmax - pr_policy:.6f}")
