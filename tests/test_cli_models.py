@@ -138,13 +138,15 @@ def test_bad_models_exit_2_with_one_line(tmp_path, capsys, change, message, comm
         (["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "99"], "out of range"),
         (["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "a,b"], "two numbers"),
         (["solve", "--spec", CASE_1, "--grid", "6y6", "--init", "1"], "NXxNY"),
-        (["solve", "--spec", "F[0,6] (x > 4)", "--grid", "6x6", "--init", "1"], "layer phi"),
+        # any bounded formula solves, but the LP and Theorem 1 are posed on the fragment
+        (["solve", "--spec", "F[0,6] (x > 4)", "--grid", "6x6", "--init", "1", "--method",
+          "lp"], "posed on the paper's fragment"),
+        (["bound", "--spec", "F[0,6] (x > 4)", "--grid", "6x6", "--init", "1", "--beta", "5"],
+         "layer phi"),
         (["solve", "--spec", "F[0,6] G[0,1] z > 4", "--grid", "6x6", "--init", "1"], "'z'"),
         (["solve", "--spec", CASE_1, "--grid", "6x6"], "no initial state"),
         (["solve", "--spec", CASE_1, "--grid", "6x6", "--model", "m.json"], "not allowed"),
         (["solve", "--spec", CASE_1, "--model", "/nonexistent.json", "--init", "0"], "cannot"),
-        (["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "1", "--min", "--method",
-          "lp"], "--min"),
         (["export", "--spec", CASE_1, "--grid", "6x6", "--init", "1", "--format", "drn",
           "--out", "/nonexistent/dir/x.drn"], "folder /nonexistent/dir does not exist"),
         (["export", "--spec", CASE_1, "--grid", "6x6", "--init", "1", "--format", "xml",
@@ -250,3 +252,15 @@ def test_reward_count_is_what_q_learning_learns_with(capsys):
         assert results[reward]["pr_exact"] == satisfaction_probability(
             world, CASE_1, learned.policy, 1
         )
+
+
+def test_the_minimum_by_the_lp_equals_backward_induction(capsys):
+    # the LP is a second solver of the minimum (it was refused before the Problem object)
+    values = {}
+    for method in ("backward", "lp"):  # from inside the goal: leaving it is not certain
+        status, out, err = run(["solve", "--spec", CASE_1, "--grid", "6x6", "--init",
+                                "4.5,4.5", "--min", "--method", method, "--json"], capsys)
+        assert status == 0, err
+        values[method] = json.loads(out)["probability"]
+    assert 0 < values["backward"] < 1
+    assert values["lp"] == pytest.approx(values["backward"], abs=1e-9)
