@@ -19,6 +19,7 @@ from stlverify.plot import (
     PlotError,
     grid_figure,
     learning_curve,
+    robustness_profile_figure,
     satisfaction_histogram,
     save,
 )
@@ -349,3 +350,43 @@ def test_no_pyplot_state(world):
 
 def test_plot_error_is_a_value_error():
     assert issubclass(PlotError, StlVerifyError) and issubclass(PlotError, ValueError)
+
+
+def test_robustness_profile_figure_draws_the_profile_of_a_hand_made_mdp():
+    # One action from state 0: stay w.p. 0.5, to x = 2 w.p. 0.3, to x = 4 w.p. 0.2; both
+    # absorbing. For F[0,1] x > 1, rho = max(x_0, x_1) - 1 = x_1 - 1 is -1, 1 or 3 with
+    # probabilities 0.5, 0.3, 0.2, so by hand Pr[rho >= r] is 1, 0.5, 0.2 at r = -1, 1, 3
+    # and Pr[rho > r] is 0.5, 0.2, 0 there.
+    from stlverify.mdp.model import MDP
+    from stlverify.solve.robustness import robustness_profile
+
+    step = [[0.5, 0.3, 0.2], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    mdp = MDP([step], {"x": [0.0, 2.0, 4.0]}, initial=0)
+    fig = robustness_profile_figure(robustness_profile(mdp, "F[0,1] x > 1"), margin=0.5,
+                                    title="F[0,1] x > 1")
+    ax = fig.axes[0]
+    at_least = by_gid(ax.lines, "at_least")[0]
+    greater = by_gid(ax.lines, "greater_than")[0]
+    marks = by_gid(ax.lines, "breakpoints")[0]
+    zero = by_gid(ax.lines, "zero")[0]
+    x = [-1.5, -1.0, 1.0, 3.0, 3.5]
+    assert at_least.get_xdata().tolist() == x == greater.get_xdata().tolist()
+    assert at_least.get_drawstyle() == "steps-pre" and greater.get_drawstyle() == "steps-post"
+    assert np.allclose(at_least.get_ydata(), [1.0, 1.0, 0.5, 0.2, 0.0], atol=1e-12)
+    assert np.allclose(greater.get_ydata(), [1.0, 0.5, 0.2, 0.0, 0.0], atol=1e-12)
+    assert greater.get_linestyle() == "--"
+    assert marks.get_xdata().tolist() == [-1.0, 1.0, 3.0]
+    assert np.allclose(marks.get_ydata(), [1.0, 0.5, 0.2], atol=1e-12)
+    assert list(zero.get_xdata()) == [0, 0]
+    assert ax.get_title() == "F[0,1] x > 1"
+
+
+def test_robustness_profile_figure_bad_inputs():
+    from stlverify.mdp.model import MDP
+    from stlverify.solve.robustness import robustness_profile
+
+    with pytest.raises(PlotError, match="profile: expected a RobustnessProfile, got list"):
+        robustness_profile_figure([0.5])
+    coin = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 2.0]}, initial=0)
+    with pytest.raises(PlotError, match="margin: expected a positive number, got -1.0"):
+        robustness_profile_figure(robustness_profile(coin, "F[0,2] x > 1"), margin=-1.0)

@@ -1,5 +1,5 @@
 """Matplotlib figures of the paper's §5: the grid with regions and a trajectory, histograms of
-Pr over independent runs, learning curves.
+Pr over independent runs, learning curves; and the robustness profile of any bounded formula.
 
 Figures are built as :class:`matplotlib.figure.Figure` objects directly, never through
 ``pyplot``: no backend is chosen, no window opens, no global state changes, and a figure is
@@ -25,11 +25,14 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from stlverify.solve.robustness import RobustnessProfile
+
 __all__ = [
     "PlotError",
     "centroids",
     "grid_figure",
     "learning_curve",
+    "robustness_profile_figure",
     "satisfaction_histogram",
     "save",
 ]
@@ -439,6 +442,101 @@ def learning_curve(
         ax.set_title(str(title))
     if label is not None or exact is not None:
         ax.legend()
+    return fig
+
+
+# ---------------------------------------------------------------------------------------------
+# Robustness profiles
+
+
+def robustness_profile_figure(
+    profile: RobustnessProfile,
+    margin: float | None = None,
+    title: str | None = None,
+) -> Figure:
+    """The step functions ``r ↦ Pr[ρ(Φ) ≥ r]`` (solid) and ``r ↦ Pr[ρ(Φ) > r]`` (dashed).
+
+    docs/semantics.md, "Beyond the fragment". Both steps change only at the breakpoints
+    ``v_1 < … < v_K``: ``Pr[ρ ≥ r]`` is left-continuous (``values[k]`` on ``(v_{k−1}, v_k]``, 1
+    up to ``v_1``, 0 above ``v_K``), ``Pr[ρ > r]`` right-continuous (``greater_values[k]`` on
+    ``[v_k, v_{k+1})``, 1 below ``v_1``). The value each attains at a breakpoint is marked.
+
+    Parameters
+    ----------
+    profile : RobustnessProfile
+        From :func:`~stlverify.solve.robustness.robustness_profile` or
+        :meth:`stlverify.Problem.robustness_profile`.
+    margin : float, optional
+        How far the plot reaches left of ``v_1`` and right of ``v_K``; by default a tenth of
+        ``v_K − v_1`` (1 with a single breakpoint).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes. Its lines carry ``gid`` s: ``"at_least"`` (the solid step; x data
+        ``[v_1 − margin, v_1, …, v_K, v_K + margin]``, y data ``[1, values…, 0]``, drawn
+        ``steps-pre``), ``"greater_than"`` (dashed; y data ``[1, greater_values…,
+        greater_values[-1]]``, drawn ``steps-post``), ``"breakpoints"`` (markers at
+        ``(v_k, values[k])``), ``"zero"`` (the vertical line at r = 0).
+
+    Raises
+    ------
+    PlotError
+        If `profile` is not a robustness profile, or `margin` is not a positive number.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.model import MDP
+    >>> from stlverify.solve.robustness import robustness_profile
+    >>> coin = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 2.0]}, initial=0)
+    >>> fig = robustness_profile_figure(robustness_profile(coin, "F[0,2] x > 1"))
+    >>> ax = fig.axes[0]
+    >>> [line.get_gid() for line in ax.lines]
+    ['at_least', 'greater_than', 'breakpoints', 'zero']
+    >>> ax.lines[0].get_xdata().tolist(), ax.lines[0].get_ydata().tolist()
+    ([-1.2, -1.0, 1.0, 1.2], [1.0, 1.0, 0.75, 0.0])
+    """
+    try:
+        breakpoints = _as_finite_vector(profile.breakpoints, "profile.breakpoints")
+        values = _as_finite_vector(profile.values, "profile.values")
+        greater = _as_finite_vector(profile.greater_values, "profile.greater_values")
+        maximise = bool(profile.maximise)
+    except AttributeError:
+        raise PlotError(
+            f"profile: expected a RobustnessProfile, got {type(profile).__name__}"
+        ) from None
+    if breakpoints.size == 0 or not breakpoints.shape == values.shape == greater.shape:
+        raise PlotError("profile: expected breakpoints, values and greater_values of one "
+                        f"positive length, got {breakpoints.size}, {values.size}, {greater.size}")
+    if margin is None:
+        spread = float(breakpoints[-1] - breakpoints[0])
+        margin = spread / 10 if spread > 0 else 1.0
+    else:
+        margin = _check_number(margin, "margin")
+        if margin <= 0:
+            raise PlotError(f"margin: expected a positive number, got {margin!r}")
+    x = np.concatenate([[breakpoints[0] - margin], breakpoints, [breakpoints[-1] + margin]])
+
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    best = "max" if maximise else "min"
+    ax.plot(x, np.concatenate([[1.0], values, [0.0]]), drawstyle="steps-pre",
+            color=REGION_COLOURS[0], label=f"{best}_π Pr[ρ ≥ r]", gid="at_least")
+    ax.plot(x, np.concatenate([[1.0], greater, greater[-1:]]), drawstyle="steps-post",
+            color=REGION_COLOURS[1], linestyle="--", label=f"{best}_π Pr[ρ > r]",
+            gid="greater_than")
+    ax.plot(breakpoints, values, linestyle="none", marker="o", markersize=4,
+            color=REGION_COLOURS[0], label="breakpoints", gid="breakpoints")
+    ax.axvline(0.0, color="0.4", linewidth=1.0, linestyle=":", label="r = 0", gid="zero")
+    ax.set_xlabel("r")
+    ax.set_ylabel("probability")
+    ax.set_ylim(-0.03, 1.03)
+    if title is not None:
+        ax.set_title(str(title))
+    ax.legend()
     return fig
 
 
