@@ -12,6 +12,7 @@ import re
 
 import numpy as np
 import pytest
+from conftest import is_strict, mixing_instances
 from hypothesis import HealthCheck, given, settings
 
 import stlverify
@@ -41,7 +42,6 @@ from stlverify.solve import (
 from stlverify.solve.lp import max_expected_reward_lp, max_satisfaction_lp
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
-from stlverify.strategies import instances
 from stlverify.theorem import check_bound
 
 CASE_1 = CASE_STUDIES[0].spec
@@ -155,8 +155,8 @@ def test_random_instances_give_the_free_functions_answers():
     nontrivial = []
 
     @FAST
-    @given(instances(n_states=(2, 4), n_actions=(2, 3), max_bound=2, variables=("x", "y"),
-                     sparsity=0.25))
+    @given(mixing_instances(n_states=(2, 4), n_actions=(2, 3), variables=("x", "y"),
+                            max_bound=2))
     def check(instance):
         mdp, formula, beta = instance
         problem = Problem(mdp, formula)
@@ -171,10 +171,12 @@ def test_random_instances_give_the_free_functions_answers():
         assert problem.check_bound(beta) == check_bound(mdp, formula, beta)
         policy = random_flag_policy(problem.flag_mdp, 1)
         assert problem.probability(policy) == satisfaction_probability(mdp, formula, policy)
-        nontrivial.append(0.0 < problem.max_probability().probability < 1.0)
+        nontrivial.append(is_strict(problem.max_probability().probability))
 
     check()
-    assert sum(nontrivial) >= 0.15 * len(nontrivial), f"{sum(nontrivial)} of {len(nontrivial)}"
+    # the shared steered draws (mixing rows, thresholds between the values): the project's
+    # bar is a non-trivial share of at least 30 %
+    assert sum(nontrivial) >= 0.3 * len(nontrivial), f"{sum(nontrivial)} of {len(nontrivial)}"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -330,8 +332,8 @@ def test_lp_minimum_equals_backward_minimum_on_random_instances():
     strict = []
 
     @FAST
-    @given(instances(n_states=(2, 4), n_actions=(2, 3), max_bound=2, variables=("x", "y"),
-                     sparsity=0.25))
+    @given(mixing_instances(n_states=(2, 4), n_actions=(2, 3), variables=("x", "y"),
+                            max_bound=2))
     def check(instance):
         mdp, formula, _ = instance
         problem = Problem(mdp, formula)
