@@ -155,20 +155,9 @@ def solve_satisfaction(
             actions = np.zeros((T, S, M), np.int16)
             reached.fill_policy(actions)
     np.clip(values, 0.0, 1.0, out=values)
-    S0, M0 = product.decode(s0)
-    return SatisfactionResult(
-        probability=float(values[S0, M0]),
-        maximise=maximise,
-        initial=int(S0),
-        initial_product_state=s0,
-        policy=None if actions is None else Policy("exact", actions),
-        values=values,
-        product_states=product.n_states,
-        monitor_states=product.shape[1],
-        horizon=T,
-        method="backward",
-        seconds=time.perf_counter() - start,
-        memory_bytes=budget.peak,
+    return SatisfactionResult.of_values(
+        product, s0, values, maximise, None if actions is None else Policy("exact", actions),
+        T, "backward", time.perf_counter() - start, budget.peak,
     )
 
 

@@ -146,20 +146,9 @@ def solve_probability(
         values, open_columns, best_actions = _step(product, values, t, maximise)
         actions[t][:, open_columns] = best_actions
     np.clip(values, 0.0, 1.0, out=values)
-    S0, M0 = product.decode(s0)
-    return SatisfactionResult(
-        probability=float(values[S0, M0]),
-        maximise=maximise,
-        initial=int(S0),
-        initial_product_state=s0,
-        policy=Policy("automaton", actions),
-        values=values,
-        product_states=product.n_states,
-        monitor_states=M,
-        horizon=T,
-        method="backward",
-        seconds=time.perf_counter() - start,
-        memory_bytes=budget.peak,
+    return SatisfactionResult.of_values(
+        product, s0, values, maximise, Policy("automaton", actions), T, "backward",
+        time.perf_counter() - start, budget.peak,
     )
 
 

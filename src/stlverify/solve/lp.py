@@ -294,21 +294,10 @@ def satisfaction_lp(
             unrolled.time[variables], unrolled.state[variables], unrolled.monitor_state[variables]
         ] = choice
     values = np.full((S, M), np.nan)
-    S0, M0 = product.decode(s0)
-    values[S0, M0] = probability
-    return SatisfactionResult(
-        probability=probability,
-        maximise=maximise,
-        initial=int(S0),
-        initial_product_state=s0,
-        policy=Policy("exact", actions),
-        values=values,
-        product_states=product.n_states,
-        monitor_states=M,
-        horizon=T,
-        method="lp",
-        seconds=time.perf_counter() - start,
-        memory_bytes=budget.peak,
+    values[product.decode(s0)] = probability
+    return SatisfactionResult.of_values(
+        product, s0, values, maximise, Policy("exact", actions), T, "lp",
+        time.perf_counter() - start, budget.peak,
     )
 
 

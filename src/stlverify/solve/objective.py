@@ -87,6 +87,29 @@ class SatisfactionResult:
     seconds: float
     memory_bytes: int = 0
 
+    @classmethod
+    def of_values(
+        cls, product, initial_product_state: int, values: np.ndarray, maximise: bool,
+        policy: Policy | None, horizon: int, method: str, seconds: float, memory_bytes: int,
+    ) -> SatisfactionResult:
+        """The result of a Problem 1 solver (backward induction, the LP, the compiled
+        monitor's induction) on `product`, from its ``(S, M)`` values at t = 0."""
+        S0, M0 = product.decode(initial_product_state)
+        return cls(
+            probability=float(values[S0, M0]),
+            maximise=maximise,
+            initial=int(S0),
+            initial_product_state=initial_product_state,
+            policy=policy,
+            values=values,
+            product_states=product.n_states,
+            monitor_states=product.shape[1],
+            horizon=horizon,
+            method=method,
+            seconds=seconds,
+            memory_bytes=memory_bytes,
+        )
+
 
 @dataclass(frozen=True, eq=False)
 class RewardResult:
