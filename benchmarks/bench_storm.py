@@ -356,14 +356,22 @@ def stlverify_solve(instance: Instance) -> dict:
     return {
         "value": float(result.probability),
         "product_states": int(result.product_states),
+        "reachable_states": result.reachable_states,
         "build_seconds": built - start,
         "solve_seconds": done - built,
     }
 
 
 def warm_up() -> None:
-    """One tiny solve, so that the in-process timings exclude loading the compiled kernels."""
-    stlverify_solve(centred("warm-up", 6, 2, 3))
+    """One tiny solve on the compiled kernels, so that the in-process timings exclude loading
+    them (with them loaded, every in-process solve runs on them)."""
+    from stlverify.mdp.gridworld import GridWorld
+    from stlverify.product import exact_product
+    from stlverify.solve.reachable import reachable_satisfaction
+
+    world = GridWorld(6, 6)
+    product = exact_product(world, centred("warm-up", 6, 2, 3).spec)
+    reachable_satisfaction(product, product.initial_state(0), compiled=True)
 
 
 def solve_arguments(instance: Instance) -> list[str]:
@@ -490,6 +498,7 @@ def measure(instance: Instance, repeat: int, folder: Path) -> dict:
         values.setdefault("stlverify, in-process", []).append(solved["value"])
         facts.update(
             stlverify_product_states=ours["product_states"],
+            stlverify_reachable_states=ours.get("reachable_states"),
             stlverify_json={key: value for key, value in ours.items() if key != "spec"},
         )
 
@@ -522,23 +531,15 @@ def measure(instance: Instance, repeat: int, folder: Path) -> dict:
 
 
 def state_count_note(rows: list[dict]) -> str:
-    """What the two state counts of the table mean, for the rows measured."""
-    per_layer = all(
-        row["stlverify_product_states"]
-        == row["stlverify_json"].get("mdp_states", -1)
-        * row["stlverify_json"].get("monitor_states", -1)
-        for row in rows
-    )
-    ours = (
-        "stlverify's `product_states` as `stlverify solve --json` reports it; here it equals "
-        "MDP states × exact-monitor states, the states of one time layer of the whole product "
-        "(not only those reachable), and the product has T + h + 1 layers"
-        if per_layer
-        else "stlverify's `product_states` as `stlverify solve --json` reports it"
-    )
+    """What the two state counts of the table mean."""
     return (
         "Storm states: `model.nr_states` of the model Storm built, the distinct (x, y, kA, kB) "
-        f"reachable from the start (no time in the state); {ours}."
+        "reachable from the start (no time in the state). stlverify states: `reachable_states` "
+        "of `stlverify solve --json`, the product states (t, s, m) the start reaches with Φ "
+        "undecided, summed over the T + h + 1 time layers (a state reached at ten times counts "
+        "ten times); a state where Φ is decided is a leaf, so none after a violation is "
+        "explored, while Storm's model keeps every state the agent can reach. `product_states` "
+        "(MDP states × monitor states, one whole layer) is in the JSON."
     )
 
 
@@ -566,10 +567,28 @@ def _cell(row: dict, key: str, fmt: str) -> str:
     return format(row[key], fmt.removesuffix("×")) + ("×" if fmt.endswith("×") else "")
 
 
+def target_checks(row: dict) -> list[str]:
+    """Each target of issue 12 for one measured row: "met" or "MISSED", with the figure."""
+    if row["errors"] or "ratio_process_seconds" not in row:
+        return []
+    instance = row["instance"]
+    large = min(instance["nx"], instance["ny"]) >= 150
+    wanted = 1.5 if large else 1.0
+    checks = [
+        ("whole process", row["ratio_process_seconds"], wanted),
+        ("in-process", row["ratio_inprocess_seconds"], 5.0),
+        ("memory", row["ratio_process_peak_mib"], 1 / 1.5),
+    ]
+    out = [f"{what} {ratio:.2f}× {'met' if ratio >= bound else 'MISSED'} (≥ {bound:.2f}×)"
+           for what, ratio, bound in checks]
+    out.append(f"values {'met' if row['agree'] else 'MISSED'}")
+    return out
+
+
 def result_table(rows: list[dict]) -> str:
     lines = [
         (
-            "| instance | Pmax | max abs. difference | Storm states | stlverify product_states "
+            "| instance | Pmax | max abs. difference | Storm states | stlverify states (t, s, m) "
             "| whole process: Storm / stlverify (s) | ratio "
             "| in-process: Storm build + check / stlverify (s) | ratio "
             "| peak memory: Storm / stlverify (MiB) | ratio |"
@@ -580,7 +599,7 @@ def result_table(rows: list[dict]) -> str:
         c = functools.partial(_cell, row)
         lines.append(
             f"| {row['instance']['name']} | {c('pmax', '.9f')} | {c('difference', '.1e')} | "
-            f"{c('storm_states', ',')} | {c('stlverify_product_states', ',')} | "
+            f"{c('storm_states', ',')} | {c('stlverify_reachable_states', ',')} | "
             f"{c('storm_process_seconds', '.2f')} / {c('stlverify_process_seconds', '.2f')} | "
             f"{c('ratio_process_seconds', '.2f×')} | "
             f"{c('storm_build_seconds', '.2f')} + {c('storm_check_seconds', '.2f')} / "
@@ -588,6 +607,11 @@ def result_table(rows: list[dict]) -> str:
             f"{c('storm_process_peak_mib', '.0f')} / {c('stlverify_process_peak_mib', '.0f')} | "
             f"{c('ratio_process_peak_mib', '.2f×')} |"
         )
+    lines += ["", "Targets (issue 12): whole process at least as fast as Storm's (1.5× on grids "
+              "of 150 × 150 and larger), in-process at least 5× faster than Storm's build + "
+              "check, peak memory at most 1.5× Storm's, values within 1e-9:", ""]
+    for row in rows:
+        lines.append(f"- {row['instance']['name']}: {', '.join(target_checks(row)) or 'not measured'}")
     failures = [
         f"{row['instance']['name']}, {tool}: {message}"
         for row in rows

@@ -398,16 +398,19 @@ def test_bad_arguments_of_the_methods_are_refused_before_building(constructions)
 
 def test_memory_budget_applies_to_each_product_as_in_the_free_functions():
     world = GridWorld(6, 6)
-    # over the reachable product states, case study 2 (h = 2) needs about 56 kB at its peak
-    # and case study 1 about 62 kB: a budget between them admits one and refuses the other
-    budget = 60_000
-    problem = Problem(world, CASE_2, 7, memory_budget=budget)
-    assert_same(problem.max_probability(), max_satisfaction(world, CASE_2, 7,
+    # the two case studies need different peaks over their reachable product states: a
+    # budget between them admits the smaller and refuses the larger, in both APIs alike
+    peaks = {spec: max_satisfaction(world, spec, 7).memory_bytes for spec in (CASE_1, CASE_2)}
+    small, large = sorted(peaks, key=peaks.get)
+    assert peaks[small] < peaks[large]
+    budget = (peaks[small] + peaks[large]) // 2
+    problem = Problem(world, small, 7, memory_budget=budget)
+    assert_same(problem.max_probability(), max_satisfaction(world, small, 7,
                                                             memory_budget=budget))
     with pytest.raises(stlverify.SizeError) as free:
-        max_satisfaction(world, CASE_1, 7, memory_budget=budget)
+        max_satisfaction(world, large, 7, memory_budget=budget)
     with pytest.raises(stlverify.SizeError, match=re.escape(str(free.value))):
-        Problem(world, CASE_1, 7, memory_budget=budget).max_probability()
+        Problem(world, large, 7, memory_budget=budget).max_probability()
 
 
 def test_repr_names_the_problem_and_what_is_built():

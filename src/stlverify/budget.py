@@ -23,9 +23,11 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
-import scipy.sparse as sp
 
+from stlverify.lazy import lazy_module
 from stlverify.errors import SizeError, StlVerifyError
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = ["DEFAULT_MEMORY_BUDGET", "MemoryBudget", "check_budget", "model_bytes", "sparse_bytes"]
 
@@ -81,8 +83,14 @@ def model_bytes(mdp) -> int:
     >>> model_bytes(MDP([[[1.0, 0.0], [0.0, 1.0]]], {}))    # 2 · 12 + 3 · 4, then 2 · 5 + 3 · 4
     58
     """
-    transitions = sparse_bytes(mdp.transitions)
-    entries = sum(matrix.nnz for matrix in mdp.transitions)
+    if not getattr(mdp, "transitions_built", True):
+        # a grid world builds its matrices on first use: counted as if built (at most its
+        # transition_bound entries), so that the total does not change when they are
+        entries = mdp.transition_bound
+        transitions = entries * 12 + mdp.n_actions * (mdp.n_states + 1) * 4
+    else:
+        transitions = sparse_bytes(mdp.transitions)
+        entries = sum(matrix.nnz for matrix in mdp.transitions)
     # the adjacency: at most every entry once, a bool and an int32 column each
     return transitions + entries * 5 + (mdp.n_states + 1) * 4
 

@@ -473,6 +473,9 @@ def _solve(args: argparse.Namespace) -> dict[str, Any]:
         "method": result.method,
         "seconds": result.seconds,
     }
+    reachable = getattr(result, "reachable_states", None)
+    if reachable is not None:
+        report["reachable_states"] = reachable
     if args.robustness_profile:
         profile = problem.robustness_profile(maximise=not args.min)
         report["robustness_profile"] = {
@@ -491,6 +494,9 @@ def _render_solve(result: dict[str, Any]) -> str:
         f"{result['product_states']} product states per step, T = {result['horizon']}; "
         f"{result['method']} in {result['seconds']:.3g} s"
     )
+    if "reachable_states" in result:
+        text += (f"\n  over the {result['reachable_states']} product states (t, s, m) the start "
+                 "reaches with the formula undecided")
     profile = result.get("robustness_profile")
     if profile:
         text += f"\n  robustness profile, {result['optimum']} over policies:"

@@ -126,6 +126,14 @@ class Policy:
         """The action table used at time `t`."""
         return self.actions if self.stationary else self.actions[t]
 
+    def actions_at(self, t: int, states: np.ndarray, memories: np.ndarray) -> np.ndarray:
+        """The actions at time `t` in product states ``(states[i], memories[i])``, vectorised.
+
+        For ``"tau"`` policies `states` are history indices and `memories` is unused.
+        """
+        table = self.table(t)
+        return table[states] if self.memory == "tau" else table[states, memories]
+
     def action(self, t: int, state: int, memory: int | None = None) -> int:
         """The action at time `t` in MDP state `state` with memory state `memory`.
 

@@ -151,14 +151,13 @@ def check_optimum(P, valuations, s0, formula):
         (min_satisfaction(mdp, formula, s0, every_state=True), worst),
     ):
         np.testing.assert_allclose(everywhere.values[:, m0], reference, atol=TOLERANCE, rtol=0)
-    # without every_state only what s0 reaches is computed (the rest: see
-    # test_values_without_every_state_are_nan_or_right)
-    assert high.values[s0, m0] == high.probability
-    assert low.values[s0, m0] == low.probability
+    # without every_state only what s0 reaches is computed (see
+    # test_values_without_every_state_are_not_kept)
+    assert high.values is None and low.values is None
     return spec, mdp, high, low
 
 
-def test_values_without_every_state_are_nan_or_right():
+def test_values_without_every_state_are_not_kept():
     # State 0 --a0--> 0, --a1--> 1; state 1 likewise. x = (0, 1); Φ = F[0,0] F[1,1] x < 0.5
     # holds iff s_1 = 0. From either state, a0 gives Pr = 1: V_0 = (1, 1).
     P = np.array([[[1.0, 0.0], [1.0, 0.0]], [[0.0, 1.0], [0.0, 1.0]]])
@@ -167,9 +166,9 @@ def test_values_without_every_state_are_nan_or_right():
     everywhere = max_satisfaction(mdp, spec, 0, every_state=True)
     np.testing.assert_array_equal(everywhere.values, [[1.0], [1.0]])
     partial = max_satisfaction(mdp, spec, 0)
-    assert partial.probability == 1.0
-    value = partial.values[1, 0]  # state 1 is not reached at t = 0: NaN, or else right
-    assert math.isnan(value) or value == 1.0, value
+    assert partial.probability == 1.0 and partial.values is None
+    # the policy is given where the start goes: a0 at t = 0 in state 0
+    assert partial.policy.action(0, 0, 0) == 0 and partial.reachable_states >= 1
 
 
 @OUTER_AND_ALIGNMENT

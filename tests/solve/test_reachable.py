@@ -17,20 +17,27 @@ from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
 from stlverify.product import exact_product
 from stlverify.product.reachable import (
+    LocalModel,
+    forward_step_twin,
     layer_backup_twin,
     layer_evaluate_twin,
     verdict_mode,
 )
 from stlverify.product.reachable_kernels import (
-    forward_layers,
+    forward_step,
     layer_backup,
     layer_evaluate,
-    reachable_tables,
+    marks_bytes,
 )
 from stlverify.solve.backward import evaluate_satisfaction, solve_satisfaction
 from stlverify.solve.objective import decide, verdict
+from stlverify.solve import reachable as reachable_module
 from stlverify.solve.qualitative import reachable_undecided
-from stlverify.solve.reachable import reachable_evaluation, reachable_satisfaction
+from stlverify.solve.reachable import (
+    ReachablePolicy,
+    reachable_evaluation,
+    reachable_satisfaction,
+)
 from stlverify.strategies import fragment_formulas
 
 PROPERTY = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -121,6 +128,12 @@ def test_share_of_non_trivial_draws_in_a_seeded_sweep():
 
 
 
+def global_layers(result, M):
+    """A result's layers as global product codes ``s · M + m``, sorted."""
+    return [np.sort(result.local.states[layer // M] * M + layer % M).tolist()
+            for layer in result.layers]
+
+
 @pytest.mark.parametrize("spec", FORMULAS)
 def test_forward_layers_equal_explicit_search(spec):
     rng = np.random.default_rng(3)
@@ -128,14 +141,25 @@ def test_forward_layers_equal_explicit_search(spec):
         mdp = random_mdp(rng, 7, 2)
         product = exact_product(mdp, spec)
         start = product.initial_state(int(rng.integers(0, 7)))
-        expected = explicit_layers(product, start)
-        decomposition = product.decomposition
-        modes = [verdict_mode(decomposition, t) for t in range(decomposition.T + 1)]
-        compiled = forward_layers(reachable_tables(mdp), product.labelling.class_of,
-                                  product.next_monitor, product.sat.ravel(), start, modes)
-        plain = reachable_undecided(product, start)
-        for layers in (compiled, plain):
-            assert [layer.tolist() for layer in layers] == [e.tolist() for e in expected]
+        expected = [e.tolist() for e in explicit_layers(product, start)]
+        for compiled in (False, True):
+            result = reachable_satisfaction(product, start, compiled=compiled)
+            assert global_layers(result, product.shape[1]) == expected
+        assert [layer.tolist() for layer in reachable_undecided(product, start)] == expected
+
+
+def local_layers(product, start, rng):
+    """A LocalModel with every layer's rows read, and the layers (local codes)."""
+    M = product.shape[1]
+    local = LocalModel(product.mdp, product.labelling.class_of, M)
+    s0, m0 = divmod(start, M)
+    layers = [local.add(np.array([s0])) * M + m0]
+    decomposition = product.decomposition
+    for t in range(1, decomposition.T + 1):
+        local.expand(layers[-1] // M)
+        layers.append(forward_step_twin(local, product.next_monitor, product.sat_table,
+                                        layers[-1], verdict_mode(decomposition, t)))
+    return local, layers
 
 
 def test_kernels_equal_their_twins_to_the_last_bit():
@@ -143,29 +167,67 @@ def test_kernels_equal_their_twins_to_the_last_bit():
     for spec in FORMULAS:
         mdp = random_mdp(rng, 9, 3)
         product = exact_product(mdp, spec)
-        tables = reachable_tables(mdp)
-        start = product.initial_state(0)
-        layers = reachable_undecided(product, start)
-        sat = product.sat.ravel()
-        args = (product.labelling.class_of, product.next_monitor, sat)
+        M = product.shape[1]
+        local, layers = local_layers(product, product.initial_state(0), rng)
+        marks = np.zeros(local.n_local * M, np.int32)
+        flags = np.zeros(len(marks), bool)
+        args = (product.next_monitor, product.sat_table)
         decomposition = product.decomposition
         for t in range(decomposition.T):
             codes, following = layers[t], layers[t + 1]
-            values = rng.random(len(following))
             mode = verdict_mode(decomposition, t + 1)
+            np.testing.assert_array_equal(forward_step(local, *args, codes, mode, flags),
+                                          following)
+            values = rng.random(len(following))
             for maximise in (True, False):
-                compiled = layer_backup(tables, mdp.n_actions, *args, codes, following, values,
-                                        mode, maximise)
-                plain = layer_backup_twin(mdp.transitions, *args, codes, following, values,
-                                          mode, maximise)
+                compiled = layer_backup(local, *args, codes, following, values, mode, maximise,
+                                        marks)
+                plain = layer_backup_twin(local, *args, codes, following, values, mode,
+                                          maximise)
                 np.testing.assert_array_equal(compiled[0], plain[0])
                 np.testing.assert_array_equal(compiled[1], plain[1])
             chosen = rng.integers(0, mdp.n_actions, len(codes))
             np.testing.assert_array_equal(
-                layer_evaluate(tables, *args, codes, chosen, following, values, mode),
-                layer_evaluate_twin(mdp.transitions, *args, codes, chosen, following, values,
-                                    mode),
+                layer_evaluate(local, *args, codes, chosen, following, values, mode, marks),
+                layer_evaluate_twin(local, *args, codes, chosen, following, values, mode),
             )
+            assert not marks.any()  # the kernels leave their marks clear
+
+
+def test_disabled_actions_are_never_chosen_by_the_step():
+    # the step maximises and minimises over the enabled actions only: mask some in the local
+    # tables and compare with a brute-force max over the enabled ones
+    rng = np.random.default_rng(21)
+    for spec in FORMULAS:
+        mdp = random_mdp(rng, 8, 3)
+        product = exact_product(mdp, spec)
+        M = product.shape[1]
+        local, layers = local_layers(product, product.initial_state(1), rng)
+        mask = rng.random(local.enabled.shape) < 0.6
+        mask[np.arange(len(mask)), rng.integers(0, 3, len(mask))] = True  # one at least
+        local.enabled &= mask
+        local.enabled[~local.expanded] = False
+        marks = np.zeros(local.n_local * M, np.int32)
+        args = (product.next_monitor, product.sat_table)
+        decomposition = product.decomposition
+        for t in range(decomposition.T):
+            codes, following = layers[t], layers[t + 1]
+            if not len(codes):
+                continue
+            mode = verdict_mode(decomposition, t + 1)
+            values = rng.random(len(following))
+            ell = codes // M
+            q = np.stack([layer_evaluate_twin(local, *args, codes, np.full(len(codes), a),
+                                              following, values, mode) for a in range(3)], 1)
+            for maximise in (True, False):
+                masked = np.where(local.enabled[ell], q, -np.inf if maximise else np.inf)
+                expected = masked.max(1) if maximise else masked.min(1)
+                for best, choice in (
+                    layer_backup(local, *args, codes, following, values, mode, maximise, marks),
+                    layer_backup_twin(local, *args, codes, following, values, mode, maximise),
+                ):
+                    np.testing.assert_array_equal(best, expected)
+                    assert local.enabled[ell, choice].all()
 
 
 def full_layer_evaluation(product, policy, s0):
@@ -209,18 +271,52 @@ def test_the_paper_grid_counts_far_fewer_reachable_states_than_full_layers():
     assert result.reachable_states < (product.decomposition.T + 1) * product.n_states / 5
 
 
-def test_the_dense_policy_table_is_dropped_when_it_alone_would_not_fit():
-    world = GridWorld(40, 40)
-    spec = "G[0,20] (F[0,8] (x>1 & x<2 & y>3 & y<4) & F[0,8] (x>2 & x<3 & y>2 & y<3))"
+def test_a_grid_is_solved_from_its_geometry_without_its_matrices():
+    spec = "G[0,12] (F[0,4] (x>3 & x<4 & y>5 & y<6) & F[0,4] (x>5 & x<6 & y>3 & y<4))"
+    for maximise in (True, False):
+        world = GridWorld(30, 30)
+        start = world.cell_of(4.5, 4.5)
+        reached = solve_satisfaction(exact_product(world, spec), start, maximise)
+        assert not world.transitions_built
+        # the same problem on the explicit matrices, every state of every layer
+        explicit = MDP(world.transitions, world.valuations, world.actions)
+        everywhere = solve_satisfaction(exact_product(explicit, spec), start, maximise,
+                                        every_state=True)
+        assert abs(reached.probability - everywhere.probability) <= 1e-12
+        if maximise:
+            assert 0 < everywhere.probability < 1
+    assert reached.reachable_states < reached.product_states
+
+
+def test_the_policy_is_kept_on_the_reachable_states_and_reads_like_a_table():
+    world = GridWorld(12, 12)
+    spec = "G[0,10] (F[0,4] (x>1 & x<2 & y>3 & y<4) & F[0,4] (x>2 & x<3 & y>2 & y<3))"
     product = exact_product(world, spec)
     start = world.cell_of(1.5, 1.5)
+    reached = solve_satisfaction(product, start)
+    policy = reached.policy
+    assert isinstance(policy, ReachablePolicy) and isinstance(policy, Policy)
     everywhere = solve_satisfaction(product, start, every_state=True)
-    S, M = product.shape
-    table = product.decomposition.T * S * M * 2
-    tight = solve_satisfaction(product, start, memory_budget=product.memory_bytes + table - 1)
-    assert tight.policy is None
-    assert abs(tight.probability - everywhere.probability) <= 1e-12
-    assert tight.memory_bytes < product.memory_bytes + table
-    roomy = solve_satisfaction(product, start, memory_budget=product.memory_bytes + 4 * table)
-    assert roomy.policy is not None
-    assert roomy.policy.actions.shape == (product.decomposition.T, S, M)
+    assert abs(evaluate_satisfaction(product, policy, start) - everywhere.probability) <= 1e-12
+    table = policy.actions
+    assert table.shape == (product.decomposition.T, *product.shape)
+    rng = np.random.default_rng(0)
+    for t in rng.integers(0, product.decomposition.T, 5):
+        np.testing.assert_array_equal(policy.table(int(t)), table[t])
+        s, m = rng.integers(0, product.shape[0], 50), rng.integers(0, product.shape[1], 50)
+        np.testing.assert_array_equal(policy.actions_at(int(t), s, m), table[t, s, m])
+        assert policy.action(int(t), int(s[0]), int(m[0])) == table[t, s[0], m[0]]
+
+
+def test_the_twins_hand_over_to_the_kernels_with_the_same_answer(monkeypatch):
+    world = GridWorld(20, 20)
+    spec = "G[0,15] (F[0,5] (x>3 & x<4 & y>5 & y<6) & F[0,5] (x>6 & x<7 & y>3 & y<4))"
+    product = exact_product(world, spec)
+    start = product.initial_state(world.cell_of(4.5, 4.5))
+    plain = reachable_satisfaction(product, start, compiled=False)
+    monkeypatch.setattr(reachable_module, "COMPILED_FROM_CODES", plain.reachable_states // 3)
+    monkeypatch.delitem(__import__("sys").modules, "stlverify.product.reachable_kernels")
+    mixed = reachable_satisfaction(product, start)
+    assert mixed.compiled and not plain.compiled
+    assert mixed.value == plain.value  # the twins and the kernels agree to the last bit
+    assert all(np.array_equal(a, b) for a, b in zip(mixed.choices, plain.choices))

@@ -20,10 +20,13 @@ from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
 import numpy as np
-import scipy.sparse as sp
 
+from stlverify.lazy import lazy_module
 from stlverify.errors import ModelError, SizeError
-from stlverify.mdp.model import MDP, describe, format_number
+from stlverify.mdp.model import MDP, describe, format_number, freeze_matrix
+from stlverify.mdp.rows import Rows, padded_rows
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = ["ACTIONS", "DEFAULT_SLIP", "MEMORY_BUDGET", "MOVES", "GridWorld"]
 
@@ -188,14 +191,121 @@ class GridWorld(MDP):
                 f"the {self._nx}x{self._ny} grid world's transition matrices", needed, budget
             )
 
+        # the matrices are built on first use (:attr:`transitions`); solvers that visit only
+        # the states reachable from a start read their rows from the geometry (:meth:`rows`)
+        self._action_names = action_names
+        self._outcome_lists = outcomes
+        self._built: tuple[sp.csr_matrix, ...] | None = None
         state = np.arange(n_states, dtype=np.int64)
         col, row = state % self._nx, state // self._nx
-        matrices = [
-            self._matrix(name, outcome, state, col, row)
-            for name, outcome in zip(action_names, outcomes)
-        ]
         valuations = {"x": col + 0.5, "y": row + 0.5}
-        self._setup(matrices, valuations, action_names, initial, None)
+        self._setup(None, valuations, action_names, initial, None)
+
+    @property
+    def _transitions(self) -> tuple[sp.csr_matrix, ...]:
+        # MDP's methods read the matrices here: built once, on the first read
+        if self._built is None:
+            state = np.arange(self.n_states, dtype=np.int64)
+            col, row = state % self._nx, state // self._nx
+            matrices = [
+                self._matrix(name, outcome, state, col, row)
+                for name, outcome in zip(self._action_names, self._outcome_lists)
+            ]
+            for matrix in matrices:
+                matrix.eliminate_zeros()
+                freeze_matrix(matrix)
+            self._built = tuple(matrices)
+        return self._built
+
+    @_transitions.setter
+    def _transitions(self, matrices) -> None:
+        self._built = None if matrices is None else tuple(matrices)
+
+    @property
+    def transitions_built(self) -> bool:
+        """Whether the transition matrices exist yet (they are built on first use)."""
+        return self._built is not None
+
+    @property
+    def n_transitions(self) -> int:
+        """The number of positive probabilities ``P_a[s, s']``, counted without the matrices.
+
+        Every outcome of an interior cell (one not on the grid's edge) stays on the grid, so
+        all interior cells have the rows of one of them; only the edge is counted row by row.
+
+        Examples
+        --------
+        >>> world = GridWorld(7, 5)
+        >>> world.n_transitions == sum(matrix.nnz for matrix in world.transitions)
+        True
+        """
+        if self._built is not None:
+            return sum(matrix.nnz for matrix in self._built)
+        col, row = np.arange(self._nx), np.arange(self._ny)
+        edge_cols = np.unique(np.concatenate([col[:1], col[-1:]]))
+        edge_rows = np.unique(np.concatenate([row[:1], row[-1:]]))
+        on_edge = np.unique(np.concatenate([
+            (row[:, None] * self._nx + edge_cols[None, :]).ravel(),
+            (edge_rows[:, None] * self._nx + col[None, :]).ravel(),
+        ]))
+        count = int((self.rows(on_edge).probabilities > 0).sum())
+        interior = self.n_states - len(on_edge)
+        if interior:
+            inside = self.state_of(1, 1)
+            count += interior * int((self.rows(np.array([inside])).probabilities > 0).sum())
+        return count
+
+    @property
+    def transition_bound(self) -> int:
+        """How many entries the transition matrices hold (:attr:`n_transitions`)."""
+        return self.n_transitions
+
+    @property
+    def n_states(self) -> int:
+        """``S = nx · ny``."""
+        return self._nx * self._ny
+
+    @property
+    def n_actions(self) -> int:
+        """``A``, the number of actions."""
+        return len(self._action_names)
+
+    def rows(self, states: np.ndarray) -> Rows:
+        """The transitions out of `states`, from the grid's geometry (no matrix is built).
+
+        The same probabilities as :attr:`transitions` (outcomes landing in one cell summed in
+        the order of :meth:`_outcomes`).
+
+        Examples
+        --------
+        >>> world = GridWorld(6, 6)
+        >>> rows = world.rows(np.array([world.state_of(0, 0)]))
+        >>> [world.coordinates(s) for s in rows.successors[0]]
+        [(0, 0), (1, 0), (0, 1), (1, 1)]
+        >>> rows.probabilities[0, world.action_index("NE")].round(4).tolist()  # slips: stay, E, N
+        [0.0233, 0.0233, 0.0233, 0.93]
+        """
+        state = np.asarray(states, np.int64)
+        col, row = state % self._nx, state // self._nx
+        targets, weights, action_of = [], [], []
+        for a, (name, outcomes) in enumerate(zip(self._action_names, self._outcome_lists)):
+            blocked = None
+            if self._infeasible == "action" and name != "stay":
+                dx, dy = MOVES[name]
+                blocked = ~self._inside(col + dx, row + dy)
+            for k, ((dx, dy), probability) in enumerate(outcomes):
+                new_col, new_row = col + dx, row + dy
+                stays = ~self._inside(new_col, new_row)
+                if blocked is not None:
+                    stays |= blocked
+                targets.append(np.where(stays, state, new_row * self._nx + new_col))
+                weight = np.full(len(state), probability)
+                if blocked is not None:
+                    weight = np.where(blocked, 1.0 if k == 0 else 0.0, weight)
+                weights.append(weight)
+                action_of.append(a)
+        return padded_rows(state, np.stack(targets, axis=1), np.stack(weights, axis=1),
+                           len(self._action_names), np.array(action_of, np.int64))
 
     def _outcomes(self, action: str) -> list[tuple[tuple[int, int], float]]:
         """The (column, row) offsets an action can produce and their probabilities."""

@@ -36,8 +36,8 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
-import scipy.sparse as sp
 
+from stlverify.lazy import lazy_module
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget, model_bytes
 from stlverify.errors import ModelError
 from stlverify.files import write_atomically
@@ -51,6 +51,8 @@ from stlverify.mdp.model import format_number as _format_number
 from stlverify.mdp.model import is_integer as _is_integer
 from stlverify.mdp.model import is_real as _is_real
 from stlverify.mdp.model import matrices_from_entries as _matrices_from_entries
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = [
     "EXPORT_CHUNK_ENTRIES",

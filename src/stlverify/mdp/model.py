@@ -20,9 +20,12 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
+from stlverify.lazy import lazy_module
 from stlverify.errors import ModelError
+from stlverify.mdp.rows import Rows, csr_rows
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = ["MDP", "ROW_SUM_TOLERANCE"]
 
@@ -107,13 +110,16 @@ class MDP:
         state_names: Sequence[str] | None,
     ) -> None:
         """Validate and store freshly converted CSR matrices (owned by this object from now on)."""
-        n_states = matrices[0].shape[0]
-        action_names = check_action_names(actions, len(matrices))
-        _check_probabilities(matrices, action_names)
-        for matrix in matrices:
-            matrix.eliminate_zeros()
-            _freeze_matrix(matrix)
-        self._transitions = tuple(matrices)
+        if matrices is None:  # a subclass that builds its matrices on first use
+            n_states, n_actions = self.n_states, self.n_actions
+        else:
+            n_states, n_actions = matrices[0].shape[0], len(matrices)
+            _check_probabilities(matrices, check_action_names(actions, n_actions))
+            for matrix in matrices:
+                matrix.eliminate_zeros()
+                freeze_matrix(matrix)
+        action_names = check_action_names(actions, n_actions)
+        self._transitions = None if matrices is None else tuple(matrices)
         self._actions = action_names
         self._action_index = {name: a for a, name in enumerate(action_names)}
         self._valuations = _check_valuations(valuations, n_states)
@@ -121,7 +127,7 @@ class MDP:
         self._state_names = check_state_names(state_names, n_states)
         self._initial = check_state_index(initial, n_states, "initial state", optional=True)
         self._adjacency: sp.csr_matrix | None = None
-        self._cumulative: list[np.ndarray | None] = [None] * len(matrices)
+        self._cumulative: list[np.ndarray | None] = [None] * n_actions
 
     # ----------------------------------------------------------------------------------------
     # Other constructors
@@ -385,7 +391,7 @@ class MDP:
                 total = total + pattern
             adjacency = total.astype(bool).tocsr()
             adjacency.sort_indices()
-            _freeze_matrix(adjacency)
+            freeze_matrix(adjacency)
             self._adjacency = adjacency
         return self._adjacency
 
@@ -401,6 +407,20 @@ class MDP:
         s = _check_index(state, self.n_states, "state")
         adjacency = self.adjacency()
         return adjacency.indices[adjacency.indptr[s] : adjacency.indptr[s + 1]]
+
+    def rows(self, states: np.ndarray) -> Rows:
+        """The transitions out of `states`, padded into dense arrays (:class:`Rows`).
+
+        What solvers over the states reachable from a start read instead of whole matrices.
+
+        Examples
+        --------
+        >>> mdp = MDP([[[0.25, 0.75], [0.0, 1.0]]], {})
+        >>> rows = mdp.rows(np.array([0]))
+        >>> rows.successors.tolist(), rows.probabilities.tolist()
+        ([[0, 1]], [[[0.25, 0.75]]])
+        """
+        return csr_rows(self._transitions, states)
 
     def to_dense(self) -> np.ndarray:
         """All transition probabilities as a dense ``(A, S, S)`` float array (a new copy)."""
@@ -542,15 +562,15 @@ class MDP:
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_adjacency"] = None
-        state["_cumulative"] = [None] * len(self._transitions)
+        state["_cumulative"] = [None] * self.n_actions
         del state["_signal"]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         # Unpickled arrays come back writeable; make them read-only again.
         self.__dict__.update(state)
-        for matrix in self._transitions:
-            _freeze_matrix(matrix)
+        for matrix in state.get("_transitions") or state.get("_built") or ():
+            freeze_matrix(matrix)
         for values in self._valuations.values():
             values.flags.writeable = False
         self._signal = MappingProxyType(self._valuations)
@@ -1017,7 +1037,8 @@ def matrices_from_entries(
     return matrices
 
 
-def _freeze_matrix(matrix: sp.csr_matrix) -> None:
+def freeze_matrix(matrix: sp.csr_matrix) -> None:
+    """Make a CSR matrix's arrays read-only."""
     for array in (matrix.data, matrix.indices, matrix.indptr):
         array.flags.writeable = False
 

@@ -15,11 +15,13 @@ counter monitors are checked against.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
+from stlverify.lazy import lazy_module
 from stlverify.errors import SizeError
 from stlverify.monitors.counter import DEFAULT_MEMORY_BUDGET
 from stlverify.stl.fragment import Decomposition
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = ["HistoryMonitor", "count_feasible_histories"]
 

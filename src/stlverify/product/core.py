@@ -15,12 +15,14 @@ read.
 
 from __future__ import annotations
 
+import functools
+
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
+from stlverify.lazy import lazy_module
 from stlverify.budget import MemoryBudget, model_bytes
 from stlverify.errors import ModelError, SizeError
 from stlverify.mdp.model import MDP
@@ -35,6 +37,8 @@ from stlverify.monitors import (
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition, as_decomposition
 from stlverify.stl.semantics import evaluate_state_formula
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = [
     "Labelling",
@@ -324,7 +328,8 @@ class Product(ProductModel):
         S, M = mdp.n_states, monitor.n_states
         n_sub = len(self.decomposition.subformulas)
         n_classes = len(labelling.classes) if labelling is not None else min(S, 2**n_sub)
-        entries = sum(matrix.nnz for matrix in mdp.transitions)
+        entries = (sum(matrix.nnz for matrix in mdp.transitions)
+                   if getattr(mdp, "transitions_built", True) else mdp.transition_bound)
         # the model is held already; the product adds the update and sat tables, sat, the
         # labelling (and np.unique's sort of it) and P_a's rows per label class
         needed = (
@@ -344,13 +349,23 @@ class Product(ProductModel):
         self.n_states = S * M
         self.n_actions = mdp.n_actions
         self.next_monitor = monitor.update(self.labelling.classes)
-        sat_table = monitor.sat(self.labelling.classes)
-        self.sat = sat_table[self.labelling.class_of]
-        # P_a restricted to the rows of each label class, built once
-        self._blocks = [
-            [matrix[rows] for rows in self.labelling.rows] for matrix in mdp.transitions
-        ]
+        #: ``sat_table[ℓ, m]``: whether the window ending in a state of label class ℓ in
+        #: monitor state m satisfies φ; ``sat`` is it spread over the states
+        self.sat_table = monitor.sat(self.labelling.classes)
         self._stacked: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @functools.cached_property
+    def sat(self) -> np.ndarray:
+        """Whether the window ending in product state (s, m) satisfies φ, ``(S, M)`` bool.
+
+        Built on first use: solvers over the reachable states read :attr:`sat_table` instead.
+        """
+        return self.sat_table[self.labelling.class_of]
+
+    @functools.cached_property
+    def _blocks(self) -> list[list[sp.csr_matrix]]:
+        # P_a restricted to the rows of each label class, built on first use
+        return [[matrix[rows] for rows in self.labelling.rows] for matrix in self.mdp.transitions]
 
     @property
     def n_q_entries(self) -> int:

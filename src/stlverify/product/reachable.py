@@ -1,22 +1,31 @@
-"""One backward step over reachable product states, in NumPy and SciPy (the compiled kernel's twin).
+"""The product states an initial state reaches with Φ undecided, and one step over them in NumPy.
 
 Backward induction restricted to the product states the initial state reaches with Φ
-undecided (:mod:`stlverify.solve.reachable`) handles a time layer as a sorted array of product
-codes ``s · M + m``. One step computes, for every code of layer t and every action a,
+undecided (:mod:`stlverify.solve.reachable`; docs/semantics.md, "Implicit product") never
+touches the model's other states. It asks the model for the rows of the MDP states it meets
+(:meth:`stlverify.mdp.MDP.rows`; a grid world computes them from its geometry), a batch per
+time layer, and numbers them locally in the order met: a :class:`LocalModel`. A product state
+is then the *local code* ``ℓ · M + m`` of a local MDP state ℓ and a monitor state m, and a time
+layer is a sorted array of local codes. Memory follows the states met: ``ℓ · M`` codes, not
+``S · M``.
 
-    Q(s, m, a) = Σ_j P_a(s, j) · V_{t+1}(j, m'),   m' = next_monitor[class_of[s], m],
+One backward step computes, for every code of layer t and every action a enabled in ℓ,
 
-where ``V_{t+1}(j, m')`` is 1 or 0 if Φ is decided on entering ``(j, m')`` at t + 1 (the
-verdict of docs/semantics.md, "Problems 1 and 3"), and otherwise the value of that code in
-layer t + 1, found by binary search in its sorted codes. :mod:`stlverify.product.reachable_kernels`
-does the same compiled; the tests hold the two equal to the last bit (the sums run in the same
-order: the CSR row's, from 0). This module does not load numba.
+    Q(ℓ, m, a) = Σ_d P_a(ℓ, d) · V_{t+1}(succ(ℓ, d), m'),   m' = next_monitor[class(ℓ), m],
+
+where ``V_{t+1}`` of a successor is 1 or 0 if Φ is decided on entering it at t + 1 (the
+verdict of docs/semantics.md, "Problems 1 and 3"), else its value in layer t + 1. The sums run
+over the padded row in order ``d = 0 … D − 1``, here and in the compiled kernels of
+:mod:`stlverify.product.reachable_kernels`, so the two agree to the last bit. This module does
+not load numba.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from stlverify.budget import MemoryBudget
+from stlverify.mdp.rows import rows_bytes
 from stlverify.stl.fragment import Decomposition
 
 __all__ = [
@@ -24,9 +33,11 @@ __all__ = [
     "LAST_WINDOW",
     "NOT_DECIDED",
     "REJECT_IF_UNSAT",
+    "LocalModel",
+    "forward_step_twin",
     "layer_backup_twin",
     "layer_evaluate_twin",
-    "successor_values",
+    "undecided",
     "verdict_mode",
 ]
 
@@ -60,131 +71,300 @@ def verdict_mode(decomposition: Decomposition, t: int) -> int:
     return ACCEPT_IF_SAT if decomposition.outer == "F" else REJECT_IF_UNSAT
 
 
-def successor_values(
-    targets: np.ndarray,
-    sat: np.ndarray,
-    mode: int,
-    next_codes: np.ndarray,
-    next_values: np.ndarray,
-) -> np.ndarray:
-    """V_{t+1} of the product codes `targets`: the verdict where decided, else the layer's value.
+def undecided(sat: np.ndarray, mode: int) -> np.ndarray:
+    """Where Φ is still open on entering states whose window verdicts are `sat`, under `mode`.
+
+    Examples
+    --------
+    >>> undecided(np.array([True, False]), REJECT_IF_UNSAT).tolist()
+    [True, False]
+    """
+    if mode == NOT_DECIDED:
+        return np.ones(len(sat), bool)
+    if mode == LAST_WINDOW:
+        return np.zeros(len(sat), bool)
+    return ~sat if mode == ACCEPT_IF_SAT else sat.copy()
+
+
+class LocalModel:
+    """The MDP states met so far, numbered in the order met, with the rows of those expanded.
 
     Parameters
     ----------
-    targets : ndarray of int64
-        Product codes ``s · M + m`` entered at t + 1.
-    sat : ndarray of bool, shape ``(S · M,)``
-        Whether the window ending in each product state is satisfied.
-    mode : int
-        :func:`verdict_mode` at t + 1.
-    next_codes, next_values : ndarray of int64, ndarray of float64
-        Layer t + 1's sorted undecided codes and their values.
+    mdp : MDP
+        Asked for rows through :meth:`~stlverify.mdp.MDP.rows`, a batch at a time.
+    class_of : ndarray of int64, shape ``(S,)``
+        Each MDP state's label class.
+    n_monitor : int
+        M, to size the codes.
+    budget : MemoryBudget, optional
+        Every growth of the tables is reserved here first.
 
-    Returns
-    -------
-    ndarray of float64
-        NaN for a code neither decided nor in the layer (which no successor of layer t is).
+    Attributes
+    ----------
+    n_local : int
+        States met (numbered ``0 … n_local − 1``).
+    states : ndarray of int64
+        The MDP state of each local number (``states[:n_local]``).
+    local_class : ndarray of int64
+        The label class of each.
+    successors : ndarray of int64, shape ``(capacity, D)``
+        For an expanded state, the local numbers of its successors (``-1`` padding).
+    probabilities : ndarray of float64, shape ``(capacity, D, A)``
+        ``P_a(ℓ, successors[ℓ, d])`` at ``[ℓ, d, a]``.
+    enabled : ndarray of bool, shape ``(capacity, A)``
+    expanded : ndarray of bool
+        Whether a state's row has been read.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> local = LocalModel(world, np.zeros(36, np.int64), 1)
+    >>> local.add(np.array([world.state_of(0, 0)])).tolist()
+    [0]
+    >>> local.expand(np.array([0]))
+    >>> local.n_local, local.states[:local.n_local].tolist()
+    (4, [0, 1, 6, 7])
     """
-    value = np.full(len(targets), np.nan)
-    position = np.searchsorted(next_codes, targets)
-    found = position < len(next_codes)
-    found[found] = next_codes[position[found]] == targets[found]
-    value[found] = next_values[position[found]]
+
+    def __init__(self, mdp, class_of: np.ndarray, n_monitor: int,
+                 budget: MemoryBudget | None = None) -> None:
+        self.mdp = mdp
+        self.class_of = class_of
+        self.n_monitor = n_monitor
+        self.n_actions = mdp.n_actions
+        self.budget = budget
+        self.n_local = 0
+        if budget is not None:
+            budget.reserve(mdp.n_states * 8, f"the local numbers of {mdp.n_states} MDP states")
+        self._local_of = np.full(mdp.n_states, -1, np.int64)
+        self.capacity = 0
+        self.width = 1
+        self.states = np.zeros(0, np.int64)
+        self.local_class = np.zeros(0, np.int64)
+        self.successors = np.zeros((0, 1), np.int64)
+        self.probabilities = np.zeros((0, 1, self.n_actions))
+        self.enabled = np.zeros((0, self.n_actions), bool)
+        self.expanded = np.zeros(0, bool)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes the tables hold (besides the ``S`` local numbers)."""
+        return self.capacity * (8 + 8 + 1) + rows_bytes(self.capacity, self.n_actions,
+                                                        self.width)
+
+    def _grow(self, capacity: int, width: int) -> None:
+        capacity = max(capacity, 2 * self.capacity, 64)
+        width = max(width, self.width)
+        needed = capacity * 17 + rows_bytes(capacity, self.n_actions, width)
+        if self.budget is not None:
+            self.budget.reserve(needed, f"the rows of {capacity} MDP states met")
+            self.budget.release(self.nbytes)
+        n, old = self.n_local, self
+        successors = np.full((capacity, width), -1, np.int64)
+        successors[:n, : old.width] = old.successors[:n]
+        probabilities = np.zeros((capacity, width, self.n_actions))
+        probabilities[:n, : old.width] = old.probabilities[:n]
+        for name, dtype in (("states", np.int64), ("local_class", np.int64),
+                            ("expanded", bool)):
+            array = np.zeros(capacity, dtype)
+            array[:n] = getattr(old, name)[:n]
+            setattr(self, name, array)
+        enabled = np.zeros((capacity, self.n_actions), bool)
+        enabled[:n] = old.enabled[:n]
+        self.successors, self.probabilities, self.enabled = successors, probabilities, enabled
+        self.capacity, self.width = capacity, width
+
+    def add(self, states: np.ndarray) -> np.ndarray:
+        """The local numbers of MDP `states`, numbering those not met before."""
+        states = np.asarray(states, np.int64)
+        local = self._local_of[states]
+        new = np.unique(states[local < 0])
+        if len(new):
+            if self.n_local + len(new) > self.capacity:
+                self._grow(self.n_local + len(new), self.width)
+            numbers = np.arange(self.n_local, self.n_local + len(new))
+            self._local_of[new] = numbers
+            self.states[numbers] = new
+            self.local_class[numbers] = self.class_of[new]
+            self.n_local += len(new)
+            local = self._local_of[states]
+        return local
+
+    def local_of(self, states: np.ndarray) -> np.ndarray:
+        """The local numbers of MDP `states`, ``-1`` for those not met."""
+        return self._local_of[np.asarray(states, np.int64)]
+
+    def expand(self, local: np.ndarray) -> None:
+        """Read the rows of the local states `local` not read yet, numbering their successors."""
+        local = np.asarray(local, np.int64)
+        todo = np.unique(local[~self.expanded[local]])
+        if not len(todo):
+            return
+        rows = self.mdp.rows(self.states[todo])
+        if self.budget is not None:
+            self.budget.reserve(rows.nbytes * 2, f"the rows of {len(todo)} MDP states")
+        valid = rows.successors >= 0
+        successors = np.full(rows.successors.shape, -1, np.int64)
+        successors[valid] = self.add(rows.successors[valid])
+        if rows.width > self.width or self.n_local > self.capacity:
+            self._grow(self.n_local, rows.width)
+        self.successors[todo, : rows.width] = successors
+        self.probabilities[todo, : rows.width] = rows.probabilities.transpose(0, 2, 1)
+        self.enabled[todo] = rows.enabled
+        self.expanded[todo] = True
+        if self.budget is not None:
+            self.budget.release(rows.nbytes * 2)
+
+    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(successors, probabilities, enabled, local_class)`` as the kernels read them."""
+        return self.successors, self.probabilities, self.enabled, self.local_class
+
+
+def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, sat_table: np.ndarray,
+                      codes: np.ndarray, mode: int, marks: np.ndarray | None = None) -> np.ndarray:
+    """The sorted distinct undecided successors of layer `codes` (rows already expanded).
+
+    `marks`, a zeroed bool array of at least ``n_local · M`` entries, saves a sort: the
+    successors are marked there, read back in order, and the marks cleared.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.model import MDP
+    >>> chain = MDP([[[0.5, 0.5], [0.0, 1.0]]], {})
+    >>> local = LocalModel(chain, np.zeros(2, np.int64), 1)
+    >>> local.expand(local.add(np.array([0])))
+    >>> forward_step_twin(local, np.zeros((1, 1), np.int64), np.zeros((1, 1), bool),
+    ...                   np.array([0]), NOT_DECIDED).tolist()
+    [0, 1]
+    """
     if mode == LAST_WINDOW:
-        value = sat[targets].astype(np.float64)
-    elif mode == ACCEPT_IF_SAT:
-        value[sat[targets]] = 1.0
-    elif mode == REJECT_IF_UNSAT:
-        value[~sat[targets]] = 0.0
-    return value
+        return np.zeros(0, np.int64)
+    M = next_monitor.shape[1]
+    ell, m = np.divmod(codes, M)
+    m_next = next_monitor[local.local_class[ell], m]
+    succ = local.successors[ell]
+    keep = succ >= 0
+    if mode != NOT_DECIDED:
+        sat = sat_table[local.local_class[succ], m_next[:, None]]
+        keep &= ~sat if mode == ACCEPT_IF_SAT else sat
+    targets = (succ * M + m_next[:, None])[keep]
+    if marks is None:
+        return np.unique(targets)
+    marks[targets] = True
+    entered = np.flatnonzero(marks[: local.n_local * M])
+    marks[entered] = False
+    return entered
 
 
-def _expected(matrix, class_of, next_monitor, sat, codes, next_codes, next_values, mode):
-    """``Σ_j P(s, j) · V_{t+1}(j, m')`` for every code, summed in CSR row order from 0."""
-    n_monitor = next_monitor.shape[1]
-    s, m = np.divmod(codes, n_monitor)
-    block = matrix[s].tocoo()
-    m_next = next_monitor[class_of[s], m]
-    targets = block.col.astype(np.int64) * n_monitor + m_next[block.row]
-    value = successor_values(targets, sat, mode, next_codes, next_values)
-    # bincount adds the weights in input order, row by row: the kernel's order
-    return np.bincount(block.row, weights=block.data * value, minlength=len(codes))
+def _successor_values(local, next_monitor, sat_table, codes, mode, next_codes, next_values,
+                      positions=None):
+    """V_{t+1} of every successor of every code, ``(n, D)``; 0 at the padding.
+
+    `positions`, a zeroed int64 array of at least ``n_local · M`` entries, saves a search:
+    each next code's position + 1 is written there, read, and cleared.
+    """
+    M = next_monitor.shape[1]
+    ell, m = np.divmod(codes, M)
+    m_next = next_monitor[local.local_class[ell], m]
+    succ = local.successors[ell]
+    valid = succ >= 0
+    targets = np.where(valid, succ * M + m_next[:, None], 0)
+    if positions is None:
+        position = np.searchsorted(next_codes, targets)
+        found = position < len(next_codes)
+        found[found] = next_codes[position[found]] == targets[found]
+        position = np.where(found, position, -1)
+    else:
+        positions[next_codes] = np.arange(1, len(next_codes) + 1)
+        position = positions[targets] - 1
+        positions[next_codes] = 0
+    # neither decided nor in the layer: NaN (no successor of a layer-t state is)
+    out = np.where(position >= 0, next_values[position] if len(next_values) else np.nan, np.nan)
+    if mode != NOT_DECIDED:
+        sat = sat_table[local.local_class[succ], m_next[:, None]]
+        if mode == LAST_WINDOW:
+            decided = np.ones(sat.shape, bool)
+        else:
+            decided = sat if mode == ACCEPT_IF_SAT else ~sat
+        out = np.where(decided, sat, out)
+    out[~valid] = 0.0
+    return out, ell
+
+
+def _expected(probabilities, values):
+    """``Σ_d P[:, d, a] · values[:, d]`` for every action, ``(n, A)``.
+
+    einsum's loop adds the products to 0 in the order d = 0, 1, …, as the kernels do (which
+    skip the zero values: adding 0 · p changes no sum of non-negative terms); the tests hold
+    the two equal to the last bit.
+    """
+    return np.einsum("nd,nda->na", values, probabilities)
 
 
 def layer_backup_twin(
-    transitions,
-    class_of: np.ndarray,
+    local: LocalModel,
     next_monitor: np.ndarray,
-    sat: np.ndarray,
+    sat_table: np.ndarray,
     codes: np.ndarray,
     next_codes: np.ndarray,
     next_values: np.ndarray,
     mode: int,
     maximise: bool,
+    positions: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One backward step over the codes of a layer: best expected V_{t+1} and its first action.
 
     Parameters
     ----------
-    transitions : sequence of scipy.sparse.csr_matrix, each ``(S, S)``
-        The MDP's ``P_a``.
-    class_of : ndarray of int64, shape ``(S,)``
-        Each MDP state's label class.
+    local : LocalModel
+        With the rows of every code's state expanded.
     next_monitor : ndarray of int64, shape ``(L, M)``
         The monitor's update per label class.
-    sat : ndarray of bool, shape ``(S · M,)``
+    sat_table : ndarray of bool, shape ``(L, M)``
+        Whether the window ending in a state of class ℓ in monitor state m is satisfied.
     codes : ndarray of int64
-        Layer t's product codes ``s · M + m``.
-    next_codes, next_values, mode
-        As for :func:`successor_values`.
+        Layer t's local codes, sorted.
+    next_codes, next_values : ndarray of int64, ndarray of float64
+        Layer t + 1's sorted undecided codes and their values.
+    mode : int
+        :func:`verdict_mode` at t + 1.
     maximise : bool
+    positions : ndarray of int64, optional
+        Zeroed scratch of at least ``n_local · M`` entries (saves a search; left zeroed).
 
     Returns
     -------
     best : ndarray of float64, shape ``(len(codes),)``
     choice : ndarray of int16, shape ``(len(codes),)``
-        The first action attaining `best`.
-
-    Examples
-    --------
-    >>> import numpy as np, scipy.sparse as sp
-    >>> stay, move = sp.csr_matrix(np.eye(2)), sp.csr_matrix(np.array([[0.0, 1], [1, 0]]))
-    >>> sat = np.array([False, True])                  # one monitor state; state 1 satisfies
-    >>> best, choice = layer_backup_twin(
-    ...     [stay, move], np.zeros(2, np.int64), np.zeros((1, 1), np.int64), sat,
-    ...     np.array([0]), np.array([], np.int64), np.array([]), LAST_WINDOW, True)
-    >>> best.tolist(), choice.tolist()
-    ([1.0], [1])
+        The first enabled action attaining `best`.
     """
-    best = np.empty(len(codes))
-    choice = np.zeros(len(codes), np.int16)
-    for action, matrix in enumerate(transitions):
-        value = _expected(matrix, class_of, next_monitor, sat, codes, next_codes, next_values,
-                          mode)
-        if action == 0:
-            better = np.ones(len(codes), bool)
-        else:
-            better = value > best if maximise else value < best
-        best[better] = value[better]
-        choice[better] = action
-    return best, choice
+    values, ell = _successor_values(local, next_monitor, sat_table, codes, mode, next_codes,
+                                    next_values, positions)
+    q = _expected(local.probabilities[ell], values)
+    q[~local.enabled[ell]] = -np.inf if maximise else np.inf
+    choice = (np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)).astype(np.int16)
+    return q[np.arange(len(codes)), choice], choice
 
 
 def layer_evaluate_twin(
-    transitions,
-    class_of: np.ndarray,
+    local: LocalModel,
     next_monitor: np.ndarray,
-    sat: np.ndarray,
+    sat_table: np.ndarray,
     codes: np.ndarray,
     chosen: np.ndarray,
     next_codes: np.ndarray,
     next_values: np.ndarray,
     mode: int,
+    positions: np.ndarray | None = None,
 ) -> np.ndarray:
     """Expected V_{t+1} under the action `chosen[i]` in each code (see :func:`layer_backup_twin`)."""
-    out = np.empty(len(codes))
-    for action in np.unique(chosen):
-        here = chosen == action
-        out[here] = _expected(transitions[int(action)], class_of, next_monitor, sat, codes[here],
-                              next_codes, next_values, mode)
-    return out
+    values, ell = _successor_values(local, next_monitor, sat_table, codes, mode, next_codes,
+                                    next_values, positions)
+    chosen = np.asarray(chosen, np.int64)
+    probabilities = local.probabilities[ell, :, chosen]  # (n, D)
+    total = np.zeros(len(codes))
+    for d in range(values.shape[1]):  # a loop over the row width, in the kernels' order
+        total += probabilities[:, d] * values[:, d]
+    return total

@@ -123,8 +123,8 @@ def solve_satisfaction(
     table = f"the optimal policy's table ({T} x {S * M} actions)"
     if every_state:
         budget.reserve(T * S * M * 2, table)
-    sat = product.sat
     if every_state:
+        sat = product.sat
         # a value layer, the continuation, decide's verdict and its two float temporaries,
         # settled_rows' per-state counts, and one backup of every row
         budget.reserve(
@@ -144,20 +144,26 @@ def solve_satisfaction(
             values = decide(decomposition, t, sat, continuation)
     else:
         # docs/semantics.md, "Implicit product": only the (t, s, m) the start reaches undecided
-        budget.reserve(S * M * 8, f"the values of {S * M} product states at t = 0")
         reached = reachable_satisfaction(product, s0, maximise, budget)
-        values = np.full((S, M), np.nan)
-        values[product.decode(s0)] = reached.value
-        # the probability does not need the dense table: it is kept only if it fits
-        actions = None
-        if budget.used + T * S * M * 2 <= budget.limit:
-            budget.reserve(T * S * M * 2, table)
-            actions = np.zeros((T, S, M), np.int16)
-            reached.fill_policy(actions)
+        return SatisfactionResult(
+            probability=float(np.clip(reached.value, 0.0, 1.0)),
+            maximise=maximise,
+            initial=int(product.decode(s0)[0]),
+            initial_product_state=s0,
+            policy=reached.policy(product.shape),
+            values=None,
+            product_states=product.n_states,
+            monitor_states=M,
+            horizon=T,
+            method="backward",
+            seconds=time.perf_counter() - start,
+            memory_bytes=budget.peak,
+            reachable_states=reached.reachable_states,
+        )
     np.clip(values, 0.0, 1.0, out=values)
     return SatisfactionResult.of_values(
-        product, s0, values, maximise, None if actions is None else Policy("exact", actions),
-        T, "backward", time.perf_counter() - start, budget.peak,
+        product, s0, values, maximise, Policy("exact", actions), T, "backward",
+        time.perf_counter() - start, budget.peak,
     )
 
 
@@ -505,7 +511,7 @@ def evaluate_satisfaction(
 
     def table_of(t: int, s: np.ndarray, m: np.ndarray) -> np.ndarray:
         # with a joint monitor, the policy reads the flag component of its state
-        return policy.table(t)[s, m if reader_of is None else reader_of[m]]
+        return policy.actions_at(t, s, m if reader_of is None else reader_of[m])
 
     # over the (t, s, m) the start reaches with Φ undecided only (docs/semantics.md,
     # "Implicit product")

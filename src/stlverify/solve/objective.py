@@ -53,12 +53,14 @@ class SatisfactionResult:
         The MDP's initial state.
     initial_product_state : int
         Index ``s_0 · M + m_0`` in the product.
-    policy : Policy or None
-        An optimal time-indexed policy on MDP × exact monitor, actions of shape ``(T, S, M)``;
-        None if that table would not fit the memory budget (without ``every_state``).
-    values : ndarray of float64, shape ``(S, M)``
-        The optimal probability from product states at t = 0: every one with
-        ``every_state=True``, else those reached (NaN elsewhere).
+    policy : Policy
+        An optimal time-indexed policy on MDP × exact monitor, actions of shape ``(T, S, M)``.
+        Solved over the states the start reaches (the default), a
+        :class:`~stlverify.solve.reachable.ReachablePolicy`: given on those states only (action
+        0 elsewhere), the whole table built only when :attr:`Policy.actions` is read.
+    values : ndarray of float64, shape ``(S, M)``, or None
+        The optimal probability from every product state at t = 0 with ``every_state=True``
+        or the LP; None when solved over the states the start reaches only.
     product_states : int
         ``S · M`` states per time layer.
     monitor_states : int
@@ -72,6 +74,9 @@ class SatisfactionResult:
     memory_bytes : int
         The most the solve had reserved against its memory budget at once, the model and
         the product included: an upper bound of what it allocated.
+    reachable_states : int or None
+        Solved over the states the start reaches: how many undecided product states
+        ``(t, s, m)`` it reaches, summed over the layers; None otherwise.
     """
 
     probability: float
@@ -79,13 +84,14 @@ class SatisfactionResult:
     initial: int
     initial_product_state: int
     policy: Policy | None
-    values: np.ndarray
+    values: np.ndarray | None
     product_states: int
     monitor_states: int
     horizon: int
     method: str
     seconds: float
     memory_bytes: int = 0
+    reachable_states: int | None = None
 
     @classmethod
     def of_values(

@@ -17,11 +17,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
+from stlverify.lazy import lazy_module
 from stlverify.budget import MemoryBudget
 from stlverify.product import Product
 from stlverify.solve.objective import decide, undecided
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = ["settled_rows", "ZeroOneSets", "zero_one_sets", "reachable_undecided"]
 

@@ -4,33 +4,52 @@ Problem 1's answer from one initial state needs values only where a trajectory f
 with Φ still open: states where Φ is decided are terminal (their value is the verdict, 1 or 0)
 and the rest cannot be visited. On the paper's patrolling grids these are few — a counter
 ``k > 0`` of ``F[0,h] A`` means the agent was in A ``h − k + 1`` steps ago, so position and
-counters are correlated — e.g. 13,060 of the 193,600 ``(s, m)`` pairs of a 40 × 40 grid with
-h = 20. So the layers are explored forward jointly over ``(t, s, m)``
-(:func:`~stlverify.solve.qualitative.reachable_undecided`: per time a sorted array of product
-codes ``s · M + m``), then gone back over layer by layer, each step a pass over that layer's
-codes only (:mod:`stlverify.product.reachable`, compiled in
-:mod:`stlverify.product.reachable_kernels`). Work and memory follow the reachable states, not
-``T · S · M``.
+counters are correlated: a 200 × 200 grid with h = 10 and T = 100 has 4.84 million ``(s, m)``
+pairs per time layer, of which the start reaches at most about 4,000 undecided, on 361 cells.
+
+So the layers are explored forward jointly over ``(t, s, m)``, reading the model's rows only for
+the MDP states met (:class:`stlverify.product.reachable.LocalModel`; a grid world computes them
+from its geometry, without its matrices), then gone back over layer by layer, each step a pass
+over that layer's codes only. Work and memory follow the reachable states, not ``T · S · M``
+(docs/semantics.md, "Implicit product").
+
+The passes run compiled (:mod:`stlverify.product.reachable_kernels`) or as their NumPy twins
+(:mod:`stlverify.product.reachable`), which agree to the last bit. By default the twins run
+while the work is small and numba is not loaded yet — loading it costs a fresh process about
+0.6 s, more than a small problem's whole solve — and the kernels take over from
+:data:`COMPILED_FROM_CODES` product states (summed over the layers so far) on.
 """
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 from stlverify.budget import MemoryBudget
-from stlverify.product import Product
-from stlverify.product.core import COMPILED_FROM
+from stlverify.errors import PolicyError, SizeError
+from stlverify.policy import Memory, Policy
 from stlverify.product.reachable import (
+    LocalModel,
+    forward_step_twin,
     layer_backup_twin,
     layer_evaluate_twin,
-    successor_values,
+    undecided,
     verdict_mode,
 )
-from stlverify.solve.qualitative import reachable_undecided
 
-__all__ = ["ReachableValue", "reachable_evaluation", "reachable_satisfaction"]
+__all__ = [
+    "COMPILED_FROM_CODES",
+    "ReachablePolicy",
+    "ReachableValue",
+    "reachable_evaluation",
+    "reachable_satisfaction",
+]
+
+#: The NumPy twins run until the layers explored so far hold this many product states, then
+#: the compiled kernels take over (at once if numba is loaded already).
+COMPILED_FROM_CODES = 1_500_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,9 +63,11 @@ class ReachableValue:
     layer_sizes : tuple of int
         Undecided product states reachable at each time ``t = 0 … T``.
     compiled : bool
-        Whether the compiled kernel ran (else its NumPy twin).
+        Whether the compiled kernels ran (for some layers at least), else the NumPy twins.
+    local : LocalModel
+        The MDP states met, numbered locally.
     layers : tuple of ndarray of int64
-        Those states, sorted product codes ``s · M + m`` per time.
+        The states of each time layer, sorted local codes ``ℓ · M + m``.
     choices : tuple of ndarray of int16
         For an optimum, the first optimal action in each state of ``layers[t]``,
         ``t = 0 … T − 1`` (empty for an evaluation).
@@ -55,22 +76,223 @@ class ReachableValue:
     value: float
     layer_sizes: tuple[int, ...]
     compiled: bool
+    local: LocalModel
     layers: tuple[np.ndarray, ...] = ()
     choices: tuple[np.ndarray, ...] = ()
-
-    def fill_policy(self, actions: np.ndarray) -> None:
-        """Write the optimal actions into a ``(T, S, M)`` table at the reachable (t, s, m)."""
-        for t, choice in enumerate(self.choices):  # a loop over time layers
-            actions[t].reshape(-1)[self.layers[t]] = choice
 
     @property
     def reachable_states(self) -> int:
         """Undecided product states reachable over all layers, ``Σ_t |layer_t|``."""
         return sum(self.layer_sizes)
 
+    @property
+    def mdp_states(self) -> int:
+        """MDP states met: those of the layers and their successors."""
+        return self.local.n_local
+
+    def policy(self, shape: tuple[int, int]) -> ReachablePolicy:
+        """The optimal actions as a time-indexed :class:`ReachablePolicy` on ``(S, M)``."""
+        return ReachablePolicy(Memory.EXACT, shape, self.local, self.layers[:-1], self.choices)
+
+
+class ReachablePolicy(Policy):
+    """A time-indexed policy given only on the product states reachable from a start.
+
+    What backward induction over reachable states yields: for each time t, the actions of the
+    undecided ``(s, m)`` the start reaches, and nothing for the states it cannot reach, which
+    no trajectory from it visits. It reads like any :class:`~stlverify.policy.Policy`;
+    :meth:`table` fills the unreached entries of a layer with action 0, and :attr:`actions`
+    builds the whole ``(T, S, M)`` table on first use (its memory is ``T · S · M`` int16).
+
+    Parameters
+    ----------
+    memory : Memory
+    shape : tuple of int
+        ``(S, M)``.
+    local : LocalModel
+    layers, choices : sequence of ndarray
+        Per time ``t = 0 … T − 1``: the sorted local codes, and the action in each.
+    """
+
+    def __init__(self, memory, shape, local, layers, choices) -> None:
+        object.__setattr__(self, "memory", Memory.parse(memory, "policy memory"))
+        object.__setattr__(self, "shape", tuple(shape))
+        object.__setattr__(self, "local", local)
+        object.__setattr__(self, "layers", tuple(layers))
+        object.__setattr__(self, "choices", tuple(choices))
+
+    def __repr__(self) -> str:
+        return (f"ReachablePolicy(memory={self.memory!r}, horizon={len(self.layers)}, "
+                f"states={sum(len(layer) for layer in self.layers)})")
+
+    @property
+    def stationary(self) -> bool:
+        return False
+
+    @property
+    def horizon(self) -> int:
+        """T, the number of time layers."""
+        return len(self.layers)
+
+    def _codes(self, states, memories) -> np.ndarray:
+        ell = self.local.local_of(np.asarray(states, np.int64))
+        return np.where(ell >= 0, ell * self.shape[1] + np.asarray(memories, np.int64), -1)
+
+    def actions_at(self, t: int, states, memories) -> np.ndarray:
+        """The actions at time `t` in product states ``(states[i], memories[i])`` (0 if unreached)."""
+        codes = self._codes(states, memories)
+        layer, choice = self.layers[t], self.choices[t]
+        position = np.searchsorted(layer, codes)
+        found = (position < len(layer)) & (codes >= 0)
+        found[found] = layer[position[found]] == codes[found]
+        out = np.zeros(len(codes), np.int16)
+        out[found] = choice[position[found]]
+        return out
+
+    def table(self, t: int) -> np.ndarray:
+        S, M = self.shape
+        out = np.zeros((S, M), np.int16)
+        ell, m = np.divmod(self.layers[t], M)
+        out[self.local.states[ell], m] = self.choices[t]
+        out.setflags(write=False)
+        return out
+
+    def action(self, t: int, state: int, memory: int | None = None) -> int:
+        if memory is None:
+            raise PolicyError(
+                f"{self.memory} policy: action() needs memory=, the monitor state, besides state="
+            )
+        return int(self.actions_at(t, [state], [memory])[0])
+
+    @property
+    def actions(self) -> np.ndarray:
+        table = np.zeros((len(self.layers), *self.shape), np.int16)
+        for t in range(len(self.layers)):  # a loop over time layers
+            table[t] = self.table(t)
+        table.setflags(write=False)
+        return table
+
+    def check(self, n_actions: int, shape: tuple[int, ...], horizon: int) -> None:
+        if tuple(shape) != self.shape or len(self.layers) < horizon:
+            raise PolicyError(
+                f"{self.memory} policy: expected an action table of shape {(horizon, *shape)} "
+                f"(T = {horizon} time layers), got {(len(self.layers), *self.shape)}"
+            )
+
+
+class _Passes:
+    """Runs each pass as the NumPy twin or the compiled kernel, switching once to the kernel."""
+
+    def __init__(self, local: LocalModel, compiled: bool | None, budget: MemoryBudget | None):
+        self.local = local
+        self.auto = compiled is None
+        self.compiled = bool(compiled) or (
+            compiled is None and "stlverify.product.reachable_kernels" in sys.modules)
+        self.budget = budget
+        self.marks = np.zeros(0, np.int32)
+        self.flags = np.zeros(0, bool)
+        self.used_kernel = False
+        self.work = 0
+
+    def count(self, n_codes: int) -> None:
+        self.work += n_codes
+        if self.auto and not self.compiled and self.work >= COMPILED_FROM_CODES:
+            self.compiled = True
+
+    def _marks(self) -> np.ndarray:
+        """Zeroed int32 scratch over the local codes: each next code's position + 1, per step."""
+        needed = self.local.n_local * self.local.n_monitor
+        if len(self.marks) < needed:
+            size = max(needed, 2 * len(self.marks))
+            if self.budget is not None:
+                self.budget.reserve(size * 5, f"marks over {size} local product states")
+                self.budget.release(self.marks.nbytes + len(self.flags))
+            if size >= 2**31:
+                raise SizeError(f"marks over {size} local product states", size * 5, 2**31 * 5)
+            self.marks = np.zeros(size, np.int32)
+            self.flags = np.zeros(size, bool)
+        return self.marks
+
+    def _flags(self) -> np.ndarray:
+        self._marks()
+        return self.flags
+
+    def forward(self, next_monitor, sat_table, codes, mode):
+        if self.compiled:
+            from stlverify.product.reachable_kernels import forward_step
+
+            self.used_kernel = True
+            return forward_step(self.local, next_monitor, sat_table, codes, mode, self._flags())
+        return forward_step_twin(self.local, next_monitor, sat_table, codes, mode, self._flags())
+
+    def backup(self, next_monitor, sat_table, codes, next_codes, next_values, mode, maximise):
+        if self.compiled:
+            from stlverify.product.reachable_kernels import layer_backup
+
+            self.used_kernel = True
+            return layer_backup(self.local, next_monitor, sat_table, codes, next_codes,
+                                next_values, mode, maximise, self._marks())
+        return layer_backup_twin(self.local, next_monitor, sat_table, codes, next_codes,
+                                 next_values, mode, maximise, self._marks())
+
+    def evaluate(self, next_monitor, sat_table, codes, chosen, next_codes, next_values, mode):
+        if self.compiled:
+            from stlverify.product.reachable_kernels import layer_evaluate
+
+            self.used_kernel = True
+            return layer_evaluate(self.local, next_monitor, sat_table, codes, chosen,
+                                  next_codes, next_values, mode, self._marks())
+        return layer_evaluate_twin(self.local, next_monitor, sat_table, codes, chosen,
+                                   next_codes, next_values, mode, self._marks())
+
+
+def _explore(product, start: int, budget, compiled):
+    """The forward layers over local codes, and the passes object that ran them."""
+    S, M = product.shape
+    decomposition = product.decomposition
+    T = decomposition.T
+    local = LocalModel(product.mdp, product.labelling.class_of, M, budget)
+    passes = _Passes(local, compiled, budget)
+    next_monitor, sat_table = product.next_monitor, product.sat_table
+    s0, m0 = divmod(int(start), M)
+    ell0 = int(local.add(np.array([s0]))[0])
+    code0 = ell0 * M + m0
+    open_at_0 = undecided(np.array([sat_table[product.labelling.class_of[s0], m0]]),
+                          verdict_mode(decomposition, 0))[0]
+    layers = [np.array([code0] if open_at_0 else [], np.int64)]
+    modes = [verdict_mode(decomposition, t) for t in range(T + 1)]
+    for t in range(1, T + 1):  # a loop over time layers
+        codes = layers[-1]
+        if t >= 2 and modes[t] == modes[t - 1] and len(codes) == len(layers[-2]) and (
+                codes is layers[-2] or np.array_equal(codes, layers[-2])):
+            # the same states entered under the same verdict rule: the same successors (the
+            # layers of a long G or F window settle so; the array is shared, not copied)
+            layers.append(codes)
+            passes.count(len(codes))
+            continue
+        local.expand(codes // M)
+        if budget is not None:
+            budget.reserve(len(codes) * local.width * 16,
+                           f"layer {t} of the forward search ({len(codes)} product states)")
+        entered = passes.forward(next_monitor, sat_table, codes, modes[t])
+        if budget is not None:
+            budget.release(len(codes) * local.width * 16 - entered.nbytes)
+        layers.append(entered)
+        passes.count(len(entered))
+    return layers, passes
+
+
+def _step_bytes(n_codes: int, local: LocalModel, compiled: bool) -> int:
+    """Bytes one backward step over `n_codes` allocates: its results and, for the twin, the
+    gathered rows (each code's successors, their values, its actions' probabilities, sums)."""
+    if compiled:
+        return n_codes * 10
+    A, D = local.n_actions, local.width
+    return n_codes * (10 + D * 48 + A * D * 8 + A * 17)
+
 
 def reachable_satisfaction(
-    product: Product,
+    product,
     initial_product_state: int,
     maximise: bool = True,
     budget: MemoryBudget | None = None,
@@ -81,17 +303,18 @@ def reachable_satisfaction(
     Parameters
     ----------
     product : stlverify.product.Product
-        MDP × exact monitor (:func:`~stlverify.product.exact_product`).
+        MDP × exact monitor (:func:`~stlverify.product.exact_product`), or MDP × flags × exact
+        monitor.
     initial_product_state : int
         ``s_0 · M + m_0``.
     maximise : bool
-        ``max_π`` (default) or ``min_π``.
+        ``max_π`` (default) or ``min_π``, over the actions enabled in each state.
     budget : MemoryBudget, optional
-        The layers, the kernel's tables, each step's arrays and the optimal actions
+        The local tables, the layers, each step's arrays and the optimal actions
         (``result.choices``, two bytes per state) are reserved here first.
     compiled : bool, optional
-        Run the compiled kernel or its NumPy twin; they agree exactly. By default the
-        kernel runs when the reachable state-action pairs number at least ``COMPILED_FROM``.
+        Run the compiled kernels or their NumPy twins; they agree exactly. By default as the
+        module says: the twins while the work is small, unless numba is loaded.
 
     Returns
     -------
@@ -112,37 +335,30 @@ def reachable_satisfaction(
     >>> round(best.value, 6), best.layer_sizes
     (0.999887, (1, 9, 16, 25, 40, 40, 40, 0))
     """
-    layers, stacked, compiled, step = _prepare(product, initial_product_state, budget, compiled)
-    transitions = product.mdp.transitions
-    class_of, next_monitor = product.labelling.class_of, product.next_monitor
-    sat = product.sat.ravel()
+    layers, passes = _explore(product, initial_product_state, budget, compiled)
+    next_monitor, sat_table = product.next_monitor, product.sat_table
     decomposition = product.decomposition
     T = decomposition.T
     next_codes, next_values = layers[T], np.zeros(0)
     choices = [np.zeros(0, np.int16)] * T
     for t in range(T - 1, -1, -1):  # a loop over time layers, each one pass over its codes
         codes, mode = layers[t], verdict_mode(decomposition, t + 1)
+        step = _step_bytes(len(codes), passes.local, passes.compiled)
         if budget is not None:
-            budget.reserve(step(len(codes)), f"backward step {t} ({len(codes)} product states)")
-        if compiled:
-            from stlverify.product.reachable_kernels import layer_backup
-
-            best, choice = layer_backup(stacked, product.n_actions, class_of, next_monitor, sat,
-                                        codes, next_codes, next_values, mode, maximise)
-        else:
-            best, choice = layer_backup_twin(transitions, class_of, next_monitor, sat, codes,
-                                             next_codes, next_values, mode, maximise)
+            budget.reserve(step, f"backward step {t} ({len(codes)} product states)")
+        best, choice = passes.backup(next_monitor, sat_table, codes, next_codes, next_values,
+                                     mode, maximise)
         choices[t] = choice
         if budget is not None:
             # best stays as layer t's values, choice as its optimal actions
-            budget.release(step(len(codes)) - best.nbytes - choice.nbytes)
+            budget.release(step - best.nbytes - choice.nbytes)
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, best
-    return _answer(product, initial_product_state, layers, next_values, compiled, choices)
+    return _answer(product, initial_product_state, layers, next_values, passes, choices)
 
 
 def reachable_evaluation(
-    product: Product,
+    product,
     initial_product_state: int,
     table_of,
     budget: MemoryBudget | None = None,
@@ -164,86 +380,50 @@ def reachable_evaluation(
     Returns
     -------
     ReachableValue
+
+    Raises
+    ------
+    PolicyError
+        If the policy takes an action a state does not offer.
     """
-    layers, stacked, compiled, step = _prepare(product, initial_product_state, budget, compiled)
-    transitions = product.mdp.transitions
-    class_of, next_monitor = product.labelling.class_of, product.next_monitor
+    layers, passes = _explore(product, initial_product_state, budget, compiled)
+    local = passes.local
+    next_monitor, sat_table = product.next_monitor, product.sat_table
     M = product.shape[1]
-    sat = product.sat.ravel()
     decomposition = product.decomposition
     T = decomposition.T
     next_codes, next_values = layers[T], np.zeros(0)
     for t in range(T - 1, -1, -1):  # a loop over time layers
         codes, mode = layers[t], verdict_mode(decomposition, t + 1)
+        step = _step_bytes(len(codes), local, passes.compiled) + len(codes) * 24
         if budget is not None:
-            budget.reserve(step(len(codes)) + len(codes) * 24,
-                           f"evaluation step {t} ({len(codes)} product states)")
-        s, m = np.divmod(codes, M)
-        chosen = np.asarray(table_of(t, s, m), np.int64)
-        if compiled:
-            from stlverify.product.reachable_kernels import layer_evaluate
-
-            value = layer_evaluate(stacked, class_of, next_monitor, sat, codes, chosen,
-                                   next_codes, next_values, mode)
-        else:
-            value = layer_evaluate_twin(transitions, class_of, next_monitor, sat, codes, chosen,
-                                        next_codes, next_values, mode)
+            budget.reserve(step, f"evaluation step {t} ({len(codes)} product states)")
+        ell, m = np.divmod(codes, M)
+        chosen = np.asarray(table_of(t, local.states[ell], m), np.int64)
+        bad = (chosen < 0) | (chosen >= product.n_actions)
+        bad[~bad] = ~local.enabled[ell[~bad], chosen[~bad]]
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise PolicyError(
+                f"policy: at t = {t} in state {int(local.states[ell[i]])} (monitor state "
+                f"{int(m[i])}) it takes action {int(chosen[i])}, which that state does not offer"
+            )
+        value = passes.evaluate(next_monitor, sat_table, codes, chosen, next_codes, next_values,
+                                mode)
         if budget is not None:
-            budget.release(step(len(codes)) + len(codes) * 24 - value.nbytes)
+            budget.release(step - value.nbytes)
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, value
-    return _answer(product, initial_product_state, layers, next_values, compiled)
+    return _answer(product, initial_product_state, layers, next_values, passes)
 
 
-def _prepare(product, start, budget, compiled):
-    """The forward layers, the kernel's tables if it runs, and each step's byte count."""
-    A = product.n_actions
-    if compiled is None:
-        compiled = product.n_states * A >= COMPILED_FROM
-    stacked = None
-    if compiled:
-        from stlverify.product.reachable_kernels import (
-            forward_layers,
-            reachable_tables,
-            table_bytes,
-        )
-
-        needed = table_bytes(product.mdp)
-        if budget is not None:
-            budget.reserve(needed, "the compiled step's transition tables")
-        stacked = reachable_tables(product.mdp)
-        if budget is not None:
-            budget.release(needed - stacked.nbytes)
-        decomposition = product.decomposition
-        modes = [verdict_mode(decomposition, t) for t in range(decomposition.T + 1)]
-        layers = forward_layers(stacked, product.labelling.class_of, product.next_monitor,
-                                product.sat.ravel(), start, modes, budget)
-        edges = 0
-    else:
-        layers = reachable_undecided(product, start, budget)
-        degree = np.diff(product.mdp.adjacency().indptr)
-        # per code: its row's successors under one action, at most the union's
-        edges = max((int(degree[layer // product.shape[1]].sum()) for layer in layers),
-                    default=0)
-
-    def step(n_codes: int) -> int:
-        # best and choice; the twin per action: the rows' block (COO), targets, their values,
-        # the search, the weights and the sums, and the codes' divmod
-        if compiled:
-            return n_codes * 10
-        return n_codes * 10 + edges * 80 + n_codes * 64
-
-    return layers, stacked, compiled, step
-
-
-def _answer(product, start, layers, values_0, compiled, choices=()) -> ReachableValue:
+def _answer(product, start, layers, values_0, passes, choices=()) -> ReachableValue:
     """V_0 of the start: its layer-0 value if undecided at 0, else the verdict."""
     sizes = tuple(len(layer) for layer in layers)
     if len(layers[0]):
         value = float(values_0[0])
-    else:  # decided on entering at t = 0
-        mode = verdict_mode(product.decomposition, 0)
-        empty = np.zeros(0, np.int64)
-        value = float(successor_values(np.array([start]), product.sat.ravel(), mode, empty,
-                                       np.zeros(0))[0])
-    return ReachableValue(value, sizes, compiled, tuple(layers), tuple(choices))
+    else:  # decided on entering at t = 0: the verdict is the window's
+        s0, m0 = divmod(int(start), product.shape[1])
+        value = float(product.sat_table[product.labelling.class_of[s0], m0])
+    return ReachableValue(value, sizes, passes.used_kernel, passes.local, tuple(layers),
+                          tuple(choices))

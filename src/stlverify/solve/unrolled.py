@@ -50,8 +50,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
-import scipy.sparse as sp
 
+from stlverify.lazy import lazy_module
 from stlverify.budget import MemoryBudget
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
@@ -60,6 +60,8 @@ from stlverify.solve.objective import verdict
 from stlverify.solve.qualitative import reachable_undecided
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition, as_decomposition
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = [
     "ACCEPT",
