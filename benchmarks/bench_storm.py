@@ -8,6 +8,7 @@ Usage::
     python benchmarks/bench_storm.py --large         # also 1000 x 1000, h = 20, T = 200
     python benchmarks/bench_storm.py --startup       # also: start-up time of the CLI, imports
     python benchmarks/bench_storm.py --list          # the instances, their regions and starts
+    python benchmarks/bench_storm.py --scaling       # stlverify alone, h = 20, T = 200, to 1000^2
     python benchmarks/bench_storm.py --json OUT.json # also write every measurement
 
 The problem is the patrolling specification ``Φ = G[0,T] (F[0,h] A & F[0,h] B)`` on the
@@ -191,6 +192,8 @@ INSTANCES: list[Instance] = [
     *(centred(f"scale-{side}", side, 10, 100) for side in (50, 100, 150, 200, 300, 500)),
 ]
 LARGE = [centred("large-1000-h20", 1000, 20, 200)]
+# the scaling table of docs/benchmarks.md: h = 20, T = 200, up to 10^6 cells (stlverify only)
+SCALING = [centred(f"scaling-{side}-h20", side, 20, 200) for side in (100, 200, 500, 1000)]
 QUICK = ["issue-40", "scale-50"]
 
 
@@ -378,6 +381,20 @@ def solve_arguments(instance: Instance) -> list[str]:
     """The ``stlverify solve ... --json`` arguments that pose `instance`."""
     grid = f"{instance.nx}x{instance.ny}"
     return ["solve", "--spec", instance.spec, "--grid", grid, "--init", instance.init, "--json"]
+
+
+def byte_compile() -> None:
+    """Write the bytecode of stlverify's modules, as ``pip install`` does for a package.
+
+    An editable install under ``PYTHONDONTWRITEBYTECODE=1`` (this machine's setting) never
+    writes it, and every fresh process would compile the sources again (about 0.1 s); stormpy,
+    installed from a wheel, has its bytecode. Reading bytecode changes no result.
+    """
+    import compileall
+
+    import stlverify
+
+    compileall.compile_dir(str(Path(stlverify.__file__).parent), quiet=1)
 
 
 def stlverify_command() -> list[str]:
@@ -817,6 +834,40 @@ def machine() -> str:
     )
 
 
+def scaling(repeat: int) -> list[dict]:
+    """stlverify alone on :data:`SCALING`: whole-process time and peak memory, best of `repeat`."""
+    rows = []
+    for instance in SCALING:
+        best = None
+        for _ in range(repeat):
+            run = run_process(stlverify_command() + solve_arguments(instance))
+            result = _process_result(run, "stlverify solve")
+            if best is None or run["seconds"] < best["seconds"]:
+                best = {"instance": instance.name, "side": instance.nx, "h": instance.h,
+                        "T": instance.T, "seconds": run["seconds"], "peak_mib": run["peak_mib"],
+                        "solve_seconds": result["seconds"], "pmax": result["probability"],
+                        "reachable_states": result.get("reachable_states"),
+                        "product_states": result["product_states"]}
+        rows.append(best)
+        print(json.dumps(best), file=sys.stderr)
+    return rows
+
+
+def scaling_table(rows: list[dict]) -> str:
+    lines = [
+        "| grid | h | T | (s, m) pairs per layer | states (t, s, m) reached | Pmax | whole process (s) "
+        "| of which solving (s) | peak memory (MiB) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['side']}×{row['side']} | {row['h']} | {row['T']} | "
+            f"{row['product_states']:,} | {row['reachable_states']:,} | {row['pmax']:.12f} | "
+            f"{row['seconds']:.2f} | {row['solve_seconds']:.2f} | {row['peak_mib']:.0f} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__.splitlines()[0], formatter_class=argparse.RawDescriptionHelpFormatter
@@ -830,6 +881,10 @@ def main(argv: list[str] | None = None) -> int:
         "--startup", action="store_true", help="also time a tiny `stlverify solve` and its imports"
     )
     parser.add_argument("--list", action="store_true", help="print the instances and exit")
+    parser.add_argument(
+        "--scaling", action="store_true",
+        help="only stlverify's scaling series (h = 20, T = 200, grids up to 1000 x 1000)",
+    )
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error(f"--repeat: expected a positive number of runs, got {args.repeat}")
@@ -840,6 +895,14 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"Machine: {machine()}; best of {args.repeat}.", file=sys.stderr)
     report = {"machine": machine(), "repeat": args.repeat, "rows": []}
+    byte_compile()
+    if args.scaling:
+        report["scaling"] = scaling(args.repeat)
+        print(f"Machine: {report['machine']}. Best of {args.repeat} runs.\n")
+        print(scaling_table(report["scaling"]))
+        if args.json:
+            Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+        return 0
     warm_up()
     failed = False
     with tempfile.TemporaryDirectory() as folder:

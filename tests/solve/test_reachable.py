@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
-from stlverify.product import exact_product
+from stlverify.product import FlagMDP, exact_product
 from stlverify.product.reachable import (
     LocalModel,
     forward_step_twin,
@@ -29,13 +29,14 @@ from stlverify.product.reachable_kernels import (
     layer_evaluate,
     marks_bytes,
 )
-from stlverify.solve.backward import evaluate_satisfaction, solve_satisfaction
+from stlverify.solve.backward import evaluate_satisfaction, solve_reward, solve_satisfaction
 from stlverify.solve.objective import decide, verdict
 from stlverify.solve import reachable as reachable_module
 from stlverify.solve.qualitative import reachable_undecided
 from stlverify.solve.reachable import (
     ReachablePolicy,
     reachable_evaluation,
+    reachable_reward,
     reachable_satisfaction,
 )
 from stlverify.strategies import fragment_formulas
@@ -320,3 +321,25 @@ def test_the_twins_hand_over_to_the_kernels_with_the_same_answer(monkeypatch):
     assert mixed.compiled and not plain.compiled
     assert mixed.value == plain.value  # the twins and the kernels agree to the last bit
     assert all(np.array_equal(a, b) for a, b in zip(mixed.choices, plain.choices))
+
+
+@PROPERTY
+@given(case=cases())
+def test_problem_3_over_reachable_states_equals_every_state(case):
+    mdp, formula, s0 = case
+    flags = FlagMDP(mdp, formula)
+    everywhere = solve_reward(flags, 1.0, s0, every_state=True)
+    for compiled in (False, True):
+        reached = reachable_reward(flags, flags.initial_state(s0), compiled=compiled)
+        assert abs(reached.value - everywhere.expected_count) <= 1e-12
+    result = solve_reward(flags, 1.0, s0)
+    assert result.values is None and isinstance(result.policy, ReachablePolicy)
+    assert abs(result.expected_count - everywhere.expected_count) <= 1e-12
+    # the reachable policy attains the optimum: its expected count on full layers
+    S0, M0 = flags.decode(flags.initial_state(s0))
+    values = flags.sat.astype(float) if flags.decomposition.T in flags.decomposition.window_times \
+        else np.zeros(flags.shape)
+    for t in range(flags.decomposition.T - 1, -1, -1):
+        values = flags.evaluate_step(values, result.policy.table(t)) + (
+            flags.sat if t in flags.decomposition.window_times else 0)
+    assert abs(values[S0, M0] - everywhere.expected_count) <= 1e-12

@@ -287,25 +287,31 @@ class GridWorld(MDP):
         """
         state = np.asarray(states, np.int64)
         col, row = state % self._nx, state // self._nx
-        targets, weights, action_of = [], [], []
-        for a, (name, outcomes) in enumerate(zip(self._action_names, self._outcome_lists)):
-            blocked = None
-            if self._infeasible == "action" and name != "stay":
-                dx, dy = MOVES[name]
-                blocked = ~self._inside(col + dx, row + dy)
-            for k, ((dx, dy), probability) in enumerate(outcomes):
-                new_col, new_row = col + dx, row + dy
-                stays = ~self._inside(new_col, new_row)
-                if blocked is not None:
-                    stays |= blocked
-                targets.append(np.where(stays, state, new_row * self._nx + new_col))
-                weight = np.full(len(state), probability)
-                if blocked is not None:
-                    weight = np.where(blocked, 1.0 if k == 0 else 0.0, weight)
-                weights.append(weight)
+        # every (action, outcome) as one column: its offset, probability, and whether it is
+        # the action's intended move
+        offsets, chances, action_of, first = [], [], [], []
+        for a, outcomes in enumerate(self._outcome_lists):
+            for k, (offset, probability) in enumerate(outcomes):
+                offsets.append(offset)
+                chances.append(probability)
                 action_of.append(a)
-        return padded_rows(state, np.stack(targets, axis=1), np.stack(weights, axis=1),
-                           len(self._action_names), np.array(action_of, np.int64))
+                first.append(k == 0)
+        dx, dy = np.array(offsets, np.int64).T
+        new_col, new_row = col[:, None] + dx, row[:, None] + dy
+        stays = ~self._inside(new_col, new_row)
+        weights = np.broadcast_to(np.array(chances), stays.shape)
+        if self._infeasible == "action":
+            # an action whose intended move leaves the grid stays put with probability 1
+            action_of = np.array(action_of)
+            intended = {a: MOVES.get(name, (0, 0)) for a, name in enumerate(self._action_names)}
+            move = np.array([intended[a] for a in action_of], np.int64).T
+            blocked = ~self._inside(col[:, None] + move[0], row[:, None] + move[1])
+            blocked &= np.array([self._action_names[a] != "stay" for a in action_of])
+            stays = stays | blocked
+            weights = np.where(blocked, np.where(np.array(first), 1.0, 0.0), weights)
+        targets = np.where(stays, state[:, None], new_row * self._nx + new_col)
+        return padded_rows(state, targets, np.asarray(weights, np.float64),
+                           len(self._action_names), np.asarray(action_of, np.int64))
 
     def _outcomes(self, action: str) -> list[tuple[tuple[int, int], float]]:
         """The (column, row) offsets an action can produce and their probabilities."""

@@ -99,19 +99,18 @@ def padded_rows(
     slot_of = np.cumsum(keep, axis=1) - 1
     row_index = np.broadcast_to(np.arange(n)[:, None], keep.shape)
     successors[row_index[keep], slot_of[keep]] = ordered[keep]
-    probabilities = np.zeros((n, n_actions, width))
-    enabled = np.zeros((n, n_actions), bool)
-    for k in range(targets.shape[1]):  # a loop over candidate columns (a few per action)
-        here = present[:, k]
-        if not here.any():
-            continue
-        rows = np.flatnonzero(here)
-        # the slot of target k in its row's union: how many union members are smaller
-        union = successors[rows]
-        slot = ((union < targets[rows, k][:, None]) & (union >= 0)).sum(axis=1)
-        a = int(action_of[k])
-        np.add.at(probabilities, (rows, a, slot), weights[rows, k])
-        enabled[rows, a] = True
+    # the slot of each candidate in its row's union: how many union members are smaller
+    union = np.where(successors >= 0, successors, big)
+    slot = (union[:, None, :] < targets[:, :, None]).sum(axis=2)
+    action = np.broadcast_to(np.asarray(action_of, np.int64)[None, :], targets.shape)
+    row = np.broadcast_to(np.arange(n)[:, None], targets.shape)
+    flat = ((row * n_actions + action) * width + slot)[present]
+    # bincount adds a cell's candidates in input order: row by row, candidates ascending
+    probabilities = np.bincount(flat, weights=weights[present],
+                                minlength=n * n_actions * width).reshape(n, n_actions, width)
+    enabled = np.zeros(n * n_actions, bool)
+    enabled[(row * n_actions + action)[present]] = True
+    enabled = enabled.reshape(n, n_actions)
     return Rows(np.asarray(states, np.int64), successors, probabilities, enabled)
 
 

@@ -34,6 +34,7 @@ __all__ = [
     "NOT_DECIDED",
     "REJECT_IF_UNSAT",
     "LocalModel",
+    "StepPlan",
     "forward_step_twin",
     "layer_backup_twin",
     "layer_evaluate_twin",
@@ -258,39 +259,76 @@ def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, sat_table: np
     return entered
 
 
-def _successor_values(local, next_monitor, sat_table, codes, mode, next_codes, next_values,
-                      positions=None):
-    """V_{t+1} of every successor of every code, ``(n, D)``; 0 at the padding.
+class StepPlan:
+    """What one backward step from layer t to layer t + 1 reads, besides layer t + 1's values.
 
-    `positions`, a zeroed int64 array of at least ``n_local · M`` entries, saves a search:
-    each next code's position + 1 is written there, read, and cleared.
+    The successors of every code of layer t, whether Φ is decided on entering each and its
+    verdict if so, else its position in layer t + 1, and the codes' rows of probabilities.
+    Where a long window's layers have settled (the same states under the same verdict rule,
+    shared arrays: :func:`stlverify.solve.reachable.reachable_satisfaction`), consecutive
+    steps have the same plan, and the twin builds it once.
+
+    Parameters
+    ----------
+    local, next_monitor, sat_table, codes, next_codes, mode
+        As for :func:`layer_backup_twin`.
+    positions : ndarray of int32, optional
+        Zeroed scratch of at least ``n_local · M`` entries (saves a search; left zeroed).
     """
-    M = next_monitor.shape[1]
-    ell, m = np.divmod(codes, M)
-    m_next = next_monitor[local.local_class[ell], m]
-    succ = local.successors[ell]
-    valid = succ >= 0
-    targets = np.where(valid, succ * M + m_next[:, None], 0)
-    if positions is None:
-        position = np.searchsorted(next_codes, targets)
-        found = position < len(next_codes)
-        found[found] = next_codes[position[found]] == targets[found]
-        position = np.where(found, position, -1)
-    else:
-        positions[next_codes] = np.arange(1, len(next_codes) + 1)
-        position = positions[targets] - 1
-        positions[next_codes] = 0
-    # neither decided nor in the layer: NaN (no successor of a layer-t state is)
-    out = np.where(position >= 0, next_values[position] if len(next_values) else np.nan, np.nan)
-    if mode != NOT_DECIDED:
-        sat = sat_table[local.local_class[succ], m_next[:, None]]
-        if mode == LAST_WINDOW:
-            decided = np.ones(sat.shape, bool)
+
+    def __init__(self, local, next_monitor, sat_table, codes, next_codes, mode, positions=None):
+        self.codes, self.next_codes, self.mode = codes, next_codes, mode
+        M = next_monitor.shape[1]
+        ell, m = np.divmod(codes, M)
+        m_next = next_monitor[local.local_class[ell], m]
+        succ = local.successors[ell]
+        valid = succ >= 0
+        targets = np.where(valid, succ * M + m_next[:, None], 0)
+        if positions is None:
+            position = np.searchsorted(next_codes, targets)
+            found = position < len(next_codes)
+            found[found] = next_codes[position[found]] == targets[found]
+            position = np.where(found, position, -1)
         else:
-            decided = sat if mode == ACCEPT_IF_SAT else ~sat
-        out = np.where(decided, sat, out)
-    out[~valid] = 0.0
-    return out, ell
+            positions[next_codes] = np.arange(1, len(next_codes) + 1)
+            position = positions[targets].astype(np.int64) - 1
+            positions[next_codes] = 0
+        # neither decided nor in the layer: NaN (no successor of a layer-t state is)
+        fixed = np.full(targets.shape, np.nan)
+        if mode != NOT_DECIDED:
+            sat = sat_table[local.local_class[succ], m_next[:, None]]
+            if mode == LAST_WINDOW:
+                decided = np.ones(sat.shape, bool)
+            else:
+                decided = sat if mode == ACCEPT_IF_SAT else ~sat
+            fixed[decided] = sat[decided]
+            position[decided] = -1
+        fixed[~valid] = 0.0
+        position[~valid] = -1
+        self.ell = ell
+        self.lookup = position >= 0
+        self.position = np.where(self.lookup, position, 0)
+        self.fixed = fixed
+        self.probabilities = local.probabilities[ell]  # (n, D, A)
+        self.enabled = local.enabled[ell]
+        self._penalty: dict[bool, np.ndarray] = {}
+
+    def matches(self, codes, next_codes, mode) -> bool:
+        """Whether this plan is the one of the step from `codes` to `next_codes` under `mode`."""
+        return self.codes is codes and self.next_codes is next_codes and self.mode == mode
+
+    def values(self, next_values: np.ndarray) -> np.ndarray:
+        """V_{t+1} of every successor of every code, ``(n, D)``; 0 at the padding."""
+        if not len(next_values):
+            return self.fixed
+        return np.where(self.lookup, next_values[self.position], self.fixed)
+
+    def penalty(self, maximise: bool) -> np.ndarray:
+        """0 where an action is enabled, −∞ (max) or +∞ (min) where not, ``(n, A)``."""
+        if maximise not in self._penalty:
+            self._penalty[maximise] = np.where(self.enabled, 0.0,
+                                               -np.inf if maximise else np.inf)
+        return self._penalty[maximise]
 
 
 def _expected(probabilities, values):
@@ -313,6 +351,7 @@ def layer_backup_twin(
     mode: int,
     maximise: bool,
     positions: np.ndarray | None = None,
+    plan: StepPlan | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One backward step over the codes of a layer: best expected V_{t+1} and its first action.
 
@@ -331,8 +370,10 @@ def layer_backup_twin(
     mode : int
         :func:`verdict_mode` at t + 1.
     maximise : bool
-    positions : ndarray of int64, optional
+    positions : ndarray of int32, optional
         Zeroed scratch of at least ``n_local · M`` entries (saves a search; left zeroed).
+    plan : StepPlan, optional
+        This step's plan if built already (:meth:`StepPlan.matches`); else it is built.
 
     Returns
     -------
@@ -340,12 +381,12 @@ def layer_backup_twin(
     choice : ndarray of int16, shape ``(len(codes),)``
         The first enabled action attaining `best`.
     """
-    values, ell = _successor_values(local, next_monitor, sat_table, codes, mode, next_codes,
-                                    next_values, positions)
-    q = _expected(local.probabilities[ell], values)
-    q[~local.enabled[ell]] = -np.inf if maximise else np.inf
-    choice = (np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)).astype(np.int16)
-    return q[np.arange(len(codes)), choice], choice
+    if plan is None or not plan.matches(codes, next_codes, mode):
+        plan = StepPlan(local, next_monitor, sat_table, codes, next_codes, mode, positions)
+    q = _expected(plan.probabilities, plan.values(next_values))
+    q += plan.penalty(maximise)
+    choice = np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)
+    return np.take_along_axis(q, choice[:, None], axis=1)[:, 0], choice.astype(np.int16)
 
 
 def layer_evaluate_twin(
@@ -360,10 +401,10 @@ def layer_evaluate_twin(
     positions: np.ndarray | None = None,
 ) -> np.ndarray:
     """Expected V_{t+1} under the action `chosen[i]` in each code (see :func:`layer_backup_twin`)."""
-    values, ell = _successor_values(local, next_monitor, sat_table, codes, mode, next_codes,
-                                    next_values, positions)
+    plan = StepPlan(local, next_monitor, sat_table, codes, next_codes, mode, positions)
+    values = plan.values(next_values)
     chosen = np.asarray(chosen, np.int64)
-    probabilities = local.probabilities[ell, :, chosen]  # (n, D)
+    probabilities = local.probabilities[plan.ell, :, chosen]  # (n, D)
     total = np.zeros(len(codes))
     for d in range(values.shape[1]):  # a loop over the row width, in the kernels' order
         total += probabilities[:, d] * values[:, d]

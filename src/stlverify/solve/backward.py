@@ -27,7 +27,7 @@ from stlverify.budget import MemoryBudget
 from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor, JointMonitor
-from stlverify.policy import Policy
+from stlverify.policy import Memory, Policy
 from stlverify.product import FlagMDP, Product, TauMDP, exact_product
 from stlverify.solve.objective import (
     RewardResult,
@@ -37,7 +37,11 @@ from stlverify.solve.objective import (
     reward_of_count,
 )
 from stlverify.solve.qualitative import settled_rows
-from stlverify.solve.reachable import reachable_evaluation, reachable_satisfaction
+from stlverify.solve.reachable import (
+    reachable_evaluation,
+    reachable_reward,
+    reachable_satisfaction,
+)
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition, as_decomposition
 
@@ -303,6 +307,7 @@ def solve_reward(
     action_sets: bool = False,
     tie_tolerance: float = 1e-12,
     memory_budget: int | None = None,
+    every_state: bool = False,
 ) -> RewardResult:
     """Problem 3 by backward induction on an already built F-MDP (see :func:`max_expected_reward`).
 
@@ -314,6 +319,10 @@ def solve_reward(
     memory_budget : int, optional
         Bytes the policy table, the action sets and the value arrays may take; the product's
         by default.
+    every_state : bool
+        Solve every F-MDP state of every layer (and keep their values) instead of only those
+        the initial state reaches (:func:`stlverify.solve.reachable.reachable_reward`); the
+        action sets need every state.
 
     Returns
     -------
@@ -337,6 +346,14 @@ def solve_reward(
     S, M = product.shape
     A = product.n_actions
     budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    if not (every_state or action_sets):
+        # docs/semantics.md, "Implicit product": only the (t, s, m) the start reaches
+        s0 = product.initial_state(initial)
+        reached = reachable_reward(product, s0, budget)
+        return RewardResult.of_count(
+            product, s0, reached.value, beta, reached.policy(product.shape, Memory.FLAGS), None,
+            None, time.perf_counter() - start, budget.peak,
+        )
     budget.reserve(T * S * M * 2, f"the optimal policy's table ({T} x {S * M} actions)")
     if action_sets:
         # the action sets, and per step every action's Q-values with their comparisons

@@ -134,12 +134,15 @@ class RewardResult:
     beta : float
     n_windows : int
     policy : Policy
-        An optimal time-indexed policy on the F-MDP, actions of shape ``(T, S, M)``.
+        An optimal time-indexed policy on the F-MDP, actions of shape ``(T, S, M)``; solved
+        over the states the start reaches (the default), a
+        :class:`~stlverify.solve.reachable.ReachablePolicy` given on those states.
     optimal_actions : ndarray of bool, shape ``(T, S, M, A)``, or None
         Every action within a relative ``tie_tolerance`` of the best, per state and time
         (only if requested).
-    values : ndarray of float64, shape ``(S, M)``
-        Optimal expected count from every F-MDP state at t = 0.
+    values : ndarray of float64, shape ``(S, M)``, or None
+        Optimal expected count from every F-MDP state at t = 0 (with ``every_state=True``,
+        ``action_sets=True`` or the LP); None when solved over the states the start reaches.
     initial, initial_product_state, product_states, horizon, seconds, memory_bytes
         As in :class:`SatisfactionResult`.
     """
@@ -150,7 +153,7 @@ class RewardResult:
     n_windows: int
     policy: Policy
     optimal_actions: np.ndarray | None
-    values: np.ndarray
+    values: np.ndarray | None
     initial: int
     initial_product_state: int
     product_states: int
@@ -174,7 +177,7 @@ class RewardResult:
             expected_reward=float(reward_of_count(decomposition.outer, n, beta, count)),
             beta=float(beta),
             n_windows=n,
-            policy=Policy("flags", actions),
+            policy=actions if isinstance(actions, Policy) else Policy("flags", actions),
             optimal_actions=optimal_actions,
             values=values,
             initial=int(S0),

@@ -31,7 +31,9 @@ from stlverify.budget import MemoryBudget
 from stlverify.errors import PolicyError, SizeError
 from stlverify.policy import Memory, Policy
 from stlverify.product.reachable import (
+    NOT_DECIDED,
     LocalModel,
+    StepPlan,
     forward_step_twin,
     layer_backup_twin,
     layer_evaluate_twin,
@@ -44,6 +46,7 @@ __all__ = [
     "ReachablePolicy",
     "ReachableValue",
     "reachable_evaluation",
+    "reachable_reward",
     "reachable_satisfaction",
 ]
 
@@ -90,9 +93,9 @@ class ReachableValue:
         """MDP states met: those of the layers and their successors."""
         return self.local.n_local
 
-    def policy(self, shape: tuple[int, int]) -> ReachablePolicy:
+    def policy(self, shape: tuple[int, int], memory: Memory = Memory.EXACT) -> ReachablePolicy:
         """The optimal actions as a time-indexed :class:`ReachablePolicy` on ``(S, M)``."""
-        return ReachablePolicy(Memory.EXACT, shape, self.local, self.layers[:-1], self.choices)
+        return ReachablePolicy(memory, shape, self.local, self.layers[:-1], self.choices)
 
 
 class ReachablePolicy(Policy):
@@ -191,6 +194,7 @@ class _Passes:
         self.budget = budget
         self.marks = np.zeros(0, np.int32)
         self.flags = np.zeros(0, bool)
+        self.plan: StepPlan | None = None
         self.used_kernel = False
         self.work = 0
 
@@ -232,8 +236,11 @@ class _Passes:
             self.used_kernel = True
             return layer_backup(self.local, next_monitor, sat_table, codes, next_codes,
                                 next_values, mode, maximise, self._marks())
+        if self.plan is None or not self.plan.matches(codes, next_codes, mode):
+            self.plan = StepPlan(self.local, next_monitor, sat_table, codes, next_codes, mode,
+                                 self._marks())
         return layer_backup_twin(self.local, next_monitor, sat_table, codes, next_codes,
-                                 next_values, mode, maximise, self._marks())
+                                 next_values, mode, maximise, plan=self.plan)
 
     def evaluate(self, next_monitor, sat_table, codes, chosen, next_codes, next_values, mode):
         if self.compiled:
@@ -246,8 +253,12 @@ class _Passes:
                                    next_codes, next_values, mode, self._marks())
 
 
-def _explore(product, start: int, budget, compiled):
-    """The forward layers over local codes, and the passes object that ran them."""
+def _explore(product, start: int, budget, compiled, decisions: bool = True):
+    """The forward layers over local codes, and the passes object that ran them.
+
+    With `decisions` false no state is a leaf: every state the start reaches is explored (what
+    Problem 3's count of satisfied windows needs).
+    """
     S, M = product.shape
     decomposition = product.decomposition
     T = decomposition.T
@@ -257,10 +268,10 @@ def _explore(product, start: int, budget, compiled):
     s0, m0 = divmod(int(start), M)
     ell0 = int(local.add(np.array([s0]))[0])
     code0 = ell0 * M + m0
+    modes = [verdict_mode(decomposition, t) if decisions else NOT_DECIDED for t in range(T + 1)]
     open_at_0 = undecided(np.array([sat_table[product.labelling.class_of[s0], m0]]),
-                          verdict_mode(decomposition, 0))[0]
+                          modes[0])[0]
     layers = [np.array([code0] if open_at_0 else [], np.int64)]
-    modes = [verdict_mode(decomposition, t) for t in range(T + 1)]
     for t in range(1, T + 1):  # a loop over time layers
         codes = layers[-1]
         if t >= 2 and modes[t] == modes[t - 1] and len(codes) == len(layers[-2]) and (
@@ -415,6 +426,76 @@ def reachable_evaluation(
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, value
     return _answer(product, initial_product_state, layers, next_values, passes)
+
+
+def reachable_reward(
+    product,
+    initial_product_state: int,
+    budget: MemoryBudget | None = None,
+    compiled: bool | None = None,
+) -> ReachableValue:
+    """Problem 3's optimal expected count of satisfied windows from one F-MDP state.
+
+    docs/semantics.md, "Rewards and the count form": ``max_π E^π[#{t ∈ windows : sat_t}]``.
+    No state is a leaf here (every window counts), so the layers hold every product state the
+    start reaches, and a step adds the window's verdict at the window times.
+
+    Parameters
+    ----------
+    product : stlverify.product.FlagMDP
+        Or any MDP × counter monitor product.
+    initial_product_state : int
+    budget, compiled
+        As for :func:`reachable_satisfaction`.
+
+    Returns
+    -------
+    ReachableValue
+        ``value`` is the expected count.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> from stlverify.product import FlagMDP
+    >>> world = GridWorld(6, 6)
+    >>> flags = FlagMDP(world, "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> round(reachable_reward(flags, flags.initial_state(world.cell_of(1.5, 1.5))).value, 6)
+    3.781479
+    """
+    layers, passes = _explore(product, initial_product_state, budget, compiled,
+                              decisions=False)
+    local = passes.local
+    next_monitor, sat_table = product.next_monitor, product.sat_table
+    M = product.shape[1]
+    decomposition = product.decomposition
+    T = decomposition.T
+    windows = set(decomposition.window_times)
+
+    def count(codes: np.ndarray, t: int) -> np.ndarray:
+        # the window ending at time t, where one does: 1 if satisfied
+        if t not in windows:
+            return np.zeros(len(codes))
+        ell, m = np.divmod(codes, M)
+        return sat_table[local.local_class[ell], m].astype(np.float64)
+
+    next_codes = layers[T]
+    next_values = count(next_codes, T)
+    choices = [np.zeros(0, np.int16)] * T
+    for t in range(T - 1, -1, -1):  # a loop over time layers
+        codes = layers[t]
+        step = _step_bytes(len(codes), local, passes.compiled) + len(codes) * 8
+        if budget is not None:
+            budget.reserve(step, f"backward step {t} ({len(codes)} F-MDP states)")
+        best, choice = passes.backup(next_monitor, sat_table, codes, next_codes, next_values,
+                                     NOT_DECIDED, True)
+        best += count(codes, t)
+        choices[t] = choice
+        if budget is not None:
+            budget.release(step - best.nbytes - choice.nbytes)
+            budget.release(next_values.nbytes)
+        next_codes, next_values = codes, best
+    return ReachableValue(float(next_values[0]), tuple(len(layer) for layer in layers),
+                          passes.used_kernel, local, tuple(layers), tuple(choices))
 
 
 def _answer(product, start, layers, values_0, passes, choices=()) -> ReachableValue:
