@@ -48,11 +48,14 @@ import numpy as np
 from numba import njit
 
 from stlverify.errors import SizeError
+from stlverify.monitors.compiled import Verdict
 from stlverify.product import FlagMDP, TauMDP
+from stlverify.product.automaton import AutomatonProduct
 
 __all__ = [
     "QTables",
     "build_tables",
+    "build_automaton_tables",
     "q_learning_kernel",
     "q_learning_twin",
     "warm_up",
@@ -213,6 +216,76 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
         cumulative=_cumulative(mdp, degree, padded, width),
         reward=np.ascontiguousarray(values, np.float64),
         reward_on=reward_on,
+    )
+
+
+def build_automaton_tables(product: AutomatonProduct) -> QTables:
+    """The kernel's flat tables for MDP × compiled monitor, reward 1 on acceptance.
+
+    Product state ``x = s · M + m`` (m the monitor state before reading s, as in
+    :class:`~stlverify.product.automaton.AutomatonProduct`); its moves go to
+    ``s' · M + next[m, class_of[s]]``. The reward of x is 1 exactly when Φ is open in m and
+    accepted once s is read — the step at which the automaton accepts — and 0 otherwise, at
+    every step (``reward_on`` is all ones). A decided monitor state is absorbing with reward
+    0, so once Φ is decided every later update writes ``(1 − α)·0 + α·(0 + γ·0) = 0`` to a
+    row that holds 0: the kernel's fixed ``T + 1`` steps learn exactly what episodes ending at
+    the decision would, and an episode's return is 1 if Φ was accepted, else 0.
+
+    Parameters
+    ----------
+    product : AutomatonProduct
+
+    Returns
+    -------
+    QTables
+
+    Raises
+    ------
+    SizeError
+        If the tables would exceed the product's memory budget, or the product has more
+        states than the kernel's int32 indices hold.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.model import MDP
+    >>> from stlverify.product.automaton import AutomatonProduct
+    >>> chain = MDP.from_dense([[[0, 1], [0, 1]]], {"x": [0.0, 2.0]}, initial=0)
+    >>> product = AutomatonProduct(chain, "F[0,1] x > 1")
+    >>> tables = build_automaton_tables(product)   # monitor: F[0,1] x>1, true, x>1, false
+    >>> product.shape, tables.reward.reshape(product.shape).tolist()
+    ((2, 4), [[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 1.0, 0.0]])
+    """
+    mdp = product.mdp
+    adjacency = mdp.adjacency()
+    width = max(int(np.diff(adjacency.indptr).max(initial=0)), 1)
+    X = product.n_states
+    if X * width >= 2**31:
+        # the kernel indexes moves with int32: more than 2**31 - 1 of them cannot be read
+        raise SizeError(
+            f"the kernel's int32 move table of {X} product states x {width} moves",
+            X * width * 4, (2**31 - 1) * 4,
+        )
+    needed = tables_bytes(product, width)
+    if needed > product.memory_budget:
+        raise SizeError(f"Q-learning tables for {X} product states", needed,
+                        product.memory_budget)
+    degree, padded, width = _moves(adjacency)
+    S, M = product.shape
+    monitor = product.monitor
+    after = monitor.next_state[:, product.labelling.class_of].T  # (S, M): next[m, class_of[s]]
+    next_state = padded[:, None, :] * M + after[:, :, None]
+    accepting = (monitor.verdict[None, :] == Verdict.OPEN) & (
+        monitor.verdict[after] == Verdict.ACCEPTED
+    )
+    return QTables(
+        n_states=X,
+        n_actions=product.n_actions,
+        width=width,
+        mdp_state=np.ascontiguousarray(np.repeat(np.arange(S, dtype=np.int64), M), np.int32),
+        next_state=np.ascontiguousarray(next_state, np.int32).ravel(),
+        cumulative=_cumulative(mdp, degree, padded, width),
+        reward=np.ascontiguousarray(accepting.ravel(), np.float64),
+        reward_on=np.ones(product.horizon + 1, np.uint8),
     )
 
 

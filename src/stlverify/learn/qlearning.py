@@ -29,6 +29,7 @@ from stlverify.budget import MemoryBudget
 from stlverify.learn.kernels import (
     UNIFORMS_PER_STEP,
     tables_bytes,
+    build_automaton_tables,
     build_tables,
     q_learning_kernel,
     q_learning_twin,
@@ -43,14 +44,28 @@ from stlverify.learn.schedules import (
 )
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, TauMDP
+from stlverify.product.automaton import AutomatonProduct
 from stlverify.solve.backward import evaluate_satisfaction
+from stlverify.solve.general import evaluate_probability
 from stlverify.solve.objective import check_reward_beta
 from stlverify.validation import as_generator, check_count
 
-__all__ = ["LearningError", "QLearningResult", "q_learning", "greedy_policy", "REWARDS"]
+__all__ = [
+    "LearningError",
+    "QLearningResult",
+    "q_learning",
+    "greedy_policy",
+    "q_learning_automaton",
+    "greedy_automaton_policy",
+    "REWARDS",
+    "AUTOMATON_REWARD",
+]
 
 #: The reward forms :func:`q_learning` accepts.
 REWARDS = ("paper", "count")
+
+#: The reward of :func:`q_learning_automaton`, as its results name it: 1 at acceptance.
+AUTOMATON_REWARD = "accept"
 
 #: Updates per chunk of episodes (one array of uniforms): 3 · 8 bytes each, 24 MiB a chunk.
 CHUNK_UPDATES = 1 << 20
@@ -338,5 +353,232 @@ def q_learning(
         gamma=gamma,
         seed=seed,
         reward=reward,
+        initial=int(tables.mdp_state[start_state]),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Any bounded formula: Q-learning on MDP × compiled monitor
+
+
+def greedy_automaton_policy(product: AutomatonProduct, q: np.ndarray) -> Policy:
+    """The greedy stationary ``"automaton"`` policy of a Q-table over ``(s, m)``, ties to the
+    lowest action.
+
+    Parameters
+    ----------
+    product : AutomatonProduct
+    q : ndarray, shape ``(S · M, A)`` or ``(S · M · A,)``
+
+    Returns
+    -------
+    Policy
+        Memory ``"automaton"``, shape ``(S, M)``: what
+        :func:`~stlverify.solve.general.evaluate_probability` evaluates exactly.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> product = AutomatonProduct(GridWorld(6, 6), "F[0,5] (x>1 U[0,2] y>2)")
+    >>> q = np.zeros((product.n_states, product.n_actions))
+    >>> q[product.encode(3, 0), 4] = 1.0
+    >>> policy = greedy_automaton_policy(product, q)
+    >>> policy.memory, policy.actions.shape == product.shape, policy.action(0, 3, memory=0)
+    ('automaton', True, 4)
+    """
+    if not isinstance(product, AutomatonProduct):
+        raise LearningError(
+            f"product: expected an AutomatonProduct, got {type(product).__name__}"
+        )
+    actions = np.asarray(q).reshape(product.n_states, product.n_actions).argmax(axis=1)
+    return Policy("automaton", actions.reshape(product.shape))
+
+
+def q_learning_automaton(
+    product: AutomatonProduct,
+    episodes: int,
+    gamma: float = 1.0,
+    learning_rate: float | Schedule = Constant(0.1),
+    epsilon: float | Schedule = Constant(0.1),
+    seed: int | np.random.Generator | None = None,
+    *,
+    initial: int | None = None,
+    evaluate_every: int | None = None,
+    progress: bool = False,
+    compiled: bool = True,
+    memory_budget: int | None = None,
+) -> QLearningResult:
+    """Learn a policy for any bounded formula by ε-greedy Q-learning on MDP × compiled monitor.
+
+    The learner of :func:`q_learning` on :class:`~stlverify.product.automaton.AutomatonProduct`
+    instead of an F-MDP, with the reward of Problem 1 itself: 1 at the step where the compiled
+    monitor accepts Φ, 0 otherwise, and the episode over once Φ is decided (accepted or
+    rejected) — at ``t = T`` at the latest, where the verdict is total (docs/semantics.md,
+    "Beyond the fragment"). An episode's return is therefore 1 exactly when its trajectory
+    satisfies Φ, and with γ = 1 the optimal Q-values are the probabilities of Problem 1:
+    ``max_a Q*((s, m), a)`` is the largest probability of satisfying what the monitor state m
+    still asks for, from s.
+
+    **No time in the state.** A state of the compiled monitor is a residual formula: it carries
+    the relative time itself, and what it still asks for is decided within its own horizon,
+    whatever the absolute time it is reached at. So the value of ``(s, m)`` does not depend on
+    t and a stationary policy over ``(s, m)`` attains Pmax; the Q-table is ``(S · M, A)``, not
+    time-indexed. (The tests check that the exact solver's time-indexed optimum, read at the
+    first time each monitor state occurs, is such a stationary policy and attains Pmax.)
+
+    The episodes run in the compiled kernel of :mod:`stlverify.learn.kernels` on the tables of
+    :func:`~stlverify.learn.kernels.build_automaton_tables`: a decided monitor state is an
+    absorbing state of reward 0 whose Q-values stay exactly 0, so the kernel's fixed ``T + 1``
+    steps per episode learn what episodes ending at the decision learn, bit for bit.
+
+    Parameters
+    ----------
+    product : AutomatonProduct
+        MDP × the monitor compiled from Φ (any bounded formula).
+    episodes : int
+        Number of episodes N, each from ``(s_0, initial monitor state)``.
+    gamma : float
+        Discount factor γ ∈ (0, 1]; 1 by default, so that Q estimates probabilities (γ < 1
+        prefers policies that accept sooner).
+    learning_rate : float or Schedule
+        α_k ∈ (0, 1] per episode; ``Constant(0.1)`` by default (the paper's ``0.95^k`` stops
+        learning after about a hundred episodes).
+    epsilon : float or Schedule
+        ε_k ∈ [0, 1], the probability of a uniformly random action; 0.1 by default.
+    seed : int, numpy.random.Generator or None
+        The only source of randomness; the same seed gives the same Q-table.
+    initial : int, optional
+        The initial MDP state; defaults to the model's.
+    evaluate_every : int, optional
+        Every so many episodes, evaluate the greedy policy exactly
+        (:func:`~stlverify.solve.general.evaluate_probability`) into ``evaluations``.
+    progress : bool
+        Show a progress bar on stderr for long runs.
+    compiled : bool
+        Run the numba kernel (default) or its plain-Python twin (slow; for checking).
+    memory_budget : int, optional
+        Bytes the model, the product, the tables, the Q-table, the schedules and one chunk's
+        random numbers may take together; the product's budget by default.
+
+    Returns
+    -------
+    QLearningResult
+        ``q`` over product states ``s · M + m``; ``policy`` a stationary ``"automaton"``
+        policy of shape ``(S, M)`` (:func:`greedy_automaton_policy`); ``returns`` each
+        episode's 0 or 1; ``reward`` is ``"accept"`` and ``beta`` NaN (no β here);
+        ``updates`` counts the kernel's ``N · (T + 1)`` updates, those after a decision
+        (which change nothing) included.
+
+    Raises
+    ------
+    LearningError
+        For a product that is no AutomatonProduct, a non-positive `episodes` or
+        `evaluate_every`, γ outside (0, 1].
+    ScheduleError
+        For learning rates outside (0, 1] or exploration rates outside [0, 1].
+    ModelError
+        For a bad initial state.
+    SizeError
+        Before allocating, if the tables, the Q-table, the schedules and one chunk's random
+        numbers would exceed the memory budget.
+
+    Examples
+    --------
+    Bounded until, outside the paper's fragment, on its grid: the learned policy is evaluated
+    exactly and compared with the optimum.
+
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> from stlverify.solve.general import evaluate_probability, solve_probability
+    >>> world = GridWorld(6, 6)
+    >>> product = AutomatonProduct(world, "F[0,5] (x>1 U[0,2] y>2)")
+    >>> result = q_learning_automaton(product, 3000, seed=1, initial=0)
+    >>> result.policy.memory, result.q.shape, result.reward
+    ('automaton', (360, 9), 'accept')
+    >>> pmax = solve_probability(product, 0).probability
+    >>> learned = evaluate_probability(product, result.policy, 0)
+    >>> round(pmax, 6), bool(pmax - 0.01 < learned <= pmax + 1e-12)
+    (0.999985, True)
+    """
+    if not isinstance(product, AutomatonProduct):
+        raise LearningError(
+            f"product: expected an AutomatonProduct (any bounded formula), got "
+            f"{type(product).__name__}"
+        )
+    episodes = check_count(episodes, "episodes", error=LearningError)
+    gamma = _real_in(gamma, "gamma", 0.0, 1.0, low_open=True)
+    if evaluate_every is not None:
+        evaluate_every = check_count(evaluate_every, "evaluate_every", error=LearningError)
+    if memory_budget is None:
+        memory_budget = product.memory_budget
+    budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    adjacency = product.mdp.adjacency()
+    width = max(int(np.diff(adjacency.indptr).max(initial=0)), 1)
+    steps = product.horizon + 1
+    chunk_updates = CHUNK_UPDATES if compiled else TWIN_CHUNK_UPDATES
+    chunk = min(episodes, max(1, chunk_updates // steps))
+    budget.reserve(
+        tables_bytes(product, width)
+        + product.n_states * product.n_actions * 8 * 3  # the Q-table, its copy, the policy
+        + episodes * 8 * 3  # schedules and per-episode returns
+        + chunk * steps * UNIFORMS_PER_STEP * 8,  # one chunk's random numbers
+        f"{episodes} episodes of Q-learning on {product.n_states} product states",
+    )
+    rng = as_generator(seed, error=LearningError)
+    alphas = learning_rates(learning_rate, episodes)
+    epsilons = exploration_rates(epsilon, episodes)
+    start_state = product.initial_state(initial)
+    tables = build_automaton_tables(product)
+    q = np.full(tables.n_states * tables.n_actions, 0.0)
+    returns = np.empty(episodes)
+    if compiled:
+        warm_up()
+        run, long_run = q_learning_kernel, PROGRESS_FROM
+    else:
+        run, long_run = q_learning_twin, TWIN_PROGRESS_FROM
+    bar = None
+    if progress and episodes * steps >= long_run:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, unit="episode", file=sys.stderr, desc="Q-learning")
+    seconds = 0.0
+    evaluations: list[tuple[int, float]] = []
+    begin = 0
+    try:
+        while begin < episodes:
+            end = min(begin + chunk, episodes)
+            if evaluate_every is not None:
+                end = min(end, (begin // evaluate_every + 1) * evaluate_every)
+            # consecutive draws continue one stream: the chunking does not change the numbers
+            uniforms = rng.random((end - begin, steps, UNIFORMS_PER_STEP))
+            clock = time.perf_counter()
+            run(q, tables, start_state, gamma, alphas[begin:end], epsilons[begin:end],
+                uniforms, returns[begin:end])
+            seconds += time.perf_counter() - clock
+            if bar is not None:
+                bar.update(end - begin)
+            if evaluate_every is not None and end % evaluate_every == 0:
+                policy = greedy_automaton_policy(product, q)
+                evaluations.append((end, evaluate_probability(product, policy, initial)))
+            begin = end
+    finally:
+        if bar is not None:
+            bar.close()
+    q_table = q.reshape(tables.n_states, tables.n_actions)
+    q_table.setflags(write=False)
+    returns.setflags(write=False)
+    return QLearningResult(
+        q=q_table,
+        policy=greedy_automaton_policy(product, q_table),
+        returns=returns,
+        evaluations=evaluations,
+        updates=episodes * steps,
+        train_seconds=seconds,
+        q_entries=tables.n_states * tables.n_actions,
+        episodes=episodes,
+        beta=math.nan,
+        gamma=gamma,
+        seed=seed,
+        reward=AUTOMATON_REWARD,
         initial=int(tables.mdp_state[start_state]),
     )
