@@ -485,20 +485,20 @@ def q_learning_automaton(
 
     Examples
     --------
-    Bounded until, outside the paper's fragment, on its grid: the learned policy is evaluated
-    exactly and compared with the optimum.
+    The response pattern, outside the paper's fragment, on its grid from the corner cell
+    (5, 0): the learned policy is evaluated exactly and compared with the optimum.
 
     >>> from stlverify.mdp.gridworld import GridWorld
     >>> from stlverify.solve.general import evaluate_probability, solve_probability
     >>> world = GridWorld(6, 6)
-    >>> product = AutomatonProduct(world, "F[0,5] (x>1 U[0,2] y>2)")
-    >>> result = q_learning_automaton(product, 3000, seed=1, initial=0)
+    >>> product = AutomatonProduct(world, "G[0,10] (x > 1 -> F[0,3] y > 2)")
+    >>> result = q_learning_automaton(product, 3000, seed=1, initial=5)
     >>> result.policy.memory, result.q.shape, result.reward
-    ('automaton', (360, 9), 'accept')
-    >>> pmax = solve_probability(product, 0).probability
-    >>> learned = evaluate_probability(product, result.policy, 0)
+    ('automaton', (1440, 9), 'accept')
+    >>> pmax = solve_probability(product, 5).probability
+    >>> learned = evaluate_probability(product, result.policy, 5)
     >>> round(pmax, 6), bool(pmax - 0.01 < learned <= pmax + 1e-12)
-    (0.999985, True)
+    (0.996746, True)
     """
     if not isinstance(product, AutomatonProduct):
         raise LearningError(
