@@ -1,8 +1,14 @@
-"""Gymnasium environments over the F-MDP and the τ-MDP of any MDP and formula.
+"""Gymnasium environments over the F-MDP, the τ-MDP and MDP × compiled monitor of any formula.
 
 This module needs the ``gym`` extra (``pip install 'stlverify[gym]'``, which brings
 ``gymnasium>=1.0``); it imports :mod:`gymnasium` at its top, and nothing else in stlverify
-imports it. Importing it registers ``stlverify/PaperGrid-v0`` (:func:`register_envs`).
+imports it. Importing it registers ``stlverify/PaperGrid-v0`` and
+``stlverify/PaperGridAutomaton-v0`` (:func:`register_envs`).
+
+For any bounded formula, fragment or not, :class:`AutomatonEnv` runs MDP × the compiled
+monitor with the reward of Problem 1 itself — 1 at the step where Φ is accepted, the episode
+over at the decision — so a policy's expected return is its satisfaction probability (see its
+docstring). The rest of this docstring is about the paper's two products.
 
 An episode is one trajectory ``s_0 … s_T`` (T = hrz(Φ)) of a product: the paper's F-MDP
 (:class:`FlagMDPEnv`, observation ``s · M + m``) or the τ-MDP (:class:`TauMDPEnv`,
@@ -66,18 +72,23 @@ from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.monitors import ExactMonitor
 from stlverify.policy import Memory
+from stlverify.monitors.compiled import Verdict
 from stlverify.product import FlagMDP, TauMDP
+from stlverify.product.automaton import AutomatonProduct
 from stlverify.solve.objective import check_reward_beta, verdict
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 
 __all__ = [
     "PAPER_GRID_ID",
+    "PAPER_GRID_AUTOMATON_ID",
     "REWARDS",
     "EnvError",
     "FlagMDPEnv",
     "TauMDPEnv",
+    "AutomatonEnv",
     "paper_grid",
+    "paper_grid_automaton",
     "register_envs",
 ]
 
@@ -86,6 +97,12 @@ REWARDS = ("paper", "count")
 
 #: The registered id of the paper's grid world.
 PAPER_GRID_ID = "stlverify/PaperGrid-v0"
+
+#: The registered id of the paper's grid world with any bounded formula (:class:`AutomatonEnv`).
+PAPER_GRID_AUTOMATON_ID = "stlverify/PaperGridAutomaton-v0"
+
+#: Plain bounded reachability, outside the paper's fragment: the automaton environment's default.
+REACH = "F[0,6] (x>4 & y>4)"
 
 #: Case study 1 and its initial point, the registered environment's defaults.
 CASE_STUDY_1 = "F[0,6] G[0,1] (x>4 & y>4)"
@@ -438,6 +455,264 @@ class TauMDPEnv(_ProductEnv):
         return f"history {self.product.histories.history(x)}"
 
 
+class AutomatonEnv(gymnasium.Env):
+    """Any bounded formula on an MDP as a Gymnasium environment: reward 1 when Φ is accepted.
+
+    The environment of MDP × the monitor compiled from Φ
+    (:class:`~stlverify.product.automaton.AutomatonProduct`; docs/semantics.md, "Beyond the
+    fragment"), with the reward of Problem 1 itself, as
+    :func:`~stlverify.learn.qlearning.q_learning_automaton` learns it. The observation is the
+    product state ``x_t = s_t · M + m_t``, ``m_t`` the monitor state after ``s_0 … s_{t−1}``
+    (``info`` gives both parts). Step t is taken in ``x_t``:
+
+    - **verdict**: the monitor reads ``s_t``, ``m = next[m_t, class_of[s_t]]``;
+    - **reward** 1 if that accepts Φ (``ACCEPTED``), else 0 — so an episode's return is 1
+      exactly when its trajectory satisfies Φ, and the expected return of a policy is its
+      ``Pr^π[s_{0:T} ⊨ Φ]``;
+    - **termination**: ``terminated`` is True once Φ is decided (accepted or rejected); the
+      step does not move. Otherwise the MDP moves to ``s_{t+1}`` under the action (drawn on
+      ``self.np_random`` only) and ``m_{t+1} = m``. The verdict after ``T + 1`` states is
+      total, so every episode ends by a decision at ``t = T`` at the latest: at most
+      ``T + 1`` steps, and ``truncated`` is always False.
+
+    The monitor states carry the relative time (a residual formula), so the product needs no
+    clock: a stationary policy over ``x`` attains Pmax. ``time_in_observation=True`` adds t
+    all the same (``Dict(state=Discrete(S · M), t=Discrete(T + 1))``). ``info`` holds ``t``,
+    ``mdp_state``, ``monitor_state``, ``decided``, and ``satisfied`` once decided.
+
+    Parameters
+    ----------
+    mdp : MDP or AutomatonProduct
+        The model, or a product built already (then `formula` must be None).
+    formula : Formula or str, optional
+        Any bounded formula; required with an MDP.
+    initial : int, optional
+        The MDP state episodes start in; defaults to the model's.
+    render_mode : {None, "ansi"}
+    time_in_observation : bool
+        Observe ``{"state": x_t, "t": t}`` instead of ``x_t`` (default False).
+
+    Attributes
+    ----------
+    product : AutomatonProduct
+    observation_space : Discrete(S · M), or Dict(state, t)
+    action_space : Discrete(A)
+    horizon : int
+        T = hrz(Φ).
+
+    Raises
+    ------
+    EnvError
+        For a bad render mode or flag, a product given with a formula, or no formula.
+    ModelError, ParseError, SizeError
+        For a bad initial state, a formula reading variables the model lacks, or a monitor
+        past the memory budget.
+
+    Examples
+    --------
+    The bounded until on a three-state chain walked to the right: ``x > 0.5`` must hold
+    until ``x > 1.5``, within two steps; the step that reads state 2 accepts.
+
+    >>> chain = MDP.from_dense([[[0, 1, 0], [0, 0, 1], [0, 0, 1]]], {"x": [1.0, 1.0, 2.0]},
+    ...                        initial=0)
+    >>> env = AutomatonEnv(chain, "x > 0.5 U[0,2] x > 1.5")
+    >>> observation, info = env.reset(seed=0)
+    >>> info["mdp_state"], info["decided"]
+    (0, False)
+    >>> [env.step(0)[1:3] for _ in range(3)]      # (reward, terminated) at t = 0, 1, 2
+    [(0.0, False), (0.0, False), (1.0, True)]
+    """
+
+    # render_fps is declared so that Gymnasium's checkers have a rate for the ansi frames
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi"], "render_fps": 4}
+
+    def __init__(
+        self,
+        mdp: MDP | AutomatonProduct,
+        formula: Formula | str | None = None,
+        initial: int | None = None,
+        render_mode: str | None = None,
+        *,
+        time_in_observation: bool = False,
+    ) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise EnvError(
+                f"render_mode: expected None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        if not isinstance(time_in_observation, bool):
+            raise EnvError(
+                f"time_in_observation: expected True or False, got {time_in_observation!r}"
+            )
+        if isinstance(mdp, AutomatonProduct):
+            if formula is not None:
+                raise EnvError(
+                    "formula: expected None with a prebuilt AutomatonProduct (it has its "
+                    f"formula), got {formula!r}"
+                )
+            product = mdp
+        elif isinstance(mdp, MDP):
+            if formula is None:
+                raise EnvError("formula: expected a bounded formula with an MDP, got None")
+            product = AutomatonProduct(mdp, formula)
+        else:
+            raise EnvError(
+                f"mdp: expected an MDP or an AutomatonProduct, got {type(mdp).__name__}"
+            )
+        self.product = product
+        self.mdp = product.mdp
+        self.formula = product.formula
+        self.horizon = product.horizon
+        self.render_mode = render_mode
+        self.time_in_observation = time_in_observation
+        #: the MDP state episodes start in (checked here, so that reset cannot fail)
+        self.initial = int(product.decode(product.initial_state(initial))[0])
+
+        self.action_space = spaces.Discrete(product.n_actions)
+        states = spaces.Discrete(product.n_states)
+        if time_in_observation:
+            self.observation_space = spaces.Dict(
+                {"state": states, "t": spaces.Discrete(self.horizon + 1)}
+            )
+        else:
+            self.observation_space = states
+
+        self._x: int | None = None
+        self._t = 0
+        self._decided = False
+        self._satisfied = False
+
+    # -- the Gymnasium API -------------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Start an episode at ``(s_0, initial monitor state)``, t = 0.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Reseeds ``self.np_random``, the only source of randomness.
+        options : dict, optional
+            ``{"initial": state}`` starts this episode (only) in another MDP state.
+
+        Returns
+        -------
+        observation, info
+        """
+        super().reset(seed=seed)
+        initial = self.initial
+        if options:
+            unknown = sorted(set(options) - {"initial"})
+            if unknown:
+                raise EnvError(f"reset options: expected only 'initial', got {unknown[0]!r}")
+            if options.get("initial") is not None:
+                initial = options["initial"]
+        self._x = self.product.initial_state(initial)
+        self._t = 0
+        self._decided = self._satisfied = False
+        return self._observation(), self._info()
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """Take `action` at time t: the monitor reads ``s_t``; reward 1 on acceptance; move.
+
+        Returns
+        -------
+        observation, reward, terminated, truncated
+            ``truncated`` is always False: every episode ends by a decision by t = T.
+        info
+
+        Raises
+        ------
+        EnvError
+            For an action outside the action space, before :meth:`reset`, or after the
+            episode has ended.
+        """
+        if self._x is None:
+            raise EnvError("step: the episode has not started; call reset() first")
+        if self._decided:
+            raise EnvError("step: the episode has ended; call reset() to start another")
+        if isinstance(action, np.ndarray) and action.ndim == 0:
+            action = action[()]
+        A = self.product.n_actions
+        if (
+            isinstance(action, bool | np.bool_)
+            or not isinstance(action, numbers.Integral)
+            or not 0 <= action < A
+        ):
+            raise EnvError(f"action: expected an integer in 0..{A - 1}, got {action!r}")
+        s, m = (int(part) for part in self.product.decode(self._x))
+        after = int(self.product.after_reading(s, m))
+        verdict = Verdict(int(self.product.monitor.verdict[after]))
+        reward = 0.0
+        if verdict != Verdict.OPEN:
+            self._decided, self._satisfied = True, verdict == Verdict.ACCEPTED
+            reward = float(self._satisfied)
+        else:
+            assert self._t < self.horizon, "the compiled monitor is open after T + 1 states"
+            s_next = int(self.mdp.step(s, int(action), self.np_random))
+            self._x = int(self.product.encode(s_next, after))
+            self._t += 1
+        return self._observation(), reward, self._decided, False, self._info()
+
+    def render(self) -> str | None:
+        """The current state as text (``render_mode="ansi"``): a grid for a GridWorld."""
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render: no render_mode was given; construct the environment with "
+                "render_mode='ansi'"
+            )
+            return None
+        if self._x is None:
+            return "(not started: call reset())\n"
+        s, m = (int(part) for part in self.product.decode(self._x))
+        if self._decided:
+            verdict = "Phi satisfied" if self._satisfied else "Phi violated"
+        else:
+            verdict = "Phi undecided"
+        place = f"state {s}"
+        if isinstance(self.mdp, GridWorld):
+            place = f"cell {self.mdp.coordinates(s)}"
+        elif self.mdp.state_names is not None:
+            place = f"state {s} {self.mdp.state_names[s]!r}"
+        header = (
+            f"t {self._t}/{self.horizon}  {place}  monitor {m}: "
+            f"{self.product.monitor.residual(m)}  {verdict}"
+        )
+        if not isinstance(self.mdp, GridWorld):
+            return header + "\n"
+        world = self.mdp
+        truth = self.product.labelling.truth
+        marks = np.full(world.n_states, ".", dtype="<U1")
+        for i in range(truth.shape[1]):
+            letter = chr(ord("A") + i) if i < 26 else "#"
+            marks[truth[:, i] & (marks == ".")] = letter
+            marks[truth[:, i] & (marks != letter)] = "*"
+        marks[s] = "@"
+        rows = marks.reshape(world.ny, world.nx)[::-1]  # row 0 at the bottom
+        legend = [
+            f"{chr(ord('A') + i) if i < 26 else '#'}: {atom}"
+            for i, atom in enumerate(self.product.monitor.atoms)
+        ]
+        lines = [" ".join(row) for row in rows]
+        return "\n".join([header, *lines, "@: agent  *: several  " + "  ".join(legend)]) + "\n"
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    def _observation(self) -> Any:
+        if self.time_in_observation:
+            return {"state": int(self._x), "t": int(self._t)}
+        return int(self._x)
+
+    def _info(self) -> dict[str, Any]:
+        s, m = (int(part) for part in self.product.decode(self._x))
+        info = {"t": self._t, "mdp_state": s, "monitor_state": m, "decided": self._decided}
+        if self._decided:
+            info["satisfied"] = self._satisfied
+        return info
+
+
 def paper_grid(
     spec: str = CASE_STUDY_1,
     nx: int = 6,
@@ -490,8 +765,44 @@ def paper_grid(
     )
 
 
+def paper_grid_automaton(
+    spec: str = REACH,
+    nx: int = 6,
+    ny: int = 6,
+    init: int | str | tuple[float, float] | None = CASE_STUDY_1_INITIAL,
+    render_mode: str | None = None,
+    *,
+    time_in_observation: bool = False,
+) -> AutomatonEnv:
+    """The paper's grid world with any bounded formula (``stlverify/PaperGridAutomaton-v0``).
+
+    Parameters
+    ----------
+    spec : str
+        Any bounded formula; plain reachability ``F[0,6] (x>4 & y>4)`` by default.
+    nx, ny, init, render_mode, time_in_observation
+        As for :func:`paper_grid`.
+
+    Returns
+    -------
+    AutomatonEnv
+
+    Examples
+    --------
+    >>> import gymnasium
+    >>> env = gymnasium.make(PAPER_GRID_AUTOMATON_ID, spec="G[0,10] (x > 1 -> F[0,3] y > 2)")
+    >>> type(env.unwrapped).__name__, env.unwrapped.product.shape
+    ('AutomatonEnv', (36, 40))
+    """
+    world = GridWorld(nx, ny)
+    initial = _grid_initial(world, init)
+    return AutomatonEnv(
+        world, spec, initial, render_mode, time_in_observation=time_in_observation
+    )
+
+
 def register_envs() -> None:
-    """Register ``stlverify/PaperGrid-v0`` with Gymnasium (once; later calls do nothing).
+    """Register ``stlverify/PaperGrid-v0`` and ``stlverify/PaperGridAutomaton-v0`` (once each).
 
     No ``max_episode_steps``: the environment ends its episodes itself, at t = T at the
     latest.
@@ -504,20 +815,25 @@ def register_envs() -> None:
     >>> spec.max_episode_steps is None, spec.kwargs["memory"]
     (True, 'fmdp')
     """
-    if PAPER_GRID_ID in gymnasium.registry:
-        return
-    gymnasium.register(
-        id=PAPER_GRID_ID,
-        entry_point="stlverify.envs:paper_grid",
-        kwargs={
-            "spec": CASE_STUDY_1,
-            "nx": 6,
-            "ny": 6,
-            "init": CASE_STUDY_1_INITIAL,
-            "beta": 50.0,
-            "memory": "fmdp",
-        },
-    )
+    if PAPER_GRID_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=PAPER_GRID_ID,
+            entry_point="stlverify.envs:paper_grid",
+            kwargs={
+                "spec": CASE_STUDY_1,
+                "nx": 6,
+                "ny": 6,
+                "init": CASE_STUDY_1_INITIAL,
+                "beta": 50.0,
+                "memory": "fmdp",
+            },
+        )
+    if PAPER_GRID_AUTOMATON_ID not in gymnasium.registry:
+        gymnasium.register(
+            id=PAPER_GRID_AUTOMATON_ID,
+            entry_point="stlverify.envs:paper_grid_automaton",
+            kwargs={"spec": REACH, "nx": 6, "ny": 6, "init": CASE_STUDY_1_INITIAL},
+        )
 
 
 def _product_of(mdp: Any, formula: Any, kind: type) -> Any:

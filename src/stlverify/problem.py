@@ -20,6 +20,7 @@ same way, so each answer is exactly the free function's:
 | ``max_expected_reward(beta)`` | :func:`~stlverify.solve.backward.max_expected_reward` |
 | ``check_bound(beta)`` | :func:`~stlverify.theorem.check.check_bound` |
 | ``q_learning(episodes, beta)`` | :func:`~stlverify.learn.qlearning.q_learning` |
+| ``q_learning(episodes, on="automaton")`` | :func:`~stlverify.learn.qlearning.q_learning_automaton` |
 | ``rollout(policy, n)`` | :func:`~stlverify.learn.rollout.rollout` |
 
 Examples
@@ -87,8 +88,9 @@ def _as_formula(formula: Formula | str) -> Formula:
 #: The products a :class:`Problem` builds on first use, in the order :attr:`Problem.built` lists.
 PRODUCTS = ("exact_product", "flag_mdp", "judged", "tau_mdp", "unrolled", "automaton_product")
 
-#: Where Q-learning runs: ``"fmdp"``, the paper's F-MDP, or ``"tau"``, the τ-MDP.
-LEARN_ON = ("fmdp", "tau")
+#: Where Q-learning runs: ``"fmdp"``, the paper's F-MDP, ``"tau"``, the τ-MDP, or
+#: ``"automaton"``, MDP × compiled monitor (any bounded formula).
+LEARN_ON = ("fmdp", "tau", "automaton")
 
 # the product whose memory a policy reads, by its Policy.memory
 _PRODUCT_READ = {"exact": "exact_product", "flags": "flag_mdp", "tau": "tau_mdp"}
@@ -512,41 +514,49 @@ class Problem:
     def q_learning(
         self,
         episodes: int,
-        beta: float,
+        beta: float | None = None,
         gamma: float | None = None,
         learning_rate: float | Schedule | None = None,
         epsilon: float | Schedule | None = None,
         seed: int | np.random.Generator | None = None,
         *,
-        on: str = "fmdp",
+        on: str | None = None,
         reward: str = "paper",
         evaluate_every: int | None = None,
         progress: bool = False,
         compiled: bool = True,
     ) -> QLearningResult:
-        """Tabular Q-learning (paper eq. (5)) on :attr:`flag_mdp` or :attr:`tau_mdp`.
+        """Tabular Q-learning on :attr:`flag_mdp`, :attr:`tau_mdp` or :attr:`automaton_product`.
 
         Parameters
         ----------
         episodes, beta, seed, reward, evaluate_every, progress, compiled
             As for :func:`~stlverify.learn.qlearning.q_learning`; every episode starts in
-            :attr:`initial`, and the memory budget is the problem's.
+            :attr:`initial`, and the memory budget is the problem's. `beta` is required on
+            the F-MDP and the τ-MDP, and refused on the automaton (its reward is 1 at
+            acceptance), as is a `reward` other than ``"paper"``.
         gamma, learning_rate, epsilon : optional
-            As for :func:`~stlverify.learn.qlearning.q_learning`; None leaves its default (the
-            paper's γ = 0.9999 and α_k = 0.95^k, ε = 0.1).
-        on : {"fmdp", "tau"}
-            Learn on the paper's F-MDP (default) or the τ-MDP.
+            None leaves the learner's default: the paper's γ = 0.9999 and α_k = 0.95^k, ε = 0.1
+            on the F-MDP and the τ-MDP; γ = 1, α = 0.1, ε = 0.1 on the automaton
+            (:func:`~stlverify.learn.qlearning.q_learning_automaton`).
+        on : {"fmdp", "tau", "automaton"}, optional
+            Learn on the paper's F-MDP (the default for a formula of the fragment), the τ-MDP,
+            or MDP × compiled monitor with reward 1 at acceptance (the default, and the only
+            choice, for a formula outside the fragment).
 
         Returns
         -------
         QLearningResult
             Equal to ``q_learning(FlagMDP(model, formula, memory_budget), ..., initial=initial)``
-            (or a ``TauMDP``) with the same arguments.
+            (or a ``TauMDP``), or to ``q_learning_automaton(AutomatonProduct(model, formula,
+            memory_budget=memory_budget), ..., initial=initial)``, with the same arguments. An
+            ``"automaton"`` policy learned is evaluated exactly by :meth:`probability`.
 
         Raises
         ------
         LearningError
-            For an unknown `on`, or as :func:`~stlverify.learn.qlearning.q_learning` raises.
+            For an unknown `on`, ``"fmdp"`` or ``"tau"`` for a formula outside the fragment,
+            a missing `beta` (F-MDP, τ-MDP) or one given (automaton), or as the learners raise.
 
         Examples
         --------
@@ -556,13 +566,51 @@ class Problem:
         >>> learned = problem.q_learning(200, beta=50, seed=0, on="tau")
         >>> learned.policy.memory, learned.q.shape == (problem.tau_mdp.n_states, 9)
         ('tau', True)
-        """
-        from stlverify.learn.qlearning import q_learning
 
+        A formula outside the fragment learns on the compiled monitor:
+
+        >>> general = Problem(world, "!F[0,3] x>4", world.cell_of(3.5, 1.5))
+        >>> learned = general.q_learning(5000, seed=0)
+        >>> learned.policy.memory, round(general.probability(learned.policy), 4)
+        ('automaton', 0.9979)
+        >>> general.max_probability().probability
+        1.0
+        """
+        from stlverify.learn.qlearning import q_learning, q_learning_automaton
+
+        if on is None:
+            on = "fmdp" if self.in_fragment else "automaton"
         if on not in LEARN_ON:
             raise LearningError(f"on: expected one of {LEARN_ON}, got {on!r}")
         given = {"gamma": gamma, "learning_rate": learning_rate, "epsilon": epsilon}
         chosen = {name: value for name, value in given.items() if value is not None}
+        if on == "automaton":
+            if beta is not None:
+                raise LearningError(
+                    f"beta: the automaton learner's reward is 1 at acceptance, it takes no β; "
+                    f"expected None, got {beta!r}"
+                )
+            if reward != "paper":
+                raise LearningError(
+                    f"reward: the automaton learner's reward is 1 at acceptance; expected the "
+                    f"default, got {reward!r}"
+                )
+            return q_learning_automaton(
+                self.automaton_product, episodes, seed=seed, initial=self.initial,
+                evaluate_every=evaluate_every, progress=progress, compiled=compiled,
+                memory_budget=self.memory_budget, **chosen,
+            )
+        if not self.in_fragment:
+            raise LearningError(
+                f"on={on!r}: the {'F-MDP' if on == 'fmdp' else 'τ-MDP'} is the paper's "
+                f"construction for its fragment, and {self.formula} is outside it "
+                f"({self._outside_fragment.reason}); use on='automaton'"
+            )
+        if beta is None:
+            raise LearningError(
+                f"beta: expected a positive number for on={on!r} (the paper's reward "
+                "e^(β·sat)), got None"
+            )
         product = self.flag_mdp if on == "fmdp" else self.tau_mdp
         return q_learning(
             product, episodes, beta, seed=seed, initial=self.initial, reward=reward,
