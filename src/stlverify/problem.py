@@ -93,7 +93,8 @@ PRODUCTS = ("exact_product", "flag_mdp", "judged", "tau_mdp", "unrolled", "autom
 LEARN_ON = ("fmdp", "tau", "automaton")
 
 # the product whose memory a policy reads, by its Policy.memory
-_PRODUCT_READ = {"exact": "exact_product", "flags": "flag_mdp", "tau": "tau_mdp"}
+_PRODUCT_READ = {"exact": "exact_product", "flags": "flag_mdp", "tau": "tau_mdp",
+                 "automaton": "automaton_product"}
 
 
 class Problem:
@@ -630,7 +631,9 @@ class Problem:
 
         The policy's memory is read from the cached product it needs
         (:func:`~stlverify.learn.rollout.rollout` with ``product=``); satisfaction is judged by
-        STL's semantics on the trajectories.
+        STL's semantics on the trajectories. An ``"automaton"`` policy (of
+        :meth:`max_probability` or :meth:`q_learning` for a formula outside the fragment)
+        reads :attr:`automaton_product`, for any bounded formula.
 
         Parameters
         ----------
@@ -658,8 +661,11 @@ class Problem:
         product = None
         if isinstance(policy, Policy):  # anything else is refused by rollout
             product = getattr(self, _PRODUCT_READ[policy.memory])
+        # an "automaton" policy reads the compiled monitor: any bounded formula
+        reads_automaton = isinstance(policy, Policy) and policy.memory == "automaton"
+        formula = self.formula if reads_automaton else self._fragment("rollout")
         return rollout(
-            self.model, self._fragment("rollout"), policy, n, seed, self.initial, confidence,
+            self.model, formula, policy, n, seed, self.initial, confidence,
             interval, product=product,
         )
 

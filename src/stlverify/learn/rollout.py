@@ -24,6 +24,7 @@ from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor
 from stlverify.policy import Policy, PolicyError
 from stlverify.product import FlagMDP, Product, TauMDP, as_decomposition, exact_product
+from stlverify.product.automaton import AutomatonProduct
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 from stlverify.stl.semantics import satisfaction_trace
@@ -111,10 +112,13 @@ def rollout(
     ----------
     mdp : MDP
     formula : Formula, Decomposition or str
-        Φ, a formula of the paper's fragment (the policy's memory is built from it).
+        Φ, a formula of the paper's fragment (the policy's memory is built from it); any
+        bounded formula for an ``"automaton"`` policy.
     policy : Policy
         Deterministic, stationary or time-indexed, reading the ``"exact"`` monitor, the
-        ``"flags"`` or the ``"tau"`` history; its table must fit that product.
+        ``"flags"``, the ``"tau"`` history or the compiled monitor (``"automaton"``, fed
+        the state of :class:`~stlverify.product.automaton.AutomatonProduct`); its table
+        must fit that product.
     n : int, default 500
         Number of trajectories, at least 1.
     seed : int, numpy.random.Generator or None
@@ -127,10 +131,11 @@ def rollout(
     interval : {"wilson", "exact"}
         Wilson's score interval, or Clopper–Pearson's exact one (``"clopper-pearson"`` is
         accepted too), both from :meth:`scipy.stats.binomtest(...).proportion_ci`.
-    product : Product or TauMDP, optional
+    product : Product, TauMDP or AutomatonProduct, optional
         The product whose memory the policy reads — :func:`~stlverify.product.exact_product`,
-        :class:`~stlverify.product.FlagMDP` or :class:`~stlverify.product.TauMDP` of the same
-        `mdp` and `formula` — if already built; it is built otherwise. Worth passing for
+        :class:`~stlverify.product.FlagMDP`, :class:`~stlverify.product.TauMDP` or
+        :class:`~stlverify.product.automaton.AutomatonProduct` of the same `mdp` and
+        `formula` — if already built; it is built otherwise. Worth passing for
         repeated roll-outs on large τ-MDPs.
     memory_budget : int, optional
         Bytes the product (built or given) and the simulation may take together (default
@@ -153,7 +158,7 @@ def rollout(
     ModelError
         For a bad initial state, or a formula reading variables the model lacks.
     FragmentError
-        If `formula` is outside the fragment.
+        If `formula` is outside the fragment and `policy` is no ``"automaton"`` policy.
     SizeError
         Before simulating, if the product and the trajectories would not fit `memory_budget`.
 
@@ -185,21 +190,42 @@ def rollout(
     >>> result.contains(best.probability)
     True
 
+    Any bounded formula, with an ``"automaton"`` policy (here the optimum of
+    :func:`~stlverify.solve.general.max_probability`):
+
+    >>> from stlverify.solve.general import max_probability
+    >>> until = "F[0,5] (x>1 U[0,2] y>2)"
+    >>> best_until = max_probability(world, until, 0)
+    >>> rollout(world, until, best_until.policy, n=500, seed=1, initial=0).contains(
+    ...     best_until.probability)
+    True
+
     Clopper–Pearson's interval is never empty, even when every trajectory succeeds:
 
     >>> exact = rollout(world, spec, best.policy, n=20, seed=2, initial=7, interval="exact")
     >>> exact.successes, exact.interval[1]
     (20, 1.0)
     """
-    decomposition = as_decomposition(formula)
+    if isinstance(policy, Policy) and policy.memory == "automaton":
+        # any bounded formula: the policy reads the compiled monitor
+        decomposition = None
+        phi = _as_formula(formula)
+    else:
+        decomposition = as_decomposition(formula)
+        phi = decomposition.formula
     n = _check_count(n)
     confidence = _check_confidence(confidence)
     method = _check_interval(interval)
     rng = _generator(seed)
-    trajectories = _simulate(
-        mdp, decomposition, policy, n, rng, initial, product, memory_budget
-    )
-    satisfied = _judge(mdp, decomposition, trajectories)
+    if decomposition is None:
+        trajectories = _simulate_automaton(
+            mdp, phi, policy, n, rng, initial, product, memory_budget
+        )
+    else:
+        trajectories = _simulate(
+            mdp, decomposition, policy, n, rng, initial, product, memory_budget
+        )
+    satisfied = _judge(mdp, phi, trajectories)
     successes = int(np.count_nonzero(satisfied))
     ci = binomtest(successes, n).proportion_ci(confidence_level=confidence, method=method)
     trajectories.setflags(write=False)
@@ -279,7 +305,7 @@ def sample_trajectory(
         trajectories = _simulate(
             mdp, decomposition, policy, batch, rng, initial, product, memory_budget
         )
-        verdicts = _judge(mdp, decomposition, trajectories)
+        verdicts = _judge(mdp, decomposition.formula, trajectories)
         hits = np.flatnonzero(verdicts == bool(satisfied))
         if hits.size:
             return trajectories[hits[0]]
@@ -357,10 +383,75 @@ def simulation_bytes(formula: Formula | Decomposition | str, n: int) -> int:
     True
     """
     decomposition = as_decomposition(formula)
-    visited = n * (decomposition.T + 1)
-    nodes = sum(1 for _ in decomposition.formula.walk())
-    variables = len(decomposition.formula.variables())
+    return _simulation_bytes(decomposition.formula, decomposition.T, n)
+
+
+def _simulation_bytes(formula: Formula, T: int, n: int) -> int:
+    visited = n * (T + 1)
+    nodes = sum(1 for _ in formula.walk())
+    variables = len(formula.variables())
     return visited * (24 + 16 * variables + 2 * nodes) + n * 128 + _SIMULATION_FIXED
+
+
+def _as_formula(formula: Formula | Decomposition | str) -> Formula:
+    if isinstance(formula, Decomposition):
+        return formula.formula
+    if isinstance(formula, str):
+        from stlverify.stl.parse import parse
+
+        return parse(formula)
+    if not isinstance(formula, Formula):
+        raise RolloutError(f"formula: expected a Formula or its text, got {formula!r}")
+    return formula
+
+
+def _simulate_automaton(
+    mdp: MDP,
+    formula: Formula,
+    policy: Policy,
+    n: int,
+    rng: np.random.Generator,
+    initial: int | None,
+    product: AutomatonProduct | None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> np.ndarray:
+    """:func:`_simulate` for an ``"automaton"`` policy of any bounded formula.
+
+    The policy is fed the compiled monitor's state after ``s_0 … s_{t−1}``
+    (:class:`~stlverify.product.automaton.AutomatonProduct`), advanced by
+    ``next[m_t, class_of[s_t]]``; the steps and draws are :func:`_simulate`'s.
+    """
+    if not isinstance(mdp, MDP):
+        raise RolloutError(f"mdp: expected a stlverify MDP, got {type(mdp).__name__}")
+    T = formula.horizon
+    memory_budget = check_budget(memory_budget)
+    needed = _simulation_bytes(formula, T, n)
+    if product is None:
+        if needed > memory_budget:  # before building a product for nothing
+            raise SizeError(f"{n} trajectories of {T + 1} states", needed, memory_budget)
+        product = AutomatonProduct(mdp, formula, memory_budget=memory_budget)
+    else:
+        if not isinstance(product, AutomatonProduct):
+            raise RolloutError(
+                f"product: an automaton policy reads an AutomatonProduct, got {product!r}"
+            )
+        if product.mdp is not mdp and product.mdp != mdp:
+            raise RolloutError("product: built on another MDP than the one given")
+        if product.formula != formula:
+            raise RolloutError(f"product: built for {product.formula}, not for {formula}")
+    policy.check(mdp.n_actions, product.shape, T)
+    budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    budget.reserve(needed, f"{n} trajectories of {T + 1} states")
+    states = np.empty((n, T + 1), np.int64)
+    s0, m0 = product.decode(product.initial_state(initial))
+    monitor = np.full(n, int(m0), np.int64)
+    states[:, 0] = int(s0)
+    for t in range(T):
+        here = states[:, t]
+        actions = policy.table(t)[here, monitor]
+        states[:, t + 1] = mdp.step(here, actions, rng)
+        monitor = product.after_reading(here, monitor)
+    return states
 
 
 def _memory_for(
@@ -432,9 +523,8 @@ def _next_histories(tau: TauMDP, histories: np.ndarray, next_states: np.ndarray)
 # Judging
 
 
-def _judge(mdp: MDP, decomposition: Decomposition, trajectories: np.ndarray) -> np.ndarray:
+def _judge(mdp: MDP, formula: Formula, trajectories: np.ndarray) -> np.ndarray:
     """``satisfies(Φ, signal of trajectory i)`` for every row, by STL's semantics alone."""
-    formula = decomposition.formula
     n, length = trajectories.shape
     visited = trajectories.ravel()
     signal = {name: mdp.signal[name][visited] for name in formula.variables()}
