@@ -572,28 +572,37 @@ def _render_export(result: dict[str, Any]) -> str:
 def _add_learn(commands: argparse._SubParsersAction) -> None:
     command = commands.add_parser(
         "learn",
-        help="Q-learning on the F-MDP or the tau-MDP, judged against the exact optimum",
+        help="Q-learning on the F-MDP, the tau-MDP or the compiled monitor, judged exactly",
         description="Learn a stationary policy by tabular Q-learning (the paper's eq. 5, reward "
-        "e^(beta sat) at window times), then report its exact satisfaction probability, a "
-        "roll-out estimate with a 95% interval, and the exact maximum.",
+        "e^(beta sat) at window times, on the F-MDP or the tau-MDP; or, for any bounded "
+        "formula, reward 1 when the compiled monitor accepts, on MDP x monitor), then report "
+        "its exact satisfaction probability, a roll-out estimate with a 95% interval, and the "
+        "exact maximum.",
     )
     _add_model_arguments(command)
     command.add_argument("--episodes", type=int, required=True)
-    command.add_argument("--beta", type=float, required=True, help="log-sum-exp constant")
+    command.add_argument("--beta", type=float, default=None,
+                         help="log-sum-exp constant (required with --on fmdp or tau)")
     command.add_argument("--seed", type=int, required=True)
-    command.add_argument("--on", choices=("fmdp", "tau"), default="fmdp",
-                         help="learn on the F-MDP (default) or the tau-MDP")
-    command.add_argument("--gamma", type=float, default=0.9999, help="discount (0.9999)")
+    command.add_argument(
+        "--on", choices=("fmdp", "tau", "automaton"), default=None,
+        help="learn on the F-MDP (the default in the paper's fragment), the tau-MDP, or the "
+        "compiled monitor with reward 1 at acceptance (the default, and the only choice, "
+        "outside the fragment)",
+    )
+    command.add_argument("--gamma", type=float, default=None,
+                         help="discount (0.9999; 1 with --on automaton)")
     command.add_argument("--epsilon", type=float, default=0.1,
                          help="exploration rate, constant (0.1)")
     command.add_argument("--learning-rate", type=float, default=None,
-                         help="constant learning rate (default: the paper's 0.95^k)")
+                         help="constant learning rate (default: the paper's 0.95^k; 0.1 with "
+                         "--on automaton)")
     command.add_argument("--rollouts", type=int, default=500,
                          help="trajectories for the Monte-Carlo estimate (500)")
     command.add_argument(
-        "--reward", choices=("paper", "count"), default="paper",
+        "--reward", choices=("paper", "count"), default=None,
         help="paper: e^(beta sat) at window times (default); count: sat, which never "
-        "overflows (docs/semantics.md, \"Rewards and the count form\")",
+        "overflows (docs/semantics.md, \"Rewards and the count form\"); F-MDP and tau-MDP only",
     )
     command.set_defaults(run=_learn, render=_render_learn)
 
@@ -612,8 +621,10 @@ def _check_range(
 
 
 def _learn(args: argparse.Namespace) -> dict[str, Any]:
-    _check_range(args.beta, "--beta", 0, math.inf)
-    _check_range(args.gamma, "--gamma", 0, 1)
+    if args.beta is not None:
+        _check_range(args.beta, "--beta", 0, math.inf)
+    if args.gamma is not None:
+        _check_range(args.gamma, "--gamma", 0, 1)
     _check_range(args.epsilon, "--epsilon", 0, 1, low_open=False)
     if args.learning_rate is not None:
         _check_range(args.learning_rate, "--learning-rate", 0, 1)
@@ -625,26 +636,54 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)
-    from stlverify.policy import Memory
     from stlverify.problem import Problem
 
     problem = Problem(mdp, formula, initial, **_budget(args))
-    on_flags = Memory.parse(args.on, "--on", UsageError) is Memory.FLAGS
+    on = args.on or ("fmdp" if problem.in_fragment else "automaton")
+    automaton = on == "automaton"
+    if automaton:
+        for flag, value in (("--beta", args.beta), ("--reward", args.reward)):
+            if value is not None:
+                raise UsageError(
+                    f"{flag}: learning on the compiled monitor rewards acceptance with 1; it "
+                    f"takes no {flag}, got {value!r}"
+                )
+    elif not problem.in_fragment:
+        raise UsageError(
+            f"--on {on}: the {'F-MDP' if on == 'fmdp' else 'tau-MDP'} is the paper's "
+            f"construction for its fragment, and {problem.formula} is outside it; use "
+            "--on automaton (the default outside the fragment)"
+        )
+    elif args.beta is None:
+        raise UsageError(f"--beta: expected a positive finite number with --on {on}, got none")
     # built first, so that an oversized product is refused before the learner is even loaded
-    product = problem.flag_mdp if on_flags else problem.tau_mdp
+    if automaton:
+        product = problem.automaton_product
+    else:
+        product = problem.flag_mdp if on == "fmdp" else problem.tau_mdp
     from stlverify.learn import Constant, Exponential
 
-    rate = Exponential(0.95) if args.learning_rate is None else Constant(args.learning_rate)
-    learned = problem.q_learning(
-        args.episodes, args.beta, args.gamma, rate, Constant(args.epsilon), args.seed,
-        on=args.on, reward=args.reward,
-    )
+    if automaton:
+        gamma = 1.0 if args.gamma is None else args.gamma
+        rate = Constant(0.1 if args.learning_rate is None else args.learning_rate)
+        learned = problem.q_learning(
+            args.episodes, None, gamma, rate, Constant(args.epsilon), args.seed, on=on,
+        )
+        q_entries = learned.q_entries
+    else:
+        gamma = 0.9999 if args.gamma is None else args.gamma
+        rate = Exponential(0.95) if args.learning_rate is None else Constant(args.learning_rate)
+        learned = problem.q_learning(
+            args.episodes, args.beta, gamma, rate, Constant(args.epsilon), args.seed,
+            on=on, reward=args.reward or "paper",
+        )
+        q_entries = product.n_q_entries
     exact = problem.probability(learned.policy)
     rolled = problem.rollout(learned.policy, args.rollouts, seed=args.seed + 1)
     best = problem.max_probability()
     return {
         "spec": str(formula),
-        "on": args.on,
+        "on": on,
         "initial": initial,
         "pr_exact": exact,
         "pr_rollout": rolled.estimate,
@@ -653,12 +692,12 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
         "pmax": best.probability,
         "train_seconds": learned.train_seconds,
         "updates": learned.updates,
-        "q_entries": product.n_q_entries,
+        "q_entries": q_entries,
         "product_states": product.n_states,
         "episodes": args.episodes,
         "beta": args.beta,
-        "reward": args.reward,
-        "gamma": args.gamma,
+        "reward": learned.reward,
+        "gamma": gamma,
         "epsilon": args.epsilon,
         "seed": args.seed,
     }
@@ -667,7 +706,8 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
 def _render_learn(result: dict[str, Any]) -> str:
     low, high = result["rollout_interval"]
     return (
-        f"Q-learning on the {'F-MDP' if result['on'] == 'fmdp' else 'tau-MDP'} "
+        f"Q-learning on the "
+        f"{ {'fmdp': 'F-MDP', 'tau': 'tau-MDP'}.get(result['on'], 'compiled monitor')} "
         f"({result['product_states']} states, {result['q_entries']} Q entries): "
         f"{result['episodes']} episodes, {result['updates']} updates in "
         f"{1000 * result['train_seconds']:.2f} ms\n"
