@@ -1,6 +1,8 @@
-"""Model-free learning: tabular Q-learning on the F-MDP or τ-MDP, schedules, roll-outs."""
+"""Model-free learning: tabular Q-learning on the F-MDP, the τ-MDP or MDP × compiled monitor,
+schedules, roll-outs."""
 
 from stlverify.learn.qlearning import LearningError, QLearningResult, greedy_policy, q_learning
+from stlverify.learn.qlearning import q_learning_automaton
 from stlverify.learn.schedules import (
     Constant,
     Exponential,
@@ -13,6 +15,7 @@ from stlverify.learn.schedules import (
 
 __all__ = [
     "q_learning",
+    "q_learning_automaton",
     "QLearningResult",
     "greedy_policy",
     "LearningError",
