@@ -83,11 +83,12 @@ class QLearningResult:
     Attributes
     ----------
     q : ndarray of float64, shape ``(X, A)``
-        The learned Q-table over product states (F-MDP index ``s · M + m``, or τ-MDP history)
-        and actions; read-only.
+        The learned Q-table over product states (F-MDP or automaton index ``s · M + m``, or
+        τ-MDP history) and actions; read-only.
     policy : Policy
         The greedy stationary policy (ties to the lowest action): ``Policy("flags", (S, M))``
-        on an F-MDP, ``Policy("tau", (n,))`` on a τ-MDP.
+        on an F-MDP, ``Policy("tau", (n,))`` on a τ-MDP, ``Policy("automaton", (S, M))`` on
+        MDP × compiled monitor (:func:`q_learning_automaton`).
     returns : ndarray of float64, shape ``(episodes,)``
         The undiscounted return ``Σ_t r_t`` of each episode.
     evaluations : list of (int, float)
@@ -100,10 +101,11 @@ class QLearningResult:
         ``X · A``.
     episodes : int
     beta, gamma : float
+        β is NaN for :func:`q_learning_automaton`, which has none.
     seed : int, Generator or None
         As passed.
     reward : str
-        ``"paper"`` or ``"count"``.
+        ``"paper"`` or ``"count"``; ``"accept"`` for :func:`q_learning_automaton`.
     initial : int
         The MDP state every episode started in.
     """
