@@ -9,6 +9,7 @@ over actions; the kernel is held to its plain-Python twin bit for bit.
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -93,7 +94,7 @@ def test_the_kernel_equals_its_twin_bit_for_bit_on_automaton_tables(
     uniforms = uniforms_for(seed, episodes, steps)
     alphas = np.linspace(0.9, 0.05, episodes)
     epsilons = np.full(episodes, epsilon)
-    q_kernel, q_twin = np.zeros(product.n_states * product.n_actions), None
+    q_kernel = np.zeros(product.n_states * product.n_actions)
     q_twin = q_kernel.copy()
     returns_kernel, returns_twin = np.empty(episodes), np.empty(episodes)
     start = product.initial_state()
@@ -356,7 +357,7 @@ def test_the_cli_refuses_the_papers_products_and_beta_outside_the_fragment(capsy
         err = capsys.readouterr().err
         assert status == 2, err
         assert err.count("\n") == 1 and "Traceback" not in err
-        assert __import__("re").search(pattern, err), err
+        assert re.search(pattern, err), err
 
 
 def test_fragmenterror_is_what_the_papers_products_raise_outside_the_fragment():
