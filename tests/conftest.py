@@ -156,15 +156,18 @@ class Verdicts:
         return self.cache[trajectory]
 
 
-def optimum_over_histories(P, spec, verdict, s0, best=max):
+def optimum_over_histories(P, spec, verdict, s0, best=max, enabled=None):
     """``best_π Pr^π[Φ]`` over deterministic history-dependent π: the best action per history.
 
     `P` is the dense ``(A, S, S)`` array; `spec` a :class:`Spec` or the horizon ``T`` as an
     int; `verdict` a :class:`Verdicts` (or any function of a trajectory ``s_0 … s_T``); `best`
-    is ``max`` or ``min``.
+    is ``max`` or ``min``. `enabled`, an ``(S, A)`` bool array, restricts each history's
+    choice to the actions its last state offers (docs/semantics.md, "Enabled actions");
+    every action by default.
     """
     A, S, _ = P.shape
     T = spec.T if isinstance(spec, Spec) else int(spec)
+    offered = np.ones((S, A), bool) if enabled is None else np.asarray(enabled, bool)
     memo = {}
 
     def value(history):
@@ -174,7 +177,7 @@ def optimum_over_histories(P, spec, verdict, s0, best=max):
             last = history[-1]
             memo[history] = best(
                 sum(P[a, last, s] * value(history + (s,)) for s in range(S) if P[a, last, s] > 0)
-                for a in range(A)
+                for a in range(A) if offered[last, a]
             )
         return memo[history]
 
@@ -184,33 +187,40 @@ def optimum_over_histories(P, spec, verdict, s0, best=max):
 def brute_force_optimum(mdp, formula, s0=None, best=max):
     """Problem 1 on an :class:`~stlverify.mdp.model.MDP` by :func:`optimum_over_histories`.
 
-    Any bounded formula: it is judged on ``s_0 … s_T`` with ``T = hrz(Φ)``.
+    Any bounded formula: it is judged on ``s_0 … s_T`` with ``T = hrz(Φ)``; only the actions
+    each state offers are chosen from. The mask is read as the rows of ``mdp.to_dense()``
+    that are not all zero, not from ``mdp.enabled``.
     """
     formula = parse(formula) if isinstance(formula, str) else formula
     valuations = {name: np.asarray(column, float) for name, column in mdp.valuations.items()}
     s0 = mdp.initial if s0 is None else s0
-    return optimum_over_histories(mdp.to_dense(), formula.horizon, Verdicts(formula, valuations),
-                                  s0, best)
+    P = mdp.to_dense()
+    return optimum_over_histories(P, formula.horizon, Verdicts(formula, valuations), s0, best,
+                                  enabled=(P > 0).any(axis=2).T)
 
 
-def dense_numbers(P, labels, spec, initial):
+def dense_numbers(P, labels, spec, initial, enabled=None):
     """Pr1, best count, min/max Pr over count-optimal policies, on MDP × flags (aligned).
 
     A dense backward induction over MDP × the paper's flags × time: `P` the ``(A, S, S)``
     array, ``labels[s]`` the sub-formula labels of state s, `spec` a :class:`Spec` whose
     sub-formulae are all ``[0, H]`` (then the flags are exact and Problem 1's optimum is
-    Markov in MDP × flags × decided).
+    Markov in MDP × flags × decided). `enabled`, an ``(S, A)`` bool array, leaves out the
+    actions a state does not offer (their Q-value is −∞ for a maximum, +∞ for a minimum).
     """
     assert spec.aligned, "dense_numbers needs an aligned formula"
     A, S, _ = P.shape
+    offered = np.ones((S, A), bool) if enabled is None else np.asarray(enabled, bool)
     combos = list(itertools.product(*(range(n) for n in spec.flag_sizes)))
     index = {k: i for i, k in enumerate(combos)}
     update = np.array([[index[spec.flags_after(k, labels[s])] for k in combos] for s in range(S)])
     sat = np.array([[spec.flag_sat(k, labels[s]) for k in combos] for s in range(S)])
     outer, T, windows = spec.outer, spec.T, set(spec.windows)
 
-    def q(values):
-        return np.stack([np.take_along_axis(P[x] @ values, update, axis=1) for x in range(A)])
+    def q(values, disabled=-np.inf):
+        Q = np.stack([np.take_along_axis(P[x] @ values, update, axis=1) for x in range(A)])
+        Q[~offered.T] = disabled
+        return Q
 
     def decide(t, continuation):
         if t not in windows:
@@ -231,7 +241,7 @@ def dense_numbers(P, labels, spec, initial):
     for choose in (None, np.min, np.max):
         values = decide(T, None)
         for t in reversed(range(T)):
-            Q = q(values)
+            Q = q(values, np.inf if choose is np.min else -np.inf)
             if choose is None:
                 best = Q.max(axis=0)
             else:
@@ -271,6 +281,51 @@ def mixing_models(draw, n_states=(2, 3), n_actions=(2, 2), values=(0, 1, 2),
             column[-1] = values[(values.index(column[-1]) + 1) % len(values)]
         valuations[name] = np.array(column, float)
     return P, valuations, draw(st.integers(0, S - 1))
+
+
+@st.composite
+def action_masks(draw, n_states, n_actions):
+    """An ``(S, A)`` bool mask of enabled actions, every state with at least one, steered.
+
+    With two or more actions and states, one state offers a single action and another
+    several, so that the mask restricts some choice and leaves another open.
+    """
+    S, A = n_states, n_actions
+    mask = np.zeros((S, A), bool)
+    for s in range(S):
+        count = draw(st.integers(1, A))
+        mask[s, draw(st.permutations(range(A)))[:count]] = True
+    if S >= 2 and A >= 2:
+        single, several = draw(st.permutations(range(S)))[:2]
+        mask[single] = False
+        mask[single, draw(st.integers(0, A - 1))] = True
+        mask[several, :2] = True
+    return mask
+
+
+@st.composite
+def masked_models(draw, n_states=(2, 3), n_actions=(2, 3), values=(0, 1, 2),
+                  variables=("x", "y")):
+    """``(P, valuations, s0, mask)``: :func:`mixing_models` with the rows of the actions the
+    mask (:func:`action_masks`) disables emptied, so that ``P[a, s]`` is zero exactly where
+    ``mask[s, a]`` is false."""
+    P, valuations, s0 = draw(mixing_models(n_states, n_actions, values, variables))
+    mask = draw(action_masks(P.shape[1], P.shape[0]))
+    P = P * mask.T[:, :, None]
+    return P, valuations, s0, mask
+
+
+def masked_instances(n_states=(2, 3), n_actions=(2, 3), variables=("x",), values=(0, 1, 2),
+                     **fragment):
+    """``(mdp, formula, mask)``: an MDP from :func:`masked_models` (its disabled actions'
+    rows empty) and a formula from :func:`split_formulas`."""
+
+    def build(model, formula):
+        P, valuations, s0, mask = model
+        return MDP.from_dense(P, valuations, initial=s0), formula, mask
+
+    return st.builds(build, masked_models(n_states, n_actions, values, variables),
+                     split_formulas(variables, values, **fragment))
 
 
 def mixing_instances(n_states=(2, 3), n_actions=(2, 2), variables=("x",), values=(0, 1, 2),

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 
 from stlverify.errors import PolicyError
 
-__all__ = ["Memory", "Policy", "MEMORIES"]
+__all__ = ["Memory", "Policy", "MEMORIES", "check_enabled", "first_enabled_table"]
 
 
 class Memory(StrEnum):
@@ -166,3 +167,58 @@ class Policy:
             raise PolicyError(
                 f"{self.memory} policy: action {bad} out of range 0..{n_actions - 1}"
             )
+
+
+def check_enabled(
+    mdp: Any, t: int, states: np.ndarray, chosen: np.ndarray, memory: str = "exact"
+) -> None:
+    """Raise :class:`PolicyError` if a policy chooses, at time t, an action a state lacks.
+
+    Parameters
+    ----------
+    mdp : stlverify.mdp.MDP
+    t : int
+        The time step, for the message.
+    states : ndarray of int
+        MDP states reached at t.
+    chosen : ndarray of int
+        The action the policy takes in each.
+    memory : str
+        The policy's memory, for the message.
+
+    Raises
+    ------
+    PolicyError
+        Naming the first ``(t, state, action)`` whose action is not enabled
+        (docs/semantics.md, "Enabled actions").
+    """
+    if mdp.all_enabled or len(states) == 0:
+        return
+    offered = mdp.enabled[states, chosen]
+    if not offered.all():
+        i = int(np.argmin(offered))
+        s, a = int(states[i]), int(chosen[i])
+        raise PolicyError(
+            f"{memory} policy: at t = {t} in state {s} it takes action {mdp.actions[a]!r}, "
+            f"which is not enabled there; expected one of "
+            f"{', '.join(repr(mdp.actions[b]) for b in np.flatnonzero(mdp.enabled[s]))}"
+        )
+
+
+def first_enabled_table(mdp: Any, horizon: int, n_memory: int) -> np.ndarray:
+    """A ``(T, S, M)`` int16 action table holding each MDP state's first enabled action.
+
+    What the solvers start their policy tables from, so that an entry they do not compute
+    (a state not reached, or decided) never names a disabled action.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.model import MDP
+    >>> mdp = MDP([[[0.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [1.0, 0.0]]], {})
+    >>> first_enabled_table(mdp, 1, 2).tolist()
+    [[[1, 1], [0, 0]]]
+    """
+    first = mdp.first_enabled
+    table = np.empty((horizon, mdp.n_states, n_memory), np.int16)
+    table[...] = first[None, :, None]
+    return table

@@ -476,6 +476,8 @@ def test_dropping_a_transition_is_refused_naming_its_row(mdp, data):
     i = data.draw(st.integers(0, len(transitions) - 1))
     s, a, _, p = transitions.pop(i)
     assume(p > ROW_SUM_TOLERANCE)
+    # the row's last entry gone disables the action there (docs/semantics.md, "Model files")
+    assume(any(u == s and b == a for u, b, _, _ in transitions))
     # Rows before (s, a) in the order action, then state, still sum to 1; (s, a) now lacks p.
     with pytest.raises(
         ModelError, match=rf"^row \(state {s}, action {re.escape(repr(mdp.actions[a]))}\) sums to"

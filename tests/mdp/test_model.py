@@ -240,10 +240,13 @@ def with_entry(matrix, row, col, value):
             r"^row \(state 1, action 'right'\) sums to 0\.9, expected 1 \(tolerance 1e-9\)$",
         ),
         (
-            [LEFT, with_entry(with_entry(RIGHT, 2, 2, 0.0), 2, 1, 0.0)],
+            # a row of zeros disables the action there; a state without an action is refused
+            [with_entry(with_entry(LEFT, 2, 1, 0.0), 2, 2, 0.0),
+             with_entry(with_entry(RIGHT, 2, 2, 0.0), 2, 1, 0.0)],
             (
-                r"^row \(state 2, action 'right'\) sums to 0, expected 1 \(tolerance 1e-9\); "
-                r"every action must be enabled in every state$"
+                r"^state 2 has no enabled action \(every action's row is empty\), expected at "
+                r"least one; deadlocks='self-loop' gives such states a self-loop under action "
+                r"'left'$"
             ),
         ),
         (
@@ -484,8 +487,9 @@ GOOD = [(0, 0, 0, 1.0), (1, 0, 1, 1.0)]
         ),
         # An entry problem comes before a duplicate, whatever the positions.
         (GOOD + GOOD + [(0, 0, 9, 1.0)], r"^entries\[4\]: next state 9 out of range"),
-        # ... and before any row sum: state 0 under "wait" has no entries.
-        (GOOD, r"^row \(state 0, action 'wait'\) sums to 0, expected 1"),
+        # ... and before any row sum; a deadlock comes last: state 1 has no entries.
+        (GOOD[:1] + [(0, 1, 0, 0.5)], r"^row \(state 0, action 'wait'\) sums to 0\.5"),
+        (GOOD[:1], r"^state 1 has no enabled action"),
         (
             GOOD + [(0, 1, 1, 1.0), (1, 1, 0, 0.5)],
             r"^row \(state 1, action 'wait'\) sums to 0\.5, expected 1",

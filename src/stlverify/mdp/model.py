@@ -2,7 +2,9 @@
 
 An :class:`MDP` has ``S`` states and ``A`` actions. Action ``a`` moves state ``s`` to state
 ``s'`` with probability ``P_a[s, s']``, stored as one ``scipy.sparse.csr_matrix`` of shape
-``(S, S)`` per action. Every state carries a *valuation*: named real variables (for a grid world,
+``(S, S)`` per action. An action is *disabled* in state ``s`` exactly when its row ``P_a[s]`` is
+empty (:attr:`MDP.enabled`); every other row sums to 1, and every state has an enabled action
+(docs/semantics.md, "Model files"). Every state carries a *valuation*: named real variables (for a grid world,
 the cell's centroid ``x``, ``y``), which are the signal STL predicates read. The model knows
 nothing of formulas; :attr:`MDP.signal` hands the valuations to whoever evaluates them.
 
@@ -24,11 +26,14 @@ import scipy.sparse as sp
 
 from stlverify.errors import ModelError
 
-__all__ = ["MDP", "ROW_SUM_TOLERANCE"]
+__all__ = ["DEADLOCKS", "MDP", "ROW_SUM_TOLERANCE"]
 
 #: How far a row of a transition matrix may sum from 1 (absolute); docs/semantics.md, "Model files".
 ROW_SUM_TOLERANCE = 1e-9
 _TOLERANCE_TEXT = "1e-9"
+
+#: What a state without an enabled action may be: an error, or Storm's self-loop under action 0.
+DEADLOCKS = ("error", "self-loop")
 
 
 class MDP:
@@ -39,8 +44,8 @@ class MDP:
     transitions : sequence of A matrices, each of shape (S, S)
         ``transitions[a][s, s']`` is the probability that action ``a`` moves state ``s`` to
         ``s'``. Sparse matrices (any scipy format) or dense arrays; a dense ``(A, S, S)`` array
-        works too. Every row must sum to 1 within :data:`ROW_SUM_TOLERANCE`: every action is
-        enabled in every state.
+        works too. A row with no positive entry means that the action is disabled in that state;
+        every other row must sum to 1 within :data:`ROW_SUM_TOLERANCE`.
     valuations : mapping of str to array of shape (S,)
         The state valuations, variable name -> one finite real value per state.
     actions : sequence of A str, optional
@@ -49,13 +54,16 @@ class MDP:
         The initial state, if the model has one.
     state_names : sequence of S str, optional
         Unique state names.
+    deadlocks : {"error", "self-loop"}, keyword-only
+        What a state without any enabled action (a deadlock) is: a :class:`ModelError`
+        (default), or, Storm's convention, a state where action 0 loops back with probability 1.
 
     Raises
     ------
     ModelError
         If anything is invalid. The message names the first bad entry, checking the transition
         matrices in order of action, then state (row), then next state (column); a row's entries
-        are checked before its sum.
+        are checked before its sum. A deadlock is reported last, naming the first such state.
 
     See Also
     --------
@@ -79,12 +87,30 @@ class MDP:
     >>> mdp.signal["x"]
     array([0., 1.])
 
+    An empty row disables the action in that state; :attr:`enabled` tells which are enabled:
+
+    >>> mdp = MDP([[[0.0, 1.0], [0.0, 1.0]], [[0.0, 0.0], [0.0, 1.0]]], {}, actions=["go", "wait"])
+    >>> mdp.enabled
+    array([[ True, False],
+           [ True,  True]])
+
     Invalid models are refused, naming the first bad entry:
 
     >>> MDP([[[0.5, 0.4], [0.0, 1.0]]], {"x": [0.0, 1.0]})
     Traceback (most recent call last):
     ...
     stlverify.errors.ModelError: row (state 0, action 'a0') sums to 0.9, expected 1 (tolerance 1e-9)
+
+    A state without an enabled action is refused, unless a self-loop is asked for:
+
+    >>> MDP([[[0.0, 1.0], [0.0, 0.0]]], {})
+    ... # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    stlverify.errors.ModelError: state 1 has no enabled action (every action's row is empty)...
+    >>> MDP([[[0.0, 1.0], [0.0, 0.0]]], {}, deadlocks="self-loop").transitions[0].toarray()
+    array([[0., 1.],
+           [0., 1.]])
     """
 
     def __init__(
@@ -94,9 +120,11 @@ class MDP:
         actions: Sequence[str] | None = None,
         initial: int | None = None,
         state_names: Sequence[str] | None = None,
+        *,
+        deadlocks: str = "error",
     ) -> None:
         matrices = _convert_transitions(transitions)
-        self._setup(matrices, valuations, actions, initial, state_names)
+        self._setup(matrices, valuations, actions, initial, state_names, deadlocks)
 
     def _setup(
         self,
@@ -105,21 +133,49 @@ class MDP:
         actions: Sequence[str] | None,
         initial: int | None,
         state_names: Sequence[str] | None,
+        deadlocks: str = "error",
     ) -> None:
         """Validate and store freshly converted CSR matrices (owned by this object from now on)."""
+        if deadlocks not in DEADLOCKS:
+            raise ModelError(
+                f"deadlocks: expected one of {', '.join(map(repr, DEADLOCKS))}, got "
+                f"{describe(deadlocks)}"
+            )
         n_states = matrices[0].shape[0]
         action_names = check_action_names(actions, len(matrices))
-        _check_probabilities(matrices, action_names)
         for matrix in matrices:
-            matrix.eliminate_zeros()
-            _freeze_matrix(matrix)
-        self._transitions = tuple(matrices)
+            matrix.eliminate_zeros()  # a row of zeros is an empty row: a disabled action
+        _check_probabilities(matrices, action_names)
         self._actions = action_names
         self._action_index = {name: a for a, name in enumerate(action_names)}
         self._valuations = _check_valuations(valuations, n_states)
         self._signal = MappingProxyType(self._valuations)
         self._state_names = check_state_names(state_names, n_states)
         self._initial = check_state_index(initial, n_states, "initial state", optional=True)
+        enabled = _enabled_of(matrices)
+        deadlocked = np.flatnonzero(~enabled.any(axis=1))
+        if deadlocked.size and deadlocks == "error":
+            s = int(deadlocked[0])
+            name = "" if self._state_names is None else f" ({self._state_names[s]!r})"
+            more = f" (and {deadlocked.size - 1} more)" if deadlocked.size > 1 else ""
+            raise ModelError(
+                f"state {s}{name}{more} has no enabled action (every action's row is empty), "
+                f"expected at least one; deadlocks='self-loop' gives such states a self-loop "
+                f"under action {action_names[0]!r}"
+            )
+        if deadlocked.size:  # Storm's convention: action 0 loops with probability 1
+            loops = sp.csr_matrix(
+                (np.ones(deadlocked.size), (deadlocked, deadlocked)), shape=matrices[0].shape
+            )
+            matrices[0] = (matrices[0] + loops).tocsr()
+            matrices[0].sort_indices()
+            enabled[deadlocked, 0] = True
+        for matrix in matrices:
+            _freeze_matrix(matrix)
+        enabled.flags.writeable = False
+        self._transitions = tuple(matrices)
+        self._enabled = enabled
+        self._all_enabled = bool(enabled.all())
         self._adjacency: sp.csr_matrix | None = None
         self._cumulative: list[np.ndarray | None] = [None] * len(matrices)
 
@@ -133,6 +189,8 @@ class MDP:
         actions: Sequence[str] | None = None,
         initial: int | None = None,
         state_names: Sequence[str] | None = None,
+        *,
+        deadlocks: str = "error",
     ) -> MDP:
         """Build an MDP from a dense array of transition probabilities.
 
@@ -140,8 +198,8 @@ class MDP:
         ----------
         P : array of shape (A, S, S)
             ``P[a, s, s']`` is the probability that action ``a`` moves ``s`` to ``s'``.
-        valuations, actions, initial, state_names
-            As for :class:`MDP`.
+        valuations, actions, initial, state_names, deadlocks
+            As for :class:`MDP`; a row of zeros disables the action in that state.
 
         Returns
         -------
@@ -162,7 +220,7 @@ class MDP:
         array = _as_real_array(P, "P")
         if array.ndim != 3 or array.shape[1] != array.shape[2]:
             raise ModelError(f"P: expected an array of shape (A, S, S), got shape {array.shape}")
-        return MDP(list(array), valuations, actions, initial, state_names)
+        return MDP(list(array), valuations, actions, initial, state_names, deadlocks=deadlocks)
 
     @staticmethod
     def from_transitions(
@@ -172,6 +230,8 @@ class MDP:
         valuations: Mapping[str, Any],
         initial: int | None = None,
         state_names: Sequence[str] | None = None,
+        *,
+        deadlocks: str = "error",
     ) -> MDP:
         """Build an MDP from a list of ``(state, action, next_state, probability)`` entries.
 
@@ -185,8 +245,9 @@ class MDP:
             One entry per positive transition probability. The action is an index or a name.
             Each ``(state, action, next_state)`` may appear only once: duplicates are refused
             rather than summed, since they are almost always a mistake in generated files.
-            Pairs that never appear have probability 0.
-        valuations, initial, state_names
+            Pairs that never appear have probability 0; an action with no entry from a state
+            is disabled there.
+        valuations, initial, state_names, deadlocks
             As for :class:`MDP`.
 
         Returns
@@ -227,7 +288,9 @@ class MDP:
                 )
             action_names = check_action_names(actions, len(actions))
         matrices = matrices_from_entries(n_states, action_names, entries, "entries")
-        return MDP.from_checked(matrices, valuations, action_names, initial, state_names)
+        return MDP.from_checked(
+            matrices, valuations, action_names, initial, state_names, deadlocks=deadlocks
+        )
 
     @classmethod
     def from_checked(
@@ -237,6 +300,8 @@ class MDP:
         actions: tuple[str, ...],
         initial: int | None = None,
         state_names: Sequence[str] | None = None,
+        *,
+        deadlocks: str = "error",
     ) -> MDP:
         """An MDP from CSR matrices already converted (by :func:`matrices_from_entries`).
 
@@ -247,7 +312,7 @@ class MDP:
         ----------
         matrices : list of scipy.sparse.csr_matrix, each ``(S, S)``
             One per action, float64, as :func:`matrices_from_entries` returns them.
-        valuations, initial, state_names
+        valuations, initial, state_names, deadlocks
             As for :class:`MDP`.
         actions : tuple of str
             Checked action names (:func:`check_action_names`).
@@ -257,7 +322,7 @@ class MDP:
         MDP
         """
         mdp = cls.__new__(cls)
-        mdp._setup(matrices, valuations, actions, initial, state_names)
+        mdp._setup(matrices, valuations, actions, initial, state_names, deadlocks)
         return mdp
 
     # ----------------------------------------------------------------------------------------
@@ -287,6 +352,40 @@ class MDP:
     def transitions(self) -> tuple[sp.csr_matrix, ...]:
         """One read-only ``(S, S)`` CSR matrix per action (sorted indices, no stored zeros)."""
         return self._transitions
+
+    @property
+    def enabled(self) -> np.ndarray:
+        """Which actions each state offers: read-only bool array of shape (S, A).
+
+        ``enabled[s, a]`` is false exactly when the row ``P_a[s]`` is empty; every state has at
+        least one enabled action (docs/semantics.md, "Model files").
+        """
+        return self._enabled
+
+    @property
+    def all_enabled(self) -> bool:
+        """Whether every action is enabled in every state (the solvers' fast paths)."""
+        return self._all_enabled
+
+    @property
+    def first_enabled(self) -> np.ndarray:
+        """The first enabled action of each state, int16 array of shape (S,).
+
+        What the solvers' policy tables hold where nothing was computed, so that no table
+        names a disabled action.
+        """
+        return np.argmax(self._enabled, axis=1).astype(np.int16)
+
+    def enabled_actions(self, state: int) -> np.ndarray:
+        """The indices of the actions `state` offers, ascending.
+
+        Examples
+        --------
+        >>> mdp = MDP([[[1.0, 0.0], [0.0, 1.0]], [[0.0, 0.0], [1.0, 0.0]]], {})
+        >>> mdp.enabled_actions(0), mdp.enabled_actions(1)
+        (array([0]), array([0, 1]))
+        """
+        return np.flatnonzero(self._enabled[_check_index(state, self.n_states, "state")])
 
     @property
     def variables(self) -> tuple[str, ...]:
@@ -335,6 +434,14 @@ class MDP:
                     f"unknown action {action!r}, expected one of {', '.join(self._actions)}"
                 ) from None
         return _check_index(action, self.n_actions, "action")
+
+    def disabled_message(self, state: int, action: int) -> str:
+        """The text of an error for choosing `action` where `state` does not offer it."""
+        offered = ", ".join(repr(self._actions[a]) for a in np.flatnonzero(self._enabled[state]))
+        return (
+            f"action {self._actions[action]!r} is not enabled in state {state}, expected one "
+            f"of {offered}"
+        )
 
     def transition_matrix(self, action: int | str) -> sp.csr_matrix:
         """The read-only ``(S, S)`` transition matrix of one action, given by name or index."""
@@ -438,6 +545,11 @@ class MDP:
         -------
         int, or int array of the broadcast shape of `state` and `action`
 
+        Raises
+        ------
+        ModelError
+            For a state or action out of range, or an action not enabled in its state.
+
         Examples
         --------
         >>> import numpy as np
@@ -450,6 +562,8 @@ class MDP:
         if np.ndim(state) == 0 and np.ndim(action) == 0:
             a = self.action_index(action)
             s = _check_index(state, self.n_states, "state")
+            if not self._enabled[s, a]:
+                raise ModelError(self.disabled_message(s, a))
             matrix = self._transitions[a]
             cumulative = self._cumulative_of(a)
             start, end = int(matrix.indptr[s]), int(matrix.indptr[s + 1])
@@ -470,6 +584,13 @@ class MDP:
             raise ModelError(f"step: state out of range 0..{self.n_states - 1}")
         if actions.size and (actions.min() < 0 or actions.max() >= self.n_actions):
             raise ModelError(f"step: action out of range 0..{self.n_actions - 1}")
+        if not self._all_enabled:
+            disabled = ~self._enabled[states, actions]
+            if disabled.any():
+                first = np.unravel_index(int(np.argmax(disabled)), disabled.shape)
+                raise ModelError(
+                    "step: " + self.disabled_message(int(states[first]), int(actions[first]))
+                )
         uniform = rng.random(states.shape)
         result = np.empty(states.shape, dtype=np.int64)
         for a in np.unique(actions):
@@ -553,6 +674,10 @@ class MDP:
             _freeze_matrix(matrix)
         for values in self._valuations.values():
             values.flags.writeable = False
+        if "_enabled" not in state:  # pickled before enabled actions existed
+            self._enabled = _enabled_of(list(self._transitions))
+            self._all_enabled = bool(self._enabled.all())
+        self._enabled.flags.writeable = False
         self._signal = MappingProxyType(self._valuations)
 
     # ----------------------------------------------------------------------------------------
@@ -848,7 +973,7 @@ def _check_probabilities(matrices: list[sp.csr_matrix], actions: tuple[str, ...]
         nonempty = np.diff(matrix.indptr) > 0
         if data.size:
             sums[nonempty] = np.add.reduceat(data, matrix.indptr[:-1][nonempty])
-        bad_rows = ~(np.abs(sums - 1.0) <= ROW_SUM_TOLERANCE)
+        bad_rows = nonempty & ~(np.abs(sums - 1.0) <= ROW_SUM_TOLERANCE)  # empty: disabled
         first_row = int(np.argmax(bad_rows)) if bad_rows.any() else None
         if entry_row is not None and (first_row is None or entry_row <= first_row):
             value = float(data[first_entry])
@@ -863,10 +988,9 @@ def _check_probabilities(matrices: list[sp.csr_matrix], actions: tuple[str, ...]
             raise ModelError(f"{which} exceeds 1")
         if first_row is not None:
             total = float(sums[first_row])
-            hint = "; every action must be enabled in every state" if total == 0 else ""
             raise ModelError(
                 f"row (state {first_row}, action {actions[a]!r}) sums to "
-                f"{total:.12g}, expected 1 (tolerance {_TOLERANCE_TEXT}){hint}"
+                f"{total:.12g}, expected 1 (tolerance {_TOLERANCE_TEXT})"
             )
 
 
@@ -1015,6 +1139,11 @@ def matrices_from_entries(
         matrix.sum_duplicates()
         matrices.append(matrix)
     return matrices
+
+
+def _enabled_of(matrices: list[sp.csr_matrix]) -> np.ndarray:
+    """``(S, A)`` bool: where a matrix's row has a stored entry (zeros already eliminated)."""
+    return np.stack([np.diff(matrix.indptr) > 0 for matrix in matrices], axis=1)
 
 
 def _freeze_matrix(matrix: sp.csr_matrix) -> None:

@@ -208,14 +208,17 @@ class AutomatonProduct:
         Returns
         -------
         best : ndarray of float64, shape ``(S, C)``
+            Over the actions each MDP state offers (:attr:`MDP.enabled`).
         action : ndarray of int16, shape ``(S, C)``
-            The first action attaining `best`.
+            The first enabled action attaining `best`.
         """
         columns = np.asarray(columns, np.int64)
         S = self.shape[0]
         best = np.empty((S, len(columns)))
         choice = np.zeros((S, len(columns)), np.int16)
         compare = np.greater if maximise else np.less
+        masked = not self.mdp.all_enabled
+        worst = -np.inf if maximise else np.inf  # a disabled action never wins
         for label, rows in enumerate(self.labelling.rows):  # a loop over label classes
             if not len(rows):
                 continue
@@ -223,9 +226,13 @@ class AutomatonProduct:
                 values_next[:, self.monitor.next_state[columns, label]]
             )
             best_here = self._blocks[0][label] @ gathered
+            if masked:
+                best_here[~self.mdp.enabled[rows, 0]] = worst
             choice_here = np.zeros(best_here.shape, np.int16)
             for action in range(1, self.n_actions):  # a loop over actions
                 value = self._blocks[action][label] @ gathered
+                if masked:
+                    value[~self.mdp.enabled[rows, action]] = worst
                 better = compare(value, best_here)
                 np.copyto(best_here, value, where=better)
                 np.copyto(choice_here, action, where=better)

@@ -225,6 +225,15 @@ class ProductModel:
         """How many successors :meth:`successors` lists for `states` (edges, not distinct)."""
         raise NotImplementedError
 
+    def enabled(self, states: np.ndarray | int) -> np.ndarray:
+        """Which actions each of `states` offers: those of its MDP state (:attr:`MDP.enabled`).
+
+        Returns
+        -------
+        ndarray of bool, shape ``(*np.shape(states), A)``
+        """
+        return self.mdp.enabled[self.mdp_states(states)]
+
     def reachable_layers(
         self,
         start: int,
@@ -478,13 +487,19 @@ class Product(ProductModel):
             out[self.labelling.rows[label]] = self._blocks[action][label] @ gathered
         return out
 
-    def q_values(self, values_next: np.ndarray) -> np.ndarray:
-        """``E[V_next]`` for every action, shape ``(A, S, M)``."""
+    def q_values(self, values_next: np.ndarray, disabled: float | None = None) -> np.ndarray:
+        """``E[V_next]`` for every action, shape ``(A, S, M)``.
+
+        Where an action is not enabled its row is empty, so its entry is 0, or `disabled` if
+        given (``-np.inf`` for a maximum, say).
+        """
         out = np.empty((self.n_actions, *self.shape))
         for label, gathered in self._gathered(values_next):
             rows = self.labelling.rows[label]
             for action in range(self.n_actions):
                 out[action, rows] = self._blocks[action][label] @ gathered
+        if disabled is not None and not self.mdp.all_enabled:
+            out[~self.mdp.enabled.T] = disabled
         return out
 
     def backup(
@@ -512,8 +527,10 @@ class Product(ProductModel):
         Returns
         -------
         best : ndarray of float64, shape ``(R, M)``
-            ``R = S``, or ``len(rows)``.
+            ``R = S``, or ``len(rows)``; over the actions each state offers
+            (:attr:`MDP.enabled`).
         action : ndarray of int16, shape ``(R, M)``
+            The first enabled action attaining it.
         """
         if compiled is None:
             compiled = self.n_states * self.n_actions >= COMPILED_FROM
@@ -533,16 +550,23 @@ class Product(ProductModel):
             return best, choice
         compare = np.greater if maximise else np.less
         classes = self.labelling.class_of[rows]
+        masked = not self.mdp.all_enabled
+        # a disabled action never wins: its value is the worst there is
+        worst = -np.inf if maximise else np.inf
         for label in np.unique(classes):
             where = np.flatnonzero(classes == label)
             here = rows[where]
             gathered = np.ascontiguousarray(values_next[:, self.next_monitor[label]])
             # contiguous per-class arrays, scattered into the result once per class
             best_here = self.mdp.transitions[0][here] @ gathered
+            if masked:
+                best_here[~self.mdp.enabled[here, 0]] = worst
             choice_here = np.zeros(best_here.shape, np.int16)
             better = np.empty(best_here.shape, bool)
             for action in range(1, self.n_actions):
                 value = self.mdp.transitions[action][here] @ gathered
+                if masked:
+                    value[~self.mdp.enabled[here, action]] = worst
                 compare(value, best_here, out=better)
                 np.copyto(best_here, value, where=better)
                 np.copyto(choice_here, action, where=better)
@@ -801,9 +825,12 @@ class TauMDP(ProductModel):
         """``E[V_next]`` after `action` from every history, shape ``(n,)``."""
         return self.transition_matrix(action) @ values_next
 
-    def q_values(self, values_next: np.ndarray) -> np.ndarray:
-        """``E[V_next]`` for every action, shape ``(A, n)``."""
-        return np.stack([self.expected(values_next, a) for a in range(self.n_actions)])
+    def q_values(self, values_next: np.ndarray, disabled: float | None = None) -> np.ndarray:
+        """``E[V_next]`` for every action, shape ``(A, n)``; `disabled` as for :class:`Product`."""
+        out = np.stack([self.expected(values_next, a) for a in range(self.n_actions)])
+        if disabled is not None and not self.mdp.all_enabled:
+            out[~self.mdp.enabled[self.last].T] = disabled
+        return out
 
     def step(self, state: int, action: int, rng: np.random.Generator) -> int:
         """Sample the next history (what a learner sees)."""

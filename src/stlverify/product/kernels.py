@@ -65,9 +65,10 @@ def _backup(
 ) -> None:  # pragma: no cover - compiled; checked against its twin in the tests
     """``best[i, m] = max_a Σ_j P_a(s, j) · V_next[j, next_monitor[class_of[s], m]]``, s = rows[i].
 
-    Compiled twice below, for one core and for all.
+    Compiled twice below, for one core and for all. The maximum (or minimum) runs over the
+    actions enabled in s, those whose row is not empty; every state has one.
 
-    Writes `best` (float64, ``(R, M)``) and `choice` (int16, ``(R, M)``, the first action
+    Writes `best` (float64, ``(R, M)``) and `choice` (int16, ``(R, M)``, the first enabled action
     attaining it). The sums run in the same order as SciPy's CSR product, so results agree
     with the twin to the last bit.
     """
@@ -76,18 +77,22 @@ def _backup(
         s = rows[i]
         update = next_monitor[class_of[s]]
         total = np.empty(n_monitor)
+        first = True
         for a in range(n_actions):
             row = a * n_states + s
+            if indptr[row] == indptr[row + 1]:
+                continue  # an empty row: a not enabled in s (docs/semantics.md, "Model files")
             total[:] = 0.0
             for j in range(indptr[row], indptr[row + 1]):
                 p = data[j]
                 target = values_next[indices[j]]
                 for m in range(n_monitor):
                     total[m] += p * target[update[m]]
-            if a == 0:
+            if first:
+                first = False
                 for m in range(n_monitor):
                     best[i, m] = total[m]
-                    choice[i, m] = 0
+                    choice[i, m] = a
             else:
                 for m in range(n_monitor):
                     better = total[m] > best[i, m] if maximise else total[m] < best[i, m]

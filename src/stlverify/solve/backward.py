@@ -27,7 +27,7 @@ from stlverify.budget import MemoryBudget
 from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor, JointMonitor
-from stlverify.policy import Policy
+from stlverify.policy import Policy, check_enabled, first_enabled_table
 from stlverify.product import FlagMDP, Product, TauMDP, exact_product
 from stlverify.solve.objective import (
     RewardResult,
@@ -35,6 +35,7 @@ from stlverify.solve.objective import (
     check_beta,
     decide,
     reward_of_count,
+    undecided,
 )
 from stlverify.solve.qualitative import settled_rows
 from stlverify.solve.reachable import reachable_evaluation, reachable_satisfaction
@@ -132,7 +133,7 @@ def solve_satisfaction(
             f"backward induction over every one of {S * M} product states",
         )
     if every_state:
-        actions = np.zeros((T, S, M), np.int16)
+        actions = first_enabled_table(product.mdp, T, M)
         adjacency = product.mdp.adjacency()
         values = decide(decomposition, T, sat, np.zeros(product.shape))
         for t in range(T - 1, -1, -1):
@@ -152,7 +153,7 @@ def solve_satisfaction(
         actions = None
         if budget.used + T * S * M * 2 <= budget.limit:
             budget.reserve(T * S * M * 2, table)
-            actions = np.zeros((T, S, M), np.int16)
+            actions = first_enabled_table(product.mdp, T, M)
             reached.fill_policy(actions)
     np.clip(values, 0.0, 1.0, out=values)
     return SatisfactionResult.of_values(
@@ -347,7 +348,7 @@ def solve_reward(
     optimal = np.zeros((T, *product.shape, product.n_actions), bool) if action_sets else None
     for t in range(T - 1, -1, -1):
         if action_sets:
-            q = product.q_values(values)
+            q = product.q_values(values, disabled=-np.inf)  # disabled actions never optimal
             best = q.max(axis=0)
             actions[t] = q.argmax(axis=0)
             slack = tie_tolerance * np.maximum(1.0, np.abs(best))
@@ -505,7 +506,9 @@ def evaluate_satisfaction(
 
     def table_of(t: int, s: np.ndarray, m: np.ndarray) -> np.ndarray:
         # with a joint monitor, the policy reads the flag component of its state
-        return policy.table(t)[s, m if reader_of is None else reader_of[m]]
+        chosen = policy.table(t)[s, m if reader_of is None else reader_of[m]]
+        check_enabled(mdp, t, s, chosen, policy.memory)
+        return chosen
 
     # over the (t, s, m) the start reaches with Φ undecided only (docs/semantics.md,
     # "Implicit product")
@@ -519,6 +522,8 @@ def _evaluate_tau(tau: TauMDP, policy: Policy, initial: int | None) -> float:
     T = decomposition.T
     policy.check(tau.n_actions, (tau.n_states,), T)
     h0 = tau.initial_state(initial)
+    if not tau.mdp.all_enabled:
+        _check_tau_enabled(tau, policy, h0, T)
     values = decide(decomposition, T, tau.sat, np.zeros(tau.n_states))
     for t in range(T - 1, -1, -1):
         table = policy.table(t)
@@ -528,3 +533,14 @@ def _evaluate_tau(tau: TauMDP, policy: Policy, initial: int | None) -> float:
             expected[chosen] = tau.expected(values, int(action))[chosen]
         values = decide(decomposition, t, tau.sat, expected)
     return float(np.clip(values[h0], 0.0, 1.0))
+
+
+def _check_tau_enabled(tau: TauMDP, policy: Policy, h0: int, T: int) -> None:
+    """:func:`check_enabled` over the histories a τ policy reaches, forward from `h0`."""
+    layer = np.array([h0], np.int64)
+    for t in range(T):  # a loop over time layers
+        chosen = policy.table(t)[layer]
+        check_enabled(tau.mdp, t, tau.mdp_states(layer), chosen, "tau")
+        layer = layer[undecided(tau.decomposition, t, tau.sat[layer])]
+        _, targets = tau.successors(layer)
+        layer = np.unique(targets)

@@ -48,7 +48,7 @@ from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors.compiled import Verdict
-from stlverify.policy import Policy
+from stlverify.policy import Policy, check_enabled, first_enabled_table
 from stlverify.product.automaton import AutomatonProduct
 from stlverify.solve.objective import SatisfactionResult
 from stlverify.solve.unrolled import ACCEPT, REJECT, UnrolledProduct
@@ -140,7 +140,8 @@ def solve_probability(
         S * M * 8 * 2 + S * widest * (8 * 3 + 2 + 1),
         f"backward induction over {S} x {M} product states",
     )
-    actions = np.zeros((T, S, M), np.int16)
+    # where nothing is computed, the first enabled action: no entry names a disabled one
+    actions = first_enabled_table(product.mdp, T, M)
     values = _terminal(product)
     for t in range(T - 1, -1, -1):  # a loop over time layers
         values, open_columns, best_actions = _step(product, values, t, maximise)
@@ -340,6 +341,7 @@ def evaluate_probability(
     policy.check(product.n_actions, reader.shape, T)
     s0 = product.initial_state(initial)
     S0, M0 = product.decode(s0)
+    _check_enabled_choices(reader, policy, int(S0))
     if reader is product:
         S, M = product.shape
         budget = MemoryBudget(product.memory_budget, used=product.memory_bytes)
@@ -353,6 +355,26 @@ def evaluate_probability(
                                                            open_columns)
         return float(np.clip(values[S0, M0], 0.0, 1.0))
     return _evaluate_joint(product, reader, policy, int(S0))
+
+
+def _check_enabled_choices(reader: AutomatonProduct, policy: Policy, s0: int) -> None:
+    """PolicyError if `policy` takes a disabled action where it may act.
+
+    That is at time t, in an MDP state reachable from `s0` in t steps, in a monitor state
+    of ``reader.layer(t)`` (docs/semantics.md, "Enabled actions").
+    """
+    mdp = reader.mdp
+    if mdp.all_enabled:
+        return
+    adjacency = mdp.adjacency().T.tocsr()
+    reached = np.zeros(mdp.n_states, bool)
+    reached[s0] = True
+    for t in range(reader.horizon):  # a loop over time layers
+        states = np.flatnonzero(reached)
+        columns = reader.layer(t)
+        chosen = policy.table(t)[np.ix_(states, columns)]
+        check_enabled(mdp, t, np.repeat(states, len(columns)), chosen.ravel(), policy.memory)
+        reached = (adjacency @ reached.astype(np.int64)) > 0
 
 
 def _evaluate_joint(

@@ -53,7 +53,7 @@ from stlverify.budget import MemoryBudget
 from stlverify.errors import LinearProgramError, LinearProgramSizeError, StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
-from stlverify.policy import Policy
+from stlverify.policy import Policy, first_enabled_table
 from stlverify.product import FlagMDP, Product, exact_product
 from stlverify.solve.objective import (
     RewardResult,
@@ -190,7 +190,7 @@ def max_satisfaction_lp(
     SatisfactionResult
         With ``method="lp"``; ``values`` is NaN except at the initial product state;
         ``policy`` is optimal, time-indexed on MDP × exact monitor, shape ``(T, S, M)``, with
-        action 0 where the initial state does not reach undecided.
+        the first enabled action where the initial state does not reach undecided.
 
     Raises
     ------
@@ -282,13 +282,14 @@ def satisfaction_lp(
         rows = matrix[2:]
         matrices.append(rows[:, 2:])
         constants.append(rows[:, ACCEPT].toarray().ravel())
-    actions = np.zeros((T, S, M), np.int16)
+    actions = first_enabled_table(product.mdp, T, M)
     if unrolled.initial == ACCEPT:
         probability = 1.0
     elif len(variables) == 0:  # the initial state is already rejected
         probability = 0.0
     else:
-        x, choice = _solve_layered(matrices, constants, maximise, solver, solver_options)
+        x, choice = _solve_layered(matrices, constants, maximise, solver, solver_options,
+                                   unrolled.mdp.enabled[2:])
         probability = min(1.0, max(0.0, float(x[unrolled.initial - 2])))  # also no -0.0
         actions[
             unrolled.time[variables], unrolled.state[variables], unrolled.monitor_state[variables]
@@ -343,7 +344,7 @@ def max_expected_reward_lp(
     -------
     RewardResult
         ``values`` is NaN except at the initial F-MDP state; ``policy`` is optimal,
-        time-indexed on the F-MDP, shape ``(T, S, M)``, action 0 where unreached;
+        time-indexed on the F-MDP, shape ``(T, S, M)``, the first enabled action where unreached;
         ``optimal_actions`` is None.
 
     Raises
@@ -436,11 +437,12 @@ def reward_lp(
     for matrix in _layer_matrices(product, layers, bounds):  # a loop over actions
         matrices.append(matrix[:, :n_variables])
         constants.append(reward[:n_variables] + matrix[:, n_variables:] @ reward[n_variables:])
-    actions = np.zeros((T, S, M), np.int16)
+    actions = first_enabled_table(product.mdp, T, M)
     if n_variables == 0:  # T = 0: the initial state is the last layer
         count = float(reward[0])
     else:
-        x, choice = _solve_layered(matrices, constants, True, solver, solver_options)
+        x, choice = _solve_layered(matrices, constants, True, solver, solver_options,
+                                   product.mdp.enabled[states[:n_variables]])
         count = max(0.0, float(x[0]))
         actions[times[:n_variables], states[:n_variables], flags[:n_variables]] = choice
     values = np.full((S, M), np.nan)
@@ -513,6 +515,7 @@ def _solve_layered(
     maximise: bool,
     solver: str | None,
     solver_options: Mapping[str, Any] | None,
+    enabled: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Optimal values ``x = max_a (b_a + P_a x)`` (or min) of an acyclic MDP, by one LP.
 
@@ -525,20 +528,25 @@ def _solve_layered(
     maximise : bool
     solver, solver_options
         As for :func:`max_satisfaction_lp`.
+    enabled : ndarray of bool, shape ``(n, A)``
+        Which actions each variable state offers; a disabled one has no constraint.
 
     Returns
     -------
     x : ndarray of float64, shape ``(n,)``
     choice : ndarray of int16, shape ``(n,)``
-        The first action attaining the best Q-value in each state.
+        The first enabled action attaining the best Q-value in each state.
     """
     import cvxpy as cp
 
     n = matrices[0].shape[0]
     identity = sp.identity(n, format="csr")
-    # one stacked system for all actions: (I − P_a) x ≥ b_a (≤ for the minimum)
-    system = sp.vstack([identity - matrix for matrix in matrices], format="csr")
-    bound = np.concatenate(constants)
+    # one stacked system for all actions: (I − P_a) x ≥ b_a (≤ for the minimum), one row per
+    # state that offers a (docs/semantics.md, "Enabled actions")
+    system = sp.vstack(
+        [(identity - matrix)[enabled[:, a]] for a, matrix in enumerate(matrices)], format="csr"
+    )
+    bound = np.concatenate([b[enabled[:, a]] for a, b in enumerate(constants)])
     x = cp.Variable(n)
     if maximise:
         problem = cp.Problem(cp.Minimize(cp.sum(x)), [system @ x >= bound])
@@ -585,6 +593,7 @@ def _solve_layered(
         )
     values = np.asarray(x.value, dtype=np.float64)
     q = np.stack([b + matrix @ values for matrix, b in zip(matrices, constants)])
+    q[~enabled.T] = -np.inf if maximise else np.inf
     best = q.max(axis=0) if maximise else q.min(axis=0)
     slack = _TIE_TOLERANCE * np.maximum(1.0, np.abs(best))
     attains = q >= best - slack if maximise else q <= best + slack

@@ -101,8 +101,8 @@ class UnrolledProduct:
     Attributes
     ----------
     mdp : MDP
-        The unrolled MDP: ``n_states`` states, the original actions (all enabled everywhere;
-        ``reject`` and ``accept`` loop on themselves under each). Valuations ``time``,
+        The unrolled MDP: ``n_states`` states, the original actions (each enabled where the
+        MDP state offers it; ``reject`` and ``accept`` loop on themselves under each). Valuations ``time``,
         ``state``, ``monitor`` (``-1`` on reject/accept) and ``verdict`` (``-1`` reject,
         ``0`` undecided, ``+1`` accept), as floats; its initial state is :attr:`initial`.
     labels : mapping of str to ndarray of bool, shape ``(n_states,)``
@@ -147,8 +147,8 @@ class UnrolledProduct:
 
     @property
     def n_choices(self) -> int:
-        """Number of (state, action) pairs: every action is enabled in every state."""
-        return self.mdp.n_states * self.mdp.n_actions
+        """Number of enabled (state, action) pairs."""
+        return int(self.mdp.enabled.sum())
 
     @property
     def n_transitions(self) -> int:
@@ -413,5 +413,7 @@ def reachability_probability(unrolled: UnrolledProduct, maximise: bool = True) -
         if start == stop:
             continue
         expected = np.stack([matrix[start:stop] @ values for matrix in unrolled.mdp.transitions])
+        # over the enabled actions only (docs/semantics.md, "Enabled actions")
+        expected[~unrolled.mdp.enabled[start:stop].T] = -np.inf if maximise else np.inf
         values[start:stop] = expected.max(axis=0) if maximise else expected.min(axis=0)
     return values
