@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import Tally, brute_force_optimum
+from conftest import Tally, brute_force_optimum, masked_models
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -547,6 +547,66 @@ def test_products_other_than_f_mdp_and_tau_mdp_are_refused(world, kind):
     name = type(product).__name__
     with pytest.raises(LearningError, match=f"expected a FlagMDP or a TauMDP, got {name}"):
         learn(product, 10)
+
+
+# ---------------------------------------------------------------------------------------------
+# Disabled actions (docs/semantics.md, "Enabled actions")
+
+
+@st.composite
+def masked_learning_problems(draw):
+    P, valuations, s0, mask = draw(masked_models(n_states=(2, 4), n_actions=(2, 3)))
+    mdp = MDP.from_dense(P, valuations, initial=s0)
+    formula = draw(fragment_formulas(("x", "y"), max_subformulas=1, max_bound=2))
+    product = (TauMDP if draw(st.booleans()) else FlagMDP)(mdp, formula)
+    options = {
+        "epsilon": draw(st.sampled_from([0.3, 1.0, Linear(1.0, 0.0)])),
+        "seed": draw(st.integers(0, 2**32)),
+        "reward": draw(st.sampled_from(["paper", "count"])),
+        "beta": 2.0,
+    }
+    return mdp, mask, product, options
+
+
+@PROPERTY
+@given(masked_learning_problems())
+def test_learning_never_takes_a_disabled_action(problem):
+    mdp, mask, product, options = problem
+    kernel = learn(product, 40, **options)
+    twin = learn(product, 40, compiled=False, **options)
+    assert same_run(kernel, twin)
+    states = product.mdp_states(np.arange(product.n_states))
+    q = kernel.q
+    # a disabled action's Q-value is never touched: −∞ from the start, and only there
+    assert (np.isneginf(q) == ~mask[states]).all()
+    # the greedy policy picks an enabled action in every product state
+    actions = kernel.policy.actions.reshape(-1)
+    assert mask[states, actions].all()
+    TALLY.record("masked learning", (~mask).any() and (mask.sum(axis=1) > 1).any())
+
+
+def test_with_epsilon_one_actions_are_uniform_among_the_enabled_ones():
+    # action a moves to state a; state 0 offers actions 0 and 2 only, the others all three.
+    # One step from x_0 = 0: x_1 = 0 half the time (action 0), x_1 = 1 never (action 1)
+    A, N = 3, 4000
+    P = np.zeros((A, A, A))
+    for a in range(A):
+        P[a, :, a] = 1.0
+    P[1, 0] = 0.0
+    mdp = MDP.from_dense(P, {"x": np.arange(float(A))}, initial=0)
+    assert count_visits(mdp, 1, 1, N, epsilon=1.0, learning_rate=0.5, seed=3) == 0
+    stayed = count_visits(mdp, 0, 1, N, epsilon=1.0, learning_rate=0.5, seed=4) - N
+    assert abs(stayed / N - 1 / 2) < 5 * math.sqrt(0.25 / N)
+
+
+def test_a_disabled_action_has_no_q_value_and_the_greedy_policy_skips_it():
+    mdp = MDP([[[0.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [0.0, 1.0]]], {"x": [0.0, 1.0]},
+              initial=0)
+    product = FlagMDP(mdp, "F[0,1] G[0,0] x > 0.5")
+    result = learn(product, 50, epsilon=0.5, seed=0)
+    assert np.isneginf(result.q[product.mdp_states(np.arange(product.n_states)) == 0, 0]).all()
+    q = np.zeros((product.n_states, product.n_actions))  # ties: the lowest enabled action
+    assert (qlearning_module.greedy_policy(product, q).actions[0] == 1).all()
 
 
 # ---------------------------------------------------------------------------------------------

@@ -16,6 +16,11 @@ product (:func:`build_tables`):
   that ends the scan inside the row whatever the rounding;
 - ``reward[x]``: the reward of product state x at a window time, ``reward_on[t]``: whether t
   is one.
+- ``offered[offered_indptr[s] : offered_indptr[s + 1]]``: the actions MDP state s offers
+  (:attr:`MDP.enabled`), ascending. Where an action is disabled its Q-value is −∞ from the
+  start and never updated, so the greedy argmax and the bootstrap's max skip it with no test;
+  a random action is drawn among the offered ones (one test per exploring step, only when
+  some action is disabled somewhere: the all-enabled model keeps the plain draw).
 
 All randomness comes in as an array of uniforms, three per step (ε-test, random action, next
 state), drawn outside the kernel, so the kernel and its twin see the same numbers and give
@@ -79,6 +84,11 @@ class QTables:
     cumulative : ndarray of float64, shape ``(S · A · D,)``
     reward : ndarray of float64, shape ``(X,)``
     reward_on : ndarray of uint8, shape ``(T + 1,)``
+    offered_indptr : ndarray of int32, shape ``(S + 1,)``
+    offered : ndarray of int32
+        The enabled actions of each MDP state, as CSR.
+    all_enabled : bool
+        Whether every action is enabled everywhere (then the random action is drawn plainly).
     """
 
     n_states: int
@@ -89,6 +99,20 @@ class QTables:
     cumulative: np.ndarray
     reward: np.ndarray
     reward_on: np.ndarray
+    offered_indptr: np.ndarray
+    offered: np.ndarray
+    all_enabled: bool = True
+
+    def initial_q(self) -> np.ndarray:
+        """A fresh Q-table, ``(X · A,)``: 0, and −∞ where the action is disabled."""
+        q = np.zeros(self.n_states * self.n_actions)
+        if not self.all_enabled:
+            S = len(self.offered_indptr) - 1
+            enabled = np.zeros((S, self.n_actions), bool)
+            rows = np.repeat(np.arange(S), np.diff(self.offered_indptr))
+            enabled[rows, self.offered] = True
+            q[~enabled[self.mdp_state].ravel()] = -np.inf
+        return q
 
     @property
     def steps(self) -> int:
@@ -120,7 +144,8 @@ def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray, width: int) -> np.n
         probability[:, a] = layer
     cumulative = np.cumsum(probability, axis=2)
     total = cumulative[:, :, -1:]
-    cumulative /= total
+    # a disabled action's row is empty: its (never read) sums stay 0, then the guard
+    np.divide(cumulative, total, out=cumulative, where=total > 0)
     positive = probability > 0
     last_positive = width - 1 - np.argmax(positive[:, :, ::-1], axis=2)
     cumulative[np.arange(width)[None, None, :] >= last_positive[:, :, None]] = _BEYOND
@@ -204,6 +229,9 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
         values = np.where(sat, -math.exp(-beta), -1.0)
     reward_on = np.zeros(decomposition.T + 1, np.uint8)
     reward_on[list(decomposition.window_times)] = 1
+    enabled = mdp.enabled
+    offered_indptr = np.zeros(mdp.n_states + 1, np.int32)
+    np.cumsum(enabled.sum(axis=1), out=offered_indptr[1:])
     return QTables(
         n_states=X,
         n_actions=A,
@@ -213,13 +241,16 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
         cumulative=_cumulative(mdp, degree, padded, width),
         reward=np.ascontiguousarray(values, np.float64),
         reward_on=reward_on,
+        offered_indptr=offered_indptr,
+        offered=np.nonzero(enabled)[1].astype(np.int32),
+        all_enabled=mdp.all_enabled,
     )
 
 
 @njit(cache=True)
 def _episodes(
     q, n_actions, width, mdp_state, next_state, cumulative, reward, reward_on, x0, gamma,
-    alphas, epsilons, uniforms, returns,
+    alphas, epsilons, uniforms, returns, offered_indptr, offered, all_enabled,
 ):  # pragma: no cover - compiled; held to q_learning_twin bit for bit by the tests
     """Run ``len(alphas)`` episodes of ε-greedy Q-learning from x0, updating `q` in place."""
     A = n_actions
@@ -242,9 +273,17 @@ def _episodes(
         total = 0.0
         for t in range(steps):
             if uniforms[e, t, 0] < epsilon:
-                a = int(uniforms[e, t, 1] * A)
-                if a >= A:
-                    a = A - 1
+                if all_enabled:
+                    a = int(uniforms[e, t, 1] * A)
+                    if a >= A:
+                        a = A - 1
+                else:  # uniformly among the actions the MDP state offers
+                    low = offered_indptr[mdp_state[x]]
+                    n = offered_indptr[mdp_state[x] + 1] - low
+                    i = int(uniforms[e, t, 1] * n)
+                    if i >= n:
+                        i = n - 1
+                    a = offered[low + i]
             else:
                 a = greedy
             r = reward[x] if reward_on[t] else 0.0
@@ -309,7 +348,8 @@ def q_learning_kernel(
     _episodes(
         q, tables.n_actions, tables.width, tables.mdp_state, tables.next_state,
         tables.cumulative, tables.reward, tables.reward_on, int(initial), float(gamma),
-        alphas, epsilons, uniforms, returns,
+        alphas, epsilons, uniforms, returns, tables.offered_indptr, tables.offered,
+        bool(tables.all_enabled),
     )
 
 
@@ -334,9 +374,14 @@ def q_learning_twin(
         for t in range(T + 1):
             explore, pick, move = (float(u) for u in uniforms[e, t])
             if explore < epsilon:
-                a = min(int(pick * A), A - 1)
+                s = int(tables.mdp_state[x])
+                offered = tables.offered[tables.offered_indptr[s] : tables.offered_indptr[s + 1]]
+                if tables.all_enabled:
+                    a = min(int(pick * A), A - 1)
+                else:
+                    a = int(offered[min(int(pick * len(offered)), len(offered) - 1)])
             else:
-                a = int(np.argmax(Q[x]))  # ties go to the lowest action
+                a = int(np.argmax(Q[x]))  # ties go to the lowest; −∞ where disabled
             r = float(tables.reward[x]) if tables.reward_on[t] else 0.0
             total += r
             if t < T:
@@ -372,6 +417,9 @@ def warm_up() -> None:
         cumulative=np.full(1, _BEYOND),
         reward=np.ones(1),
         reward_on=np.ones(2, np.uint8),
+        offered_indptr=np.array([0, 1], np.int32),
+        offered=np.zeros(1, np.int32),
+        all_enabled=True,
     )
     q_learning_kernel(
         np.zeros(1), tables, 0, 0.5, np.ones(1), np.zeros(1), np.zeros((1, 2, 3)), np.zeros(1)

@@ -2,7 +2,8 @@
 
 Each episode starts at the initial product state and runs the steps ``t = 0 … T``: at ``x_t`` an
 ε-greedy action (with probability ε_k a uniformly random one, else the greedy argmax, ties to
-the lowest index), a sampled next state ``x_{t+1}``, the reward ``r_t = R(x_t, t)`` and the
+the lowest index; both among the actions the state offers, docs/semantics.md, "Enabled
+actions"), a sampled next state ``x_{t+1}``, the reward ``r_t = R(x_t, t)`` and the
 update of eq. (5), ``Q(x_t, a_t) ← (1 − α_k) Q(x_t, a_t) + α_k [r_t + γ max_a Q(x_{t+1}, a)]``;
 ``t = T`` is terminal (target ``r_T``), so an episode makes ``T + 1`` updates. The reward is
 the paper's, ``e^{β·sat}`` (outer F) or ``−e^{−β·sat}`` (outer G) at window times and 0 at
@@ -69,7 +70,7 @@ class QLearningResult:
     ----------
     q : ndarray of float64, shape ``(X, A)``
         The learned Q-table over product states (F-MDP index ``s · M + m``, or τ-MDP history)
-        and actions; read-only.
+        and actions; read-only; −∞ where the action is not enabled (:attr:`MDP.enabled`).
     policy : Policy
         The greedy stationary policy (ties to the lowest action): ``Policy("flags", (S, M))``
         on an F-MDP, ``Policy("tau", (n,))`` on a τ-MDP.
@@ -114,7 +115,7 @@ class QLearningResult:
 
 
 def greedy_policy(product: FlagMDP | TauMDP, q: np.ndarray) -> Policy:
-    """The greedy stationary policy of a Q-table, ties to the lowest action.
+    """The greedy stationary policy of a Q-table, ties to the lowest action, never a disabled one.
 
     Parameters
     ----------
@@ -136,7 +137,10 @@ def greedy_policy(product: FlagMDP | TauMDP, q: np.ndarray) -> Policy:
     >>> greedy_policy(fmdp, q).action(0, state=2, memory=1)
     2
     """
-    actions = np.asarray(q).reshape(product.n_states, product.n_actions).argmax(axis=1)
+    q = np.asarray(q).reshape(product.n_states, product.n_actions)
+    if not product.mdp.all_enabled:  # the argmax over the enabled actions only
+        q = np.where(product.enabled(np.arange(product.n_states)), q, -np.inf)
+    actions = q.argmax(axis=1)
     if isinstance(product, TauMDP):
         return Policy("tau", actions)
     return Policy("flags", actions.reshape(product.shape))
@@ -284,7 +288,7 @@ def q_learning(
     tables = build_tables(product, reward, beta)
     steps = tables.steps
     # written now, so that first touches of the table's pages are not counted as training
-    q = np.full(tables.n_states * tables.n_actions, 0.0)
+    q = tables.initial_q()  # −∞ where an action is disabled
     returns = np.empty(episodes)
     updates = episodes * steps
     if compiled:
