@@ -1,5 +1,6 @@
 """Interval MDPs from counts: the bounds against scipy's intervals, the joint coverage, errors."""
 
+import itertools
 import math
 
 import numpy as np
@@ -161,3 +162,54 @@ def test_bad_counts_and_arguments(counts, kwargs, error, message):
 def test_zero_samples_per_pair_refused():
     with pytest.raises(ArgumentError, match=r"expected a positive integer, got 0"):
         sample_interval_mdp(mdp_sampler(CHAIN), 0, like=CHAIN)
+
+
+# ---------------------------------------------------------------------------------------------
+# Disabled actions (docs/semantics.md, "Enabled actions"): not sampled, no row, never chosen
+
+# "jump" is disabled in state 1: from 0 it reaches x > 0 at once with 0.9, "wait" never does
+MASKED = MDP([[[0.1, 0.9], [0.0, 0.0]], [[1.0, 0.0], [0.0, 1.0]]], {"x": [0.0, 1.0]},
+             actions=["jump", "wait"], initial=0)
+
+
+def test_a_disabled_pair_is_not_sampled_and_has_no_row():
+    calls = []
+
+    def sampler(state, action, n, rng):
+        calls.append((state, action))
+        return mdp_sampler(MASKED)(state, action, n, rng)
+
+    model = sample_interval_mdp(sampler, 200, like=MASKED, seed=0)
+    assert (1, 0) not in calls and len(calls) == 3
+    assert model.samples.tolist() == [[200, 0], [200, 200]]
+    assert model.upper[0][1].nnz == 0 and model.lower[0][1].nnz == 0
+    np.testing.assert_array_equal(model.nominal.enabled, MASKED.enabled)
+    assert model.contains(MASKED)
+
+
+def test_counts_from_a_disabled_pair_are_refused():
+    counts = np.array([[[10, 90], [0, 5]], [[100, 0], [0, 100]]])
+    with pytest.raises(ArgumentError, match=r"expected no samples from \(state 1, action 'jump'\)"):
+        interval_mdp_from_counts(counts, like=MASKED)
+
+
+def test_robust_values_range_over_the_enabled_actions_only():
+    from stlverify.certify.export import robust_reachability, unrolled_interval_product
+    from stlverify.certify.robust import robust_satisfaction
+    from stlverify.solve.backward import solve_satisfaction
+    from stlverify.product import exact_product
+
+    # judged at t = 1 only: from state 1 "wait" (its one action) always satisfies; a minimum
+    # that took the empty row of "jump" there would give 0
+    spec = "F[1,1] G[0,0] x > 0"
+    exact = IntervalMDP.exact(MASKED)
+    for maximise, initial in itertools.product((True, False), (0, 1)):
+        expected = solve_satisfaction(exact_product(MASKED, spec), initial, maximise=maximise,
+                                      every_state=True).probability
+        assert expected == pytest.approx((0.9 if maximise else 0.0) if initial == 0 else 1.0)
+        result = robust_satisfaction(exact, spec, initial, maximise=maximise)
+        assert result.probability == pytest.approx(expected, abs=1e-12)
+        assert MASKED.enabled[np.arange(2)[None, :, None], result.policy.actions].all()
+        unrolled = unrolled_interval_product(exact, spec, initial)
+        by_layers = robust_reachability(unrolled, maximise)[unrolled.initial]
+        assert by_layers == pytest.approx(expected, abs=1e-12)

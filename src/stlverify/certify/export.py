@@ -184,7 +184,8 @@ def unrolled_interval_product(
             rows[a].append(start + block_high.row.astype(np.int64))
             cols[a].append(column)
             # same rows, same structure: the lower data in the order of the upper's entries
-            lows[a].append(np.asarray(block_low[block_high.row, block_high.col]).ravel())
+            lows[a].append(np.asarray(block_low[block_high.row, block_high.col]).ravel()
+                           if block_high.nnz else np.zeros(0))  # all rows disabled
             highs[a].append(block_high.data)
     lower_matrices, upper_matrices = [], []
     absorbing = np.array([REJECT, ACCEPT], np.int64)
@@ -241,8 +242,11 @@ def robust_reachability(
         if start == stop:
             continue
         q = robust_q_values(*stacked, unrolled.n_actions, class_of, next_monitor, values,
-                            pessimistic, np.arange(start, stop, dtype=np.int64))
-        values[start:stop, 0] = q[:, 0].max(axis=1) if maximise else q[:, 0].min(axis=1)
+                            pessimistic, np.arange(start, stop, dtype=np.int64))[:, 0]
+        # over the enabled actions only: a disabled one's row is empty
+        offered = np.stack([np.diff(u.indptr[start:stop + 1]) > 0 for u in unrolled.upper], 1)
+        q[~offered] = -np.inf if maximise else np.inf
+        values[start:stop, 0] = q.max(axis=1) if maximise else q.min(axis=1)
     return values[:, 0]
 
 

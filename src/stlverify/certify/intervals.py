@@ -412,13 +412,23 @@ def interval_mdp_from_counts(
     S, A = template.n_states, template.n_actions
     matrices = [_count_matrix(counts, a, A, S, template.actions[a]) for a in range(A)]
     totals = np.stack([np.asarray(m.sum(axis=1)).ravel() for m in matrices]).astype(np.int64)
-    if (totals == 0).any():
-        a, s = np.argwhere(totals == 0)[0]
+    offered = template.enabled.T  # (A, S): the pairs `like` disables have no samples, no row
+    if ((totals == 0) & offered).any():
+        a, s = np.argwhere((totals == 0) & offered)[0]
         raise ArgumentError(
             f"counts: expected at least one sample from every (state, action), got 0 samples "
             f"from (state {s}, action {template.actions[a]!r})"
         )
+    if ((totals > 0) & ~offered).any():
+        a, s = np.argwhere((totals > 0) & ~offered)[0]
+        raise ArgumentError(
+            f"counts: expected no samples from (state {s}, action {template.actions[a]!r}), "
+            f"which `like` disables, got {totals[a, s]}"
+        )
     supports = [_support(support, a, A, S, matrices[a], template.actions[a]) for a in range(A)]
+    if not template.all_enabled:  # a disabled pair's row is empty, whatever the support says
+        supports = [sp.csr_matrix(mask.multiply(offered[a][:, None]), dtype=bool)
+                    for a, mask in enumerate(supports)]
     n_entries = sum(mask.nnz for mask in supports)
     lowers, uppers = [], []
     radii = np.zeros((A, S))
@@ -455,9 +465,10 @@ def interval_mdp_from_counts(
 
 
 def sample_counts(
-    sampler: TransitionSampler, n_states: int, n_actions: int, n: int, seed: object = None
+    sampler: TransitionSampler, n_states: int, n_actions: int, n: int, seed: object = None,
+    *, enabled: Any = None,
 ) -> tuple[sp.csr_matrix, ...]:
-    """Sample `n` transitions from every (state, action) and count them.
+    """Sample `n` transitions from every enabled (state, action) and count them.
 
     Parameters
     ----------
@@ -466,6 +477,9 @@ def sample_counts(
         non-negative integers of shape ``(S,)`` summing to n (e.g. :func:`mdp_sampler`).
     n_states, n_actions, n : int
     seed : None, int, SeedSequence or Generator
+    enabled : array_like of bool, shape ``(S, A)``, optional
+        Which pairs to sample (:attr:`MDP.enabled`); the others' rows are 0, and the
+        sampler is not called for them. Every pair by default.
 
     Returns
     -------
@@ -482,10 +496,16 @@ def sample_counts(
     A = check_count(n_actions, "n_actions")
     n = check_count(n, "n (samples per state-action pair)")
     rng = as_generator(seed)
+    offered = np.ones((S, A), bool) if enabled is None else np.asarray(enabled, bool)
+    if offered.shape != (S, A):
+        raise ArgumentError(f"enabled: expected shape {(S, A)}, got {offered.shape}")
     matrices = []
     for a in range(A):  # a loop over actions and states: each call samples n transitions
         rows = []
         for s in range(S):
+            if not offered[s, a]:
+                rows.append(np.zeros(S, np.int64))
+                continue
             row = np.asarray(sampler(s, a, n, rng))
             if row.shape != (S,) or row.dtype.kind not in "iu" or row.min() < 0 or row.sum() != n:
                 raise ArgumentError(
@@ -527,7 +547,8 @@ def sample_interval_mdp(
     """
     delta = check_probability(delta, "delta", low_open=True, high_open=True)
     template = _template(None, like, valuations, actions, initial, state_names, n_states)
-    counts = sample_counts(sampler, template.n_states, template.n_actions, n, seed)
+    counts = sample_counts(sampler, template.n_states, template.n_actions, n, seed,
+                           enabled=template.enabled)
     return interval_mdp_from_counts(counts, like=template, delta=delta, method=method,
                                     support=support)
 
@@ -691,7 +712,8 @@ def _assemble(
         rows = np.repeat(np.arange(S), np.diff(high.indptr))
         low_sum = np.bincount(rows, low.data, minlength=S)
         high_sum = np.bincount(rows, high.data, minlength=S)
-        infeasible = (low_sum > 1 + ROW_TOLERANCE) | (high_sum < 1 - ROW_TOLERANCE)
+        present = np.diff(high.indptr) > 0  # an empty row: a disabled action
+        infeasible = present & ((low_sum > 1 + ROW_TOLERANCE) | (high_sum < 1 - ROW_TOLERANCE))
         if infeasible.any():
             s = int(np.argmax(infeasible))
             raise ModelError(

@@ -263,8 +263,11 @@ def robust_satisfaction(
     s0 = product.initial_state(initial)
     actions = np.zeros((T, *product.shape), np.int16)
     values = decide(decomposition, T, product.sat, np.zeros(product.shape))
+    disabled = ~model.nominal.enabled[:, None, :]  # (S, 1, A): never the best
     for t in range(T - 1, -1, -1):  # a loop over time steps; each one is a whole layer
         q = robust.q_values(values, pessimistic)
+        if disabled.any():
+            q = np.where(disabled, -np.inf if maximise else np.inf, q)
         choice = np.argmax(q, axis=2) if maximise else np.argmin(q, axis=2)
         actions[t] = choice
         best = np.take_along_axis(q, choice[..., None], axis=2)[..., 0]

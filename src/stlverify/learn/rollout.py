@@ -22,7 +22,7 @@ from stlverify.budget import MemoryBudget, check_budget
 from stlverify.errors import RolloutError, SizeError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor
-from stlverify.policy import Policy, PolicyError
+from stlverify.policy import Policy, PolicyError, check_enabled
 from stlverify.product import FlagMDP, Product, TauMDP, as_decomposition, exact_product
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
@@ -149,7 +149,8 @@ def rollout(
         `formula`.
     PolicyError
         If `policy` is not a :class:`~stlverify.policy.Policy` or its table does not fit the
-        product (wrong memory for the shape, too few time layers, actions out of range).
+        product (wrong memory for the shape, too few time layers, actions out of range), or it
+        takes an action a sampled state does not offer, naming ``(t, state, action)``.
     ModelError
         For a bad initial state, or a formula reading variables the model lacks.
     FragmentError
@@ -328,6 +329,7 @@ def _simulate(
         states[:, 0] = memory.last[histories[0]]
         for t in range(T):
             actions = policy.table(t)[histories]
+            check_enabled(mdp, t, states[:, t], actions, policy.memory)
             states[:, t + 1] = mdp.step(states[:, t], actions, rng)
             histories = _next_histories(memory, histories, states[:, t + 1])
         return states
@@ -338,6 +340,7 @@ def _simulate(
     for t in range(T):
         here = states[:, t]
         actions = policy.table(t)[here, monitor]
+        check_enabled(mdp, t, here, actions, policy.memory)
         states[:, t + 1] = mdp.step(here, actions, rng)
         monitor = memory.next_monitor[class_of[here], monitor]
     return states
