@@ -517,3 +517,53 @@ def test_q_learning_through_the_env_approaches_the_exact_optimum(world):
         satisfied += info["satisfied"]
     spread = 4.5 * math.sqrt(learned * (1 - learned) / episodes)
     assert abs(satisfied / episodes - learned) <= spread
+
+
+# ---------------------------------------------------------------------------------------------
+# Disabled actions: the action mask (docs/semantics.md, "Enabled actions")
+
+# a chain walked right by "go", "stay" stays; the last state offers only "stay"
+LINE = MDP([[[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [0, 0, 0, 0]],
+            [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]],
+           {"x": [0.0, 1.0, 2.0, 3.0]}, actions=["go", "stay"], initial=0)
+LINE_SPEC = "F[0,5] G[0,1] x > 2.5"
+
+
+@pytest.mark.parametrize("make", ENVS)
+def test_check_env_passes_with_action_masks(make):
+    env = make(LINE, LINE_SPEC, render_mode="ansi")
+    messages = caught(check_env, env)
+    assert all("not having a spec" in message for message in messages), messages
+
+
+@pytest.mark.parametrize("make", ENVS)
+def test_the_mask_follows_gymnasiums_convention_and_an_agent_can_sample_by_it(make):
+    env = make(LINE, LINE_SPEC, reward="count", terminate_on_decision=False)
+    env.action_space.seed(0)
+    masks_seen = set()
+    for episode in range(20):
+        _, info = env.reset(seed=episode)
+        terminated = False
+        while not terminated:
+            mask = info["action_mask"]
+            assert mask.dtype == np.int8 and mask.shape == (2,)
+            np.testing.assert_array_equal(mask, LINE.enabled[info["mdp_state"]])
+            masks_seen.add((info["mdp_state"], tuple(mask.tolist())))
+            _, _, terminated, _, info = env.step(env.action_space.sample(mask=mask))
+    # the last state was reached, and its mask offered "stay" alone
+    assert (3, (0, 1)) in masks_seen and (0, (1, 1)) in masks_seen
+
+
+@pytest.mark.parametrize("make", ENVS)
+def test_a_disabled_action_is_refused_by_step(make):
+    env = make(LINE, LINE_SPEC, terminate_on_decision=False)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(0)  # go, go, go: now in state 3
+    with pytest.raises(
+        EnvError,
+        match=r"^step at t = 3: action 'go' is not enabled in state 3, expected one of 'stay' "
+              r"\(info\['action_mask'\]\)$",
+    ):
+        env.step(0)
+    env.step(1)  # the enabled one is taken

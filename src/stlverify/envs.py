@@ -34,7 +34,11 @@ agent cannot tell the time. ``time_in_observation=True`` makes it the dictionary
 ``{"state": x_t, "t": t}`` (space ``Dict(state=Discrete(n_states), t=Discrete(T + 1))``),
 for agents that learn time-dependent policies. ``info`` holds ``t``, ``mdp_state``, ``sat``
 (the product's verdict on the window ending at the observed state), ``window`` (whether t is
-a window time), ``decided``, and ``satisfied`` once decided.
+a window time), ``decided``, ``satisfied`` once decided, and ``action_mask``: Gymnasium's
+convention, an ``np.int8`` array of shape ``(n_actions,)``, 1 where the observed state's MDP
+state offers the action (:attr:`MDP.enabled`; docs/semantics.md, "Enabled actions"), ready for
+``env.action_space.sample(mask=info["action_mask"])``. Stepping with a disabled action is an
+:class:`~stlverify.errors.EnvError`.
 
 Examples
 --------
@@ -44,8 +48,9 @@ A three-state chain walked to the right; ``F[0,2] G[0,0] x > 1.5`` accepts at t 
 >>> chain = MDP.from_dense([[[0, 1, 0], [0, 0, 1], [0, 0, 1]]], {"x": [0.0, 1.0, 2.0]},
 ...                        initial=0)
 >>> env = FlagMDPEnv(chain, "F[0,2] G[0,0] x > 1.5", reward="count")
->>> env.reset(seed=0)
-(0, {'t': 0, 'mdp_state': 0, 'sat': False, 'window': True, 'decided': False})
+>>> env.reset(seed=0)      # doctest: +NORMALIZE_WHITESPACE
+(0, {'t': 0, 'mdp_state': 0, 'sat': False, 'window': True, 'decided': False,
+     'action_mask': array([1], dtype=int8)})
 >>> [env.step(0)[1:3] for _ in range(3)]      # (reward, terminated) at t = 0, 1, 2
 [(0.0, False), (0.0, False), (1.0, True)]
 """
@@ -143,6 +148,7 @@ class _ProductEnv(gymnasium.Env):
         self._window = np.zeros(self.horizon + 1, bool)
         self._window[list(self.decomposition.window_times)] = True
         self._class_of = product.labelling.class_of
+        self._action_mask = self.mdp.enabled.astype(np.int8)  # (S, A), Gymnasium's dtype
         if product.is_exact:
             self._judge = None
         else:  # the flags test shifted windows: decide Φ with the exact monitor
@@ -209,8 +215,8 @@ class _ProductEnv(gymnasium.Env):
         Raises
         ------
         EnvError
-            For an action outside the action space, before :meth:`reset`, or after the
-            episode has ended.
+            For an action outside the action space or not enabled in the current state
+            (``info["action_mask"]``), before :meth:`reset`, or after the episode has ended.
         """
         if self._x is None:
             raise EnvError("step: the episode has not started; call reset() first")
@@ -218,6 +224,10 @@ class _ProductEnv(gymnasium.Env):
             raise EnvError("step: the episode has ended; call reset() to start another")
         action = self._check_action(action)
         x, t = self._x, self._t
+        s = int(self._mdp_state[x])
+        if not self._action_mask[s, action]:
+            raise EnvError(f"step at t = {t}: {self.mdp.disabled_message(s, action)} "
+                           "(info['action_mask'])")
         reward = 0.0
         if self._window[t]:
             reward = float(self._reward[x])
@@ -303,6 +313,7 @@ class _ProductEnv(gymnasium.Env):
         }
         if self._decided:
             info["satisfied"] = self._satisfied
+        info["action_mask"] = self._action_mask[info["mdp_state"]].copy()  # a new array each time
         return info
 
     def _grid_lines(self, s: int) -> list[str]:
