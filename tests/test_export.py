@@ -13,7 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from conftest import Tally, brute_force_optimum, is_strict, mixing_models, steered_formulas
+from conftest import (
+    Tally,
+    brute_force_optimum,
+    is_strict,
+    masked_instances,
+    mixing_models,
+    steered_formulas,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import breadth_first_order
@@ -374,11 +381,18 @@ def test_read_drn_refusals(tmp_path):
     path.write_text("@type: MDP\n@nr_states\n2\n@model\nstate 0 init\n\taction 0\n\t\t0 : 1\n")
     with pytest.raises(ModelError, match="@nr_states is 2, but the model has 1 states"):
         read_drn(path)
+    # choices named by text go by position: every state needs as many
     path.write_text(
-        "@type: MDP\n@nr_states\n2\n@model\nstate 0 init\n\taction 0\n\t\t0 : 1\n"
-        "\taction 1\n\t\t1 : 1\nstate 1\n\taction 0\n\t\t1 : 1\n"
+        "@type: MDP\n@nr_states\n2\n@model\nstate 0 init\n\taction go\n\t\t0 : 1\n"
+        "\taction stay\n\t\t1 : 1\nstate 1\n\taction go\n\t\t1 : 1\n"
     )
     with pytest.raises(ModelError, match="state 1 has 1 choices, state 0 has 2"):
+        read_drn(path)
+    path.write_text(
+        "@type: MDP\n@nr_states\n1\n@model\nstate 0 init\n\taction 0\n\t\t0 : 1\n"
+        "\taction 0\n\t\t0 : 1\n"
+    )
+    with pytest.raises(ModelError, match=r"bad.drn:8: action 0 twice in state 0"):
         read_drn(path)
 
 
@@ -482,6 +496,52 @@ def test_storm_reads_the_probabilities_exactly(tmp_path):
     assert all(same_matrix(a, b) for a, b in zip(matrices, unrolled.mdp.transitions))
     for name, marked in unrolled.labels.items():
         assert np.array_equal(labels[name], marked)
+
+
+# ---------------------------------------------------------------------------------------------
+# Disabled actions make no choice (docs/semantics.md, "Enabled actions")
+
+
+@settings(max_examples=30, deadline=None)
+@given(masked_instances(n_states=(2, 3), n_actions=(2, 3), max_bound=2, max_subformulas=1),
+       st.integers(0, 2))
+def test_storm_agrees_on_models_with_disabled_actions(instance, keep):
+    stormpy = pytest.importorskip("stormpy")
+    mdp, formula, mask = instance
+    unrolled = unrolled_product(mdp, formula)
+    with tempfile.TemporaryDirectory() as directory:
+        path = Path(directory) / "model.drn"
+        counts = export_drn(unrolled.mdp, path, unrolled.labels)
+        model, (pmax, pmin) = storm_values(
+            stormpy, path, ['Pmax=? [F "accept"]', 'Pmin=? [F "accept"]']
+        )
+        # read back: the same matrices, disabled rows empty
+        matrices, _ = read_drn(path)
+    assert counts.choices == int(unrolled.mdp.enabled.sum()) == model.nr_choices
+    assert all((m != u).nnz == 0 for m, u in zip(matrices, unrolled.mdp.transitions))
+    assert pmax == pytest.approx(brute_force_optimum(mdp, formula, best=max), abs=1e-9)
+    assert pmin == pytest.approx(brute_force_optimum(mdp, formula, best=min), abs=1e-9)
+    TALLY.steer("storm with masks", is_strict(pmax) or is_strict(pmin), keep == 0)
+
+
+def test_a_disabled_action_writes_no_choice(tmp_path):
+    # "stay" is disabled in state 1
+    mdp = MDP([[[0.5, 0.5], [0.0, 1.0]], [[1.0, 0.0], [0.0, 0.0]]], {"x": [0.0, 1.0]},
+              actions=["go", "stay"], initial=0)
+    counts = export_drn(mdp, tmp_path / "m.drn", valuations=False)
+    text = (tmp_path / "m.drn").read_text()
+    body = text[text.index("@model"):].splitlines()
+    assert body == ["@model", "state 0 init", "\taction 0", "\t\t0 : 0.5", "\t\t1 : 0.5",
+                    "\taction 1", "\t\t0 : 1.0", "state 1", "\taction 0", "\t\t1 : 1.0"]
+    assert "@nr_choices\n3\n" in text and counts.choices == 3
+    matrices, _ = read_drn(tmp_path / "m.drn")
+    assert MDP(list(matrices), mdp.valuations, actions=mdp.actions, initial=0) == mdp
+    # PRISM numbers the choices of each state from 0: state 1's one choice is 0
+    counts = export_prism(mdp, tmp_path / "m")
+    assert counts.choices == 3
+    assert counts.paths[0].read_text() == (
+        "2 3 4\n0 0 0 0.5\n0 0 1 0.5\n0 1 0 1.0\n1 0 1 1.0\n"
+    )
 
 
 # ---------------------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import masked_instances
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -117,3 +118,27 @@ def test_storm_robust_values_equal_stlverify(tmp_path):
 
     check()
     assert np.mean(nontrivial) >= 0.3, np.mean(nontrivial)
+
+
+def test_disabled_actions_make_no_interval_choice_and_storm_agrees(tmp_path):
+    # masked random models (tests/conftest.py), sampled into interval MDPs
+    _stormpy_with_intervals()
+    from stlverify.certify.export import check_interval_drn
+
+    @settings(max_examples=15, deadline=None)
+    @given(masked_instances(n_states=(2, 3), n_actions=(2, 3), max_bound=2, max_subformulas=1),
+           st.integers(20, 200), st.integers(0, 2**32 - 1))
+    def check(drawn, n, seed):
+        mdp, formula, mask = drawn
+        model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, seed=seed)
+        unrolled = unrolled_interval_product(model, formula)
+        path = tmp_path / "model.drn"
+        counts = export_interval_drn(unrolled, path)
+        lower, upper, _ = read_interval_drn(path)
+        assert counts.choices == sum(int((np.diff(u.indptr) > 0).sum()) for u in unrolled.upper)
+        assert all((u != v).nnz == 0 for u, v in zip(upper, unrolled.upper))
+        for maximise in (True, False):
+            ours = robust_satisfaction(model, formula, maximise=maximise).probability
+            assert abs(ours - check_interval_drn(path, maximise, True)) <= 1e-9
+
+    check()

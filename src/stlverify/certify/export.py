@@ -278,7 +278,7 @@ def export_interval_drn(
         "@nr_states",
         str(n),
         "@nr_choices",
-        str(n * A),
+        str(sum(int((np.diff(u.indptr) > 0).sum()) for u in unrolled.upper)),
         "@model",
     ]
     suffix = np.full(n, "", dtype=object)
@@ -292,13 +292,16 @@ def export_interval_drn(
     for s in range(n):  # writing a file is a loop over its lines
         lines.append(f"state {s}{suffix[s]}")
         for a, (indptr, indices, low, high) in enumerate(per_action):
+            if indptr[s] == indptr[s + 1]:
+                continue  # a disabled action: no choice
             lines.append(f"\taction {a}")
             lines.extend(
                 f"\t\t{indices[k]} : [{low[k]!r}, {high[k]!r}]"
                 for k in range(indptr[s], indptr[s + 1])
             )
     write_atomically(path, "\n".join(lines) + "\n")
-    return ExportCounts(n, n * A, unrolled.n_transitions, (Path(path),))
+    choices = sum(int((np.diff(u.indptr) > 0).sum()) for u in unrolled.upper)
+    return ExportCounts(n, choices, unrolled.n_transitions, (Path(path),))
 
 
 def read_interval_drn(
@@ -306,7 +309,9 @@ def read_interval_drn(
 ) -> tuple[tuple[sp.csr_matrix, ...], tuple[sp.csr_matrix, ...], dict[str, np.ndarray]]:
     """Read an interval DRN file: lower and upper matrices per action position, and the labels.
 
-    Choice j of every state goes to matrix j. Plain ``k : p`` entries read as ``[p, p]``.
+    A choice ``action j`` (j a number) goes to matrix j, any other to the matrix of its
+    position; an action without a choice in a state is disabled there. Plain ``k : p``
+    entries read as ``[p, p]``.
 
     Returns
     -------
@@ -349,7 +354,9 @@ def read_interval_drn(
             for name in fields[2:]:
                 labels.setdefault(name, np.zeros(n_states, bool))[state] = True
         elif line.startswith("action "):
-            choice += 1
+            label = line[len("action "):].strip()
+            # ``action j`` as export_interval_drn writes it (no choice where j is disabled)
+            choice = int(label) if label.isdigit() else choice + 1
         else:
             successor, _, value = line.partition(":")
             value = value.strip()

@@ -451,8 +451,8 @@ class ExportCounts:
     states : int
         Number of states.
     choices : int
-        Number of (state, action) pairs, ``states · actions``: every action is enabled
-        everywhere.
+        Number of enabled (state, action) pairs (:attr:`MDP.enabled`), one choice each; a
+        disabled action makes no choice.
     transitions : int
         Number of positive probabilities over all choices.
     paths : tuple of Path
@@ -478,8 +478,9 @@ def export_drn(
     The file has the header sections Storm's ``DirectEncodingParser`` reads, in order
     ``@type: MDP``, ``@parameters`` and ``@reward_models`` (each followed by an empty line:
     no parameters, no rewards), ``@nr_states``, ``@nr_choices`` and ``@model``; then per state
-    ``state i`` followed by its labels, and per action a line ``action j`` indented by one tab
-    (j the action's index, so choice j of every state is action j) with one line ``k : p``
+    ``state i`` followed by its labels, and per enabled action a line ``action j`` indented by
+    one tab (j the action's index; a disabled action has no choice, so a state has one
+    choice per action it offers, :attr:`MDP.enabled`) with one line ``k : p``
     indented by two tabs per successor k, in ascending k. Probabilities are written with
     :func:`repr`, the shortest text that reads back as the same double. Action names and,
     with `valuations`, each state's values are written as ``//`` comments, which Storm skips.
@@ -544,7 +545,7 @@ def export_drn(
     _reserve_export(mdp, checked, memory_budget)
     write_atomically(path, lambda stream: _write_drn(stream, mdp, checked, valuations))
     return ExportCounts(
-        mdp.n_states, mdp.n_states * mdp.n_actions, mdp.n_transitions, (Path(path),)
+        mdp.n_states, int(mdp.enabled.sum()), mdp.n_transitions, (Path(path),)
     )
 
 
@@ -564,27 +565,33 @@ def _write_drn(
         "@nr_states",
         str(S),
         "@nr_choices",
-        str(S * A),
+        str(int(mdp.enabled.sum())),
         "@model",
     ]
     stream.write(("\n".join(header) + "\n").encode("utf-8"))
     per_state = 2 if valuations else 1  # the state line and its valuation comment
     for lo, hi, states, actions, next_states, probabilities in _transition_chunks(mdp):
         n = hi - lo
-        # Every row sums to 1, so every (state, action) group has an entry: group g = s·A + a
-        # is preceded by its action line, g earlier action lines and (s + 1) · per_state state
-        # lines (s and g counted from the chunk's first state).
+        # One choice per enabled (state, action) pair, none for a disabled one (its row is
+        # empty); every enabled pair has an entry. Choice g (the g-th enabled pair from the
+        # chunk's first state, in the order state, action) is preceded by its action line,
+        # g earlier action lines and (s + 1) · per_state state lines.
         local = states - lo
-        group = local * A + actions
+        offered = mdp.enabled[lo:hi].ravel()  # pair s·A + a, s counted from lo
+        pairs = np.flatnonzero(offered)
+        choice_of = np.cumsum(offered) - 1
+        group = choice_of[local * A + actions]
         entry_line = np.arange(len(states)) + (local + 1) * per_state + group + 1
-        first_entry = np.searchsorted(group, np.arange(n * A))
-        action_line = first_entry + (np.arange(n * A) // A + 1) * per_state + np.arange(n * A)
-        state_line = action_line[::A] - per_state
-        body = np.empty(len(states) + n * A + n * per_state, dtype=object)
+        n_choices = len(pairs)
+        first_entry = np.searchsorted(group, np.arange(n_choices))
+        action_line = first_entry + (pairs // A + 1) * per_state + np.arange(n_choices)
+        # every state has an enabled action: its first choice follows its state line(s)
+        state_line = action_line[np.searchsorted(pairs // A, np.arange(n))] - per_state
+        body = np.empty(len(states) + n_choices + n * per_state, dtype=object)
         body[entry_line] = [
             f"\t\t{k} : {p!r}" for k, p in zip(next_states.tolist(), probabilities.tolist())
         ]
-        body[action_line] = [f"\taction {a}" for a in range(A)] * n
+        body[action_line] = [f"\taction {a}" for a in (pairs % A).tolist()]
         suffix = np.full(n, "", dtype=object)
         for name, marked in labels.items():  # a loop over labels
             here = marked[lo:hi]
@@ -613,9 +620,11 @@ def read_drn(
 ) -> tuple[tuple[sp.csr_matrix, ...], dict[str, np.ndarray]]:
     """Read an MDP from a DRN file: one transition matrix per action position, and the labels.
 
-    Choice j of each state goes to matrix j, so every state must have the same number of
-    choices (as :func:`export_drn` writes them). Rewards in ``[...]`` and action labels are
-    read past and ignored; parameters and placeholders are refused.
+    A choice labelled ``action j`` with j a number, as :func:`export_drn` writes them, goes to
+    matrix j; an action a state has no choice for is disabled there (its row is empty). If
+    any label is not a number, choice j of each state goes to matrix j, so every state must
+    have the same number of choices. Rewards in ``[...]`` are read past and ignored;
+    parameters and placeholders are refused.
 
     Parameters
     ----------
@@ -691,6 +700,12 @@ def read_drn(
     targets: list[int] = []
     values: list[float] = []
     n_choices = np.zeros(n_states, np.int64)
+    # ``action j`` with j an index puts the choice in matrix j (the action is disabled where
+    # a state has no such choice); any other label goes by position, choice j to matrix j
+    positional: list[int] = []  # per choice in the file, its position in its state
+    indexed: list[int] = []  # and its label, while every label so far is an index
+    taken: set[int] = set()  # the labels of the current state
+    named = False
     labels: dict[str, np.ndarray] = {}
     state = -1
     choice = -1
@@ -708,6 +723,7 @@ def read_drn(
             if state >= n_states:
                 raise ModelError(f"{where}:{number}: more states than @nr_states = {n_states}")
             choice = -1
+            taken = set()
             rest = fields[1] if len(fields) > 1 else ""
             if rest.startswith("["):
                 rest = rest[rest.index("]") + 1 :] if "]" in rest else ""
@@ -721,6 +737,17 @@ def read_drn(
                 raise ModelError(f"{where}:{number}: action before the first state")
             choice += 1
             n_choices[state] = choice + 1
+            label = line[len("action ") :].strip()
+            if label.startswith("[") and "]" in label:  # rewards come first
+                label = label[label.index("]") + 1 :].strip()
+            if label.isdigit() and not named:
+                if int(label) in taken:
+                    raise ModelError(f"{where}:{number}: action {label} twice in state {state}")
+                taken.add(int(label))
+                indexed.append(int(label))
+            else:
+                named = True
+            positional.append(choice)
         else:
             target, colon, value = line.partition(":")
             if not colon or choice < 0:
@@ -733,10 +760,10 @@ def read_drn(
             except ValueError:
                 raise ModelError(f"{where}:{number}: expected 'k : p', got {line!r}") from None
             sources.append(state)
-            choices.append(choice)
+            choices.append(len(positional) - 1)
     if state + 1 != n_states:
         raise ModelError(f"{where}: @nr_states is {n_states}, but the model has {state + 1} states")
-    if n_states and (n_choices != n_choices[0]).any():
+    if named and n_states and (n_choices != n_choices[0]).any():
         odd = int(np.argmax(n_choices != n_choices[0]))
         raise ModelError(
             f"{where}: state {odd} has {n_choices[odd]} choices, state 0 has {n_choices[0]}; "
@@ -747,16 +774,18 @@ def read_drn(
             f"{where}: @nr_choices is {sizes['@nr_choices']}, but the model has "
             f"{int(n_choices.sum())} choices"
         )
+    matrix_of = np.array(positional if named else indexed, np.int64)
     source, which, target, value = (
         np.array(sources, np.int64),
-        np.array(choices, np.int64),
+        matrix_of[np.array(choices, np.int64)],
         np.array(targets, np.int64),
         np.array(values, np.float64),
     )
     if len(target) and (target.min() < 0 or target.max() >= n_states):
         raise ModelError(f"{where}: a successor state is out of range 0..{n_states - 1}")
     matrices = []
-    for j in range(int(n_choices[0]) if n_states else 0):
+    n_matrices = int(n_choices[0]) if named or not len(matrix_of) else int(matrix_of.max()) + 1
+    for j in range(n_matrices if n_states else 0):
         mine = which == j
         matrix = sp.csr_matrix(
             (value[mine], (source[mine], target[mine])), shape=(n_states, n_states)
@@ -779,7 +808,9 @@ def export_prism(
 
     The formats are those of PRISM's manual (appendix "Explicit Model Files") as its importer
     reads them: ``.tra`` starts with ``states choices transitions`` and has one line
-    ``s a s' p`` per transition, ordered by state, choice (the action's index) and next state;
+    ``s a s' p`` per transition, ordered by state, choice and next state — the choice being
+    the action's rank among those the state offers (its index when every action is enabled;
+    a disabled action has no choice);
     ``.sta`` starts with ``(v1,...,vn)`` and has one line ``i:(x1,...,xn)`` per state;
     ``.lab`` starts with the declarations ``0="init" 1="deadlock" 2="..." ...`` and has a line
     ``s: i j ...`` for each state with a label. Fields are separated by single spaces, as
@@ -862,15 +893,20 @@ def export_prism(
     if not names:
         names, columns = ["s"], [np.arange(S, dtype=np.float64)]
 
-    # init and deadlock come first, as PRISM writes them; every action is enabled everywhere,
+    # init and deadlock come first, as PRISM writes them; every state has an enabled action,
     # so no state is a deadlock unless the caller says so.
     declared = {"init": checked["init"], "deadlock": np.zeros(S, bool)}
     declared.update(checked)
     _reserve_export(mdp, declared, memory_budget)
 
+    # a choice's index is the action's rank among those its state offers (PRISM numbers the
+    # choices of each state from 0): the action index itself when every action is enabled
+    rank = np.cumsum(mdp.enabled, axis=1) - 1
+
     def write_tra(stream: BinaryIO) -> None:
-        stream.write(f"{S} {S * A} {mdp.n_transitions}\n".encode())
+        stream.write(f"{S} {int(mdp.enabled.sum())} {mdp.n_transitions}\n".encode())
         for _, _, states, actions, next_states, probabilities in _transition_chunks(mdp):
+            actions = rank[states, actions]
             lines = [
                 f"{s} {a} {t} {p!r}\n"
                 for s, a, t, p in zip(
@@ -906,7 +942,7 @@ def export_prism(
     paths = tuple(Path(os.fspath(prefix) + extension) for extension in (".tra", ".sta", ".lab"))
     for target, writer in zip(paths, (write_tra, write_sta, write_lab)):
         write_atomically(target, writer)
-    return ExportCounts(S, S * A, mdp.n_transitions, paths)
+    return ExportCounts(S, int(mdp.enabled.sum()), mdp.n_transitions, paths)
 
 
 def _export_labels(mdp: MDP, labels: Mapping[str, Any] | None) -> dict[str, np.ndarray]:
