@@ -113,6 +113,9 @@ BAD_MODELS = [
     ({"states": [[0], [1]]}, "next state 2 out of range 0..1"),
     ({"states": [[0, 1], [1], [2]]}, "states\\[0\\]"),
     ({"initial": 5}, "initial"),
+    # state 2 has no transition at all: a deadlock, named
+    ({"transitions": [[0, 0, 1, 1.0], [0, 1, 0, 1.0], [1, 0, 2, 1.0], [1, 1, 1, 1.0]]},
+     r"chain\.json: state 2 has no enabled action \(every action's row is empty\)"),
 ]
 
 
@@ -264,3 +267,27 @@ def test_the_minimum_by_the_lp_equals_backward_induction(capsys):
         values[method] = json.loads(out)["probability"]
     assert 0 < values["backward"] < 1
     assert values["lp"] == pytest.approx(values["backward"], abs=1e-9)
+
+
+def test_a_model_file_with_disabled_actions_solves(tmp_path, capsys):
+    # state 0 offers only 'go' (1/2 to state 1), state 2 only 'wait': F[0,3] x >= 1 is
+    # reached unless three tosses all fail, Pmax = Pmin = 1 - 1/8, by hand; a minimiser
+    # allowed to 'wait' in state 0 would get 0
+    transitions = [[0, 0, 0, 0.5], [0, 0, 1, 0.5], [1, 0, 2, 1.0], [1, 1, 1, 1.0],
+                   [2, "wait", 2, 1.0]]
+    path = tmp_path / "masked.json"
+    path.write_text(json.dumps({"variables": ["x"], "states": [[0], [1], [2]],
+                                "actions": ["go", "wait"], "transitions": transitions,
+                                "initial": 0}))
+    spec = "F[0,3] G[0,0] (x >= 1)"
+    for extra in ([], ["--method", "lp"], ["--method", "lp", "--min"]):
+        status, out, err = run(["solve", "--spec", spec, "--model", str(path), "--json",
+                                *extra], capsys)
+        assert status == 0, err
+        assert json.loads(out)["probability"] == pytest.approx(0.875, abs=1e-9), extra
+    from stlverify.mdp.io import load_model
+    from stlverify.solve.backward import min_satisfaction
+
+    mdp = load_model(path)
+    assert mdp.enabled.tolist() == [[True, False], [True, True], [False, True]]
+    assert min_satisfaction(mdp, spec, every_state=True).probability == pytest.approx(0.875)

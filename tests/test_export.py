@@ -507,7 +507,7 @@ def test_storm_reads_the_probabilities_exactly(tmp_path):
        st.integers(0, 2))
 def test_storm_agrees_on_models_with_disabled_actions(instance, keep):
     stormpy = pytest.importorskip("stormpy")
-    mdp, formula, mask = instance
+    mdp, formula, _ = instance
     unrolled = unrolled_product(mdp, formula)
     with tempfile.TemporaryDirectory() as directory:
         path = Path(directory) / "model.drn"

@@ -129,12 +129,12 @@ def test_disabled_actions_make_no_interval_choice_and_storm_agrees(tmp_path):
     @given(masked_instances(n_states=(2, 3), n_actions=(2, 3), max_bound=2, max_subformulas=1),
            st.integers(20, 200), st.integers(0, 2**32 - 1))
     def check(drawn, n, seed):
-        mdp, formula, mask = drawn
+        mdp, formula, _ = drawn
         model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, seed=seed)
         unrolled = unrolled_interval_product(model, formula)
         path = tmp_path / "model.drn"
         counts = export_interval_drn(unrolled, path)
-        lower, upper, _ = read_interval_drn(path)
+        _, upper, _ = read_interval_drn(path)
         assert counts.choices == sum(int((np.diff(u.indptr) > 0).sum()) for u in unrolled.upper)
         assert all((u != v).nnz == 0 for u, v in zip(upper, unrolled.upper))
         for maximise in (True, False):

@@ -196,8 +196,8 @@ def test_counts_from_a_disabled_pair_are_refused():
 def test_robust_values_range_over_the_enabled_actions_only():
     from stlverify.certify.export import robust_reachability, unrolled_interval_product
     from stlverify.certify.robust import robust_satisfaction
-    from stlverify.solve.backward import solve_satisfaction
     from stlverify.product import exact_product
+    from stlverify.solve.backward import solve_satisfaction
 
     # judged at t = 1 only: from state 1 "wait" (its one action) always satisfies; a minimum
     # that took the empty row of "jump" there would give 0

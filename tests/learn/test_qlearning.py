@@ -571,7 +571,7 @@ def masked_learning_problems(draw):
 @PROPERTY
 @given(masked_learning_problems())
 def test_learning_never_takes_a_disabled_action(problem):
-    mdp, mask, product, options = problem
+    _, mask, product, options = problem
     kernel = learn(product, 40, **options)
     twin = learn(product, 40, compiled=False, **options)
     assert same_run(kernel, twin)

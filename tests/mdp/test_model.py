@@ -639,3 +639,69 @@ def test_step_keeps_tiny_probabilities_in_late_rows():
     cumulative = mdp._cumulative_of(0)
     start = mdp.transitions[0].indptr[n - 1]
     assert cumulative[start] == 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
+# Enabled actions and deadlocks (docs/semantics.md, "Model files")
+
+# "right" is disabled in state 2, "left" in state 0
+MASKED = [[[0.0, 0.0, 0.0], [0.8, 0.2, 0.0], [0.0, 0.8, 0.2]],
+          [[0.2, 0.8, 0.0], [0.0, 0.2, 0.8], [0.0, 0.0, 0.0]]]
+
+
+def masked_line(transitions, **kwargs):
+    return MDP(transitions, {"x": X}, actions=["left", "right"], **kwargs)
+
+
+def test_enabled_is_where_rows_are_not_empty():
+    mdp = masked_line(MASKED)
+    expected = (np.asarray(MASKED) > 0).any(axis=2).T
+    np.testing.assert_array_equal(mdp.enabled, expected)
+    assert mdp.enabled.dtype == bool and not mdp.enabled.flags.writeable
+    assert not mdp.all_enabled and line().all_enabled
+    assert mdp.first_enabled.tolist() == [1, 0, 0]
+    assert [mdp.enabled_actions(s).tolist() for s in range(3)] == [[1], [0, 1], [0]]
+
+
+def test_a_deadlock_is_refused_naming_the_state():
+    dead = [with_entry(MASKED[0], 2, 1, 0.0), MASKED[1]]
+    dead[0][2, 2] = 0.0
+    with pytest.raises(ModelError, match=r"^state 2 has no enabled action"):
+        masked_line(dead)
+    with pytest.raises(ModelError, match=r"^state 2 \('c'\) has no enabled action"):
+        masked_line(dead, state_names=["a", "b", "c"])
+    both = [np.zeros((3, 3)), np.asarray(MASKED[1])]
+    both[1][1] = 0.0
+    with pytest.raises(ModelError, match=r"^state 1 \(and 1 more\) has no enabled action"):
+        masked_line(both)
+
+
+def test_storms_convention_gives_action_0_a_self_loop():
+    dead = [np.asarray(MASKED[0]), np.asarray(MASKED[1])]
+    dead[0][2] = 0.0  # state 2 offers nothing
+    mdp = masked_line(dead, deadlocks="self-loop")
+    np.testing.assert_array_equal(mdp.to_dense()[:, 2], [[0, 0, 1], [0, 0, 0]])
+    np.testing.assert_array_equal(mdp.enabled[2], [True, False])
+    assert MDP.from_dense(np.stack(dead), {"x": X}, ["left", "right"], deadlocks="self-loop") == mdp
+    with pytest.raises(ModelError, match=r"^deadlocks: expected one of 'error', 'self-loop'"):
+        masked_line(MASKED, deadlocks="loop")
+
+
+def test_stepping_with_a_disabled_action_is_refused():
+    mdp = masked_line(MASKED)
+    rng = np.random.default_rng(0)
+    with pytest.raises(ModelError, match=r"^action 'right' is not enabled in state 2, "
+                                         r"expected one of 'left'$"):
+        mdp.step(2, "right", rng)
+    with pytest.raises(ModelError, match=r"^step: action 'left' is not enabled in state 0"):
+        mdp.step(np.array([1, 0]), np.array([0, 0]), rng)
+    assert mdp.step(np.array([1, 0]), np.array([0, 1]), rng).shape == (2,)
+
+
+def test_masks_survive_pickling_networkx_and_copies():
+    mdp = masked_line(MASKED)
+    again = pickle.loads(pickle.dumps(mdp))
+    assert again == mdp and not again.enabled.flags.writeable
+    np.testing.assert_array_equal(again.enabled, mdp.enabled)
+    assert MDP.from_networkx(mdp.to_networkx()) == mdp
+    np.testing.assert_array_equal(mdp.with_initial(1).enabled, mdp.enabled)

@@ -23,12 +23,16 @@ from stlverify.errors import PolicyError
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, exact_product
-from stlverify.solve.backward import evaluate_satisfaction, max_satisfaction, solve_reward
-from stlverify.solve.backward import solve_satisfaction
+from stlverify.product.automaton import AutomatonProduct
+from stlverify.solve.backward import (
+    evaluate_satisfaction,
+    max_satisfaction,
+    solve_reward,
+    solve_satisfaction,
+)
 from stlverify.solve.general import evaluate_probability, satisfaction
 from stlverify.solve.lp import max_satisfaction_lp, reward_lp
 from stlverify.solve.unrolled import reachability_probability, unrolled_product
-from stlverify.product.automaton import AutomatonProduct
 
 TALLY = Tally()
 
@@ -69,8 +73,7 @@ def test_exact_optimum_over_enabled_actions_equals_expectimax(instance, maximise
     # the compiled kernel or its twin, on every product state
     result = solve_satisfaction(product, maximise=maximise, every_state=True)
     assert result.probability == pytest.approx(expected, abs=1e-12)
-    values = np.zeros(product.shape)
-    one, choice = product.backup(values + 0.5, maximise, compiled=compiled)
+    _, choice = product.backup(np.full(product.shape, 0.5), maximise, compiled=compiled)
     assert mdp.enabled[np.arange(mdp.n_states)[:, None], choice].all()
     # the policy never names a disabled action, and evaluates to the optimum
     table = result.policy.actions

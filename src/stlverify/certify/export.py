@@ -264,7 +264,7 @@ def export_interval_drn(
     -------
     ExportCounts
     """
-    n, A = unrolled.n_states, unrolled.n_actions
+    n = unrolled.n_states
     lines = [
         "// Exported by stlverify (interval MDP x exact monitor x time)",
         "// actions: "

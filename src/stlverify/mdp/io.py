@@ -10,8 +10,10 @@ The JSON format is one object::
 
 ``states[s]`` holds state ``s``'s values of the variables, in order. An action in
 ``transitions`` is either its index into ``actions`` or its name. Each
-``(state, action, next_state)`` appears at most once; missing ones have probability 0, and every
-row must sum to 1 (tolerance 1e-9). ``initial`` is optional, and so is ``state_names`` (a list of
+``(state, action, next_state)`` appears at most once; missing ones have probability 0. An action
+with no transition from a state is disabled there; every other row must sum to 1 (tolerance
+1e-9), and every state needs an enabled action (docs/semantics.md, "Model files").
+``initial`` is optional, and so is ``state_names`` (a list of
 unique strings, one per state). Anything else is refused with a
 :class:`~stlverify.errors.ModelError` naming the first bad entry.
 
@@ -75,7 +77,10 @@ JSON_OPTIONAL_KEYS = ("initial", "state_names")
 
 
 def load_model(
-    path: str | os.PathLike[str], *, max_input_size: int = DEFAULT_MAX_INPUT_SIZE
+    path: str | os.PathLike[str],
+    *,
+    max_input_size: int = DEFAULT_MAX_INPUT_SIZE,
+    deadlocks: str = "error",
 ) -> MDP:
     """Read an MDP from a JSON model file.
 
@@ -86,6 +91,9 @@ def load_model(
         allowed). A pipe is read too; a device or a folder is refused.
     max_input_size : int
         Largest file accepted, in bytes (default 256 MiB).
+    deadlocks : {"error", "self-loop"}
+        A state without any transition: an error (default), or a self-loop under action 0,
+        Storm's convention (as for :class:`~stlverify.mdp.model.MDP`).
 
     Returns
     -------
@@ -130,7 +138,7 @@ def load_model(
             raise ModelError(f"{where}:{line}:{column}: {err}") from None
         raise ModelError(f"{where}: {err}") from None
     try:
-        return model_from_dict(obj)
+        return model_from_dict(obj, deadlocks=deadlocks)
     except ModelError as err:
         raise ModelError(f"{where}: {err}") from None
 
@@ -168,12 +176,13 @@ def save_model(mdp: MDP, path: str | os.PathLike[str]) -> None:
     write_atomically(path, _json_text(mdp))
 
 
-def model_from_dict(obj: Mapping[str, Any]) -> MDP:
+def model_from_dict(obj: Mapping[str, Any], *, deadlocks: str = "error") -> MDP:
     """Build an MDP from a parsed JSON model (a dict in the format of this module's docstring).
 
     Entries are checked in the order variables, states, actions, transitions (entry by entry,
-    then duplicates, then row sums by action and state), initial, state_names; the first bad
-    one raises.
+    then duplicates, then row sums by action and state), initial, state_names, and last a
+    state without any transition (unless ``deadlocks="self-loop"``); the first bad one
+    raises. An action with no transition from a state is disabled there.
 
     Raises
     ------
@@ -227,7 +236,9 @@ def model_from_dict(obj: Mapping[str, Any]) -> MDP:
     if state_names is not None and not _is_list(state_names):
         raise ModelError(f"state_names: expected a list of names, got {_json_type(state_names)}")
     _check_state_names(state_names, n_states)
-    return MDP.from_checked(matrices, valuations, action_names, initial, state_names)
+    return MDP.from_checked(
+        matrices, valuations, action_names, initial, state_names, deadlocks=deadlocks
+    )
 
 
 def model_to_dict(mdp: MDP) -> dict[str, Any]:
@@ -868,7 +879,7 @@ def export_prism(
     1: 2
     """
     checked = _export_labels(mdp, labels)
-    S, A = mdp.n_states, mdp.n_actions
+    S = mdp.n_states
     names = list(mdp.variables) if variables is None else list(variables)
     if isinstance(variables, str):
         raise ModelError(f"variables: expected a list of names, got the string {variables!r}")
