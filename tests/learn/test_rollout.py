@@ -531,3 +531,33 @@ def test_bad_initial_state(world, flag_policy):
         rollout(world, CASE_1, flag_policy, initial=36)
     with pytest.raises(StlVerifyError, match="no initial state"):
         rollout(world, CASE_1, flag_policy)
+
+
+# ---------------------------------------------------------------------------------------------
+# Disabled actions (docs/semantics.md, "Enabled actions")
+
+# "go" moves right with 1/2, "stay" stays; state 0 offers only "go", state 2 only "stay"
+MASKED_LINE = MDP([[[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.0, 0.0, 0.0]],
+                   [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]],
+                  {"x": [0.0, 1.0, 2.0]}, actions=["go", "stay"], initial=0)
+
+
+def test_rollouts_of_a_solved_policy_keep_to_the_enabled_actions():
+    spec = "F[0,3] G[0,0] x > 1.5"
+    for solve in (max_satisfaction, min_satisfaction):
+        best = solve(MASKED_LINE, spec, every_state=True)
+        estimate = rollout(MASKED_LINE, spec, best.policy, 4000, seed=1, confidence=0.999)
+        assert estimate.contains(best.probability)
+    # by hand: the minimum goes from state 0 (its one action), then stays in state 1
+    worst = min_satisfaction(MASKED_LINE, spec, every_state=True).probability
+    assert worst == pytest.approx(0.0)
+    best = max_satisfaction(MASKED_LINE, spec, every_state=True).probability
+    assert best == pytest.approx(3 * 0.5 ** 3 + 0.5 ** 3)  # 2 moves in 3 tries, by hand
+
+
+def test_a_rollout_taking_a_disabled_action_is_refused_naming_it():
+    product = exact_product(MASKED_LINE, "F[0,3] G[0,0] x > 1.5")
+    table = np.ones((3, *product.shape), np.int16)  # "stay" everywhere: not in state 0
+    with pytest.raises(PolicyError, match=r"^exact policy: at t = 0 in state 0 it takes "
+                                          r"action 'stay', which is not enabled there"):
+        rollout(MASKED_LINE, "F[0,3] G[0,0] x > 1.5", Policy("exact", table), 10, seed=0)

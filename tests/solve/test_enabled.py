@@ -32,6 +32,7 @@ from stlverify.solve.backward import (
 )
 from stlverify.solve.general import evaluate_probability, satisfaction
 from stlverify.solve.lp import max_satisfaction_lp, reward_lp
+from stlverify.solve.qualitative import zero_one_sets
 from stlverify.solve.unrolled import reachability_probability, unrolled_product
 
 TALLY = Tally()
@@ -148,6 +149,18 @@ def test_the_automaton_product_respects_masks(instance, maximise):
     table = result.policy.actions
     assert mdp.enabled[np.arange(mdp.n_states)[None, :, None], table].all()
     assert evaluate_probability(product, result.policy) == pytest.approx(expected, abs=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(masked_instances(n_states=(2, 3), n_actions=(2, 3), max_bound=2, max_subformulas=1),
+       st.booleans())
+def test_the_zero_one_sets_with_masks_are_where_the_optimum_is_0_or_1(instance, maximise):
+    mdp, formula, _ = instance
+    product = exact_product(mdp, formula)
+    values = solve_satisfaction(product, maximise=maximise, every_state=True).values
+    sets = zero_one_sets(product, maximise)
+    np.testing.assert_array_equal(sets.one[0], values >= 1 - 1e-12)
+    np.testing.assert_array_equal(sets.zero[0], values <= 1e-12)
 
 
 # a state with one enabled action: "go" is disabled in state 1

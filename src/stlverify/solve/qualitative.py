@@ -124,13 +124,15 @@ def zero_one_sets(product: Product, maximise: bool = True) -> ZeroOneSets:
         for pattern, degree in zip(patterns, degrees, strict=True):
             in_zero = _successor_counts(product, pattern, zero[t + 1])
             in_one = _successor_counts(product, pattern, one[t + 1])
-            sure_one = in_one == degree[:, None]
+            # an empty row (the action disabled there) is no choice at all
+            offered = (degree > 0)[:, None]
+            sure_one = offered & (in_one == degree[:, None])
             if maximise:
                 any_possible |= in_zero < degree[:, None]  # some successor not hopeless
                 some_one |= sure_one
             else:
-                any_possible |= in_zero == degree[:, None]  # some action surely fails
-                every_one &= sure_one
+                any_possible |= offered & (in_zero == degree[:, None])  # some action surely fails
+                every_one &= sure_one | ~offered
         if maximise:
             continuation_zero, continuation_one = ~any_possible, some_one
         else:
