@@ -213,3 +213,19 @@ def test_robust_values_range_over_the_enabled_actions_only():
         unrolled = unrolled_interval_product(exact, spec, initial)
         by_layers = robust_reachability(unrolled, maximise)[unrolled.initial]
         assert by_layers == pytest.approx(expected, abs=1e-12)
+
+
+def test_robust_evaluation_refuses_a_disabled_action_where_it_acts():
+    from stlverify.certify.robust import robust_evaluate, robust_satisfaction
+    from stlverify.errors import PolicyError
+    from stlverify.policy import Policy
+
+    spec = "F[1,1] G[0,0] x > 0"
+    exact = IntervalMDP.exact(MASKED)
+    best = robust_satisfaction(exact, spec, 1)
+    assert robust_evaluate(exact, spec, best.policy, 1) == pytest.approx(1.0)
+    jump = Policy("exact", np.zeros_like(best.policy.actions))  # "jump" from state 1 too
+    with pytest.raises(PolicyError, match=r"at t = 0 in state 1 it takes action 'jump'"):
+        robust_evaluate(exact, spec, jump, 1)
+    # from state 0 "jump" is enabled, and state 1 is then decided at once: allowed
+    assert robust_evaluate(exact, spec, jump, 0) == pytest.approx(0.9)

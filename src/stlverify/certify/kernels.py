@@ -189,6 +189,10 @@ def _q_values(
         for a in range(n_actions):
             row = a * n_states + s
             start, end = indptr[row], indptr[row + 1]
+            if start == end:  # a disabled action: no value (the callers mask it)
+                for m in range(n_monitor):
+                    out[i, m, a] = np.nan
+                continue
             successors = indices[start:end]
             buffer = np.empty(end - start)
             for m in range(n_monitor):
@@ -209,6 +213,10 @@ def _q_values_compiled(indptr, indices, low, high, centre, radius, n_actions, cl
         for a in range(n_actions):
             row = a * n_states + s
             start, end = indptr[row], indptr[row + 1]
+            if start == end:  # a disabled action: no value (the callers mask it)
+                for m in range(n_monitor):
+                    out[i, m, a] = np.nan
+                continue
             successors = indices[start:end]
             buffer = np.empty(end - start)
             for m in range(n_monitor):
@@ -254,6 +262,7 @@ def robust_q_values(
     Returns
     -------
     ndarray of float64, shape ``(len(rows), M, A)``
+        NaN where the action is disabled in the row's state (an empty row).
     """
     out = np.empty((len(rows), values_next.shape[1], n_actions))
     _q_values_compiled(indptr, indices, low, high, centre, radius, n_actions, class_of,

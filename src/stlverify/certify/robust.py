@@ -35,6 +35,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -317,7 +318,8 @@ def robust_evaluate(
     Raises
     ------
     PolicyError
-        For a τ policy, or a table that does not fit the product.
+        For a τ policy, a table that does not fit the product, or one that takes a disabled
+        action where it acts (naming ``(t, state, action)``).
 
     Examples
     --------
@@ -354,6 +356,7 @@ def robust_evaluate(
     robust = _RobustProduct(model, product, compiled)
     s0 = product.initial_state(initial)
     values = decide(decomposition, T, product.sat, np.zeros(product.shape))
+    disabled_choice = None  # the earliest (t, s, a) where a disabled action is taken, undecided
     for t in range(T - 1, -1, -1):
         table = np.asarray(policy.table(t), np.int64)
         if reader_of is not None:
@@ -361,8 +364,22 @@ def robust_evaluate(
         q = robust.q_values(values, pessimistic)
         chosen = np.take_along_axis(q, table[..., None], axis=2)[..., 0]
         values = decide(decomposition, t, product.sat, chosen)
+        # a disabled action's value is NaN (an empty row); where Φ is still open it spreads
+        taken = np.isnan(values) & ~model.nominal.enabled[
+            np.arange(product.shape[0])[:, None], table
+        ]
+        if taken.any():
+            s, m = np.argwhere(taken)[0]
+            disabled_choice = (t, int(s), int(table[s, m]))
     S0, M0 = product.decode(s0)
-    return float(np.clip(values[S0, M0], 0.0, 1.0))
+    value = float(values[S0, M0])
+    if math.isnan(value) and disabled_choice is not None:
+        t, s, a = disabled_choice
+        raise PolicyError(
+            f"{policy.memory} policy: at t = {t} in state {s} it takes action "
+            f"{model.actions[a]!r}, which is not enabled there"
+        )
+    return float(np.clip(value, 0.0, 1.0))
 
 
 def certify(
