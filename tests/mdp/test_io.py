@@ -496,3 +496,33 @@ def test_a_short_state_is_refused_naming_it(mdp, data):
         ModelError, match=rf"^states\[{s}\]: expected {n} values? \(.*\), got {n + 1}$"
     ):
         model_from_dict(obj)
+
+
+# ---------------------------------------------------------------------------------------------
+# Disabled actions (docs/semantics.md, "Model files")
+
+MASKED_MODEL = {"variables": ["x"], "states": [[0], [1], [2]], "actions": ["go", "wait"],
+                "transitions": [[0, "go", 1, 1.0], [1, "go", 2, 1.0], [1, "wait", 1, 1.0],
+                                [2, "wait", 2, 1.0]],
+                "initial": 0}
+
+
+def test_an_action_without_transitions_is_disabled_and_round_trips(tmp_path):
+    path = tmp_path / "masked.json"
+    path.write_text(json.dumps(MASKED_MODEL))
+    mdp = load_model(path)
+    assert mdp.enabled.tolist() == [[True, False], [True, True], [False, True]]
+    save_model(mdp, tmp_path / "again.json")
+    assert load_model(tmp_path / "again.json") == mdp
+    assert model_from_dict(model_to_dict(mdp)) == mdp
+
+
+def test_a_state_without_transitions_is_refused_unless_it_gets_a_self_loop(tmp_path):
+    dead = dict(MASKED_MODEL, transitions=MASKED_MODEL["transitions"][:3])  # state 2: none
+    path = tmp_path / "dead.json"
+    path.write_text(json.dumps(dead))
+    with pytest.raises(ModelError, match=r"dead\.json: state 2 has no enabled action"):
+        load_model(path)
+    mdp = load_model(path, deadlocks="self-loop")
+    assert mdp.enabled.tolist() == [[True, False], [True, True], [True, False]]
+    assert mdp.distribution(2, "go")[0].tolist() == [2]
