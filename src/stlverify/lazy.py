@@ -16,11 +16,22 @@ from types import ModuleType
 __all__ = ["lazy_module"]
 
 
-def lazy_module(name: str) -> ModuleType:
-    """The module `name`, executed on the first read of one of its attributes.
+class _Deferred(ModuleType):
+    """Stands for a module not imported yet; the first attribute read imports it."""
 
-    An already imported module is returned as it is. Imports of `name` elsewhere get the same
-    module object (it is entered in ``sys.modules``), so code that reads it eagerly still works.
+    def __getattr__(self, attribute: str):
+        module = importlib.import_module(self.__name__)
+        # later reads find the module's names here, without this method
+        self.__dict__.update(module.__dict__)
+        return getattr(module, attribute)
+
+
+def lazy_module(name: str) -> ModuleType:
+    """The module `name`, imported on the first read of one of its attributes.
+
+    An already imported module is returned as it is; otherwise a stand-in that imports it
+    (and its parent packages) on first use. Imports of `name` elsewhere are unaffected: they
+    import the real module, which the stand-in then reads.
 
     Examples
     --------
@@ -30,12 +41,6 @@ def lazy_module(name: str) -> ModuleType:
     """
     if name in sys.modules:
         return sys.modules[name]
-    spec = importlib.util.find_spec(name)
-    if spec is None or spec.loader is None:
+    if importlib.util.find_spec(name.partition(".")[0]) is None:
         raise ModuleNotFoundError(f"No module named {name!r}", name=name)
-    loader = importlib.util.LazyLoader(spec.loader)
-    spec.loader = loader
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    loader.exec_module(module)
-    return module
+    return _Deferred(name)

@@ -184,7 +184,8 @@ def unrolled_interval_product(
             rows[a].append(start + block_high.row.astype(np.int64))
             cols[a].append(column)
             # same rows, same structure: the lower data in the order of the upper's entries
-            lows[a].append(np.asarray(block_low[block_high.row, block_high.col]).ravel())
+            lows[a].append(np.asarray(block_low[block_high.row, block_high.col]).ravel()
+                           if block_high.nnz else np.zeros(0))  # all rows disabled
             highs[a].append(block_high.data)
     lower_matrices, upper_matrices = [], []
     absorbing = np.array([REJECT, ACCEPT], np.int64)
@@ -241,8 +242,11 @@ def robust_reachability(
         if start == stop:
             continue
         q = robust_q_values(*stacked, unrolled.n_actions, class_of, next_monitor, values,
-                            pessimistic, np.arange(start, stop, dtype=np.int64))
-        values[start:stop, 0] = q[:, 0].max(axis=1) if maximise else q[:, 0].min(axis=1)
+                            pessimistic, np.arange(start, stop, dtype=np.int64))[:, 0]
+        # over the enabled actions only: a disabled one's row is empty
+        offered = np.stack([np.diff(u.indptr[start:stop + 1]) > 0 for u in unrolled.upper], 1)
+        q[~offered] = -np.inf if maximise else np.inf
+        values[start:stop, 0] = q.max(axis=1) if maximise else q.min(axis=1)
     return values[:, 0]
 
 
@@ -260,7 +264,7 @@ def export_interval_drn(
     -------
     ExportCounts
     """
-    n, A = unrolled.n_states, unrolled.n_actions
+    n = unrolled.n_states
     lines = [
         "// Exported by stlverify (interval MDP x exact monitor x time)",
         "// actions: "
@@ -274,7 +278,7 @@ def export_interval_drn(
         "@nr_states",
         str(n),
         "@nr_choices",
-        str(n * A),
+        str(sum(int((np.diff(u.indptr) > 0).sum()) for u in unrolled.upper)),
         "@model",
     ]
     suffix = np.full(n, "", dtype=object)
@@ -288,13 +292,16 @@ def export_interval_drn(
     for s in range(n):  # writing a file is a loop over its lines
         lines.append(f"state {s}{suffix[s]}")
         for a, (indptr, indices, low, high) in enumerate(per_action):
+            if indptr[s] == indptr[s + 1]:
+                continue  # a disabled action: no choice
             lines.append(f"\taction {a}")
             lines.extend(
                 f"\t\t{indices[k]} : [{low[k]!r}, {high[k]!r}]"
                 for k in range(indptr[s], indptr[s + 1])
             )
     write_atomically(path, "\n".join(lines) + "\n")
-    return ExportCounts(n, n * A, unrolled.n_transitions, (Path(path),))
+    choices = sum(int((np.diff(u.indptr) > 0).sum()) for u in unrolled.upper)
+    return ExportCounts(n, choices, unrolled.n_transitions, (Path(path),))
 
 
 def read_interval_drn(
@@ -302,7 +309,9 @@ def read_interval_drn(
 ) -> tuple[tuple[sp.csr_matrix, ...], tuple[sp.csr_matrix, ...], dict[str, np.ndarray]]:
     """Read an interval DRN file: lower and upper matrices per action position, and the labels.
 
-    Choice j of every state goes to matrix j. Plain ``k : p`` entries read as ``[p, p]``.
+    A choice ``action j`` (j a number) goes to matrix j, any other to the matrix of its
+    position; an action without a choice in a state is disabled there. Plain ``k : p``
+    entries read as ``[p, p]``.
 
     Returns
     -------
@@ -345,7 +354,9 @@ def read_interval_drn(
             for name in fields[2:]:
                 labels.setdefault(name, np.zeros(n_states, bool))[state] = True
         elif line.startswith("action "):
-            choice += 1
+            label = line[len("action "):].strip()
+            # ``action j`` as export_interval_drn writes it (no choice where j is disabled)
+            choice = int(label) if label.isdigit() else choice + 1
         else:
             successor, _, value = line.partition(":")
             value = value.strip()

@@ -104,7 +104,8 @@ class ReachablePolicy(Policy):
     What backward induction over reachable states yields: for each time t, the actions of the
     undecided ``(s, m)`` the start reaches, and nothing for the states it cannot reach, which
     no trajectory from it visits. It reads like any :class:`~stlverify.policy.Policy`;
-    :meth:`table` fills the unreached entries of a layer with action 0, and :attr:`actions`
+    :meth:`table` fills the unreached entries of a layer with each state's first enabled
+    action, and :attr:`actions`
     builds the whole ``(T, S, M)`` table on first use (its memory is ``T · S · M`` int16).
 
     Parameters
@@ -142,19 +143,32 @@ class ReachablePolicy(Policy):
         return np.where(ell >= 0, ell * self.shape[1] + np.asarray(memories, np.int64), -1)
 
     def actions_at(self, t: int, states, memories) -> np.ndarray:
-        """The actions at time `t` in product states ``(states[i], memories[i])`` (0 if unreached)."""
+        """The actions at time `t` in product states ``(states[i], memories[i])``.
+
+        A state the start does not reach gets its first enabled action.
+        """
         codes = self._codes(states, memories)
         layer, choice = self.layers[t], self.choices[t]
         position = np.searchsorted(layer, codes)
         found = (position < len(layer)) & (codes >= 0)
         found[found] = layer[position[found]] == codes[found]
-        out = np.zeros(len(codes), np.int16)
+        out = self._unreached(np.asarray(states, np.int64), found)
         out[found] = choice[position[found]]
+        return out
+
+    def _unreached(self, states: np.ndarray, found: np.ndarray) -> np.ndarray:
+        """Actions for states the start does not reach: each state's first enabled action."""
+        mdp = self.local.mdp
+        out = np.zeros(len(states), np.int16)
+        if not getattr(mdp, "all_enabled", True) and not found.all():
+            if "_first" not in self.__dict__:
+                object.__setattr__(self, "_first", mdp.first_enabled)
+            out[~found] = self._first[states[~found]]
         return out
 
     def table(self, t: int) -> np.ndarray:
         S, M = self.shape
-        out = np.zeros((S, M), np.int16)
+        out = np.repeat(self._unreached(np.arange(S), np.zeros(S, bool))[:, None], M, axis=1)
         ell, m = np.divmod(self.layers[t], M)
         out[self.local.states[ell], m] = self.choices[t]
         out.setflags(write=False)
