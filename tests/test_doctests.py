@@ -12,6 +12,7 @@ import stlverify
 OPTIONAL = {
     "stlverify.strategies": "hypothesis",
     "stlverify.storm": "stormpy",
+    "stlverify.mdp.prism": "stormpy",
     "stlverify.envs": "gymnasium",
 }
 

@@ -27,6 +27,8 @@ _EXPORTS = {
     "MDP": "stlverify.mdp.model",
     "GridWorld": "stlverify.mdp.gridworld",
     "load_model": "stlverify.mdp.io",
+    "load_prism": "stlverify.mdp.prism",
+    "load_jani": "stlverify.mdp.prism",
     "FlagMDP": "stlverify.product",
     "TauMDP": "stlverify.product",
     "Policy": "stlverify.policy",
