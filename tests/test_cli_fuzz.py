@@ -37,7 +37,8 @@ MEMORY_CEILING = 2**30  # bytes of peak RSS a refusal may take
 CASE_1 = "F[0,6] G[0,1] (x>4 & y>4)"
 GRID = ["--grid", "6x6", "--init", "1"]
 HUGE_HORIZON = "F[0,3] G[0,99999999] x>1"
-SUBCOMMANDS = ("reproduce", "solve", "learn", "bound", "monitor", "export", "certify", "test")
+SUBCOMMANDS = ("reproduce", "solve", "learn", "bound", "monitor", "export", "evaluate", "certify",
+               "test")
 QUICK = settings(
     max_examples=40, deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
@@ -63,6 +64,8 @@ def hostile(tmp_path_factory):
     files["huge_digits_column"] = huge.index("1" * 5001) + 1
     files["coin"] = root / "coin.json"
     files["coin"].write_text(json.dumps(COIN))
+    files["bad_prism"] = root / "bad.prism"
+    files["bad_prism"].write_text("mdp\nmodule m\n  x : [0..1] init 0;\n  [a] true -> true\nendmodule\n")
     files["fifo"] = root / "fifo"
     os.mkfifo(files["fifo"])
     files["wide"] = root / "wide.csv"
@@ -237,6 +240,12 @@ def child_cases(hostile):
         ("export", "missing parent", ["--spec", CASE_1, *GRID, *drn,
                                       h["root"] / "missing" / "x.drn"],
          r"--out: folder .*missing does not exist"),
+        ("solve", "PRISM syntax error", ["--spec", CASE_1, "--prism", h["bad_prism"]],
+         r"bad\.prism: Parsing error at 5:1"),
+        ("evaluate", "not a policy file", ["--spec", CASE_1, *GRID, "--policy", h["coin"]],
+         r"coin\.json: not a policy file: expected format 'stlverify-policy'"),
+        ("evaluate", "/dev/zero policy", ["--spec", CASE_1, *GRID, "--policy", "/dev/zero"],
+         r"cannot read policy file /dev/zero: it is a character device"),
         ("certify", "huge digits", ["--spec", CASE_1, "--model", h["huge_digits"], *certify],
          digits),
         ("certify", "/dev/zero input", ["--spec", CASE_1, "--model", "/dev/zero", *certify],
@@ -274,10 +283,10 @@ def test_every_subcommand_has_child_cases(hostile):
     assert covered == set(SUBCOMMANDS)
 
 
-@pytest.mark.parametrize("index", range(44))
+@pytest.mark.parametrize("index", range(47))
 def test_hostile_input_in_a_child_process(hostile, index):
     cases = child_cases(hostile)
-    assert len(cases) == 44
+    assert len(cases) == 47
     command, _, argv, pattern = cases[index]
     assert_refused(run_child([command, *argv], hostile["root"]), pattern)
     untouched(hostile)
@@ -368,20 +377,25 @@ GOOD = {
                 "--max-input-size", "1KiB"],
     "export": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--format", "drn", "--out",
                "{root}/e.drn", "--json", "--memory-budget", "1GiB", "--p-intended", "0.9",
-               "--max-input-size", "1MiB"],
+               "--max-input-size", "1MiB", "--policy", "{root}/e.json"],
+    "evaluate": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--policy",
+                 "{root}/e.json", "--json", "--memory-budget", "1GiB", "--p-intended", "0.9",
+                 "--max-input-size", "1MiB"],
 }
 GOOD["certify"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--samples", "20",
                    "--delta", "0.1", "--seed", "0", "--method", "hoeffding", "--support",
                    "all", "--json", "--p-intended", "0.9", "--memory-budget", "1GiB",
-                   "--max-input-size", "1MiB"]
+                   "--max-input-size", "1MiB", "--policy", "{root}/e.json"]
 GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold", "0.5",
                 "--epsilon", "0.1", "--alpha", "0.1", "--beta", "0.1", "--seed", "0",
                 "--max-samples", "50", "--learn", "5", "--json", "--p-intended", "0.9",
                 "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
-NOT_IN_GOOD = {"solve": {"--model", "--min"}, "learn": {"--model"},
-               "bound": {"--model", "--counterexample"}, "export": {"--model"},
-               "certify": {"--model"}, "test": {"--model"}}
+_PRISM = {"--prism", "--jani", "--constants"}  # --constants needs --prism or --jani
+NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", *_PRISM},
+               "bound": {"--model", "--counterexample", *_PRISM},
+               "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
+               "certify": {"--model", *_PRISM}, "test": {"--model", *_PRISM}}
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)

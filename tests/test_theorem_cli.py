@@ -97,7 +97,7 @@ def test_replay_refuses_what_the_file_gives(folder, capsys, extra):
 
 def test_bound_without_a_counterexample_still_needs_its_arguments(capsys):
     status, _, err = run(capsys, "bound", "--spec", SPEC, "--beta", "1")
-    assert status == 2 and "one of the arguments --grid --model is required" in err
+    assert status == 2 and "one of the arguments --grid --model --prism --jani is required" in err
 
 
 # ---------------------------------------------------------------------------------------------

@@ -33,6 +33,8 @@ _EXPORTS = {
     "TauMDP": "stlverify.product",
     "Policy": "stlverify.policy",
     "Memory": "stlverify.policy",
+    "load_policy": "stlverify.policy_io",
+    "save_policy": "stlverify.policy_io",
     "max_satisfaction": "stlverify.solve.backward",
     "min_satisfaction": "stlverify.solve.backward",
     "max_expected_reward": "stlverify.solve.backward",

@@ -366,6 +366,13 @@ def _add_model_arguments(command: argparse.ArgumentParser) -> None:
         "docs/semantics.md, \"The paper's grid world\")",
     )
     source.add_argument("--model", metavar="FILE", help="a JSON model file")
+    source.add_argument("--prism", metavar="FILE",
+                        help="a PRISM program (mdp or dtmc), built by Storm (the storm extra)")
+    source.add_argument("--jani", metavar="FILE", help="a JANI model, built by Storm")
+    command.add_argument(
+        "--constants", metavar="N=V,...",
+        help="PRISM/JANI only: values of the constants the file leaves undefined",
+    )
     command.add_argument(
         "--p-intended", type=float, default=0.93,
         help="grid only: probability that a move goes as intended (default 0.93)",
@@ -380,10 +387,17 @@ def _add_model_arguments(command: argparse.ArgumentParser) -> None:
 
 
 def _load_world(args: argparse.Namespace):
-    """The MDP named by --grid or --model, and the initial state named by --init."""
+    """The MDP named by --grid, --model, --prism or --jani, and the state named by --init."""
     from stlverify.errors import ModelError
 
-    if args.grid is not None:
+    if args.constants is not None and args.prism is None and args.jani is None:
+        raise UsageError("--constants needs --prism or --jani")
+    if args.prism is not None or args.jani is not None:
+        from stlverify.mdp.prism import load_jani, load_prism
+
+        load, path = (load_prism, args.prism) if args.prism is not None else (load_jani, args.jani)
+        mdp = load(path, args.constants, max_input_size=args.max_input_size)
+    elif args.grid is not None:
         from stlverify.mdp.gridworld import GridWorld
 
         text = args.grid.lower().replace("×", "x")
@@ -507,16 +521,24 @@ def _render_solve(result: dict[str, Any]) -> str:
 def _add_export(commands: argparse._SubParsersAction) -> None:
     command = commands.add_parser(
         "export",
-        help="write the time-unrolled product for Storm (DRN) or PRISM (explicit files)",
+        help="write the time-unrolled product for Storm (DRN) or PRISM (explicit files), or "
+        "the optimal policy with its monitor",
         description="Write MDP x exact monitor x time, forward from the initial state, with "
         "absorbing 'accept' and 'reject' states once SPEC is decided, so that the maximal "
-        "satisfaction probability is Pmax=? [F \"accept\"] from the state labelled 'init'.",
+        "satisfaction probability is Pmax=? [F \"accept\"] from the state labelled 'init'. "
+        "With --policy, write the optimal time-indexed policy and its monitor as JSON "
+        "(docs/models.md, \"Policy files\"); with --policy and --format drn, the DRN file is "
+        "the DTMC that policy induces, where P=? [F \"accept\"] is its probability.",
     )
     _add_model_arguments(command)
-    command.add_argument("--format", choices=("drn", "prism"), required=True)
+    command.add_argument("--format", choices=("drn", "prism"))
     command.add_argument(
-        "--out", required=True, metavar="PATH",
+        "--out", metavar="PATH",
         help="the DRN file, or for PRISM the prefix of PATH.tra, PATH.sta and PATH.lab",
+    )
+    command.add_argument(
+        "--policy", metavar="OUT.json",
+        help="also (or only) write the optimal policy with its monitor to this file",
     )
     command.set_defaults(run=_export, render=_render_export)
 
@@ -524,13 +546,47 @@ def _add_export(commands: argparse._SubParsersAction) -> None:
 def _export(args: argparse.Namespace) -> dict[str, Any]:
     from stlverify.files import output_file
 
-    output_file(args.out, "--out", (".tra", ".sta", ".lab") if args.format == "prism" else ("",))
+    if (args.format is None) != (args.out is None):
+        raise UsageError("export: --format and --out go together")
+    if args.policy is None and args.format is None:
+        raise UsageError("export: expected --format and --out, or --policy OUT.json, or both")
+    if args.policy is not None and args.format == "prism":
+        raise UsageError("--policy with --format prism: the induced DTMC is written as DRN "
+                         "only; use --format drn")
+    if args.out is not None:
+        output_file(
+            args.out, "--out", (".tra", ".sta", ".lab") if args.format == "prism" else ("",)
+        )
+    if args.policy is not None:
+        output_file(args.policy, "--policy")
     formula = _parse_spec(args.spec)
     mdp, initial = _load_world(args)
     from stlverify.mdp.io import export_drn, export_prism
     from stlverify.problem import Problem
 
     problem = Problem(mdp, formula, initial, **_budget(args))
+    report: dict[str, Any] = {"spec": str(formula), "initial": initial}
+    if args.policy is not None:
+        from stlverify.policy_io import export_induced_drn, save_policy
+
+        best = problem.max_probability()
+        try:
+            written = save_policy(problem, best.policy, args.policy)
+            if args.out is not None:
+                n_states = export_induced_drn(problem, best.policy, args.out)
+        except OSError as error:
+            raise UsageError(f"cannot write: {error.strerror or error}") from None
+        report.update({
+            "policy": written.path,
+            "policy_entries": written.entries,
+            "monitor_states": written.monitor_states,
+            "probability": best.probability,
+        })
+        if args.out is not None:
+            report.update({"path": args.out, "files": [args.out], "format": "drn",
+                           "states": n_states, "property": 'P=? [F "accept"]',
+                           "model": "induced DTMC"})
+        return report
     if problem.in_fragment:
         unrolled = problem.unrolled
     else:  # any other bounded formula: unrolled on the monitor compiled from it
@@ -558,11 +614,63 @@ def _export(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _render_export(result: dict[str, Any]) -> str:
-    files = ", ".join(result["files"])
+    lines = []
+    if "policy" in result:
+        lines.append(
+            f"wrote {result['policy']}: the optimal policy (Pr = {result['probability']:.12g}), "
+            f"{result['policy_entries']} entries, {result['monitor_states']} monitor states"
+        )
+    if "files" in result:
+        files = ", ".join(result["files"])
+        counts = f"{result['states']} states"
+        if "choices" in result:
+            counts += f", {result['choices']} choices, {result['transitions']} transitions"
+        else:
+            counts += " (the DTMC the policy induces)"
+        lines.append(f"wrote {files}: {counts}")
+        lines.append(f"  check {result['property']} from the state labelled init")
+    return "\n".join(lines)
+
+
+# -- evaluate --------------------------------------------------------------------------------
+
+
+def _add_evaluate(commands: argparse._SubParsersAction) -> None:
+    command = commands.add_parser(
+        "evaluate",
+        help="the exact probability that a policy file's policy satisfies SPEC",
+        description="Read a policy written by 'stlverify export --policy' (docs/models.md, "
+        "\"Policy files\"), check that it was written for this model, SPEC and initial state, "
+        "and compute Pr[s_0..s_T satisfies SPEC] under it exactly.",
+    )
+    _add_model_arguments(command)
+    command.add_argument("--policy", required=True, metavar="FILE",
+                         help="the policy file")
+    command.set_defaults(run=_evaluate, render=_render_evaluate)
+
+
+def _evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    formula = _parse_spec(args.spec)
+    mdp, initial = _load_world(args)
+    from stlverify.policy_io import load_policy
+    from stlverify.problem import Problem
+
+    problem = Problem(mdp, formula, initial, **_budget(args))
+    policy = load_policy(args.policy, problem, max_input_size=args.max_input_size)
+    return {
+        "spec": str(formula),
+        "initial": initial,
+        "policy": args.policy,
+        "memory": policy.memory.value,
+        "probability": problem.probability(policy),
+        "horizon": problem.horizon,
+    }
+
+
+def _render_evaluate(result: dict[str, Any]) -> str:
     return (
-        f"wrote {files}: {result['states']} states, {result['choices']} choices, "
-        f"{result['transitions']} transitions\n"
-        f"  check {result['property']} from the state labelled init"
+        f"Pr[{result['spec']}] = {result['probability']:.12g} under the policy of "
+        f"{result['policy']} ({result['memory']} monitor), from state {result['initial']}"
     )
 
 
@@ -972,6 +1080,9 @@ def _add_certify(commands: argparse._SubParsersAction) -> None:
     command.add_argument("--support", choices=("observed", "all"), default="observed",
                          help="successors an interval may give mass to: those observed "
                          "(default) or every state")
+    command.add_argument("--policy", metavar="FILE",
+                         help="certify this policy file's policy (from 'stlverify export "
+                         "--policy') instead of the robust one")
     command.set_defaults(run=_certify, render=_render_certify)
 
 
@@ -990,15 +1101,30 @@ def _certify(args: argparse.Namespace) -> dict[str, Any]:
     from stlverify.certify import certify_known
     from stlverify.solve import satisfaction_probability
 
+    given = None
+    if args.policy is not None:
+        from stlverify.policy_io import load_policy
+        from stlverify.problem import Problem
+
+        problem = Problem(mdp, formula, initial, **_budget(args))
+        given = load_policy(args.policy, problem, max_input_size=args.max_input_size)
+        if given.memory != "exact":
+            raise UsageError(
+                f"--policy: certify takes a policy of the exact monitor (a formula of the "
+                f"paper's fragment), got a {given.memory.value!r} policy"
+            )
     start = time.perf_counter()
     check = certify_known(
-        mdp, formula, args.samples, None, initial, delta=args.delta, method=args.method,
+        mdp, formula, args.samples, given, initial, delta=args.delta, method=args.method,
         support=None if args.support == "observed" else "all", seed=args.seed,
     )
     certificate = check.certificate
-    # the certified policy is the robust one, which attains the lower bound on Pmax
-    policy_lower = certificate.lower
-    robust_exact = satisfaction_probability(mdp, formula, certificate.robust_policy, initial)
+    if given is None:
+        # the certified policy is the robust one, which attains the lower bound on Pmax
+        policy_lower = certificate.lower
+        robust_exact = satisfaction_probability(mdp, formula, certificate.robust_policy, initial)
+    else:
+        policy_lower, robust_exact = certificate.policy_lower, check.policy_exact
     return {
         "spec": str(formula),
         "initial": initial,
@@ -1016,18 +1142,20 @@ def _certify(args: argparse.Namespace) -> dict[str, Any]:
         "contains_pmax": certificate.lower - 1e-12 <= check.pmax_exact
         <= certificate.upper + 1e-12,
         "policy_bound_holds": policy_lower <= robust_exact + 1e-12,
+        "policy": "robust" if given is None else args.policy,
         "seconds": time.perf_counter() - start,
     }
 
 
 def _render_certify(result: dict[str, Any]) -> str:
+    which = "robust" if result["policy"] == "robust" else "given"
     return (
         f"Pmax[{result['spec']}] in [{result['lower']:.6f}, {result['upper']:.6f}] with "
         f"confidence {1 - result['delta']:g} ({result['samples']} samples per pair, "
         f"{result['method']})\n"
-        f"  robust policy: Pr >= {result['policy_lower']:.6f}, certified gap "
+        f"  {which} policy: Pr >= {result['policy_lower']:.6f}, certified gap "
         f"{result['gap']:.6f}\n"
-        f"  exactly (the model is known): Pmax = {result['pmax_exact']:.6f}, the robust "
+        f"  exactly (the model is known): Pmax = {result['pmax_exact']:.6f}, the {which} "
         f"policy's Pr = {result['policy_exact']:.6f}"
     )
 
@@ -1139,6 +1267,7 @@ _SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     _add_sweep,
     _add_monitor,
     _add_export,
+    _add_evaluate,
     _add_certify,
     _add_test,
 )
