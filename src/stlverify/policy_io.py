@@ -429,7 +429,7 @@ def load_policy(
     entries = _field(document, "entries", list, where)
     if problem is not None:
         action_index = _check_against(document, problem, memory, where)
-        default = _first_offered(problem)
+        default = problem.model.first_enabled.astype(np.int64)
         budget = problem.memory_budget
     else:
         action_index = {name: a for a, name in enumerate(actions)}
@@ -463,12 +463,6 @@ def load_policy(
     if problem is None and initial >= S:
         raise PolicyError(f"{where}: initial: state {initial} out of range 0..{S - 1}")
     return Policy(memory, table)
-
-
-def _first_offered(problem: Problem) -> np.ndarray:
-    """Per state, the first action with transitions there (0 if none has)."""
-    offered = np.stack([np.diff(matrix.indptr) > 0 for matrix in problem.model.transitions])
-    return np.argmax(offered, axis=0).astype(np.int64)
 
 
 def _check_against(document: dict, problem: Problem, memory: Memory, where: str) -> dict:

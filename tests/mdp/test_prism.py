@@ -155,3 +155,124 @@ def test_unreadable_file_is_a_model_error(tmp_path):
 
 def test_the_unlabelled_action_is_named():
     assert UNLABELLED == "[]"
+
+
+# ---------------------------------------------------------------------------------------------
+# Step-bounded reachability against Storm's own model checking of the same file
+
+DELIVERY = MODELS / "delivery.prism"
+COUNTER = MODELS / "counter.jani"
+
+
+def storm_bounded(model_file, constants, label, k):
+    """Storm's Pmax and Pmin of F<=k "label" in every state, and its state valuations."""
+    from fractions import Fraction
+
+    if model_file.suffix == ".jani":
+        description, _ = stormpy.parse_jani_model(str(model_file))
+    else:
+        description = stormpy.parse_prism_program(str(model_file), prism_compatibility=True,
+                                                  simplify=False)
+    manager = description.expression_manager
+    definitions = {}
+    for name, value in constants.items():
+        variable = description.get_constant(name).expression_variable
+        definitions[variable] = (manager.integer(value) if isinstance(value, int)
+                                 else manager.rational(stormpy.Rational(Fraction(value))))
+    description = description.define_undefined_constants(definitions)
+    options = stormpy.BuilderOptions()
+    options.set_build_state_valuations()
+    options.set_build_all_labels()
+    model = stormpy.build_model(description, options=options)
+    values = {}
+    for optimum in ("max", "min"):
+        formula = stormpy.parse_properties(f'P{optimum}=? [F<={k} "{label}"]')[0]
+        result = stormpy.model_checking(model, formula, environment=storm_environment())
+        values[optimum] = np.array([result.get_value(s) for s in range(model.nr_states)])
+    valuations = model.state_valuations
+    by_name = {v.name: np.array(valuations.get_values_states(v), float)
+               for v in valuations.get_all_variables()}
+    return values, model.nr_choices, by_name
+
+
+def assert_equals_storm(mdp, model_file, constants, label, k, states):
+    storm, choices, valuations = storm_bounded(model_file, constants, label, k)
+    for name, values in valuations.items():  # the same states, in the same order
+        if name in mdp.signal and name != label:
+            np.testing.assert_array_equal(mdp.signal[name], values)
+    assert int(mdp.enabled.sum()) == choices  # one enabled action per choice of Storm's
+    nontrivial = 0
+    for s in states:
+        problem = Problem(mdp, f"F[0,{k}] {label} > 0.5", s)
+        high = problem.max_probability().probability
+        low = problem.min_probability().probability
+        assert abs(high - storm["max"][s]) <= 1e-9, (s, high, storm["max"][s])
+        assert abs(low - storm["min"][s]) <= 1e-9, (s, low, storm["min"][s])
+        nontrivial += 0 < low < high < 1
+    return nontrivial
+
+
+def test_the_delivery_model_has_state_dependent_choices():
+    mdp = load_prism(DELIVERY, "N=3,p=0.7")
+    assert not mdp.all_enabled
+    assert set(mdp.actions) == {"move", "pick", "drop", "knock", UNLABELLED}
+    at = lambda **values: next(  # noqa: E731
+        s for s in range(mdp.n_states)
+        if all(mdp.signal[name][s] == v for name, v in values.items()))
+    start = at(pos=0, carrying=0, delivered=0, open=0, tries=0)
+    assert start == mdp.initial
+    offered = {mdp.actions[a] for a in mdp.enabled_actions(start)}
+    assert offered == {"move", "pick", "knock"}
+    # the synchronised move: the robot's p = 0.7 times the door's 0.5 (pushed open or not)
+    moved = at(pos=1, carrying=0, delivered=0, open=1, tries=1)
+    assert mdp.transition_matrix("move")[start, moved] == pytest.approx(0.35, abs=1e-15)
+    # a deadlock (at N, empty-handed, door open) has Storm's self-loop as the action "[]"
+    stuck = np.flatnonzero(mdp.signal["deadlock"])
+    assert len(stuck) > 0
+    for s in stuck:
+        assert mdp.enabled_actions(s).tolist() == [mdp.action_index(UNLABELLED)]
+
+
+@pytest.mark.parametrize("k", [4, 8])
+def test_prism_step_bounded_reachability_equals_storms(k):
+    constants = {"N": 3, "p": "0.7"}
+    mdp = load_prism(DELIVERY, "N=3,p=0.7")
+    nontrivial = assert_equals_storm(mdp, DELIVERY, constants, "goal", k, range(mdp.n_states))
+    assert nontrivial >= 3
+
+
+def test_prism_delivery_within_a_horizon_equals_storms():
+    mdp = load_prism(DELIVERY, "N=2,p=0.5")
+    assert_equals_storm(mdp, DELIVERY, {"N": 2, "p": "0.5"}, "done", 10, range(mdp.n_states))
+
+
+def test_jani_step_bounded_reachability_equals_storms():
+    mdp = load_jani(COUNTER, "K=3")
+    # x = 4 counting up is a deadlock: Storm's self-loop, the unlabelled action
+    assert set(mdp.actions) == {"inc", "flip", "reset", UNLABELLED} and not mdp.all_enabled
+    nontrivial = assert_equals_storm(mdp, COUNTER, {"K": 3}, "goal", 6, range(mdp.n_states))
+    assert nontrivial >= 1
+
+
+def test_the_fragment_form_gives_the_same_maximum():
+    # F[0,k] G[0,0] goal is in the paper's fragment: the exact monitor, not the compiled one
+    mdp = load_prism(DELIVERY, "N=3,p=0.7")
+    storm, _, _ = storm_bounded(DELIVERY, {"N": 3, "p": "0.7"}, "goal", 8)
+    problem = Problem(mdp, "F[0,8] G[0,0] goal > 0.5")
+    assert problem.in_fragment
+    assert abs(problem.max_probability().probability - storm["max"][mdp.initial]) <= 1e-9
+    # every_state and the LP take the enabled actions into account
+    assert abs(problem.min_probability(every_state=True).probability
+               - storm["min"][mdp.initial]) <= 1e-9
+    assert abs(problem.min_probability(method="lp").probability
+               - storm["min"][mdp.initial]) <= 1e-9
+
+
+@pytest.mark.xfail(strict=True, reason="solve/reachable.py (the reachable solver being rewritten) "
+                   "minimises over disabled actions too; remove this mark when it takes "
+                   "MDP.enabled")
+def test_the_fragment_form_gives_the_same_minimum_from_the_reachable_solver():
+    mdp = load_prism(DELIVERY, "N=3,p=0.7")
+    storm, _, _ = storm_bounded(DELIVERY, {"N": 3, "p": "0.7"}, "goal", 8)
+    problem = Problem(mdp, "F[0,8] G[0,0] goal > 0.5")
+    assert abs(problem.min_probability().probability - storm["min"][mdp.initial]) <= 1e-9

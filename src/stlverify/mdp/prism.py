@@ -19,7 +19,8 @@ state labels and choice labels. The result is an :class:`~stlverify.mdp.model.MD
   the caller names one.
 - **deadlocks**: Storm gives a state without any enabled command a self-loop (labelled
   ``deadlock``), as PRISM does; that self-loop is the unlabelled action ``"[]"``.
-- **state names**: Storm's text of each state's valuation (:attr:`MDP.state_names`).
+- **state names**: each state's valuation as text, ``"pos=0,carrying=1"``
+  (:attr:`MDP.state_names`).
 
 Constants left undefined in the file are given by ``constants=``, a mapping or the text
 ``"N=4,p=0.3"`` (as PRISM's ``-const``); a constant defined in the file cannot be redefined.
@@ -288,10 +289,9 @@ def load_jani(
         _check_model_type(model.model_type.name, where)
         model = _define(model, stormpy, parse_constants(constants), where)
         transient = {
-            variable.name for variable in model.global_variables
-            if variable.is_transient and variable.expression_variable.has_boolean_type()
-        } if hasattr(model, "global_variables") else set()
-        return _build(stormpy, model, where, transient)
+            variable.name for variable in model.global_variables if variable.is_transient
+        }
+        return _build(stormpy, model, where, transient, transient=transient)
 
 
 def _check_model_type(kind: str, where: str) -> None:
@@ -305,7 +305,11 @@ def _check_model_type(kind: str, where: str) -> None:
     )
 
 
-def _build(stormpy, description, where: str, own_labels: set[str]) -> MDP:
+def _build(
+    stormpy, description, where: str, own_labels: set[str], transient: set[str] = frozenset()
+) -> MDP:
+    """Build the explicit model as an MDP. `transient` variables (JANI's) have no value in a
+    state: they are left out, and the transient Booleans come back as labels."""
     options = stormpy.BuilderOptions()
     options.set_build_state_valuations()
     options.set_build_choice_labels()
@@ -321,8 +325,11 @@ def _build(stormpy, description, where: str, own_labels: set[str]) -> MDP:
     valuations = model.state_valuations
     signals: dict[str, np.ndarray] = {}
     for variable in sorted(valuations.get_all_variables(), key=lambda v: v.name):
+        if variable.name in transient:
+            continue
         values = valuations.get_values_states(variable)
         signals[variable.name] = np.array([float(value) for value in values], np.float64)
+    variables = list(signals)
     labels = model.labeling
     for name in sorted(labels.get_labels(), key=lambda n: (n in _STORM_LABELS, n)):
         if name in signals:
@@ -337,8 +344,11 @@ def _build(stormpy, description, where: str, own_labels: set[str]) -> MDP:
         signals[name] = truth
     matrices, actions = _matrices(model, kind == "DTMC")
     initial_states = list(model.initial_states)
-    names = [valuations.to_string(s) for s in range(S)]
-    if len(set(names)) != S:
+    columns = [
+        [f"{name}={value:g}" for value in signals[name].tolist()] for name in variables
+    ]
+    names = [",".join(values) for values in zip(*columns)] if columns else None
+    if names is not None and len(set(names)) != S:
         names = None
     initial = int(initial_states[0]) if len(initial_states) == 1 else None
     return MDP(matrices, signals, actions, initial, names)
