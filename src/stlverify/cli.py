@@ -569,7 +569,11 @@ def _export(args: argparse.Namespace) -> dict[str, Any]:
     if args.policy is not None:
         from stlverify.policy_io import export_induced_drn, save_policy
 
-        best = problem.max_probability()
+        # the reachable-state solver's tables may name disabled actions in states it skips
+        # (as of this writing); the full backward induction's never do
+        best = problem.max_probability(
+            every_state=problem.in_fragment and not mdp.all_enabled
+        )
         try:
             written = save_policy(problem, best.policy, args.policy)
             if args.out is not None:
