@@ -276,3 +276,19 @@ def test_the_fragment_form_gives_the_same_minimum_from_the_reachable_solver():
     storm, _, _ = storm_bounded(DELIVERY, {"N": 3, "p": "0.7"}, "goal", 8)
     problem = Problem(mdp, "F[0,8] G[0,0] goal > 0.5")
     assert abs(problem.min_probability().probability - storm["min"][mdp.initial]) <= 1e-9
+
+
+def test_without_stormpy_the_error_names_the_extra(monkeypatch, capsys):
+    import sys
+
+    from stlverify.cli import main
+    from stlverify.errors import StlVerifyError
+
+    monkeypatch.setitem(sys.modules, "stormpy", None)  # import stormpy raises ImportError
+    with pytest.raises(StlVerifyError, match=r"needs Storm: pip install 'stlverify\[storm\]'"):
+        load_prism(GRID)
+    with pytest.raises(StlVerifyError, match=r"stlverify\[storm\]"):
+        load_jani(COUNTER)
+    status = main(["solve", "--prism", str(GRID), "--spec", "F[0,3] goal > 0.5"])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "stlverify[storm]" in err
