@@ -234,3 +234,18 @@ def test_a_bad_policy_file_exits_2_with_one_line(capsys, bad_models, tmp_path):
     refused(run(["export", *model, "--format", "drn"], capsys),
             r"--format and --out go together")
     refused(run(["export", *model], capsys), r"expected --format and --out, or --policy")
+
+
+def test_certify_a_prism_policy_file(capsys, tmp_path):
+    model = ["--prism", DELIVERY, "--constants", "N=3,p=0.7", "--spec",
+             "F[0,8] G[0,0] goal > 0.5"]
+    status, _, err = run(["export", *model, "--policy", tmp_path / "p.json"], capsys)
+    assert status == 0, err
+    status, out, err = run(["certify", *model, "--policy", tmp_path / "p.json", "--samples",
+                            "20000", "--delta", "0.05", "--seed", "0", "--json"], capsys)
+    assert status == 0, err
+    result = json.loads(out)
+    pmax = storm_value(DELIVERY, "N=3,p=0.7", 'Pmax=? [F<=8 "goal"]')
+    assert abs(result["policy_exact"] - pmax) <= 1e-9  # the exported policy is optimal
+    assert abs(result["pmax_exact"] - pmax) <= 1e-9
+    assert result["policy_lower"] <= result["policy_exact"] <= result["upper"]
