@@ -390,13 +390,16 @@ def _load_world(args: argparse.Namespace):
     """The MDP named by --grid, --model, --prism or --jani, and the state named by --init."""
     from stlverify.errors import ModelError
 
-    if args.constants is not None and args.prism is None and args.jani is None:
+    # sweep reads its models here too, without the PRISM flags
+    prism, jani = getattr(args, "prism", None), getattr(args, "jani", None)
+    constants = getattr(args, "constants", None)
+    if constants is not None and prism is None and jani is None:
         raise UsageError("--constants needs --prism or --jani")
-    if args.prism is not None or args.jani is not None:
+    if prism is not None or jani is not None:
         from stlverify.mdp.prism import load_jani, load_prism
 
-        load, path = (load_prism, args.prism) if args.prism is not None else (load_jani, args.jani)
-        mdp = load(path, args.constants, max_input_size=args.max_input_size)
+        load, path = (load_prism, prism) if prism is not None else (load_jani, jani)
+        mdp = load(path, constants, max_input_size=args.max_input_size)
     elif args.grid is not None:
         from stlverify.mdp.gridworld import GridWorld
 
