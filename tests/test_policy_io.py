@@ -192,3 +192,16 @@ def test_a_policy_for_another_problem_is_refused(saved, tmp_path):
     changed["monitor"]["next"][0] = changed["monitor"]["next"][1]
     with pytest.raises(PolicyError, match="monitor differs"):
         load_policy(rewrite(tmp_path / "m.json", changed), problem)
+
+
+@pytest.mark.parametrize("spec, value", [("F[0,0] G[0,0] x>1", 1.0), ("F[0,0] G[0,0] x<1", 0.0)])
+def test_a_formula_decided_at_once_has_no_entries(tmp_path, spec, value):
+    # T = 0: the initial state decides; the induced DTMC is accept or reject alone
+    problem = Problem(WORLD, spec, START)
+    best = problem.max_probability()
+    assert best.probability == value  # x = 1.5 in the start cell
+    written = save_policy(problem, best.policy, tmp_path / "p.json")
+    assert written.entries == 0 and written.horizon == 0
+    assert problem.probability(load_policy(tmp_path / "p.json", problem)) == value
+    dtmc = induced_dtmc(problem, best.policy)
+    assert dtmc.n_states == 2 and dtmc.probability() == value

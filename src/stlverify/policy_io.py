@@ -417,7 +417,7 @@ def load_policy(
     memory = Memory.parse(_field(document, "memory", str, where), f"{where}: memory")
     if memory not in (Memory.EXACT, Memory.AUTOMATON):
         raise PolicyError(f"{where}: memory: expected 'exact' or 'automaton', got {memory.value!r}")
-    T = _count(document, "horizon", where, 1)
+    T = _count(document, "horizon", where)
     initial = _count(document, "initial", where)
     model = _field(document, "model", dict, where)
     S = _count(model, "n_states", f"{where}: model", 1)
