@@ -392,7 +392,7 @@ GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold",
                 "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
 _PRISM = {"--prism", "--jani", "--constants"}  # --constants needs --prism or --jani
-NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", *_PRISM},
+NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", "--policy", *_PRISM},
                "bound": {"--model", "--counterexample", *_PRISM},
                "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
                "certify": {"--model", *_PRISM}, "test": {"--model", *_PRISM}}

@@ -179,7 +179,7 @@ def test_certify_refuses_a_general_formulas_policy(capsys, tmp_path):
     run(["export", *model, "--policy", tmp_path / "p.json"], capsys)
     refused(run(["certify", *model, "--policy", tmp_path / "p.json", "--samples", "10",
                  "--delta", "0.1", "--seed", "0"], capsys),
-            r"--policy: certify takes a policy of the exact monitor")
+            r"--policy: certify takes a policy of the exact monitor or the flags")
 
 
 @pytest.fixture
@@ -223,7 +223,7 @@ def test_every_malformed_model_exits_2_with_one_line(capsys, bad_models):
 def test_a_bad_policy_file_exits_2_with_one_line(capsys, bad_models, tmp_path):
     model = ["--grid", "6x6", "--init", "7", "--spec", CASE_1]
     refused(run(["evaluate", *model, "--policy", bad_models["policy"]], capsys),
-            r"policy\.json: memory: expected 'exact' or 'automaton', got 'tau'")
+            r"policy\.json: memory: expected 'exact', 'automaton' or 'flags', got 'tau'")
     refused(run(["evaluate", *model, "--policy", tmp_path / "none.json"], capsys),
             r"cannot read policy file")
     run(["export", *model, "--policy", tmp_path / "p.json"], capsys)
@@ -249,3 +249,27 @@ def test_certify_a_prism_policy_file(capsys, tmp_path):
     assert abs(result["policy_exact"] - pmax) <= 1e-9  # the exported policy is optimal
     assert abs(result["pmax_exact"] - pmax) <= 1e-9
     assert result["policy_lower"] <= result["policy_exact"] <= result["upper"]
+
+
+def test_learn_writes_its_policy_for_evaluate_and_certify(capsys, tmp_path):
+    model = ["--grid", "6x6", "--init", "1.5,1.5", "--spec",
+             "F[0,6] (G[0,2] (x>3) & F[1,2] (y>3))"]
+    status, out, err = run(["learn", *model, "--episodes", "3000", "--beta", "50", "--seed",
+                            "1", "--policy", tmp_path / "learned.json", "--json"], capsys)
+    assert status == 0, err
+    learned = json.loads(out)
+    status, out, err = run(["evaluate", *model, "--policy", tmp_path / "learned.json",
+                            "--json"], capsys)
+    assert status == 0, err
+    assert json.loads(out)["probability"] == pytest.approx(learned["pr_exact"], abs=1e-12)
+    assert json.loads(out)["memory"] == "flags"
+    status, out, err = run(["certify", *model, "--policy", tmp_path / "learned.json",
+                            "--samples", "5000", "--delta", "0.05", "--seed", "0", "--json"],
+                           capsys)
+    assert status == 0, err
+    certified = json.loads(out)
+    assert certified["policy_exact"] == pytest.approx(learned["pr_exact"], abs=1e-12)
+    assert certified["policy_lower"] <= certified["policy_exact"] < certified["pmax_exact"]
+    refused(run(["learn", *model, "--episodes", "10", "--beta", "50", "--seed", "1",
+                 "--on", "tau", "--policy", tmp_path / "tau.json"], capsys),
+            r"--policy: a tau-MDP policy reads whole histories")

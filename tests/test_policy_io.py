@@ -138,12 +138,6 @@ def test_entries_are_what_the_policy_reaches():
     assert len(expected) > 20
 
 
-def test_a_flag_policy_is_refused():
-    problem = Problem(WORLD, CASE_STUDIES[0].spec, START)
-    with pytest.raises(PolicyError, match="expected 'exact' or 'automaton'"):
-        induced_dtmc(problem, Policy("flags", np.zeros((36, 2), int)))
-
-
 @pytest.fixture
 def saved(tmp_path):
     problem = Problem(WORLD, CASE_STUDIES[0].spec, START)
@@ -205,3 +199,37 @@ def test_a_formula_decided_at_once_has_no_entries(tmp_path, spec, value):
     assert problem.probability(load_policy(tmp_path / "p.json", problem)) == value
     dtmc = induced_dtmc(problem, best.policy)
     assert dtmc.n_states == 2 and dtmc.probability() == value
+
+
+@pytest.mark.parametrize("spec", ["F[0,6] G[0,1] (x>4 & y>4)",      # aligned: the F-MDP is exact
+                                  "F[0,6] (G[0,2] (x>3) & F[1,2] (y>3))"])  # judged jointly
+def test_a_learned_flag_policy_goes_out_and_back(tmp_path, spec):
+    pytest.importorskip("stormpy")
+    from stlverify.storm import check_drn
+
+    from stlverify.learn import Constant, Linear
+
+    problem = Problem(WORLD, spec, START)
+    learned = problem.q_learning(3000, 50, 0.9999, Constant(0.1), Linear(1.0, 0.05),
+                                 seed=1).policy
+    exact = problem.probability(learned)
+    assert 0.5 < exact < 1
+    export_induced_drn(problem, learned, tmp_path / "induced.drn")
+    assert abs(check_drn(tmp_path / "induced.drn", 'P=? [F "accept"]').value - exact) <= 1e-9
+    save_policy(problem, learned, tmp_path / "p.json")
+    again = load_policy(tmp_path / "p.json", problem)
+    assert again.memory == "flags"
+    assert problem.probability(again) == pytest.approx(exact, abs=1e-12)
+    document = json.loads((tmp_path / "p.json").read_text())
+    assert document["monitor"]["kind"] == "flags"
+    keys = [tuple(entry[:3]) for entry in document["entries"]]
+    assert len(keys) == len(set(keys)) > 10
+    for t, s, m, action in document["entries"]:
+        assert WORLD.actions[learned.action(t, s, m)] == action
+
+
+def test_a_tau_policy_is_refused(tmp_path):
+    problem = Problem(WORLD, CASE_STUDIES[0].spec, START)
+    learned = problem.q_learning(10, 50, seed=0, on="tau").policy
+    with pytest.raises(PolicyError, match="expected 'exact', 'automaton'"):
+        save_policy(problem, learned, tmp_path / "p.json")

@@ -710,6 +710,11 @@ def _add_learn(commands: argparse._SubParsersAction) -> None:
         help="paper: e^(beta sat) at window times (default); count: sat, which never "
         "overflows (docs/semantics.md, \"Rewards and the count form\")",
     )
+    command.add_argument(
+        "--policy", metavar="OUT.json",
+        help="write the learned policy with its monitor (F-MDP only; docs/models.md, "
+        "\"Policy files\")",
+    )
     command.set_defaults(run=_learn, render=_render_learn)
 
 
@@ -745,6 +750,13 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
 
     problem = Problem(mdp, formula, initial, **_budget(args))
     on_flags = Memory.parse(args.on, "--on", UsageError) is Memory.FLAGS
+    if args.policy is not None:
+        if not on_flags:
+            raise UsageError("--policy: a tau-MDP policy reads whole histories; policy files "
+                             "hold F-MDP policies (--on fmdp)")
+        from stlverify.files import output_file
+
+        output_file(args.policy, "--policy")
     # built first, so that an oversized product is refused before the learner is even loaded
     product = problem.flag_mdp if on_flags else problem.tau_mdp
     from stlverify.learn import Constant, Exponential
@@ -757,7 +769,18 @@ def _learn(args: argparse.Namespace) -> dict[str, Any]:
     exact = problem.probability(learned.policy)
     rolled = problem.rollout(learned.policy, args.rollouts, seed=args.seed + 1)
     best = problem.max_probability()
+    written = {}
+    if args.policy is not None:
+        from stlverify.policy_io import save_policy
+
+        try:
+            entries = save_policy(problem, learned.policy, args.policy).entries
+        except OSError as error:
+            raise UsageError(f"--policy: cannot write {args.policy}: "
+                             f"{error.strerror or error}") from None
+        written = {"policy": args.policy, "policy_entries": entries}
     return {
+        **written,
         "spec": str(formula),
         "on": args.on,
         "initial": initial,
@@ -789,6 +812,8 @@ def _render_learn(result: dict[str, Any]) -> str:
         f"  learned policy: Pr = {result['pr_exact']:.6f} exactly, "
         f"{result['pr_rollout']:.4f} [{low:.4f}, {high:.4f}] over {result['rollouts']} roll-outs\n"
         f"  optimum: Pmax = {result['pmax']:.6f}"
+        + (f"\n  wrote {result['policy']}: {result['policy_entries']} entries"
+           if "policy" in result else "")
     )
 
 
@@ -1115,10 +1140,10 @@ def _certify(args: argparse.Namespace) -> dict[str, Any]:
 
         problem = Problem(mdp, formula, initial, **_budget(args))
         given = load_policy(args.policy, problem, max_input_size=args.max_input_size)
-        if given.memory != "exact":
+        if given.memory not in ("exact", "flags"):
             raise UsageError(
-                f"--policy: certify takes a policy of the exact monitor (a formula of the "
-                f"paper's fragment), got a {given.memory.value!r} policy"
+                f"--policy: certify takes a policy of the exact monitor or the flags (a "
+                f"formula of the paper's fragment), got a {given.memory.value!r} policy"
             )
     start = time.perf_counter()
     check = certify_known(

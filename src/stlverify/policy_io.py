@@ -13,9 +13,12 @@ this module writes it so that others can read, replay and check it:
   absorbing ``accept`` and ``reject``, and :func:`export_induced_drn` writes it as Storm's DRN,
   so that ``P=? [F "accept"]`` in Storm is the policy's probability of satisfying Φ.
 
-Both policies of :meth:`Problem.max_probability <stlverify.problem.Problem.max_probability>`
-are supported: ``"exact"`` (the exact monitor, a formula of the paper's fragment) and
-``"automaton"`` (the monitor compiled from any bounded formula).
+The policies of :meth:`Problem.max_probability <stlverify.problem.Problem.max_probability>`
+are supported — ``"exact"`` (the exact monitor, a formula of the paper's fragment) and
+``"automaton"`` (the monitor compiled from any bounded formula) — and the learned ones of
+:meth:`Problem.q_learning <stlverify.problem.Problem.q_learning>` on the F-MDP, ``"flags"``
+(the paper's flags; judged, as always, on MDP × flags × exact monitor). A τ-MDP policy, which
+reads whole histories, is not.
 
 The policy file, version 1, is one JSON object::
 
@@ -31,7 +34,8 @@ The policy file, version 1, is one JSON object::
 ``monitor.next[l][m]`` is the monitor state after reading, in monitor state ``m``, a model
 state of label class ``l``: the truth values ``classes[l]`` of the ``atoms`` (the state
 formulas of the fragment's sub-formulae for the exact monitor, the predicates of Φ for the
-compiled one, which also lists each state's ``verdict``: 1 accepted, -1 rejected, 0 open).
+compiled one, which also lists each state's ``verdict``: 1 accepted, -1 rejected, 0 open;
+``kind`` is ``"exact"``, ``"compiled"`` or ``"flags"``).
 An entry ``[t, s, m, a]`` says: at time ``t`` in model state ``s``, the monitor being in state
 ``m`` after reading ``s_0 … s_{t-1}``, take action ``a`` (by name). Entries list exactly the
 ``(t, s, m)`` the policy reaches from ``(0, initial, monitor.initial)`` while Φ is undecided,
@@ -80,6 +84,7 @@ if TYPE_CHECKING:
 __all__ = [
     "POLICY_FORMAT",
     "POLICY_VERSION",
+    "FILE_MEMORIES",
     "InducedDTMC",
     "PolicyFile",
     "save_policy",
@@ -123,7 +128,9 @@ class InducedDTMC:
     matrix : scipy.sparse.csr_matrix, shape ``(n, n)``
         Transition probabilities; ``reject`` (state 0) and ``accept`` (state 1) absorb.
     time, state, monitor_state : ndarray of int64, shape ``(n,)``
-        ``(t, s, m)`` of each state, ``-1`` for reject and accept.
+        ``(t, s, m)`` of each state, ``-1`` for reject and accept; m is the state of the
+        monitor the policy reads (for a flag policy judged on MDP × flags × exact monitor,
+        the flags: two states may then share ``(t, s, m)``).
     action : ndarray of int64, shape ``(n,)``
         The action the policy takes there (``-1`` for reject and accept).
     initial : int
@@ -163,28 +170,46 @@ class InducedDTMC:
         return float(np.clip(value[self.initial], 0.0, 1.0))
 
 
-def _unrolled(problem: Problem, policy: Policy) -> UnrolledProduct:
-    if policy.memory == Memory.EXACT:
-        return problem.unrolled
-    if policy.memory == Memory.AUTOMATON:
+#: The memories a policy file may hold.
+FILE_MEMORIES = (Memory.EXACT, Memory.AUTOMATON, Memory.FLAGS)
+
+
+def _unrolled(problem: Problem, memory: Memory) -> tuple[UnrolledProduct, np.ndarray | None]:
+    """The time-unrolled product a policy of `memory` is judged on, and for a flag policy the
+    flag component of each of its monitor states (None when the policy reads them as they are)."""
+    if memory == Memory.EXACT:
+        return problem.unrolled, None
+    if memory == Memory.AUTOMATON:
         from stlverify.solve.general import unroll_automaton
 
-        return unroll_automaton(problem.automaton_product, problem.initial)
+        return unroll_automaton(problem.automaton_product, problem.initial), None
+    if memory == Memory.FLAGS:
+        from stlverify.monitors import JointMonitor
+        from stlverify.solve.unrolled import unroll
+
+        judged = problem.judged  # MDP x flags x exact monitor, or the F-MDP when aligned
+        reader = None
+        if isinstance(judged.monitor, JointMonitor):
+            reader = judged.monitor.reader_state(np.arange(judged.shape[1]))
+        return unroll(judged, problem.initial, problem.memory_budget), reader
     raise PolicyError(
-        f"policy memory: expected 'exact' or 'automaton' (what Problem.max_probability "
-        f"returns), got {policy.memory.value!r}"
+        "policy memory: expected 'exact', 'automaton' (what Problem.max_probability returns) "
+        f"or 'flags' (what Problem.q_learning returns), got {memory.value!r}"
     )
 
 
 def _product(problem: Problem, memory: Memory):
-    return problem.exact_product if memory == Memory.EXACT else problem.automaton_product
+    """The product whose monitor states a policy of `memory` reads."""
+    name = {Memory.EXACT: "exact_product", Memory.AUTOMATON: "automaton_product",
+            Memory.FLAGS: "flag_mdp"}[memory]
+    return getattr(problem, name)  # built on first use: only the one asked for
 
 
 def _check_fits(problem: Problem, policy: Policy) -> None:
     if not isinstance(policy, Policy):
         raise PolicyError(f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}")
-    if policy.memory not in (Memory.EXACT, Memory.AUTOMATON):
-        _unrolled(problem, policy)  # refuses it, naming the memories it takes
+    if policy.memory not in FILE_MEMORIES:
+        _unrolled(problem, policy.memory)  # refuses it, naming the memories it takes
     product = _product(problem, policy.memory)
     policy.check(problem.model.n_actions, product.shape, problem.horizon)
 
@@ -196,7 +221,8 @@ def induced_dtmc(problem: Problem, policy: Policy) -> InducedDTMC:
     ----------
     problem : Problem
     policy : Policy
-        Memory ``"exact"`` or ``"automaton"``, reading the monitor of `problem`.
+        Memory ``"exact"``, ``"automaton"`` or ``"flags"``, reading the monitor of `problem`
+        (a flag policy is judged on :attr:`Problem.judged`).
 
     Returns
     -------
@@ -211,14 +237,17 @@ def induced_dtmc(problem: Problem, policy: Policy) -> InducedDTMC:
         in a state the policy reaches.
     """
     _check_fits(problem, policy)
-    unrolled = _unrolled(problem, policy)
+    unrolled, reader = _unrolled(problem, policy.memory)
+    read = unrolled.monitor_state.copy()  # the monitor state the policy reads
+    if reader is not None:
+        read[2:] = reader[read[2:]]
     n = unrolled.n_states
     inner = np.arange(2, n)
     chosen = np.full(n, -1, np.int64)
     for t in range(unrolled.horizon):  # a loop over time layers
         rows = inner[unrolled.time[inner] == t]
         table = policy.table(t)
-        chosen[rows] = table[unrolled.state[rows], unrolled.monitor_state[rows]]
+        chosen[rows] = table[unrolled.state[rows], read[rows]]
     pieces = []
     for a, matrix in enumerate(unrolled.mdp.transitions):  # a loop over actions
         mask = np.zeros(n)
@@ -249,7 +278,7 @@ def induced_dtmc(problem: Problem, policy: Policy) -> InducedDTMC:
         matrix=sub,
         time=unrolled.time[keep].copy(),
         state=unrolled.state[keep].copy(),
-        monitor_state=unrolled.monitor_state[keep].copy(),
+        monitor_state=read[keep].copy(),
         action=chosen[keep],
         initial=initial,
         labels={"init": ids == initial, "accept": ids == ACCEPT, "reject": ids == REJECT},
@@ -259,10 +288,10 @@ def induced_dtmc(problem: Problem, policy: Policy) -> InducedDTMC:
 def _monitor_document(problem: Problem, memory: Memory) -> dict[str, Any]:
     product = _product(problem, memory)
     classes = product.labelling.classes
-    if memory == Memory.EXACT:
+    if memory in (Memory.EXACT, Memory.FLAGS):
         monitor = product.monitor
         atoms = [str(sub.state_formula) for sub in problem.decomposition.subformulas]
-        document = {"kind": "exact", "n_states": int(monitor.n_states),
+        document = {"kind": memory.value, "n_states": int(monitor.n_states),
                     "initial": int(monitor.initial), "atoms": atoms,
                     "classes": classes.tolist(), "next": product.next_monitor.tolist()}
     else:
@@ -287,6 +316,11 @@ def policy_document(problem: Problem, policy: Policy) -> dict[str, Any]:
     mdp = problem.model
     inner = np.flatnonzero(dtmc.time >= 0)
     order = inner[np.lexsort((dtmc.monitor_state[inner], dtmc.state[inner], dtmc.time[inner]))]
+    keys = np.stack([dtmc.time[order], dtmc.state[order], dtmc.monitor_state[order]], axis=1)
+    if len(order):  # a flag policy's (t, s, m) may occur under several exact-monitor states
+        first = np.ones(len(order), bool)
+        first[1:] = (keys[1:] != keys[:-1]).any(axis=1)
+        order = order[first]
     entries = [
         [int(dtmc.time[i]), int(dtmc.state[i]), int(dtmc.monitor_state[i]),
          mdp.actions[int(dtmc.action[i])]]
@@ -321,7 +355,8 @@ def save_policy(problem: Problem, policy: Policy, path: str | os.PathLike[str]) 
     problem : Problem
         The model, Φ and the initial state the policy is for.
     policy : Policy
-        ``"exact"`` or ``"automaton"``, e.g. ``problem.max_probability().policy``.
+        ``"exact"``, ``"automaton"`` or ``"flags"``, e.g. ``problem.max_probability().policy``
+        or ``problem.q_learning(...).policy``.
     path : str or path-like
 
     Returns
@@ -383,7 +418,7 @@ def load_policy(
     Returns
     -------
     Policy
-        Memory ``"exact"`` or ``"automaton"``, actions of shape ``(T, S, M)``.
+        Memory ``"exact"``, ``"automaton"`` or ``"flags"``, actions of shape ``(T, S, M)``.
 
     Raises
     ------
@@ -415,8 +450,10 @@ def load_policy(
             f"stlverify reads version {POLICY_VERSION}"
         )
     memory = Memory.parse(_field(document, "memory", str, where), f"{where}: memory")
-    if memory not in (Memory.EXACT, Memory.AUTOMATON):
-        raise PolicyError(f"{where}: memory: expected 'exact' or 'automaton', got {memory.value!r}")
+    if memory not in FILE_MEMORIES:
+        raise PolicyError(
+            f"{where}: memory: expected 'exact', 'automaton' or 'flags', got {memory.value!r}"
+        )
     T = _count(document, "horizon", where)
     initial = _count(document, "initial", where)
     model = _field(document, "model", dict, where)
@@ -478,11 +515,11 @@ def _check_against(document: dict, problem: Problem, memory: Memory, where: str)
         raise PolicyError(
             f"{where}: the policy is for the formula {spec!r}, not {str(problem.formula)!r}"
         )
-    expected = Memory.EXACT if problem.in_fragment else Memory.AUTOMATON
-    if memory != expected:
+    expected = (Memory.EXACT, Memory.FLAGS) if problem.in_fragment else (Memory.AUTOMATON,)
+    if memory not in expected:
         raise PolicyError(
-            f"{where}: memory {memory.value!r}: a policy for {problem.formula} reads the "
-            f"{expected.value!r} monitor"
+            f"{where}: memory {memory.value!r}: a policy for {problem.formula} reads "
+            f"{' or '.join(repr(m.value) for m in expected)}"
         )
     if document["horizon"] != problem.horizon:
         raise PolicyError(
@@ -505,7 +542,7 @@ def _check_against(document: dict, problem: Problem, memory: Memory, where: str)
         raise PolicyError(f"{where}: action {missing[0]!r} is not an action of the model")
     ours = _monitor_document(problem, memory)
     theirs = document["monitor"]
-    for key in ("kind", "n_states", "initial", "atoms"):
+    for key in ("kind", "n_states", "initial", "atoms"):  # a loop over four fields
         if theirs.get(key) != ours[key]:
             raise PolicyError(
                 f"{where}: the policy's monitor differs from the monitor of "
@@ -524,7 +561,7 @@ def _check_against(document: dict, problem: Problem, memory: Memory, where: str)
                 f"{where}: the policy's monitor differs from the monitor of "
                 f"{problem.formula} on this model (next, label class {json.dumps(c)})"
             )
-    if ours["kind"] == "compiled" and theirs.get("verdict") != ours["verdict"]:
+    if "verdict" in ours and theirs.get("verdict") != ours["verdict"]:
         raise PolicyError(f"{where}: the policy's monitor differs in its verdicts")
     return {name: mdp.action_index(name) for name in model["actions"]}
 
