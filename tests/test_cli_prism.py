@@ -205,8 +205,8 @@ def test_every_malformed_model_exits_2_with_one_line(capsys, bad_models):
     spec = ["--spec", "F[0,3] x > 0.5"]
     cases = [
         (["--prism", bad_models["syntax"]], r"syntax\.prism: Parsing error at 5:1"),
-        (["--prism", DELIVERY], r"undefined constants N \(int\), p \(double\): give them a "
-                                r"value \(constants= in Python, --constants NAME=VALUE"),
+        (["--prism", DELIVERY], (r"undefined constants N \(int\), p \(double\): give them a "
+                                 r"value \(constants= in Python, --constants NAME=VALUE")),
         (["--prism", DELIVERY, "--constants", "N=3"], r"undefined constant p \(double\)"),
         (["--prism", DELIVERY, "--constants", "N=3,p=0.5,M=1"], r"unknown constant 'M'"),
         (["--prism", DELIVERY, "--constants", "N"], r"constants: expected NAME=VALUE"),

@@ -10,7 +10,6 @@ import pytest
 from stlverify import GridWorld, Problem
 from stlverify.errors import PolicyError
 from stlverify.experiments.case_studies import CASE_STUDIES
-from stlverify.policy import Policy
 from stlverify.policy_io import (
     POLICY_FORMAT,
     export_induced_drn,
@@ -152,7 +151,7 @@ def rewrite(path, document):
 
 
 def test_malformed_policy_files_are_refused(saved, tmp_path):
-    problem, path, document = saved
+    problem, _, document = saved
     bad = tmp_path / "bad.json"
     cases = [
         ("{", r"bad\.json:1:2: invalid JSON"),
@@ -205,9 +204,8 @@ def test_a_formula_decided_at_once_has_no_entries(tmp_path, spec, value):
                                   "F[0,6] (G[0,2] (x>3) & F[1,2] (y>3))"])  # judged jointly
 def test_a_learned_flag_policy_goes_out_and_back(tmp_path, spec):
     pytest.importorskip("stormpy")
-    from stlverify.storm import check_drn
-
     from stlverify.learn import Constant, Linear
+    from stlverify.storm import check_drn
 
     problem = Problem(WORLD, spec, START)
     learned = problem.q_learning(3000, 50, 0.9999, Constant(0.1), Linear(1.0, 0.05),

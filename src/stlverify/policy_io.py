@@ -82,16 +82,16 @@ if TYPE_CHECKING:
     from stlverify.problem import Problem
 
 __all__ = [
+    "FILE_MEMORIES",
     "POLICY_FORMAT",
     "POLICY_VERSION",
-    "FILE_MEMORIES",
     "InducedDTMC",
     "PolicyFile",
-    "save_policy",
-    "policy_document",
-    "load_policy",
-    "induced_dtmc",
     "export_induced_drn",
+    "induced_dtmc",
+    "load_policy",
+    "policy_document",
+    "save_policy",
 ]
 
 #: The ``format`` field of a policy file.
@@ -504,12 +504,13 @@ def load_policy(
 
 def _check_against(document: dict, problem: Problem, memory: Memory, where: str) -> dict:
     """Refuse a file written for another problem; the action indices by name."""
+    from stlverify.errors import StlVerifyError
     from stlverify.stl.parse import parse
 
     spec = _field(document, "spec", str, where)
     try:
         same = parse(spec) == problem.formula
-    except Exception:  # a spec that does not parse is no spec of this problem
+    except StlVerifyError:  # a spec that does not parse is no spec of this problem
         same = False
     if not same:
         raise PolicyError(

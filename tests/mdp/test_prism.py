@@ -8,11 +8,11 @@ import pytest
 
 stormpy = pytest.importorskip("stormpy")
 
-from stlverify import GridWorld, Problem  # noqa: E402
-from stlverify.errors import ModelError  # noqa: E402
-from stlverify.experiments.case_studies import CASE_STUDIES  # noqa: E402
-from stlverify.mdp.prism import UNLABELLED, load_jani, load_prism, parse_constants  # noqa: E402
-from stlverify.storm import storm_environment  # noqa: E402
+from stlverify import GridWorld, Problem
+from stlverify.errors import ModelError
+from stlverify.experiments.case_studies import CASE_STUDIES
+from stlverify.mdp.prism import UNLABELLED, load_jani, load_prism, parse_constants
+from stlverify.storm import storm_environment
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 GRID = MODELS / "grid6x6.prism"
@@ -216,7 +216,7 @@ def test_the_delivery_model_has_state_dependent_choices():
     mdp = load_prism(DELIVERY, "N=3,p=0.7")
     assert not mdp.all_enabled
     assert set(mdp.actions) == {"move", "pick", "drop", "knock", UNLABELLED}
-    at = lambda **values: next(  # noqa: E731
+    at = lambda **values: next(
         s for s in range(mdp.n_states)
         if all(mdp.signal[name][s] == v for name, v in values.items()))
     start = at(pos=0, carrying=0, delivered=0, open=0, tries=0)

@@ -66,7 +66,7 @@ from stlverify.errors import ModelError, StlVerifyError
 from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
 from stlverify.mdp.model import MDP
 
-__all__ = ["load_prism", "load_jani", "parse_constants", "UNLABELLED", "DTMC_ACTION"]
+__all__ = ["DTMC_ACTION", "UNLABELLED", "load_jani", "load_prism", "parse_constants"]
 
 #: The action of the choices that carry no label (PRISM's ``[]`` commands).
 UNLABELLED = "[]"
