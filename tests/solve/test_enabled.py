@@ -23,12 +23,17 @@ from stlverify.errors import PolicyError
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, exact_product
-from stlverify.solve.backward import evaluate_satisfaction, max_satisfaction, solve_reward
-from stlverify.solve.backward import solve_satisfaction
+from stlverify.product.automaton import AutomatonProduct
+from stlverify.solve.backward import (
+    evaluate_satisfaction,
+    max_satisfaction,
+    solve_reward,
+    solve_satisfaction,
+)
 from stlverify.solve.general import evaluate_probability, satisfaction
 from stlverify.solve.lp import max_satisfaction_lp, reward_lp
+from stlverify.solve.qualitative import zero_one_sets
 from stlverify.solve.unrolled import reachability_probability, unrolled_product
-from stlverify.product.automaton import AutomatonProduct
 
 TALLY = Tally()
 
@@ -69,8 +74,7 @@ def test_exact_optimum_over_enabled_actions_equals_expectimax(instance, maximise
     # the compiled kernel or its twin, on every product state
     result = solve_satisfaction(product, maximise=maximise, every_state=True)
     assert result.probability == pytest.approx(expected, abs=1e-12)
-    values = np.zeros(product.shape)
-    one, choice = product.backup(values + 0.5, maximise, compiled=compiled)
+    _, choice = product.backup(np.full(product.shape, 0.5), maximise, compiled=compiled)
     assert mdp.enabled[np.arange(mdp.n_states)[:, None], choice].all()
     # the policy never names a disabled action, and evaluates to the optimum
     table = result.policy.actions
@@ -145,6 +149,18 @@ def test_the_automaton_product_respects_masks(instance, maximise):
     table = result.policy.actions
     assert mdp.enabled[np.arange(mdp.n_states)[None, :, None], table].all()
     assert evaluate_probability(product, result.policy) == pytest.approx(expected, abs=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(masked_instances(n_states=(2, 3), n_actions=(2, 3), max_bound=2, max_subformulas=1),
+       st.booleans())
+def test_the_zero_one_sets_with_masks_are_where_the_optimum_is_0_or_1(instance, maximise):
+    mdp, formula, _ = instance
+    product = exact_product(mdp, formula)
+    values = solve_satisfaction(product, maximise=maximise, every_state=True).values
+    sets = zero_one_sets(product, maximise)
+    np.testing.assert_array_equal(sets.one[0], values >= 1 - 1e-12)
+    np.testing.assert_array_equal(sets.zero[0], values <= 1e-12)
 
 
 # a state with one enabled action: "go" is disabled in state 1
