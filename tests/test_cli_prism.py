@@ -273,3 +273,17 @@ def test_learn_writes_its_policy_for_evaluate_and_certify(capsys, tmp_path):
     refused(run(["learn", *model, "--episodes", "10", "--beta", "50", "--seed", "1",
                  "--on", "tau", "--policy", tmp_path / "tau.json"], capsys),
             r"--policy: a tau-MDP policy reads whole histories")
+
+
+def test_the_unrolled_export_of_a_prism_model_is_storms_own_answer(capsys, tmp_path):
+    # two ways through Storm: the PRISM file's F<=8, and the exported product's F "accept"
+    from stlverify.storm import check_drn
+
+    status, out, err = run(["export", "--prism", DELIVERY, "--constants", "N=3,p=0.7",
+                            "--spec", "F[0,8] goal > 0.5", "--format", "drn", "--out",
+                            tmp_path / "u.drn", "--json"], capsys)
+    assert status == 0, err
+    for optimum in ("max", "min"):
+        exported = check_drn(tmp_path / "u.drn", f'P{optimum}=? [F "accept"]').value
+        direct = storm_value(DELIVERY, "N=3,p=0.7", f'P{optimum}=? [F<=8 "goal"]')
+        assert abs(exported - direct) <= 1e-9
