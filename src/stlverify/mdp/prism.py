@@ -247,6 +247,12 @@ def load_prism(
         For a file that cannot be read, a syntax error (with Storm's line:column), an
         undefined or unknown constant, a continuous-time model or a POMDP, or a label with a
         variable's name.
+
+    Notes
+    -----
+    Storm builds the model quickly; copying its transitions out is a Python loop over its
+    rows (stormpy offers no bulk access), about 4 µs per transition: 1.5 s for a 100 × 100
+    grid (10⁴ states, 3.3·10⁵ transitions).
     """
     stormpy = _stormpy()
     where = os.fspath(path)
