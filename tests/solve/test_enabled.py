@@ -3,8 +3,8 @@
 Random models whose actions are disabled in some states (the rows emptied by
 ``conftest.masked_models``), against references that only ever consider the enabled actions:
 the expectimax over histories (``conftest.brute_force_optimum``) and the dense count
-induction (``conftest.dense_numbers``). The reachable-state solver is the lead's and not
-tested here: the every-state path (``every_state=True``) is.
+induction (``conftest.dense_numbers``), on the every-state path (``every_state=True``) and
+on the default one over the states the start reaches, with its kernels and their twins.
 """
 
 import numpy as np
@@ -33,6 +33,7 @@ from stlverify.solve.backward import (
 from stlverify.solve.general import evaluate_probability, satisfaction
 from stlverify.solve.lp import max_satisfaction_lp, reward_lp
 from stlverify.solve.qualitative import zero_one_sets
+from stlverify.solve.reachable import reachable_satisfaction
 from stlverify.solve.unrolled import reachability_probability, unrolled_product
 
 TALLY = Tally()
@@ -80,6 +81,16 @@ def test_exact_optimum_over_enabled_actions_equals_expectimax(instance, maximise
     table = result.policy.actions
     assert mdp.enabled[np.arange(mdp.n_states)[None, :, None], table].all()
     assert evaluate_satisfaction(product, result.policy) == pytest.approx(expected, abs=1e-12)
+    # over the states the start reaches: the kernels or their twins, and the policy they keep
+    for kernels in (False, True):
+        reached = reachable_satisfaction(product, product.initial_state(), maximise,
+                                         compiled=kernels)
+        assert reached.value == pytest.approx(expected, abs=1e-12)
+    reached = solve_satisfaction(product, maximise=maximise)
+    assert reached.probability == pytest.approx(expected, abs=1e-12)
+    table = reached.policy.actions
+    assert mdp.enabled[np.arange(mdp.n_states)[None, :, None], table].all()
+    assert evaluate_satisfaction(product, reached.policy) == pytest.approx(expected, abs=1e-12)
     # the unrolled product's layer-by-layer induction
     unrolled = unrolled_product(mdp, formula)
     by_layers = reachability_probability(unrolled, maximise)[unrolled.initial]
@@ -130,6 +141,9 @@ def test_problem_3_with_masks_equals_the_dense_count(instance):
     _, count, _, _ = dense_numbers(mdp.to_dense(), labels, spec, mdp.initial, enabled=mask)
     result = solve_reward(flags, 1.0, action_sets=True)
     assert result.expected_count == pytest.approx(count, abs=1e-9)
+    reached = solve_reward(flags, 1.0)  # over the states the start reaches
+    assert reached.expected_count == pytest.approx(count, abs=1e-9)
+    assert mask[np.arange(mdp.n_states)[None, :, None], reached.policy.actions].all()
     assert not (result.optimal_actions & ~mask[None, :, None, :]).any()
     assert mask[np.arange(mdp.n_states)[None, :, None], result.policy.actions].all()
     by_lp = reward_lp(flags, 1.0)
