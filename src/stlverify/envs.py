@@ -208,13 +208,7 @@ class _ProductEnv(gymnasium.Env):
         observation, info
         """
         super().reset(seed=seed)
-        initial = self.initial
-        if options:
-            unknown = sorted(set(options) - {"initial"})
-            if unknown:
-                raise EnvError(f"reset options: expected only 'initial', got {unknown[0]!r}")
-            if options.get("initial") is not None:
-                initial = options["initial"]
+        initial = initial_of(options, self.initial)
         self._x = self.product.initial_state(initial)
         self._t = 0
         self._judge_state = 0 if self._judge is None else self._judge[0]
@@ -302,17 +296,7 @@ class _ProductEnv(gymnasium.Env):
             self._decided, self._satisfied = True, satisfied
 
     def _check_action(self, action: Any) -> int:
-        if isinstance(action, np.ndarray) and action.ndim == 0:
-            action = action[()]
-        if (
-            isinstance(action, bool | np.bool_)
-            or not isinstance(action, numbers.Integral)
-            or not 0 <= action < self.product.n_actions
-        ):
-            raise EnvError(
-                f"action: expected an integer in 0..{self.product.n_actions - 1}, got {action!r}"
-            )
-        return int(action)
+        return checked_action(action, self.product.n_actions)
 
     def _observation(self) -> Any:
         if self.time_in_observation:
@@ -613,13 +597,7 @@ class AutomatonEnv(gymnasium.Env):
         observation, info
         """
         super().reset(seed=seed)
-        initial = self.initial
-        if options:
-            unknown = sorted(set(options) - {"initial"})
-            if unknown:
-                raise EnvError(f"reset options: expected only 'initial', got {unknown[0]!r}")
-            if options.get("initial") is not None:
-                initial = options["initial"]
+        initial = initial_of(options, self.initial)
         self._x = self.product.initial_state(initial)
         self._t = 0
         self._decided = self._satisfied = False
@@ -644,15 +622,7 @@ class AutomatonEnv(gymnasium.Env):
             raise EnvError("step: the episode has not started; call reset() first")
         if self._decided:
             raise EnvError("step: the episode has ended; call reset() to start another")
-        if isinstance(action, np.ndarray) and action.ndim == 0:
-            action = action[()]
-        A = self.product.n_actions
-        if (
-            isinstance(action, bool | np.bool_)
-            or not isinstance(action, numbers.Integral)
-            or not 0 <= action < A
-        ):
-            raise EnvError(f"action: expected an integer in 0..{A - 1}, got {action!r}")
+        action = checked_action(action, self.product.n_actions)
         s, m = (int(part) for part in self.product.decode(self._x))
         if not self.mdp.enabled[s, action]:
             raise EnvError(f"action {action} ({self.mdp.actions[action]!r}) is not enabled in "
@@ -727,6 +697,29 @@ class AutomatonEnv(gymnasium.Env):
         # Gymnasium's convention: 1 where the action is enabled, a new array each time
         info["action_mask"] = self.mdp.enabled[s].astype(np.int8)
         return info
+
+
+def initial_of(options: dict[str, Any] | None, default: Any) -> Any:
+    """The initial state `reset`'s `options` ask for (``{"initial": state}``), else `default`."""
+    if not options:
+        return default
+    unknown = sorted(set(options) - {"initial"})
+    if unknown:
+        raise EnvError(f"reset options: expected only 'initial', got {unknown[0]!r}")
+    return default if options.get("initial") is None else options["initial"]
+
+
+def checked_action(action: Any, n_actions: int) -> int:
+    """`action` as an int in ``0 … n_actions − 1`` (a 0-d array too), else :class:`EnvError`."""
+    if isinstance(action, np.ndarray) and action.ndim == 0:
+        action = action[()]
+    if (
+        isinstance(action, bool | np.bool_)
+        or not isinstance(action, numbers.Integral)
+        or not 0 <= action < n_actions
+    ):
+        raise EnvError(f"action: expected an integer in 0..{n_actions - 1}, got {action!r}")
+    return int(action)
 
 
 def paper_grid(

@@ -309,41 +309,12 @@ def q_learning(
     q = tables.initial_q()  # −∞ where an action is disabled
     returns = np.empty(episodes)
     updates = episodes * steps
-    if compiled:
-        warm_up()
-        run, chunk_updates, long_run = q_learning_kernel, CHUNK_UPDATES, PROGRESS_FROM
-    else:
-        run, chunk_updates, long_run = q_learning_twin, TWIN_CHUNK_UPDATES, TWIN_PROGRESS_FROM
-    chunk = max(1, chunk_updates // steps)
-    bar = None
-    if progress and updates >= long_run:
-        from tqdm import tqdm
 
-        bar = tqdm(total=episodes, unit="episode", file=sys.stderr, desc="Q-learning")
-    seconds = 0.0
-    evaluations: list[tuple[int, float]] = []
-    begin = 0
-    try:
-        while begin < episodes:
-            end = min(begin + chunk, episodes)
-            if evaluate_every is not None:
-                end = min(end, (begin // evaluate_every + 1) * evaluate_every)
-            # consecutive draws continue one stream: the chunking does not change the numbers
-            uniforms = rng.random((end - begin, steps, UNIFORMS_PER_STEP))
-            clock = time.perf_counter()
-            run(q, tables, start_state, gamma, alphas[begin:end], epsilons[begin:end],
-                uniforms, returns[begin:end])
-            seconds += time.perf_counter() - clock
-            if bar is not None:
-                bar.update(end - begin)
-            if evaluate_every is not None and end % evaluate_every == 0:
-                policy = greedy_policy(product, q)
-                value = evaluate_satisfaction(product, policy, initial)
-                evaluations.append((end, value))
-            begin = end
-    finally:
-        if bar is not None:
-            bar.close()
+    def evaluate(q_now: np.ndarray) -> float:
+        return evaluate_satisfaction(product, greedy_policy(product, q_now), initial)
+
+    seconds, evaluations = train(q, tables, start_state, gamma, alphas, epsilons, rng, returns,
+                                 chunk, compiled, progress, evaluate_every, evaluate)
     q_table = q.reshape(tables.n_states, tables.n_actions)
     q_table.setflags(write=False)
     returns.setflags(write=False)
@@ -366,6 +337,49 @@ def q_learning(
 
 # ---------------------------------------------------------------------------------------------
 # Any bounded formula: Q-learning on MDP × compiled monitor
+
+
+def train(q, tables, start_state, gamma, alphas, epsilons, rng, returns, chunk, compiled,
+          progress, evaluate_every, evaluate) -> tuple[float, list[tuple[int, float]]]:
+    """Run the episodes in chunks of `chunk` on the kernel or its twin, updating `q` in place.
+
+    Consecutive chunks draw from one stream of `rng`, so the chunking changes no number. Every
+    `evaluate_every` episodes (if given) ``evaluate(q)`` is recorded. Returns the seconds spent
+    in the kernel and the evaluations ``(episodes, value)``.
+    """
+    episodes, steps = len(alphas), tables.steps
+    if compiled:
+        warm_up()
+        run, long_run = q_learning_kernel, PROGRESS_FROM
+    else:
+        run, long_run = q_learning_twin, TWIN_PROGRESS_FROM
+    bar = None
+    if progress and episodes * steps >= long_run:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, unit="episode", file=sys.stderr, desc="Q-learning")
+    seconds = 0.0
+    evaluations: list[tuple[int, float]] = []
+    begin = 0
+    try:
+        while begin < episodes:
+            end = min(begin + chunk, episodes)
+            if evaluate_every is not None:
+                end = min(end, (begin // evaluate_every + 1) * evaluate_every)
+            uniforms = rng.random((end - begin, steps, UNIFORMS_PER_STEP))
+            clock = time.perf_counter()
+            run(q, tables, start_state, gamma, alphas[begin:end], epsilons[begin:end],
+                uniforms, returns[begin:end])
+            seconds += time.perf_counter() - clock
+            if bar is not None:
+                bar.update(end - begin)
+            if evaluate_every is not None and end % evaluate_every == 0:
+                evaluations.append((end, evaluate(q)))
+            begin = end
+    finally:
+        if bar is not None:
+            bar.close()
+    return seconds, evaluations
 
 
 def greedy_automaton_policy(product: AutomatonProduct, q: np.ndarray) -> Policy:
@@ -541,39 +555,12 @@ def q_learning_automaton(
     tables = build_automaton_tables(product)
     q = tables.initial_q()  # −∞ where an action is disabled
     returns = np.empty(episodes)
-    if compiled:
-        warm_up()
-        run, long_run = q_learning_kernel, PROGRESS_FROM
-    else:
-        run, long_run = q_learning_twin, TWIN_PROGRESS_FROM
-    bar = None
-    if progress and episodes * steps >= long_run:
-        from tqdm import tqdm
 
-        bar = tqdm(total=episodes, unit="episode", file=sys.stderr, desc="Q-learning")
-    seconds = 0.0
-    evaluations: list[tuple[int, float]] = []
-    begin = 0
-    try:
-        while begin < episodes:
-            end = min(begin + chunk, episodes)
-            if evaluate_every is not None:
-                end = min(end, (begin // evaluate_every + 1) * evaluate_every)
-            # consecutive draws continue one stream: the chunking does not change the numbers
-            uniforms = rng.random((end - begin, steps, UNIFORMS_PER_STEP))
-            clock = time.perf_counter()
-            run(q, tables, start_state, gamma, alphas[begin:end], epsilons[begin:end],
-                uniforms, returns[begin:end])
-            seconds += time.perf_counter() - clock
-            if bar is not None:
-                bar.update(end - begin)
-            if evaluate_every is not None and end % evaluate_every == 0:
-                policy = greedy_automaton_policy(product, q)
-                evaluations.append((end, evaluate_probability(product, policy, initial)))
-            begin = end
-    finally:
-        if bar is not None:
-            bar.close()
+    def evaluate(q_now: np.ndarray) -> float:
+        return evaluate_probability(product, greedy_automaton_policy(product, q_now), initial)
+
+    seconds, evaluations = train(q, tables, start_state, gamma, alphas, epsilons, rng, returns,
+                                 chunk, compiled, progress, evaluate_every, evaluate)
     q_table = q.reshape(tables.n_states, tables.n_actions)
     q_table.setflags(write=False)
     returns.setflags(write=False)
