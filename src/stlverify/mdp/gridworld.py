@@ -196,6 +196,7 @@ class GridWorld(MDP):
         self._action_names = action_names
         self._outcome_lists = outcomes
         self._built: tuple[sp.csr_matrix, ...] | None = None
+        self._count: int | None = None  # n_transitions, counted once
         state = np.arange(n_states, dtype=np.int64)
         col, row = state % self._nx, state // self._nx
         valuations = {"x": col + 0.5, "y": row + 0.5}
@@ -241,18 +242,18 @@ class GridWorld(MDP):
         """
         if self._built is not None:
             return sum(matrix.nnz for matrix in self._built)
-        col, row = np.arange(self._nx), np.arange(self._ny)
-        edge_cols = np.unique(np.concatenate([col[:1], col[-1:]]))
-        edge_rows = np.unique(np.concatenate([row[:1], row[-1:]]))
-        on_edge = np.unique(np.concatenate([
-            (row[:, None] * self._nx + edge_cols[None, :]).ravel(),
-            (edge_rows[:, None] * self._nx + col[None, :]).ravel(),
-        ]))
+        if self._count is not None:
+            return self._count
+        edge = np.zeros((self._ny, self._nx), bool)
+        edge[[0, -1], :] = True
+        edge[:, [0, -1]] = True
+        on_edge = np.flatnonzero(edge)
         count = int((self.rows(on_edge).probabilities > 0).sum())
         interior = self.n_states - len(on_edge)
         if interior:
             inside = self.state_of(1, 1)
             count += interior * int((self.rows(np.array([inside])).probabilities > 0).sum())
+        self._count = count
         return count
 
     @property

@@ -35,6 +35,7 @@ __all__ = [
     "REJECT_IF_UNSAT",
     "LocalModel",
     "StepPlan",
+    "distinct",
     "forward_step_twin",
     "layer_backup_twin",
     "layer_evaluate_twin",
@@ -51,6 +52,24 @@ LAST_WINDOW = 1
 ACCEPT_IF_SAT = 2
 #: ... a window of an outer G: 0 where unsatisfied, undecided elsewhere.
 REJECT_IF_UNSAT = 3
+
+
+def distinct(values: np.ndarray) -> np.ndarray:
+    """The distinct integers of `values`, ascending (``np.unique`` without its import of
+    ``numpy.ma``, which costs a fresh process about 15 ms).
+
+    Examples
+    --------
+    >>> distinct(np.array([3, 1, 3, 2])).tolist()
+    [1, 2, 3]
+    """
+    ordered = np.sort(values)
+    if len(ordered) < 2:
+        return ordered
+    keep = np.empty(len(ordered), bool)
+    keep[0] = True
+    np.not_equal(ordered[1:], ordered[:-1], out=keep[1:])
+    return ordered[keep]
 
 
 def verdict_mode(decomposition: Decomposition, t: int) -> int:
@@ -181,7 +200,7 @@ class LocalModel:
         """The local numbers of MDP `states`, numbering those not met before."""
         states = np.asarray(states, np.int64)
         local = self._local_of[states]
-        new = np.unique(states[local < 0])
+        new = distinct(states[local < 0])
         if len(new):
             if self.n_local + len(new) > self.capacity:
                 self._grow(self.n_local + len(new), self.width)
@@ -200,7 +219,7 @@ class LocalModel:
     def expand(self, local: np.ndarray) -> None:
         """Read the rows of the local states `local` not read yet, numbering their successors."""
         local = np.asarray(local, np.int64)
-        todo = np.unique(local[~self.expanded[local]])
+        todo = distinct(local[~self.expanded[local]])
         if not len(todo):
             return
         rows = self.mdp.rows(self.states[todo])
@@ -252,7 +271,7 @@ def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, sat_table: np
         keep &= ~sat if mode == ACCEPT_IF_SAT else sat
     targets = (succ * M + m_next[:, None])[keep]
     if marks is None:
-        return np.unique(targets)
+        return distinct(targets)
     marks[targets] = True
     entered = np.flatnonzero(marks[: local.n_local * M])
     marks[entered] = False
