@@ -181,12 +181,13 @@ def test_kernels_equal_their_twins_to_the_last_bit():
                                           following)
             values = rng.random(len(following))
             for maximise in (True, False):
-                compiled = layer_backup(local, *args, codes, following, values, mode, maximise,
-                                        marks)
                 plain = layer_backup_twin(local, *args, codes, following, values, mode,
                                           maximise)
-                np.testing.assert_array_equal(compiled[0], plain[0])
-                np.testing.assert_array_equal(compiled[1], plain[1])
+                for parallel in (False, True):  # the serial kernel and the threaded one
+                    compiled = layer_backup(local, *args, codes, following, values, mode,
+                                            maximise, marks, parallel=parallel)
+                    np.testing.assert_array_equal(compiled[0], plain[0])
+                    np.testing.assert_array_equal(compiled[1], plain[1])
             chosen = rng.integers(0, mdp.n_actions, len(codes))
             np.testing.assert_array_equal(
                 layer_evaluate(local, *args, codes, chosen, following, values, mode, marks),

@@ -14,8 +14,9 @@ t + 1 there (and clears it after), so a successor's value is one read away.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from stlverify.product.reachable import (
     ACCEPT_IF_SAT,
@@ -24,7 +25,10 @@ from stlverify.product.reachable import (
     REJECT_IF_UNSAT,
 )
 
-__all__ = ["forward_step", "layer_backup", "layer_evaluate", "marks_bytes"]
+__all__ = ["PARALLEL_FROM", "forward_step", "layer_backup", "layer_evaluate", "marks_bytes"]
+
+#: Layers of this many codes or more are backed up on all of numba's threads.
+PARALLEL_FROM = 20_000
 
 
 def marks_bytes(n_local: int, n_monitor: int) -> int:
@@ -119,13 +123,40 @@ def _layer_backup(
     successors, probabilities, enabled, local_class, next_monitor, sat_table, codes,
     next_codes, next_values, mode, maximise, positions, best, choice,
 ):  # pragma: no cover - compiled; checked against its twin in the tests
+    _mark_positions(positions, next_codes, 1)
+    _backup_range(successors, probabilities, enabled, local_class, next_monitor, sat_table,
+                  codes, next_values, mode, maximise, positions, best, choice, 0, len(codes))
+    _mark_positions(positions, next_codes, -1)
+
+
+@njit(cache=True, parallel=True)
+def _layer_backup_parallel(
+    successors, probabilities, enabled, local_class, next_monitor, sat_table, codes,
+    next_codes, next_values, mode, maximise, positions, best, choice, n_chunks,
+):  # pragma: no cover - compiled; checked against its twin in the tests
+    # the codes in n_chunks contiguous ranges, one per task; each code's result is its own,
+    # so the order the tasks run in changes nothing
+    _mark_positions(positions, next_codes, 1)
+    n = len(codes)
+    for k in prange(n_chunks):
+        _backup_range(successors, probabilities, enabled, local_class, next_monitor,
+                      sat_table, codes, next_values, mode, maximise, positions, best, choice,
+                      k * n // n_chunks, (k + 1) * n // n_chunks)
+    _mark_positions(positions, next_codes, -1)
+
+
+@njit(cache=True)
+def _backup_range(
+    successors, probabilities, enabled, local_class, next_monitor, sat_table, codes,
+    next_values, mode, maximise, positions, best, choice, begin, end,
+):  # pragma: no cover - compiled
+    """The backup of codes ``begin … end − 1`` (positions already marked)."""
     n_monitor = next_monitor.shape[1]
     width = successors.shape[1]
     n_actions = probabilities.shape[2]
-    _mark_positions(positions, next_codes, 1)
     value = np.empty(width)
     q = np.empty(n_actions)
-    for i in range(len(codes)):
+    for i in range(begin, end):
         ell = codes[i] // n_monitor
         m_next = next_monitor[local_class[ell], codes[i] % n_monitor]
         _values(successors, local_class, sat_table, n_monitor, mode, ell, m_next, positions,
@@ -145,7 +176,6 @@ def _layer_backup(
                 best[i] = q[a]
                 choice[i] = a
                 first = False
-    _mark_positions(positions, next_codes, -1)
 
 
 @njit(cache=True)
@@ -172,17 +202,26 @@ def _layer_evaluate(
 
 
 def layer_backup(local, next_monitor, sat_table, codes, next_codes, next_values, mode: int,
-                 maximise: bool, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                 maximise: bool, positions: np.ndarray,
+                 parallel: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One backward step over the codes of a layer, compiled.
 
-    As :func:`stlverify.product.reachable.layer_backup_twin`; `positions` is a zeroed int64
-    array of at least ``local.n_local · M`` entries, left zeroed.
+    As :func:`stlverify.product.reachable.layer_backup_twin`; `positions` is a zeroed int32
+    array of at least ``local.n_local · M`` entries, left zeroed. With `parallel` (by default
+    from :data:`PARALLEL_FROM` codes on) the codes are shared among numba's threads; each
+    code's result is computed as in the serial kernel, so the two agree to the last bit.
     """
     best = np.empty(len(codes))
     choice = np.zeros(len(codes), np.int16)
-    _layer_backup(local.successors, local.probabilities, local.enabled, local.local_class,
-                  next_monitor, sat_table, codes, next_codes, next_values, mode, maximise,
-                  positions, best, choice)
+    args = (local.successors, local.probabilities, local.enabled, local.local_class,
+            next_monitor, sat_table, codes, next_codes, next_values, mode, maximise, positions,
+            best, choice)
+    if parallel is None:
+        parallel = len(codes) >= PARALLEL_FROM
+    if parallel:
+        _layer_backup_parallel(*args, 4 * numba.get_num_threads())
+    else:
+        _layer_backup(*args)
     return best, choice
 
 
