@@ -124,15 +124,16 @@ def learning_problems(draw, max_episodes):
 
 
 @PROPERTY
-@given(learning_problems(max_episodes=25))
-def test_kernel_and_twin_learn_the_same_q_table_bit_for_bit(problem):
+@given(learning_problems(max_episodes=25), st.booleans())
+def test_kernel_and_twin_learn_the_same_q_table_bit_for_bit(problem, keep_trivial):
     _, _, product, episodes, options = problem
     kernel = learn(product, episodes, **options)
     twin = learn(product, episodes, compiled=False, **options)
     assert same_run(kernel, twin)
     assert np.array_equal(kernel.policy.actions, twin.policy.actions)
-    # trivial: nothing told the actions apart (at most one distinct nonzero Q-value)
-    TALLY.record("kernel and twin", len(np.unique(kernel.q[kernel.q != 0])) > 1)
+    # trivial: nothing told the actions apart (at most one distinct nonzero Q-value); about
+    # half the trivial draws are replaced (hypothesis starts from the smallest models)
+    TALLY.steer("kernel and twin", len(np.unique(kernel.q[kernel.q != 0])) > 1, keep_trivial)
 
 
 @pytest.mark.parametrize("learning_rate", [Exponential(0.95), Constant(0.3)])
