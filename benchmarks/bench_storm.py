@@ -547,9 +547,8 @@ def measure(instance: Instance, repeat: int, folder: Path) -> dict:
     return row
 
 
-def state_count_note(rows: list[dict]) -> str:
-    """What the two state counts of the table mean."""
-    return (
+#: What the two state counts of the table mean.
+STATE_COUNT_NOTE = (
         "Storm states: `model.nr_states` of the model Storm built, the distinct (x, y, kA, kB) "
         "reachable from the start (no time in the state). stlverify states: `reachable_states` "
         "of `stlverify solve --json`, the product states (t, s, m) the start reaches with Φ "
@@ -557,7 +556,7 @@ def state_count_note(rows: list[dict]) -> str:
         "ten times); a state where Φ is decided is a leaf, so none after a violation is "
         "explored, while Storm's model keeps every state the agent can reach. `product_states` "
         "(MDP states × monitor states, one whole layer) is in the JSON."
-    )
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -919,7 +918,7 @@ def main(argv: list[str] | None = None) -> int:
     print(result_table(rows) + "\n")
     complete = [row for row in rows if not row["errors"]]
     if complete:
-        print(state_count_note(complete))
+        print(STATE_COUNT_NOTE)
     print("Ratios are Storm / stlverify: above 1, stlverify is faster (or smaller).")
     for row in complete:
         if not row["agree"]:

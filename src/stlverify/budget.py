@@ -84,9 +84,9 @@ def model_bytes(mdp) -> int:
     58
     """
     if not getattr(mdp, "transitions_built", True):
-        # a grid world builds its matrices on first use: counted as if built (at most its
-        # transition_bound entries), so that the total does not change when they are
-        entries = mdp.transition_bound
+        # a grid world builds its matrices on first use: counted as if built (it counts its
+        # entries without them), so that the total does not change when they are
+        entries = mdp.n_transitions
         transitions = entries * 12 + mdp.n_actions * (mdp.n_states + 1) * 4
     else:
         transitions = sparse_bytes(mdp.transitions)

@@ -27,7 +27,6 @@ from stlverify.product.reachable_kernels import (
     forward_step,
     layer_backup,
     layer_evaluate,
-    marks_bytes,
 )
 from stlverify.solve.backward import evaluate_satisfaction, solve_reward, solve_satisfaction
 from stlverify.solve.objective import decide, verdict
@@ -300,12 +299,17 @@ def test_the_policy_is_kept_on_the_reachable_states_and_reads_like_a_table():
     assert isinstance(policy, ReachablePolicy) and isinstance(policy, Policy)
     everywhere = solve_satisfaction(product, start, every_state=True)
     assert abs(evaluate_satisfaction(product, policy, start) - everywhere.probability) <= 1e-12
+    # its dense layers, judged on every product state of every layer, attain the optimum too
+    assert abs(full_layer_evaluation(product, policy, start) - everywhere.probability) <= 1e-12
+    # the vectorised lookup (a search in the layer) reads what the dense layer (a scatter) holds
     table = policy.actions
     assert table.shape == (product.decomposition.T, *product.shape)
     rng = np.random.default_rng(0)
     for t in rng.integers(0, product.decomposition.T, 5):
-        np.testing.assert_array_equal(policy.table(int(t)), table[t])
-        s, m = rng.integers(0, product.shape[0], 50), rng.integers(0, product.shape[1], 50)
+        layer = policy.layers[t]
+        reached_s = policy.local.states[layer // product.shape[1]]
+        s = np.concatenate([reached_s, rng.integers(0, product.shape[0], 50)])
+        m = np.concatenate([layer % product.shape[1], rng.integers(0, product.shape[1], 50)])
         np.testing.assert_array_equal(policy.actions_at(int(t), s, m), table[t, s, m])
         assert policy.action(int(t), int(s[0]), int(m[0])) == table[t, s[0], m[0]]
 

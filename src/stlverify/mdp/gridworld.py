@@ -257,11 +257,6 @@ class GridWorld(MDP):
         return count
 
     @property
-    def transition_bound(self) -> int:
-        """How many entries the transition matrices hold (:attr:`n_transitions`)."""
-        return self.n_transitions
-
-    @property
     def n_states(self) -> int:
         """``S = nx · ny``."""
         return self._nx * self._ny

@@ -159,15 +159,23 @@ class MDP:
         self._signal = MappingProxyType(self._valuations)
         self._state_names = check_state_names(state_names, n_states)
         self._initial = check_state_index(initial, n_states, "initial state", optional=True)
-        if matrices is None:
-            # such a subclass (the grid world) offers every action in every state
+        if matrices is None:  # such a subclass (the grid world) offers every action everywhere
             enabled = np.ones((n_states, n_actions), bool)
-            enabled.flags.writeable = False
-            self._transitions = None
-            self._enabled, self._all_enabled = enabled, True
-            self._adjacency = None
-            self._cumulative = [None] * n_actions
-            return
+        else:
+            enabled = self._fix_deadlocks(matrices, deadlocks)
+            for matrix in matrices:
+                freeze_matrix(matrix)
+        enabled.flags.writeable = False
+        self._transitions = None if matrices is None else tuple(matrices)
+        self._enabled = enabled
+        self._all_enabled = bool(enabled.all())
+        self._adjacency: sp.csr_matrix | None = None
+        self._cumulative: list[np.ndarray | None] = [None] * n_actions
+
+    def _fix_deadlocks(self, matrices: list[sp.csr_matrix], deadlocks: str) -> np.ndarray:
+        """The ``(S, A)`` mask of `matrices`; a state with no enabled action is a
+        :class:`ModelError`, or with ``deadlocks="self-loop"`` gets a self-loop under action 0
+        (Storm's convention), written into ``matrices[0]``."""
         enabled = _enabled_of(matrices)
         deadlocked = np.flatnonzero(~enabled.any(axis=1))
         if deadlocked.size and deadlocks == "error":
@@ -177,7 +185,7 @@ class MDP:
             raise ModelError(
                 f"state {s}{name}{more} has no enabled action (every action's row is empty), "
                 f"expected at least one; deadlocks='self-loop' gives such states a self-loop "
-                f"under action {action_names[0]!r}"
+                f"under action {self._actions[0]!r}"
             )
         if deadlocked.size:  # Storm's convention: action 0 loops with probability 1
             loops = sp.csr_matrix(
@@ -186,14 +194,7 @@ class MDP:
             matrices[0] = (matrices[0] + loops).tocsr()
             matrices[0].sort_indices()
             enabled[deadlocked, 0] = True
-        for matrix in matrices:
-            freeze_matrix(matrix)
-        enabled.flags.writeable = False
-        self._transitions = tuple(matrices)
-        self._enabled = enabled
-        self._all_enabled = bool(enabled.all())
-        self._adjacency: sp.csr_matrix | None = None
-        self._cumulative: list[np.ndarray | None] = [None] * n_actions
+        return enabled
 
     # ----------------------------------------------------------------------------------------
     # Other constructors

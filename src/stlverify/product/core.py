@@ -355,8 +355,7 @@ class Product(ProductModel):
         S, M = mdp.n_states, monitor.n_states
         n_sub = len(self.decomposition.subformulas)
         n_classes = len(labelling.classes) if labelling is not None else min(S, 2**n_sub)
-        entries = (sum(matrix.nnz for matrix in mdp.transitions)
-                   if getattr(mdp, "transitions_built", True) else mdp.transition_bound)
+        entries = mdp.n_transitions  # a grid world counts them without building its matrices
         # the model is held already; the product adds the update and sat tables, sat, the
         # labelling (and np.unique's sort of it) and P_a's rows per label class
         needed = (

@@ -237,9 +237,6 @@ class LocalModel:
         if self.budget is not None:
             self.budget.release(rows.nbytes * 2)
 
-    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(successors, probabilities, enabled, local_class)`` as the kernels read them."""
-        return self.successors, self.probabilities, self.enabled, self.local_class
 
 
 def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, sat_table: np.ndarray,

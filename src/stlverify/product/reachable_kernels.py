@@ -25,15 +25,10 @@ from stlverify.product.reachable import (
     REJECT_IF_UNSAT,
 )
 
-__all__ = ["PARALLEL_FROM", "forward_step", "layer_backup", "layer_evaluate", "marks_bytes"]
+__all__ = ["PARALLEL_FROM", "forward_step", "layer_backup", "layer_evaluate"]
 
 #: Layers of this many codes or more are backed up on all of numba's threads.
 PARALLEL_FROM = 20_000
-
-
-def marks_bytes(n_local: int, n_monitor: int) -> int:
-    """Bytes of the scratch the kernels keep over ``n_local · M`` local codes (int32 and bool)."""
-    return n_local * n_monitor * 5
 
 
 @njit(cache=True)

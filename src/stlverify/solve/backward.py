@@ -150,20 +150,10 @@ def solve_satisfaction(
     else:
         # docs/semantics.md, "Implicit product": only the (t, s, m) the start reaches undecided
         reached = reachable_satisfaction(product, s0, maximise, budget)
-        return SatisfactionResult(
-            probability=float(np.clip(reached.value, 0.0, 1.0)),
-            maximise=maximise,
-            initial=int(product.decode(s0)[0]),
-            initial_product_state=s0,
-            policy=reached.policy(product.shape),
-            values=None,
-            product_states=product.n_states,
-            monitor_states=M,
-            horizon=T,
-            method="backward",
-            seconds=time.perf_counter() - start,
-            memory_bytes=budget.peak,
-            reachable_states=reached.reachable_states,
+        return SatisfactionResult.of_probability(
+            product, s0, float(np.clip(reached.value, 0.0, 1.0)), maximise,
+            reached.policy(product.shape), T, "backward", time.perf_counter() - start,
+            budget.peak, reachable_states=reached.reachable_states,
         )
     np.clip(values, 0.0, 1.0, out=values)
     return SatisfactionResult.of_values(

@@ -101,10 +101,22 @@ class SatisfactionResult:
         """The result of a Problem 1 solver (backward induction, the LP, the compiled
         monitor's induction) on `product`, from its ``(S, M)`` values at t = 0."""
         S0, M0 = product.decode(initial_product_state)
+        return cls.of_probability(product, initial_product_state, float(values[S0, M0]),
+                                  maximise, policy, horizon, method, seconds, memory_bytes,
+                                  values=values)
+
+    @classmethod
+    def of_probability(
+        cls, product, initial_product_state: int, probability: float, maximise: bool,
+        policy: Policy | None, horizon: int, method: str, seconds: float, memory_bytes: int,
+        values: np.ndarray | None = None, reachable_states: int | None = None,
+    ) -> SatisfactionResult:
+        """The result of a Problem 1 solver on `product` from its probability at the start
+        (the solvers over the states the start reaches keep no ``(S, M)`` values)."""
         return cls(
-            probability=float(values[S0, M0]),
+            probability=probability,
             maximise=maximise,
-            initial=int(S0),
+            initial=int(product.decode(initial_product_state)[0]),
             initial_product_state=initial_product_state,
             policy=policy,
             values=values,
@@ -114,6 +126,7 @@ class SatisfactionResult:
             method=method,
             seconds=seconds,
             memory_bytes=memory_bytes,
+            reachable_states=reachable_states,
         )
 
 

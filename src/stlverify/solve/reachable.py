@@ -22,6 +22,7 @@ while the work is small and numba is not loaded yet — loading it costs a fresh
 
 from __future__ import annotations
 
+import functools
 import sys
 from dataclasses import dataclass
 
@@ -88,11 +89,6 @@ class ReachableValue:
         """Undecided product states reachable over all layers, ``Σ_t |layer_t|``."""
         return sum(self.layer_sizes)
 
-    @property
-    def mdp_states(self) -> int:
-        """MDP states met: those of the layers and their successors."""
-        return self.local.n_local
-
     def policy(self, shape: tuple[int, int], memory: Memory = Memory.EXACT) -> ReachablePolicy:
         """The optimal actions as a time-indexed :class:`ReachablePolicy` on ``(S, M)``."""
         return ReachablePolicy(memory, shape, self.local, self.layers[:-1], self.choices)
@@ -158,13 +154,14 @@ class ReachablePolicy(Policy):
 
     def _unreached(self, states: np.ndarray, found: np.ndarray) -> np.ndarray:
         """Actions for states the start does not reach: each state's first enabled action."""
-        mdp = self.local.mdp
         out = np.zeros(len(states), np.int16)
-        if not getattr(mdp, "all_enabled", True) and not found.all():
-            if "_first" not in self.__dict__:
-                object.__setattr__(self, "_first", mdp.first_enabled)
-            out[~found] = self._first[states[~found]]
+        if not self.local.mdp.all_enabled and not found.all():
+            out[~found] = self._first_enabled[states[~found]]
         return out
+
+    @functools.cached_property
+    def _first_enabled(self) -> np.ndarray:
+        return self.local.mdp.first_enabled
 
     def table(self, t: int) -> np.ndarray:
         S, M = self.shape
