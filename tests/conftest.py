@@ -7,15 +7,20 @@ and "Problems 1 and 3"), using nothing from stlverify's monitors, products or so
 - :class:`Verdicts`: ``s_{0:T} ⊨ Φ`` by STL semantics of the whole formula (``satisfies``);
 - :func:`optimum_over_histories`: Problem 1's max (or min) over deterministic
   history-dependent policies, by expectimax over every history;
-- :class:`Tally`: the share of property-test draws that are non-trivial, asserted per module.
+- :class:`Tally`: the share of property-test draws that are non-trivial, asserted per module;
+- :func:`extra`: the one way a test imports an optional dependency: skipped without it, except
+  under CI (``CI`` or ``STLVERIFY_REQUIRE_EXTRAS=1`` set), where a missing extra fails.
 
 Test files import them with ``from conftest import ...`` (``tests/`` is on ``sys.path`` because
 this file is collected from it).
 """
 
+import importlib
 import itertools
+import os
 
 import numpy as np
+import pytest
 from hypothesis import reject, settings, target
 from hypothesis import strategies as st
 
@@ -28,6 +33,63 @@ from stlverify.strategies import fragment_formulas, instances
 # No wall-clock limits anywhere: a slow machine must not fail a correct test.
 settings.register_profile("stlverify", deadline=None)
 settings.load_profile("stlverify")
+
+
+# ---------------------------------------------------------------------------------------------
+# Optional dependencies: skipped on a developer's machine, required in CI
+
+
+def _set(name):
+    return os.environ.get(name, "").strip().lower() not in ("", "0", "false", "no")
+
+
+#: Whether a missing optional dependency fails instead of skipping: under CI (``CI`` set, as
+#: CI services and ``.ci/run`` do) or with ``STLVERIFY_REQUIRE_EXTRAS=1``. CI installs every
+#: extra the README's Quickstart names, so a skip there would hide a test that never ran.
+REQUIRE_EXTRAS = _set("CI") or _set("STLVERIFY_REQUIRE_EXTRAS")
+
+#: The start of the reason ``pytest.importorskip`` gives (the safety net below reads it).
+_IMPORT_SKIP = "could not import"
+
+
+def extra(module, reason=None):
+    """Import `module`, an optional dependency; skip the test (or module) without it.
+
+    Under :data:`REQUIRE_EXTRAS` the import must succeed: a missing module fails the test
+    (at module level, the collection) instead. Call it at module level for a module that
+    needs the extra throughout, or inside the tests that need it.
+    """
+    try:
+        return importlib.import_module(module)
+    except ImportError as error:
+        why = f"{_IMPORT_SKIP} {module!r}: {error}" + (f" ({reason})" if reason else "")
+    if REQUIRE_EXTRAS:
+        pytest.fail(f"{why}; CI (CI or STLVERIFY_REQUIRE_EXTRAS set) requires every extra "
+                    "the README's Quickstart installs", pytrace=False)
+    pytest.skip(why, allow_module_level=True)
+
+
+def _fail_import_skips(report):
+    """The safety net: a skip from a direct ``pytest.importorskip`` fails under CI too."""
+    if REQUIRE_EXTRAS and report.skipped and isinstance(report.longrepr, tuple):
+        reason = str(report.longrepr[2])
+        if reason.startswith("Skipped: ") or _IMPORT_SKIP in reason:
+            reason = reason.removeprefix("Skipped: ")
+        if reason.startswith(_IMPORT_SKIP):
+            report.outcome = "failed"
+            report.longrepr = f"{reason}; CI requires every extra the README installs"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    _fail_import_skips(outcome.get_result())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    outcome = yield
+    _fail_import_skips(outcome.get_result())
 
 
 # ---------------------------------------------------------------------------------------------
@@ -407,3 +469,20 @@ class Tally:
                if good < share * seen}
         assert not low, f"non-trivial share below {share:.0%}: {low}"
         return checked
+
+    def assert_ran(self, request, tests, share=0.3, least=10):
+        """The share check of a module's last test, which cannot pass vacuously.
+
+        `tests` maps each name the module records to the property test that records it.
+        Every name whose test was selected in this session must have been recorded at least
+        `least` times (a selected test that drew nothing, or too little, fails here) with a
+        non-trivial share of at least `share`; with none of them selected, the check skips.
+        """
+        selected = {getattr(item, "function", None) for item in request.session.items}
+        expected = [name for name, test in tests.items() if test in selected]
+        if not expected:
+            pytest.skip("no property test of this module was selected")
+        few = {name: self.counts.get(name, (0, 0))[0] for name in expected
+               if self.counts.get(name, (0, 0))[0] < least}
+        assert not few, f"property tests recorded fewer than {least} draws: {few}"
+        return self.assert_share(share, least)

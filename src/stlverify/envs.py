@@ -473,7 +473,8 @@ class AutomatonEnv(gymnasium.Env):
     The monitor states carry the relative time (a residual formula), so the product needs no
     clock: a stationary policy over ``x`` attains Pmax. ``time_in_observation=True`` adds t
     all the same (``Dict(state=Discrete(S · M), t=Discrete(T + 1))``). ``info`` holds ``t``,
-    ``mdp_state``, ``monitor_state``, ``decided``, and ``satisfied`` once decided.
+    ``mdp_state``, ``monitor_state``, ``decided``, ``satisfied`` once decided, and
+    ``action_mask`` (Gymnasium's convention: int8, 1 where ``s_t`` offers the action).
 
     Parameters
     ----------
@@ -615,8 +616,8 @@ class AutomatonEnv(gymnasium.Env):
         Raises
         ------
         EnvError
-            For an action outside the action space, before :meth:`reset`, or after the
-            episode has ended.
+            For an action outside the action space or not enabled in the current MDP state
+            (``info["action_mask"]``), before :meth:`reset`, or after the episode has ended.
         """
         if self._x is None:
             raise EnvError("step: the episode has not started; call reset() first")
@@ -625,8 +626,8 @@ class AutomatonEnv(gymnasium.Env):
         action = checked_action(action, self.product.n_actions)
         s, m = (int(part) for part in self.product.decode(self._x))
         if not self.mdp.enabled[s, action]:
-            raise EnvError(f"action {action} ({self.mdp.actions[action]!r}) is not enabled in "
-                           f"state {s} at t = {self._t}; see info['action_mask']")
+            raise EnvError(f"step at t = {self._t}: {self.mdp.disabled_message(s, action)} "
+                           "(info['action_mask'])")
         after = int(self.product.after_reading(s, m))
         verdict = Verdict(int(self.product.monitor.verdict[after]))
         reward = 0.0
