@@ -7,6 +7,7 @@ and "Problems 1 and 3"), using nothing from stlverify's monitors, products or so
 - :class:`Verdicts`: ``s_{0:T} ⊨ Φ`` by STL semantics of the whole formula (``satisfies``);
 - :func:`optimum_over_histories`: Problem 1's max (or min) over deterministic
   history-dependent policies, by expectimax over every history;
+- :func:`flag_policy_value`: a flag policy's ``Pr[Φ]``, by the sum over its trajectories;
 - :class:`Tally`: the share of property-test draws that are non-trivial, asserted per module;
 - :func:`extra`: the one way a test imports an optional dependency: skipped without it, except
   under CI (``CI`` or ``STLVERIFY_REQUIRE_EXTRAS=1`` set), where a missing extra fails.
@@ -244,6 +245,29 @@ def optimum_over_histories(P, spec, verdict, s0, best=max, enabled=None):
         return memo[history]
 
     return value((int(s0),))
+
+
+def flag_policy_value(P, spec, valuations, policy, s0):
+    """``Pr^π[s_{0:T} ⊨ Φ]`` of a ``"flags"`` policy, by the sum over its trajectories.
+
+    `P` the dense ``(A, S, S)`` array, `spec` a :class:`Spec`; at time t the policy reads
+    ``s_t`` and the paper's flags after ``s_0 … s_{t−1}`` (:func:`flags_along`, indexed by
+    :meth:`Spec.flag_index`); a whole trajectory is judged by :class:`Verdicts`. Any policy
+    table, stationary ``(S, M)`` or ``(T, S, M)``, of any alignment.
+    """
+    truth, verdict = spec.truth(valuations), Verdicts(spec, valuations)
+
+    def walk(trajectory, flags, probability):
+        t = len(trajectory) - 1
+        if t == spec.T:
+            return probability * float(verdict(trajectory))
+        s = trajectory[-1]
+        a = policy.action(t, s, spec.flag_index(flags))
+        after = spec.flags_after(flags, truth[s])
+        return sum(walk((*trajectory, s2), after, probability * P[a, s, s2])
+                   for s2 in np.flatnonzero(P[a, s]))
+
+    return walk((int(s0),), tuple(0 for _ in spec.leaves), 1.0)
 
 
 def brute_force_optimum(mdp, formula, s0=None, best=max):
