@@ -28,9 +28,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from stlverify.cli import MAX_SIGNAL_COLUMNS, main, read_signal_csv
+from stlverify.cli import main
 from stlverify.errors import SignalError
 from stlverify.inputs import MAX_NUMBER_LENGTH
+from stlverify.signals import MAX_SIGNAL_COLUMNS, read_signal_csv
 
 HANG_GUARD = 10  # seconds
 MEMORY_CEILING = 2**30  # bytes of peak RSS a refusal may take
