@@ -162,11 +162,11 @@ def test_an_overflowing_robustness_is_refused_by_name(tmp_path, capsys):
 
 
 def test_json_never_carries_null_for_a_number(tmp_path, capsys, monkeypatch):
-    from stlverify import cli
+    from stlverify.cli import monitor
 
     path = write(tmp_path, "x\n1\n")
-    real = cli._monitor
-    monkeypatch.setattr(cli, "_monitor", lambda args: {**real(args), "robustness": float("-inf")})
+    real = monitor.run
+    monkeypatch.setattr(monitor, "run", lambda args: {**real(args), "robustness": float("-inf")})
     status, out, err = run(["monitor", "--spec", "x > 1", "--signal", path, "--json"], capsys)
     assert status == 2 and out == "" and err.count("\n") == 1
     assert "--json: the result's robustness is -inf (an overflow)" in err

@@ -15,8 +15,9 @@ import stlverify
 
 ROOT = Path(__file__).resolve().parents[1]
 API = ROOT / "docs" / "api"
-# Modules without a page in the API reference: the command line (documented by --help) and
-# the compiled kernels behind the solvers and the learner.
+# Modules without a page in the API reference: the command line (the package and its
+# subcommand modules, documented by --help and docs/cli.md) and the compiled kernels behind
+# the solvers and the learner.
 UNDOCUMENTED = {"stlverify.cli", "stlverify.product.kernels", "stlverify.learn.kernels"}
 
 
@@ -30,6 +31,7 @@ def _documented_modules():
 def test_every_public_module_has_an_api_page():
     modules = {info.name for info in pkgutil.walk_packages(stlverify.__path__, "stlverify.")
                if not info.name.rsplit(".", 1)[-1].startswith("_")}
+    modules = {name for name in modules if not name.startswith("stlverify.cli.")}  # the CLI's
     missing = sorted(modules - UNDOCUMENTED - _documented_modules())
     assert not missing, f"add a '::: <module>' line to a page of docs/api/ for: {missing}"
 

@@ -48,7 +48,8 @@ def test_every_public_module_has_examples():
         if name in OPTIONAL and not _available(name):
             continue
         module = importlib.import_module(name)
-        if name.rsplit(".", 1)[-1].startswith("_") or name == "stlverify.cli":
+        # the command line's modules are documented by --help and docs/cli.md
+        if name.rsplit(".", 1)[-1].startswith("_") or name.startswith("stlverify.cli."):
             continue
         finder = doctest.DocTestFinder()
         if not any(test.examples for test in finder.find(module)):
