@@ -2,6 +2,7 @@
 (export --policy, evaluate, certify --policy); values checked against Storm."""
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -89,7 +90,8 @@ def test_init_picks_another_state_of_a_prism_model(capsys):
     goal = int(next(s for s in range(mdp.n_states) if mdp.signal["goal"][s]))
     status, out, err = run(["solve", "--prism", GRID, "--init", goal, "--spec",
                             "F[0,6] G[0,1] goal > 0.5", "--json"], capsys)
-    assert status == 0, err and json.loads(out)["probability"] == 1.0
+    assert status == 0, err
+    assert json.loads(out)["probability"] == 1.0  # staying in the goal cell satisfies it
 
 
 def test_every_model_subcommand_takes_prism(capsys, tmp_path):
@@ -118,13 +120,24 @@ def test_every_model_subcommand_takes_prism(capsys, tmp_path):
 def test_learn_and_bound_take_a_prism_model_with_disabled_actions(capsys):
     common = ["--prism", DELIVERY, "--constants", "N=2,p=0.5", "--spec",
               "F[0,6] G[0,0] goal > 0.5", "--json"]
-    status, out, err = run(["learn", *common, "--episodes", "200", "--beta", "5", "--seed",
-                            "0", "--rollouts", "20"], capsys)
+    status, out, err = run(["learn", *common, "--episodes", "5000", "--beta", "5", "--seed",
+                            "0", "--rollouts", "20", "--learning-rate", "0.1", "--epsilon",
+                            "0.3", "--reward", "count"], capsys)
     assert status == 0, err
     learned = json.loads(out)
-    assert learned["pr_exact"] <= learned["pmax"] + 1e-12
     pmax = storm_value(DELIVERY, "N=2,p=0.5", 'Pmax=? [F<=6 "goal"]')
     assert abs(learned["pmax"] - pmax) <= 1e-9
+    status, out, err = run(["bound", *common, "--beta", "5"], capsys)
+    assert status == 0, err
+    bound = json.loads(out)
+    assert abs(bound["pr_optimal"] - pmax) <= 1e-9
+    # Theorem 1's gap log(T − τ + 2)/β with T = 6, τ = 1; it holds on this instance
+    assert bound["gap"] == pytest.approx(math.log(7) / 5, abs=1e-12)
+    assert bound["pr_lse_max"] <= pmax + 1e-12 and bound["holds"]
+    assert bound["pr_lse_min"] >= pmax - math.log(7) / 5 - 1e-12
+    # the learned policy, judged exactly, is near the optimum: 0.7468 against 0.8048 with this
+    # seed (a policy that learned nothing gets 0.107 or 0.487)
+    assert pmax - 0.1 <= learned["pr_exact"] <= pmax + 1e-12
 
 
 def test_export_policy_then_evaluate_and_storm(capsys, tmp_path):
@@ -168,7 +181,8 @@ def test_certify_a_policy_file(capsys, tmp_path):
     result = json.loads(out)
     assert result["policy"].endswith("p.json")
     assert result["policy_exact"] == pytest.approx(exact, abs=1e-12)
-    assert result["policy_lower"] <= result["policy_exact"]
+    # a certified lower bound, and an informative one: 0.99962 against 0.99989 measured
+    assert result["policy_exact"] - 0.01 <= result["policy_lower"] <= result["policy_exact"]
     assert result["gap"] == pytest.approx(result["upper"] - result["policy_lower"], abs=1e-15)
     # the optimal policy is certified no higher than the optimum's certified lower bound
     assert result["policy_lower"] <= result["lower"] + 1e-12
@@ -249,6 +263,8 @@ def test_certify_a_prism_policy_file(capsys, tmp_path):
     assert abs(result["policy_exact"] - pmax) <= 1e-9  # the exported policy is optimal
     assert abs(result["pmax_exact"] - pmax) <= 1e-9
     assert result["policy_lower"] <= result["policy_exact"] <= result["upper"]
+    # and informative from below at 20,000 samples: 0.9043 against 0.9169 measured
+    assert result["policy_lower"] >= result["policy_exact"] - 0.03
 
 
 def test_learn_writes_its_policy_for_evaluate_and_certify(capsys, tmp_path):
@@ -270,6 +286,8 @@ def test_learn_writes_its_policy_for_evaluate_and_certify(capsys, tmp_path):
     certified = json.loads(out)
     assert certified["policy_exact"] == pytest.approx(learned["pr_exact"], abs=1e-12)
     assert certified["policy_lower"] <= certified["policy_exact"] < certified["pmax_exact"]
+    # informative from below: 0.817 against 0.876 measured at 5000 samples
+    assert certified["policy_lower"] >= certified["policy_exact"] - 0.1
     refused(run(["learn", *model, "--episodes", "10", "--beta", "50", "--seed", "1",
                  "--on", "tau", "--policy", tmp_path / "tau.json"], capsys),
             r"--policy: a tau-MDP policy reads whole histories")

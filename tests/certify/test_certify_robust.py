@@ -164,8 +164,13 @@ def test_certify_known_on_case_study_1():
     start = world.cell_of(1.5, 1.5)
     learned = max_satisfaction(world, spec, start).policy
     check = certify_known(world, spec, 5000, learned, start, seed=3)
-    exact = max_satisfaction(world, spec, start).probability
-    assert check.pmax_exact == exact and check.contains_pmax and check.policy_bound_holds
+    # the optimum a second way, by the linear program (the README's 0.999887)
+    from stlverify.solve.lp import max_satisfaction_lp
+
+    exact = max_satisfaction_lp(world, spec, start).probability
+    assert round(exact, 6) == 0.999887
+    assert check.pmax_exact == pytest.approx(exact, abs=1e-9)
+    assert check.contains_pmax and check.policy_bound_holds
     c = check.certificate
     assert c.policy_lower <= c.lower <= exact <= c.upper
     assert c.samples.shape == (9, 36) and (c.samples == 5000).all() and c.delta == 0.05
