@@ -104,13 +104,46 @@ def test_a_prism_policy_read_back_has_its_value(tmp_path):
         assert mdp.enabled[np.arange(mdp.n_states)[None, :, None], table].all()
 
 
-def test_the_reachable_solvers_policy_only_takes_enabled_actions():
+def test_the_reachable_solvers_policy_only_takes_enabled_actions(tmp_path):
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    from stlverify.storm import check_drn
+
     problem = Problem(delivery(), "F[0,8] G[0,0] goal > 0.5")
-    policy = problem.max_probability().policy
-    induced_dtmc(problem, policy)
+    best = problem.max_probability()
+    policy = best.policy
     table = np.asarray(policy.actions)
     mdp = problem.model
     assert mdp.enabled[np.arange(mdp.n_states)[None, :, None], table].all()
+    # the induced DTMC, checked row by row against the model: each state it reaches takes an
+    # enabled action, moves one step in time, and gives each successor MDP state that is not
+    # absorbed into accept or reject exactly the model's probability
+    dtmc = induced_dtmc(problem, policy)
+    P = mdp.to_dense()
+    matrix = dtmc.matrix.toarray()
+    assert np.allclose(matrix.sum(axis=1), 1.0, atol=1e-12)
+    transient = np.flatnonzero(dtmc.time >= 0)
+    assert len(transient) > 10
+    for i in transient:
+        s, a = dtmc.state[i], dtmc.action[i]
+        assert mdp.enabled[s, a]
+        for j in np.flatnonzero(matrix[i]):
+            if dtmc.time[j] >= 0:
+                assert dtmc.time[j] == dtmc.time[i] + 1
+                assert matrix[i, j] == pytest.approx(P[a, s, dtmc.state[j]], abs=1e-12)
+    # Pr[F accept] by one sparse linear solve over the transient states, and by Storm on the
+    # DRN export: both the optimum (Storm's own Pmax=? [F<=8 "goal"] is 0.91686987)
+    accept = np.flatnonzero(dtmc.labels["accept"])[0]
+    Q = dtmc.matrix[transient][:, transient]
+    b = dtmc.matrix[transient][:, [accept]].toarray().ravel()
+    reach = spsolve((sp.eye(len(transient)) - Q).tocsc(), b)
+    by_solve = float(reach[np.flatnonzero(transient == dtmc.initial)[0]])
+    assert by_solve == pytest.approx(0.91686987, abs=1e-8)
+    assert by_solve == pytest.approx(best.probability, abs=1e-12)
+    export_induced_drn(problem, policy, tmp_path / "induced.drn")
+    storm = check_drn(tmp_path / "induced.drn", 'P=? [F "accept"]')
+    assert storm.value == pytest.approx(by_solve, abs=1e-9)
 
 
 def test_entries_are_what_the_policy_reaches():

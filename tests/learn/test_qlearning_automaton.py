@@ -13,6 +13,7 @@ import re
 
 import numpy as np
 import pytest
+from conftest import Tally
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.stats import binomtest
@@ -41,6 +42,7 @@ from stlverify.stl.parse import parse
 from stlverify.strategies import bounded_formulas
 
 PROPERTY = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+TALLY = Tally()
 
 #: Atoms that split the states of tests/solve/histories.py's small MDPs.
 POOL = (
@@ -84,9 +86,9 @@ def uniforms_for(seed, episodes, steps):
 @PROPERTY
 @given(mdp=small_mdps(), formula=bounded_formulas(POOL, max_depth=3, max_horizon=5),
        seed=st.integers(0, 2**16), gamma=st.sampled_from([1.0, 0.9]),
-       epsilon=st.sampled_from([0.0, 0.3, 1.0]))
+       epsilon=st.sampled_from([0.0, 0.3, 1.0]), keep_trivial=st.booleans())
 def test_the_kernel_equals_its_twin_bit_for_bit_on_automaton_tables(
-    mdp, formula, seed, gamma, epsilon
+    mdp, formula, seed, gamma, epsilon, keep_trivial
 ):
     product = AutomatonProduct(mdp, formula)
     tables = build_automaton_tables(product)
@@ -103,6 +105,8 @@ def test_the_kernel_equals_its_twin_bit_for_bit_on_automaton_tables(
     assert np.array_equal(q_kernel, q_twin)
     assert np.array_equal(returns_kernel, returns_twin)
     assert set(np.unique(returns_kernel)) <= {0.0, 1.0}
+    # non-trivial: some episodes satisfied Φ and some did not, so the updates carried values
+    TALLY.steer("kernel and twin", 0 < returns_kernel.sum() < episodes, keep_trivial)
 
 
 def test_the_reward_is_one_exactly_where_the_monitor_accepts_on_reading_the_state():
@@ -210,9 +214,9 @@ def test_on_the_paper_grid_the_learned_policy_nears_pmax(spec, start):
 @PROPERTY
 @given(mdp=small_mdps(),
        formula=open_formulas(bounded_formulas(POOL, max_depth=3, max_horizon=5)),
-       seed=st.integers(0, 2**16))
+       seed=st.integers(0, 2**16), keep_trivial=st.booleans())
 def test_a_learned_policy_lies_between_pmin_and_pmax_and_its_value_is_its_trajectories(
-    mdp, formula, seed
+    mdp, formula, seed, keep_trivial
 ):
     product = AutomatonProduct(mdp, formula)
     s0 = mdp.initial
@@ -222,8 +226,11 @@ def test_a_learned_policy_lies_between_pmin_and_pmax_and_its_value_is_its_trajec
     value = evaluate_probability(product, result.policy, s0)
     assert value == pytest.approx(
         policy_value_over_trajectories(mdp, product, result.policy, leaf, s0), abs=1e-9)
-    assert optimum_over_histories(mdp, T, leaf, s0, min) - 1e-9 <= value
-    assert value <= optimum_over_histories(mdp, T, leaf, s0, max) + 1e-9
+    pmin = optimum_over_histories(mdp, T, leaf, s0, min)
+    pmax = optimum_over_histories(mdp, T, leaf, s0, max)
+    assert pmin - 1e-9 <= value <= pmax + 1e-9
+    # the range says something only where the policy matters: steered to Pmin < Pmax
+    TALLY.steer("learned value", pmax - pmin > 1e-9, keep_trivial)
 
 
 def test_the_same_seed_gives_the_same_q_table_whatever_the_chunking_and_the_twin():
@@ -364,3 +371,15 @@ def test_fragmenterror_is_what_the_papers_products_raise_outside_the_fragment():
     # the Problem's refusal is a LearningError; the constructions themselves still refuse
     with pytest.raises(FragmentError):
         FlagMDP(gap_model(), AVOID_AND_REACH)
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial(request):
+    TALLY.assert_ran(request, {
+        "kernel and twin": test_the_kernel_equals_its_twin_bit_for_bit_on_automaton_tables,
+        "learned value":
+            test_a_learned_policy_lies_between_pmin_and_pmax_and_its_value_is_its_trajectories,
+    }, share=0.3)

@@ -212,5 +212,9 @@ def test_max_satisfaction_on_a_masked_model_by_hand():
     assert worst.probability == 0.0
 
 
-def test_non_trivial_share():
-    TALLY.assert_share(0.3)
+def test_non_trivial_share(request):
+    # fails, rather than passes, when a selected property test drew too little
+    TALLY.assert_ran(request, {
+        "expectimax": test_exact_optimum_over_enabled_actions_equals_expectimax,
+        "lp": test_the_lp_equals_backward_induction_with_masks,
+    }, share=0.3)

@@ -9,6 +9,7 @@ are held to their NumPy twins to the last bit.
 
 import numpy as np
 import pytest
+from conftest import Tally, is_strict
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -41,6 +42,7 @@ from stlverify.solve.reachable import (
 from stlverify.strategies import fragment_formulas
 
 PROPERTY = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+TALLY = Tally()
 
 
 def random_mdp(rng: np.random.Generator, S: int, A: int) -> MDP:
@@ -83,8 +85,9 @@ def explicit_layers(product, start):
 
 
 @PROPERTY
-@given(case=cases(), maximise=st.booleans())
-def test_reachable_optimum_equals_every_state_and_its_policy_attains_it(case, maximise):
+@given(case=cases(), maximise=st.booleans(), keep_trivial=st.booleans())
+def test_reachable_optimum_equals_every_state_and_its_policy_attains_it(case, maximise,
+                                                                         keep_trivial):
     mdp, formula, s0 = case
     product = exact_product(mdp, formula)
     everywhere = solve_satisfaction(product, s0, maximise, every_state=True)
@@ -98,6 +101,7 @@ def test_reachable_optimum_equals_every_state_and_its_policy_attains_it(case, ma
     # the policy table is filled where it matters: judged on full layers, it attains the optimum
     judged = full_layer_evaluation(product, reached.policy, s0)
     assert abs(judged - reached.probability) <= 1e-12
+    TALLY.steer("optimum", is_strict(reached.probability), keep_trivial)
 
 
 FORMULAS = [
@@ -329,8 +333,8 @@ def test_the_twins_hand_over_to_the_kernels_with_the_same_answer(monkeypatch):
 
 
 @PROPERTY
-@given(case=cases())
-def test_problem_3_over_reachable_states_equals_every_state(case):
+@given(case=cases(), keep_trivial=st.booleans())
+def test_problem_3_over_reachable_states_equals_every_state(case, keep_trivial):
     mdp, formula, s0 = case
     flags = FlagMDP(mdp, formula)
     everywhere = solve_reward(flags, 1.0, s0, every_state=True)
@@ -348,3 +352,17 @@ def test_problem_3_over_reachable_states_equals_every_state(case):
         values = flags.evaluate_step(values, result.policy.table(t)) + (
             flags.sat if t in flags.decomposition.window_times else 0)
     assert abs(values[S0, M0] - everywhere.expected_count) <= 1e-12
+    # non-trivial: a count that is not a whole number of windows (some window is uncertain)
+    count = everywhere.expected_count
+    TALLY.steer("problem 3", abs(count - round(count)) > 1e-9, keep_trivial)
+
+
+# ---------------------------------------------------------------------------------------------
+# Last: the property tests above drew non-trivial cases
+
+
+def test_property_draws_were_mostly_non_trivial(request):
+    TALLY.assert_ran(request, {
+        "optimum": test_reachable_optimum_equals_every_state_and_its_policy_attains_it,
+        "problem 3": test_problem_3_over_reachable_states_equals_every_state,
+    }, share=0.3)  # measured: 52 % and 42 % of 60 (were 32 % unsteered)
