@@ -14,11 +14,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import extra
 
 from stlverify.mdp.gridworld import ACTIONS, GridWorld
 from stlverify.solve import max_satisfaction
 
-stormpy = pytest.importorskip("stormpy")
+stormpy = extra("stormpy")
 
 _PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_storm.py"
 _spec = importlib.util.spec_from_file_location("bench_storm", _PATH)

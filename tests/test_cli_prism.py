@@ -6,10 +6,11 @@ import math
 from pathlib import Path
 
 import pytest
+from conftest import extra
 
 from stlverify.cli import main
 
-stormpy = pytest.importorskip("stormpy")
+stormpy = extra("stormpy")
 
 MODELS = Path(__file__).resolve().parent / "models"
 DELIVERY = str(MODELS / "delivery.prism")

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import extra
 
 import stlverify
 
@@ -37,9 +38,9 @@ def test_every_public_module_has_an_api_page():
 
 
 def test_site_builds_without_warnings(tmp_path):
-    pytest.importorskip("mkdocs")
-    pytest.importorskip("mkdocstrings")
-    pytest.importorskip("mkdocstrings_handlers.python")
+    extra("mkdocs")
+    extra("mkdocstrings")
+    extra("mkdocstrings_handlers.python")
     site = tmp_path / "site"
     result = subprocess.run(  # the timeout is a hang guard for CI, not a speed requirement
         [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)],

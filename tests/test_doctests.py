@@ -5,6 +5,7 @@ import importlib
 import pkgutil
 
 import pytest
+from conftest import REQUIRE_EXTRAS, extra
 
 import stlverify
 
@@ -33,7 +34,7 @@ LEAF_MODULES = sorted(info.name for info in INFOS if not info.ispkg)
 @pytest.mark.parametrize("name", MODULES)
 def test_docstring_examples(name):
     if name in OPTIONAL:
-        pytest.importorskip(OPTIONAL[name])
+        extra(OPTIONAL[name])
     module = importlib.import_module(name)
     result = doctest.testmod(
         module, optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS, verbose=False
@@ -45,8 +46,8 @@ def test_every_public_module_has_examples():
     # A module that documents public functions should show how to call them.
     without = []
     for name in LEAF_MODULES:
-        if name in OPTIONAL and not _available(name):
-            continue
+        if name in OPTIONAL and not _available(name) and not REQUIRE_EXTRAS:
+            continue  # in CI the import below fails instead
         module = importlib.import_module(name)
         # the command line's modules are documented by --help and docs/cli.md
         if name.rsplit(".", 1)[-1].startswith("_") or name.startswith("stlverify.cli."):
@@ -59,12 +60,28 @@ def test_every_public_module_has_examples():
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
+#: What in a document's examples needs an extra: the text, and the module it imports.
+DOCUMENT_EXTRAS = {
+    "load_prism": "stormpy", "load_jani": "stormpy", "stlverify.storm": "stormpy",
+    "stlverify.mdp.prism": "stormpy", "gymnasium": "gymnasium", "stlverify.envs": "gymnasium",
+}
+
+
+def _document_extras(path):
+    """The optional modules a document's examples import, read off their source."""
+    parser = doctest.DocTestParser()
+    source = "".join(example.source for example in
+                     parser.get_examples(path.read_text(encoding="utf-8")))
+    return sorted({module for text, module in DOCUMENT_EXTRAS.items() if text in source})
+
 
 @pytest.mark.parametrize(
     "document", ["README.md", "docs/stl.md", "docs/models.md", "docs/solve.md", "docs/learning.md",
                  "docs/problem.md"]
 )
 def test_documentation_examples(document):
+    for module in _document_extras(ROOT / document):
+        extra(module)  # skipped without it, except in CI
     result = doctest.testfile(
         str(ROOT / document), module_relative=False,
         optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS,

@@ -14,8 +14,9 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import extra
 
-gymnasium = pytest.importorskip("gymnasium")
+gymnasium = extra("gymnasium")
 
 from gymnasium.utils.env_checker import check_env
 from scipy.stats import binomtest

@@ -16,6 +16,7 @@ import scipy.sparse as sp
 from conftest import (
     Tally,
     brute_force_optimum,
+    extra,
     is_strict,
     masked_instances,
     mixing_models,
@@ -441,7 +442,7 @@ def storm_values(stormpy, path, properties):
 @settings(max_examples=30, suppress_health_check=[HealthCheck.filter_too_much])
 @given(steered_instances(max_states=3, max_actions=2, max_bound=2), st.integers(0, 2))
 def test_storm_agrees_on_random_instances(instance, keep):
-    stormpy = pytest.importorskip("stormpy")
+    stormpy = extra("stormpy")
     mdp, formula = instance
     unrolled = unrolled_product(mdp, formula)
     with tempfile.TemporaryDirectory() as directory:
@@ -464,7 +465,7 @@ def test_storm_agrees_on_random_instances(instance, keep):
 @pytest.mark.parametrize("h", [2, 4, 5])
 @pytest.mark.parametrize("point", [(1.5, 1.5), (0.5, 0.5), (4.5, 4.5), (2.5, 2.5)])
 def test_storm_agrees_on_case_study_2(tmp_path, h, point):
-    stormpy = pytest.importorskip("stormpy")
+    stormpy = extra("stormpy")
     world = GridWorld(6, 6)
     spec = CASE_STUDY_2.format(h=h)
     s0 = world.cell_of(*point)
@@ -482,7 +483,7 @@ def test_storm_agrees_on_case_study_2(tmp_path, h, point):
 
 def test_storm_reads_the_probabilities_exactly(tmp_path):
     # Storm's own export at 17 significant digits reads back to the very same doubles.
-    stormpy = pytest.importorskip("stormpy")
+    stormpy = extra("stormpy")
     if not hasattr(stormpy, "io") or not hasattr(stormpy.io, "DirectEncodingExporterOptions"):
         pytest.skip("this stormpy cannot set the DRN export precision")
     world = GridWorld(6, 6)
@@ -506,7 +507,7 @@ def test_storm_reads_the_probabilities_exactly(tmp_path):
 @given(masked_instances(n_states=(2, 3), n_actions=(2, 3), max_bound=2, max_subformulas=1),
        st.integers(0, 2))
 def test_storm_agrees_on_models_with_disabled_actions(instance, keep):
-    stormpy = pytest.importorskip("stormpy")
+    stormpy = extra("stormpy")
     mdp, formula, _ = instance
     unrolled = unrolled_product(mdp, formula)
     with tempfile.TemporaryDirectory() as directory:

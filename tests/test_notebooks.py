@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import Spec, dense_numbers
+from conftest import Spec, dense_numbers, extra
 
 from stlverify.mdp.gridworld import GridWorld
 
@@ -67,9 +67,9 @@ def test_notebooks_check_their_numbers(path):
 @pytest.fixture(scope="module")
 def executed():
     """Every notebook, executed once: name -> the executed notebook."""
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
-    pytest.importorskip("ipykernel")
+    nbformat = extra("nbformat")
+    nbclient = extra("nbclient")
+    extra("ipykernel")
     done = {}
     for path in NOTEBOOKS:
         notebook = nbformat.read(path, as_version=4)

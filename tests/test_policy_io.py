@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import extra
 
 from stlverify import GridWorld, Problem
 from stlverify.errors import PolicyError
@@ -33,13 +34,13 @@ def grid_problems():
 def delivery():
     from stlverify.mdp.prism import load_prism
 
-    pytest.importorskip("stormpy")
+    extra("stormpy")
     return load_prism(MODELS / "delivery.prism", "N=3,p=0.7")
 
 
 @pytest.mark.parametrize("name, spec", grid_problems())
 def test_storm_checks_the_induced_dtmc(tmp_path, name, spec):
-    stormpy = pytest.importorskip("stormpy")  # noqa: F841
+    stormpy = extra("stormpy")  # noqa: F841
     from stlverify.storm import check_drn
 
     problem = Problem(WORLD, spec, START)
@@ -238,7 +239,7 @@ def test_a_formula_decided_at_once_has_no_entries(tmp_path, spec, value):
 @pytest.mark.parametrize("spec", ["F[0,6] G[0,1] (x>4 & y>4)",      # aligned: the F-MDP is exact
                                   "F[0,6] (G[0,2] (x>3) & F[1,2] (y>3))"])  # judged jointly
 def test_a_learned_flag_policy_goes_out_and_back(tmp_path, spec):
-    pytest.importorskip("stormpy")
+    extra("stormpy")
     from stlverify.learn import Constant, Linear
     from stlverify.storm import check_drn
 

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import extra
 
 from stlverify.errors import StlVerifyError
 from stlverify.learn import Constant, Exponential, Linear, ScheduleError, q_learning
@@ -256,7 +257,7 @@ def test_silent_without_progress(capsys):
 
 @pytest.fixture(scope="module")
 def cluster():
-    distributed = pytest.importorskip("dask.distributed")
+    distributed = extra("dask.distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as local:
         yield local

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import masked_instances
+from conftest import extra, masked_instances
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -32,7 +32,7 @@ def _steered(draw):
 
 
 def _stormpy_with_intervals():
-    stormpy = pytest.importorskip("stormpy")
+    stormpy = extra("stormpy")
     if not hasattr(stormpy, "Interval") or not hasattr(stormpy, "UncertaintyResolutionMode"):
         pytest.skip("this stormpy has no interval models (stormpy.Interval, "
                     "UncertaintyResolutionMode): Storm >= 1.9 / stormpy 2 needed")

@@ -5,8 +5,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import extra
 
-stormpy = pytest.importorskip("stormpy")
+stormpy = extra("stormpy")
 
 from stlverify import GridWorld, Problem
 from stlverify.errors import ModelError
@@ -275,17 +276,4 @@ def test_the_fragment_form_gives_the_same_minimum_from_the_reachable_solver():
     assert abs(problem.min_probability().probability - storm["min"][mdp.initial]) <= 1e-9
 
 
-def test_without_stormpy_the_error_names_the_extra(monkeypatch, capsys):
-    import sys
-
-    from stlverify.cli import main
-    from stlverify.errors import StlVerifyError
-
-    monkeypatch.setitem(sys.modules, "stormpy", None)  # import stormpy raises ImportError
-    with pytest.raises(StlVerifyError, match=r"needs Storm: pip install 'stlverify\[storm\]'"):
-        load_prism(GRID)
-    with pytest.raises(StlVerifyError, match=r"stlverify\[storm\]"):
-        load_jani(COUNTER)
-    status = main(["solve", "--prism", str(GRID), "--spec", "F[0,3] goal > 0.5"])
-    err = capsys.readouterr().err
-    assert status == 2 and err.count("\n") == 1 and "stlverify[storm]" in err
+# Without stormpy: tests/test_without_extras.py, in a process where it is hidden.

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import extra
 from histories import (  # tests/solve/histories.py, the brute-force reference
     open_formulas,
     optimum_over_histories,
@@ -169,7 +170,7 @@ def test_six_formulas_solve_and_their_unrolled_product_agrees(text):
 
 @pytest.mark.parametrize("text", SIX)
 def test_storm_checks_the_exported_unrolled_product(text, tmp_path):
-    stormpy = pytest.importorskip("stormpy")
+    stormpy = extra("stormpy")
     from stlverify.storm import check_drn
 
     world = GridWorld(6, 6)

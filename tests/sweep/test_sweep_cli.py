@@ -10,6 +10,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import extra
 
 from stlverify.cli import main
 from stlverify.errors import SweepError
@@ -63,7 +64,7 @@ def test_well_formed_addresses_are_read_as_scheme_host_port():
 
 
 def test_a_closed_port_fails_in_one_line_naming_the_address(capsys):
-    pytest.importorskip("distributed")
+    extra("distributed")
     for port in (closed_port(), 1):
         address = f"tcp://127.0.0.1:{port}"
         line = refused([*SMALL, "--scheduler", address], capsys)
@@ -71,7 +72,7 @@ def test_a_closed_port_fails_in_one_line_naming_the_address(capsys):
 
 
 def test_a_closed_port_fails_without_hanging(tmp_path):
-    pytest.importorskip("distributed")
+    extra("distributed")
     address = f"tcp://127.0.0.1:{closed_port()}"
     result = subprocess.run(
         [sys.executable, "-m", "stlverify.cli", *SMALL, "--scheduler", address,
