@@ -1,0 +1,277 @@
+"""Mutation check: deliberate bugs, one at a time, against the test files that should catch them.
+
+Each mutant is a list of textual edits (file, the exact old text, the new text). The script
+adds a scratch git worktree of a commit (HEAD by default) in a temporary folder, runs every
+mutant's test files once unmutated (they must pass, or "caught" would mean nothing), then for
+each mutant: applies its edits, runs its test files with pytest (stopping at the first
+failure), and restores the files. It prints a table: mutant, files run, caught (and by which
+test), seconds. An edit whose old text is not found exactly once is reported as a **stale
+mutant** and counts as a failure of this script: the code moved on and the entry must be
+updated, never silently passed.
+
+Adding a mutant is one entry in MUTANTS.
+
+Run from the repository root (docs/testing.md)::
+
+    python benchmarks/mutants.py                 # all mutants, against HEAD
+    python benchmarks/mutants.py --list          # names and files only
+    python benchmarks/mutants.py --only sprt     # the mutants whose name contains "sprt"
+    python benchmarks/mutants.py --ref main      # against another commit
+
+The exit status is 0 when every mutant was caught, 1 otherwise (a surviving mutant, a stale
+one, or a baseline failure).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Edit:
+    """Replace `old` (which must occur exactly once) by `new` in `path`."""
+
+    path: str
+    old: str
+    new: str
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    edits: tuple[Edit, ...]
+    tests: tuple[str, ...]
+    note: str = field(default="", compare=False)
+
+
+def mutant(name, tests, *edits, note=""):
+    return Mutant(name, tuple(Edit(*edit) for edit in edits), tuple(tests), note)
+
+
+ROBUST = "src/stlverify/certify/kernels.py"
+CERTIFY_TESTS = ("tests/certify/test_certify_robust.py",
+                 "tests/certify/test_certify_policy_value.py")
+
+MUTANTS = [
+    # -- the eight of issue 24 (five caught at 70807aa, three not) ------------------------------
+    mutant(
+        "robust greedy: sort flipped", CERTIFY_TESTS,
+        (ROBUST, '''    pessimistic: bool,
+    centre: np.ndarray,
+    radius: float,
+) -> float:
+    """``min`` (pessimistic) or ``max`` of ``Σ p_j v_j`` over ``l ≤ p ≤ u``, ``Σ p = 1``.
+
+    With ``radius ≥ 0``, over the L1 ball ``‖p − centre‖₁ ≤ radius`` instead.
+    """
+    k = values.shape[0]
+    if pessimistic:
+        order = np.argsort(values, kind="mergesort")
+    else:
+        order = np.argsort(-values, kind="mergesort")''', '''    pessimistic: bool,
+    centre: np.ndarray,
+    radius: float,
+) -> float:
+    """``min`` (pessimistic) or ``max`` of ``Σ p_j v_j`` over ``l ≤ p ≤ u``, ``Σ p = 1``.
+
+    With ``radius ≥ 0``, over the L1 ball ``‖p − centre‖₁ ≤ radius`` instead.
+    """
+    k = values.shape[0]
+    if not pessimistic:
+        order = np.argsort(values, kind="mergesort")
+    else:
+        order = np.argsort(-values, kind="mergesort")'''),
+        (ROBUST, '''def _robust_row_compiled(values, low, high, pessimistic, centre, radius):  # pragma: no cover
+    k = values.shape[0]
+    if pessimistic:''', '''def _robust_row_compiled(values, low, high, pessimistic, centre, radius):  # pragma: no cover
+    k = values.shape[0]
+    if not pessimistic:'''),
+    ),
+    mutant(
+        "Clopper-Pearson level without its union bound",
+        ("tests/certify/test_certify_intervals.py",),
+        ("src/stlverify/certify/intervals.py",
+         "level = delta / n_entries  # both tails together, per entry",
+         "level = delta  # both tails together, per entry"),
+    ),
+    mutant(
+        "exact monitor: counter window one longer",
+        ("tests/monitors/test_counter_monitors.py", "tests/test_product.py"),
+        ("src/stlverify/monitors/exact.py",
+         "Track(sub.operator, sub.d - sub.c, H - sub.d)",
+         "Track(sub.operator, sub.d - sub.c + 1, H - sub.d)"),
+    ),
+    mutant(
+        "robust evaluation: policy table read one step late", CERTIFY_TESTS,
+        ("src/stlverify/certify/robust.py",
+         "table = np.asarray(policy.table(t), np.int64)",
+         "table = np.asarray(policy.table(max(t - 1, 0)), np.int64)"),
+    ),
+    mutant(
+        "reachable policy: unreached states take action 0",
+        ("tests/solve/test_enabled.py", "tests/solve/test_reachable.py",
+         "tests/test_policy_io.py"),
+        ("src/stlverify/solve/reachable.py",
+         "if not self.local.mdp.all_enabled and not found.all():",
+         "if False:"),
+    ),
+    mutant(
+        "automaton Q-table starts at 0 on disabled actions",
+        ("tests/learn/test_qlearning_automaton.py", "tests/solve/test_enabled.py",
+         "tests/learn/test_automaton_masks.py"),
+        ("src/stlverify/learn/qlearning.py",
+         "q = tables.initial_q()  # −∞ where an action is disabled",
+         "q = np.zeros(tables.n_states * tables.n_actions)"),
+    ),
+    mutant(
+        "greedy automaton policy unmasked, AutomatonEnv.step unchecked",
+        ("tests/learn/test_qlearning_automaton.py", "tests/test_envs_automaton.py",
+         "tests/test_envs.py", "tests/solve/test_enabled.py", "tests/mdp/test_prism.py",
+         "tests/test_policy_io.py", "tests/learn/test_automaton_masks.py"),
+        ("src/stlverify/learn/qlearning.py",
+         "actions = np.where(enabled, q, -np.inf).argmax(axis=1)",
+         "actions = q.argmax(axis=1)"),
+        ("src/stlverify/envs.py", '''        if not self.mdp.enabled[s, action]:
+            raise EnvError(f"step at t = {self._t}: {self.mdp.disabled_message(s, action)} "
+                           "(info['action_mask'])")
+''', ""),
+    ),
+    mutant(
+        "SPRT: Ville's thresholds loosened by a quarter",
+        ("tests/certify/test_certify_sequential.py", "tests/certify/test_sprt_power.py"),
+        ("src/stlverify/certify/sequential.py",
+         "self.upper = math.log(1.0 / self.alpha)",
+         "self.upper = 0.75 * math.log(1.0 / self.alpha)"),
+        ("src/stlverify/certify/sequential.py",
+         "self.lower = math.log(self.beta)",
+         "self.lower = 0.75 * math.log(self.beta)"),
+    ),
+    # -- one per module of the third phase -------------------------------------------------------
+]
+
+
+# ---------------------------------------------------------------------------------------------
+# Running
+
+
+def git(*args, cwd=ROOT, check=True):
+    return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=check)
+
+
+def pytest_run(checkout, files, seed):
+    """Run `files` in `checkout`: ``(passed, first failing test or the error's last line)``."""
+    environment = dict(os.environ, PYTHONPATH=str(checkout / "src"), PYTHONDONTWRITEBYTECODE="1")
+    environment.pop("CI", None)  # a skip for a missing extra is reported, not failed, here
+    shutil.rmtree(checkout / ".hypothesis", ignore_errors=True)  # no replay across mutants
+    command = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider",
+               f"--hypothesis-seed={seed}", *files]
+    result = subprocess.run(command, cwd=checkout, env=environment, capture_output=True,
+                            text=True, check=False)
+    if result.returncode == 0:
+        return True, ""
+    failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", result.stdout, re.MULTILINE)
+    lines = (result.stdout + result.stderr).strip().splitlines()
+    return False, failed[0] if failed else (lines[-1] if lines else f"exit {result.returncode}")
+
+
+def apply(checkout, edits):
+    """Apply `edits`; the originals to restore, or the first stale edit's description."""
+    originals = {}
+    for edit in edits:
+        path = checkout / edit.path
+        if not path.exists():
+            return originals, f"{edit.path} does not exist"
+        text = path.read_text(encoding="utf-8")
+        originals.setdefault(path, text)
+        count = text.count(edit.old)
+        if count != 1:
+            first = edit.old.strip().splitlines()[0][:60]
+            return originals, f"{edit.path}: old text found {count} times: {first!r}"
+        path.write_text(text.replace(edit.old, edit.new), encoding="utf-8")
+    return originals, None
+
+
+def restore(originals):
+    for path, text in originals.items():
+        path.write_text(text, encoding="utf-8")
+
+
+def table(rows):
+    headers = ("mutant", "files run", "caught", "by", "s")
+    widths = [max(len(str(row[i])) for row in [headers, *rows]) for i in range(len(headers))]
+    lines = [" | ".join(str(cell).ljust(width) for cell, width in zip(headers, widths))]
+    lines.append("-|-".join("-" * width for width in widths))
+    lines += [" | ".join(str(cell).ljust(width) for cell, width in zip(row, widths))
+              for row in rows]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--ref", default="HEAD", help="the commit to mutate (default HEAD)")
+    parser.add_argument("--only", default="", help="run the mutants whose name contains this")
+    parser.add_argument("--list", action="store_true", help="list the mutants and stop")
+    parser.add_argument("--seed", type=int, default=0, help="hypothesis seed (default 0)")
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="skip the unmutated run of the test files")
+    args = parser.parse_args(argv)
+    chosen = [m for m in MUTANTS if args.only.lower() in m.name.lower()]
+    if args.list:
+        for m in chosen:
+            print(f"{m.name}: {', '.join(m.tests)}")
+        return 0
+    if not chosen:
+        print(f"no mutant matches {args.only!r}", file=sys.stderr)
+        return 1
+    scratch = Path(tempfile.mkdtemp(prefix="stlverify-mutants-"))
+    checkout = scratch / "checkout"
+    git("worktree", "add", "--detach", str(checkout), args.ref)
+    try:
+        status = 0
+        if not args.no_baseline:
+            files = sorted({f for m in chosen for f in m.tests if (checkout / f).exists()})
+            start = time.perf_counter()
+            passed, why = pytest_run(checkout, files, args.seed)
+            print(f"baseline ({len(files)} files, {time.perf_counter() - start:.0f} s): "
+                  f"{'pass' if passed else 'FAIL ' + why}", flush=True)
+            if not passed:
+                return 1
+        rows = []
+        for m in chosen:
+            start = time.perf_counter()
+            originals, stale = apply(checkout, m.edits)
+            try:
+                if stale:
+                    caught, by = "STALE MUTANT", stale
+                else:
+                    missing = [f for f in m.tests if not (checkout / f).exists()]
+                    passed, by = pytest_run(checkout, [f for f in m.tests if f not in missing],
+                                            args.seed)
+                    caught = "no" if passed else "yes"
+            finally:
+                restore(originals)
+            files = ", ".join(Path(f).name for f in m.tests)
+            rows.append((m.name, files, caught, by, f"{time.perf_counter() - start:.0f}"))
+            print(f"  {m.name}: {caught} {by}", flush=True)
+            status |= caught != "yes"
+        print()
+        print(table(rows))
+        return status
+    finally:
+        git("worktree", "remove", "--force", str(checkout), check=False)
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
