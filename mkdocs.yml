@@ -24,6 +24,7 @@ nav:
   - Certified answers without the model: certify.md
   - The command line: cli.md
   - Benchmarks: benchmarks.md
+  - Testing: testing.md
   - API reference:
       - Overview: api/index.md
       - The Problem object: api/problem.md

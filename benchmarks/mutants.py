@@ -3,9 +3,9 @@
 Each mutant is a list of textual edits (file, the exact old text, the new text). The script
 adds a scratch git worktree of a commit (HEAD by default) in a temporary folder, runs every
 mutant's test files once unmutated (they must pass, or "caught" would mean nothing), then for
-each mutant: applies its edits, runs its test files with pytest (stopping at the first
-failure), and restores the files. It prints a table: mutant, files run, caught (and by which
-test), seconds. An edit whose old text is not found exactly once is reported as a **stale
+each mutant: applies its edits, runs each of its test files with pytest (stopping at the
+file's first failure), and restores the files. It prints a table: mutant, files run, caught,
+which files caught it (with their first failing test), seconds. An edit whose old text is not found exactly once is reported as a **stale
 mutant** and counts as a failure of this script: the code moved on and the entry must be
 updated, never silently passed.
 
@@ -208,7 +208,7 @@ def restore(originals):
 
 
 def table(rows):
-    headers = ("mutant", "files run", "caught", "by", "s")
+    headers = ("mutant", "files run", "caught", "caught by (first failing test)", "s")
     widths = [max(len(str(row[i])) for row in [headers, *rows]) for i in range(len(headers))]
     lines = [" | ".join(str(cell).ljust(width) for cell, width in zip(headers, widths))]
     lines.append("-|-".join("-" * width for width in widths))
@@ -255,13 +255,20 @@ def main(argv=None):
                 if stale:
                     caught, by = "STALE MUTANT", stale
                 else:
-                    missing = [f for f in m.tests if not (checkout / f).exists()]
-                    passed, by = pytest_run(checkout, [f for f in m.tests if f not in missing],
-                                            args.seed)
-                    caught = "no" if passed else "yes"
+                    # each file on its own, so that the table says which of them catch it
+                    catchers = []
+                    for f in m.tests:
+                        if (checkout / f).exists():
+                            passed, first = pytest_run(checkout, [f], args.seed)
+                            if not passed:
+                                catchers.append(first.split("::")[-1][:50] if "::" in first
+                                                else f"{Path(f).name}: {first[:50]}")
+                                catchers[-1] = f"{Path(f).name} ({catchers[-1]})"
+                    caught = "yes" if catchers else "no"
+                    by = "; ".join(catchers)
             finally:
                 restore(originals)
-            files = ", ".join(Path(f).name for f in m.tests)
+            files = ", ".join(Path(f).name for f in m.tests if (checkout / f).exists())
             rows.append((m.name, files, caught, by, f"{time.perf_counter() - start:.0f}"))
             print(f"  {m.name}: {caught} {by}", flush=True)
             status |= caught != "yes"
