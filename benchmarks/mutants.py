@@ -131,8 +131,8 @@ MUTANTS = [
         ("tests/learn/test_qlearning_automaton.py", "tests/solve/test_enabled.py",
          "tests/learn/test_automaton_masks.py"),
         ("src/stlverify/learn/qlearning.py",
-         "q = tables.initial_q()  # −∞ where an action is disabled",
-         "q = np.zeros(tables.n_states * tables.n_actions)"),
+         "tables = build_automaton_tables(product)\n    q = tables.initial_q()",
+         "tables = build_automaton_tables(product)\n    q = np.zeros(tables.n_states * tables.n_actions)"),
     ),
     mutant(
         "greedy automaton policy unmasked, AutomatonEnv.step unchecked",
