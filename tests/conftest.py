@@ -498,15 +498,17 @@ class Tally:
         """The share check of a module's last test, which cannot pass vacuously.
 
         `tests` maps each name the module records to the property test that records it.
-        Every name whose test was selected in this session must have been recorded at least
-        `least` times (a selected test that drew nothing, or too little, fails here) with a
-        non-trivial share of at least `share`; with none of them selected, the check skips.
+        Every name whose test was selected in this session and ran (recorded a draw: a test
+        that skipped or failed first is reported by itself) must have been recorded at least
+        `least` times, with a non-trivial share of at least `share`; with none of them
+        selected and run, the check skips.
         """
         selected = {getattr(item, "function", None) for item in request.session.items}
-        expected = [name for name, test in tests.items() if test in selected]
+        expected = [name for name, test in tests.items()
+                    if test in selected and self.counts.get(name, (0, 0))[0] > 0]
         if not expected:
-            pytest.skip("no property test of this module was selected")
-        few = {name: self.counts.get(name, (0, 0))[0] for name in expected
-               if self.counts.get(name, (0, 0))[0] < least}
+            pytest.skip("no property test of this module was selected and ran")
+        few = {name: self.counts[name][0] for name in expected
+               if self.counts[name][0] < least}
         assert not few, f"property tests recorded fewer than {least} draws: {few}"
         return self.assert_share(share, least)

@@ -36,6 +36,12 @@ def test_docstring_examples(name):
     if name in OPTIONAL:
         extra(OPTIONAL[name])
     module = importlib.import_module(name)
+    # examples that use an extra the module itself does not import (say, a sampler over a
+    # Gymnasium environment): skipped without it, like a document's
+    source = "".join(example.source for test in doctest.DocTestFinder().find(module)
+                     for example in test.examples)
+    for needed in _extras_in(source):
+        extra(needed)
     result = doctest.testmod(
         module, optionflags=doctest.NORMALIZE_WHITESPACE | doctest.ELLIPSIS, verbose=False
     )
@@ -67,12 +73,16 @@ DOCUMENT_EXTRAS = {
 }
 
 
+def _extras_in(source):
+    """The optional modules that examples with this source need."""
+    return sorted({module for text, module in DOCUMENT_EXTRAS.items() if text in source})
+
+
 def _document_extras(path):
     """The optional modules a document's examples import, read off their source."""
     parser = doctest.DocTestParser()
-    source = "".join(example.source for example in
-                     parser.get_examples(path.read_text(encoding="utf-8")))
-    return sorted({module for text, module in DOCUMENT_EXTRAS.items() if text in source})
+    return _extras_in("".join(example.source for example in
+                              parser.get_examples(path.read_text(encoding="utf-8"))))
 
 
 @pytest.mark.parametrize(

@@ -6,6 +6,7 @@ imported), so it holds whether or not the extra is installed here, and nothing t
 imported already can leak into it.
 """
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -112,5 +113,6 @@ def test_without_gymnasium_only_the_environments_are_missing():
             print(" | ".join(failed))
         """)
         assert result.returncode == 0, result.stderr
-        expected = ["stlverify.envs: gymnasium"] if module == "gymnasium" else []
+        absent = module == "gymnasium" or importlib.util.find_spec("gymnasium") is None
+        expected = ["stlverify.envs: gymnasium"] if absent else []
         assert result.stdout.strip() == " | ".join(expected), result.stdout
