@@ -10,7 +10,8 @@ and "Problems 1 and 3"), using nothing from stlverify's monitors, products or so
 - :func:`flag_policy_value`: a flag policy's ``Pr[Φ]``, by the sum over its trajectories;
 - :class:`Tally`: the share of property-test draws that are non-trivial, asserted per module;
 - :func:`extra`: the one way a test imports an optional dependency: skipped without it, except
-  under CI (``CI`` or ``STLVERIFY_REQUIRE_EXTRAS=1`` set), where a missing extra fails.
+  under CI (``CI`` or ``STLVERIFY_REQUIRE_EXTRAS=1`` set), where a missing extra fails;
+  :func:`needs` likewise for a feature of an installed extra.
 
 Test files import them with ``from conftest import ...`` (``tests/`` is on ``sys.path`` because
 this file is collected from it).
@@ -68,6 +69,19 @@ def extra(module, reason=None):
         pytest.fail(f"{why}; CI (CI or STLVERIFY_REQUIRE_EXTRAS set) requires every extra "
                     "the README's Quickstart installs", pytrace=False)
     pytest.skip(why, allow_module_level=True)
+
+
+def needs(condition, reason):
+    """Skip the test unless `condition` (a feature of an installed extra), failing under CI.
+
+    For an extra that is installed but too old for the test (say, a stormpy without interval
+    models): CI installs what the README names, so there the test must run.
+    """
+    if condition:
+        return
+    if REQUIRE_EXTRAS:
+        pytest.fail(f"{reason}; CI requires it", pytrace=False)
+    pytest.skip(reason)
 
 
 def _fail_import_skips(report):

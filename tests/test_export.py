@@ -20,6 +20,7 @@ from conftest import (
     is_strict,
     masked_instances,
     mixing_models,
+    needs,
     steered_formulas,
 )
 from hypothesis import HealthCheck, given, settings
@@ -484,8 +485,8 @@ def test_storm_agrees_on_case_study_2(tmp_path, h, point):
 def test_storm_reads_the_probabilities_exactly(tmp_path):
     # Storm's own export at 17 significant digits reads back to the very same doubles.
     stormpy = extra("stormpy")
-    if not hasattr(stormpy, "io") or not hasattr(stormpy.io, "DirectEncodingExporterOptions"):
-        pytest.skip("this stormpy cannot set the DRN export precision")
+    needs(hasattr(stormpy, "io") and hasattr(stormpy.io, "DirectEncodingExporterOptions"),
+          "this stormpy cannot set the DRN export precision")
     world = GridWorld(6, 6)
     unrolled = unrolled_product(world, CASE_STUDY_2.format(h=2), world.cell_of(1.5, 1.5))
     ours, theirs = tmp_path / "ours.drn", tmp_path / "theirs.drn"

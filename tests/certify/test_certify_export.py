@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import extra, masked_instances
+from conftest import extra, masked_instances, needs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -33,9 +33,9 @@ def _steered(draw):
 
 def _stormpy_with_intervals():
     stormpy = extra("stormpy")
-    if not hasattr(stormpy, "Interval") or not hasattr(stormpy, "UncertaintyResolutionMode"):
-        pytest.skip("this stormpy has no interval models (stormpy.Interval, "
-                    "UncertaintyResolutionMode): Storm >= 1.9 / stormpy 2 needed")
+    needs(hasattr(stormpy, "Interval") and hasattr(stormpy, "UncertaintyResolutionMode"),
+          "this stormpy has no interval models (stormpy.Interval, "
+          "UncertaintyResolutionMode): Storm >= 1.9 / stormpy 2 needed")
     return stormpy
 
 
