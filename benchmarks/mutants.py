@@ -5,9 +5,9 @@ adds a scratch git worktree of a commit (HEAD by default) in a temporary folder,
 mutant's test files once unmutated (they must pass, or "caught" would mean nothing), then for
 each mutant: applies its edits, runs each of its test files with pytest (stopping at the
 file's first failure), and restores the files. It prints a table: mutant, files run, caught,
-which files caught it (with their first failing test), seconds. An edit whose old text is not found exactly once is reported as a **stale
-mutant** and counts as a failure of this script: the code moved on and the entry must be
-updated, never silently passed.
+which files caught it (with their first failing test), seconds. An edit whose old text is
+not found exactly once is reported as a **stale mutant** and counts as a failure of this
+script: the code moved on and the entry must be updated, never silently passed.
 
 Adding a mutant is one entry in MUTANTS.
 
@@ -67,36 +67,10 @@ MUTANTS = [
     # -- the eight of issue 24 (five caught at 70807aa, three not) ------------------------------
     mutant(
         "robust greedy: sort flipped", CERTIFY_TESTS,
-        (ROBUST, '''    pessimistic: bool,
-    centre: np.ndarray,
-    radius: float,
-) -> float:
-    """``min`` (pessimistic) or ``max`` of ``Σ p_j v_j`` over ``l ≤ p ≤ u``, ``Σ p = 1``.
-
-    With ``radius ≥ 0``, over the L1 ball ``‖p − centre‖₁ ≤ radius`` instead.
-    """
-    k = values.shape[0]
-    if pessimistic:
-        order = np.argsort(values, kind="mergesort")
-    else:
-        order = np.argsort(-values, kind="mergesort")''', '''    pessimistic: bool,
-    centre: np.ndarray,
-    radius: float,
-) -> float:
-    """``min`` (pessimistic) or ``max`` of ``Σ p_j v_j`` over ``l ≤ p ≤ u``, ``Σ p = 1``.
-
-    With ``radius ≥ 0``, over the L1 ball ``‖p − centre‖₁ ≤ radius`` instead.
-    """
-    k = values.shape[0]
-    if not pessimistic:
-        order = np.argsort(values, kind="mergesort")
-    else:
-        order = np.argsort(-values, kind="mergesort")'''),
-        (ROBUST, '''def _robust_row_compiled(values, low, high, pessimistic, centre, radius):  # pragma: no cover
-    k = values.shape[0]
-    if pessimistic:''', '''def _robust_row_compiled(values, low, high, pessimistic, centre, radius):  # pragma: no cover
-    k = values.shape[0]
-    if not pessimistic:'''),
+        (ROBUST, "instead.\n    \"\"\"\n    k = values.shape[0]\n    if pessimistic:",
+         "instead.\n    \"\"\"\n    k = values.shape[0]\n    if not pessimistic:"),
+        (ROBUST, "# pragma: no cover\n    k = values.shape[0]\n    if pessimistic:",
+         "# pragma: no cover\n    k = values.shape[0]\n    if not pessimistic:"),
     ),
     mutant(
         "Clopper-Pearson level without its union bound",
@@ -132,7 +106,8 @@ MUTANTS = [
          "tests/learn/test_automaton_masks.py"),
         ("src/stlverify/learn/qlearning.py",
          "tables = build_automaton_tables(product)\n    q = tables.initial_q()",
-         "tables = build_automaton_tables(product)\n    q = np.zeros(tables.n_states * tables.n_actions)"),
+         "tables = build_automaton_tables(product)\n"
+         "    q = np.zeros(tables.n_states * tables.n_actions)"),
     ),
     mutant(
         "greedy automaton policy unmasked, AutomatonEnv.step unchecked",
