@@ -97,7 +97,10 @@ def test_storm_robust_values_equal_stlverify(tmp_path):
     @given(_steered())
     def check(drawn):
         mdp, formula, n, seed = drawn
-        model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, seed=seed)
+        # Storm needs positive lower bounds (graph preservation): the observed support gives
+        # them; this checks the file's arithmetic, not the support's assumption
+        model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, seed=seed,
+                                    support="observed")
         path = tmp_path / "model.drn"
         export_interval_drn(unrolled_interval_product(model, formula), path)
         values = {}
@@ -130,7 +133,8 @@ def test_disabled_actions_make_no_interval_choice_and_storm_agrees(tmp_path):
            st.integers(20, 200), st.integers(0, 2**32 - 1))
     def check(drawn, n, seed):
         mdp, formula, _ = drawn
-        model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, seed=seed)
+        model = sample_interval_mdp(mdp_sampler(mdp), n, like=mdp, seed=seed,
+                                    support="observed")  # positive lower bounds, for Storm
         unrolled = unrolled_interval_product(model, formula)
         path = tmp_path / "model.drn"
         counts = export_interval_drn(unrolled, path)
@@ -142,3 +146,29 @@ def test_disabled_actions_make_no_interval_choice_and_storm_agrees(tmp_path):
             assert abs(ours - check_interval_drn(path, maximise, True)) <= 1e-9
 
     check()
+
+
+def test_the_file_names_its_assumptions_and_storm_is_not_given_zero_lower_bounds(tmp_path):
+    from stlverify.certify.export import check_interval_drn
+    from stlverify.errors import StlVerifyError
+    from stlverify.mdp.model import MDP
+
+    coin = MDP([[[0.5, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]], {"x": [0.0, 1.0, 2.0]},
+               initial=0)
+    for support, named in (("all", "support all: no assumption"),
+                           ("declared", "support declared: ASSUMED"),
+                           ("observed", "support observed: ASSUMED")):
+        model = sample_interval_mdp(mdp_sampler(coin), 300, like=coin, seed=1, support=support)
+        unrolled = unrolled_interval_product(model, "F[0,1] G[0,0] x > 1.5")
+        path = tmp_path / f"{support}.drn"
+        export_interval_drn(unrolled, path)
+        header = [line for line in path.read_text().splitlines() if line.startswith("//")]
+        assumed = [line.removeprefix("// assumption: ") for line in header[2:]]
+        assert assumed == list(model.assumptions) and any(named in line for line in assumed)
+        # the file reads back whatever its comments say
+        lower, upper, _ = read_interval_drn(path)
+        assert all((u != v).nnz == 0 for u, v in zip(upper, unrolled.upper))
+        if support == "all":  # 0 -> 2 is possible but unseen: a zero lower bound
+            assert min(float(m.data.min()) for m in lower) == 0.0
+            with pytest.raises(StlVerifyError, match=r"lower bound 0 .*graph preservation"):
+                check_interval_drn(path)

@@ -30,16 +30,17 @@ def _raw_bounds(counts, n, m, delta):
     return ci.low, ci.high
 
 
-def test_clopper_pearson_bounds_are_scipys_then_tightened():
+@pytest.mark.parametrize("mode", ["all", "observed"])
+def test_clopper_pearson_bounds_are_scipys_then_tightened(mode):
     counts = [np.array([[70, 20, 10], [0, 5, 5], [0, 0, 3]]),
               np.array([[10, 0, 90], [3, 3, 4], [8, 0, 0]])]
-    model = interval_mdp_from_counts(counts, like=CHAIN, delta=0.1)
+    model = interval_mdp_from_counts(counts, like=CHAIN, delta=0.1, support=mode)
     m = model.n_entries
-    assert m == sum(int((c > 0).sum()) for c in counts)
+    assert m == (18 if mode == "all" else sum(int((c > 0).sum()) for c in counts))
     for a, c in enumerate(counts):
         for s in range(3):
             n = c[s].sum()
-            support = np.flatnonzero(c[s])
+            support = np.arange(3) if mode == "all" else np.flatnonzero(c[s])
             raw = np.array([_raw_bounds(c[s, j], n, m, 0.1) for j in support])
             # tightening: l_j ← max(l_j, 1 − Σ_{i≠j} u_i), u_j ← min(u_j, 1 − Σ_{i≠j} l_i)
             low = np.maximum(raw[:, 0], 1 - (raw[:, 1].sum() - raw[:, 1]))
@@ -52,12 +53,13 @@ def test_clopper_pearson_bounds_are_scipys_then_tightened():
 def test_hoeffding_and_l1_half_widths():
     counts = [np.array([[50, 50, 0], [0, 100, 0], [0, 30, 70]])]
     like = MDP([sp.eye(3)], {"x": [0.0, 1.0, 2.0]})
-    model = interval_mdp_from_counts(counts, like=like, delta=0.05, method="hoeffding")
+    model = interval_mdp_from_counts(counts, like=like, delta=0.05, method="hoeffding",
+                                     support="observed")
     half = math.sqrt(math.log(2 * 5 / 0.05) / (2 * 100))
     assert math.isclose(model.upper[0][0, 0], 0.5 + half)
     assert math.isclose(model.lower[0][0, 1], 0.5 - half)
     assert model.lower[0][1, 1] == model.upper[0][1, 1] == 1.0   # one successor: certain
-    l1 = interval_mdp_from_counts(counts, like=like, delta=0.05, method="l1")
+    l1 = interval_mdp_from_counts(counts, like=like, delta=0.05, method="l1", support="observed")
     radius = math.sqrt(2 / 100 * math.log((2**2 - 2) * 3 / 0.05))
     assert math.isclose(l1.upper[0][2, 2], 0.7 + radius / 2)
 
@@ -114,7 +116,7 @@ def test_sample_counts_are_multinomial_from_the_model():
 
 
 def test_draw_model_lies_inside_and_vertices_are_vertices():
-    model = sample_interval_mdp(mdp_sampler(CHAIN), 100, like=CHAIN, seed=2)
+    model = sample_interval_mdp(mdp_sampler(CHAIN), 100, like=CHAIN, seed=2, support="observed")
     for seed in range(20):
         for vertex in (False, True):
             member = model.draw_model(seed, vertex=vertex)

@@ -91,6 +91,10 @@ class IntervalUnrolledProduct:
     initial : int
     horizon : int
     actions : tuple of str
+    assumptions : tuple of str
+        Those of the interval MDP it unrolls (:attr:`IntervalMDP.assumptions`), and for
+        L1 balls that their interval hulls are written; :func:`export_interval_drn` writes
+        them into the file's header comments.
     """
 
     lower: tuple[sp.csr_matrix, ...]
@@ -103,6 +107,7 @@ class IntervalUnrolledProduct:
     initial: int
     horizon: int
     actions: tuple[str, ...]
+    assumptions: tuple[str, ...] = ()
 
     @property
     def n_states(self) -> int:
@@ -210,6 +215,10 @@ def unrolled_interval_product(
         initial=skeleton.initial,
         horizon=T,
         actions=model.actions,
+        assumptions=model.assumptions + (
+            ("L1 balls written as their interval hulls (a sound relaxation)",)
+            if model.radius is not None else ()
+        ),
     )
 
 
@@ -258,7 +267,8 @@ def export_interval_drn(
     The layout of :func:`stlverify.mdp.io.export_drn` (``state i`` lines with the labels, then
     ``action j`` with one ``k : [l, u]`` line per successor), with
     ``@value_type: double-interval``; bounds are written with :func:`repr`, which reads back as
-    the same double.
+    the same double. The header's comments name the certificate's assumptions
+    (``// assumption: ...``, one line each).
 
     Returns
     -------
@@ -269,6 +279,7 @@ def export_interval_drn(
         "// Exported by stlverify (interval MDP x exact monitor x time)",
         "// actions: "
         + " ".join(f"{a}={json.dumps(name)}" for a, name in enumerate(unrolled.actions)),
+        *(f"// assumption: {line}" for line in unrolled.assumptions),
         "@type: MDP",
         "@value_type: double-interval",
         "@parameters",
@@ -416,8 +427,20 @@ def check_interval_drn(
     Raises
     ------
     StlVerifyError
-        If stormpy is not installed.
+        If stormpy is not installed, or if an interval of the file has lower bound 0: Storm's
+        robust value iteration requires every entry's lower bound to be positive ("graph
+        preservation"), which a support with possible but unseen successors (``"all"``, the
+        default, or ``"declared"``) does not give; such a file is still a correct interval
+        DRN, only not one Storm 1.9 solves.
     """
+    lower, _, _ = read_interval_drn(path)
+    zero = [int((matrix.data <= 0).sum()) for matrix in lower]
+    if sum(zero):
+        raise StlVerifyError(
+            f"{os.fspath(path)}: {sum(zero)} intervals have lower bound 0 (possible but unseen "
+            "successors); Storm's robust value iteration requires positive lower bounds "
+            "(graph preservation)"
+        )
     try:
         import stormpy
     except ImportError:

@@ -27,13 +27,31 @@ Every interval is then tightened to the part the row-sum constraint can reach,
 ``l_i ← max(l_i, 1 − Σ_{j≠i} u_j)`` and ``u_i ← min(u_i, 1 − Σ_{j≠i} l_j)``, which leaves the
 set of distributions unchanged.
 
-**The support** is the observed successors (``support=None``, the default), every state
-(``"all"``), or declared, one Boolean ``(S, S)`` mask per action. The guarantee
-``Pr[true P inside] ≥ 1 − δ`` holds unconditionally with ``"all"`` or with a declared support
-that contains the true one; with the observed support it holds under the assumption that
-every true successor was observed (for the paper's grid at 10⁵ samples per pair, whose
-smallest probability is 0.07/3, the chance of missing one is below ``e^{-2300}``), and the
-union bound runs over the observed entries only, which is what makes it narrow.
+**The support** (``support``) is the set of successors an interval may give mass to; outside
+it the probability is taken to be 0. Every mode but the default is an *assumption*, named in
+:attr:`IntervalMDP.assumptions` and in every certificate built on it (docs/semantics.md,
+"Certificates and their assumptions"):
+
+- ``"all"`` (default): every state. No assumption: an unseen successor gets the interval of
+  0 observations out of n (for Clopper–Pearson ``[0, 1 − (δ/2m)^{1/n}]``), and the union bound
+  runs over all ``m = S · K`` entries (K enabled pairs).
+- ``"declared"``: the successor sets of `like` (or a Boolean ``(S, S)`` mask per action),
+  known; their probabilities unknown. Holds if every true successor is declared.
+- ``"observed"``: the observed successors only. Holds if every true successor was observed;
+  a rare successor (probability 10⁻³ at 200 samples) is then forced to mass 0, and the
+  certificate can be wrong far more often than δ (tests/certify/test_certify_support.py).
+  Only on request.
+
+``min_probability=P`` (with ``"all"`` or ``"declared"``) is the standard PAC assumption of
+statistical model checking (Ashok, Křetínský and Weininger, CAV 2019): every true successor
+has probability at least P. A true successor of (s, a) is then missed by all ``n(s, a)``
+samples with probability at most ``(1 − P)^n``, and a pair has at most ``min(c, ⌊1/P⌋)`` true
+successors (c its candidates), so all are seen except with probability
+``δ_support = Σ_(s,a) min(c, ⌊1/P⌋) (1 − P)^{n(s,a)}`` (a union bound). On that event the
+observed successors *are* the true support, a fixed set; the unseen candidates are excluded,
+the intervals are built over the observed entries at ``δ − δ_support``, and every observed
+entry's lower bound is raised to P. The certificate holds with probability ``≥ 1 − δ`` under
+the assumption; ``δ_support ≥ δ`` is refused (more samples are needed).
 
 Examples
 --------
@@ -42,9 +60,12 @@ Examples
 >>> coin = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 1.0]}, initial=0)
 >>> model = sample_interval_mdp(mdp_sampler(coin), 1000, like=coin, delta=0.05, seed=0)
 >>> model.lower[0].toarray().round(3).tolist(), model.upper[0].toarray().round(3).tolist()
-([[0.483, 0.441], [0.0, 1.0]], [[0.559, 0.517], [0.0, 1.0]])
+([[0.481, 0.439], [0.0, 0.995]], [[0.561, 0.519], [0.005, 1.0]])
 >>> bool(model.contains(coin))
 True
+>>> known = sample_interval_mdp(mdp_sampler(coin), 1000, like=coin, support="declared", seed=0)
+>>> known.upper[0].toarray().round(3).tolist()              # state 1 is known to stay
+[[0.559, 0.517], [0.0, 1.0]]
 """
 
 from __future__ import annotations
@@ -64,6 +85,7 @@ from stlverify.validation import as_generator, check_count, check_probability
 
 __all__ = [
     "INTERVAL_METHODS",
+    "SUPPORT_MODES",
     "IntervalMDP",
     "TransitionSampler",
     "interval_mdp_from_counts",
@@ -107,6 +129,17 @@ class IntervalMDP:
         For ``method="l1"``: the radius r of the L1 ball ``‖p − p̂‖₁ ≤ r`` around the
         empirical distribution (`nominal`) of each (s, a) — the set the guarantee is about;
         `lower` and `upper` are then its interval hull. None for interval constructions.
+    support : str
+        ``"all"``, ``"declared"``, ``"observed"`` (see the module docstring), or ``"bounds"``
+        for given bounds.
+    min_probability : float or None
+        P of the assumption "every true successor has probability ≥ P", if made.
+    delta_support : float
+        The share of δ spent on missing a successor under `min_probability` (0 otherwise);
+        the intervals hold jointly at ``1 − (δ − delta_support)``.
+    union_size : int
+        The number of events of the intervals' union bound: support entries, or (s, a)
+        pairs for the L1 balls.
     """
 
     lower: tuple[sp.csr_matrix, ...]
@@ -116,6 +149,10 @@ class IntervalMDP:
     delta: float
     method: str
     radius: np.ndarray | None = None
+    support: str = "bounds"
+    min_probability: float | None = None
+    delta_support: float = 0.0
+    union_size: int = 0
 
     # -- what it shares with the MDP it approximates ------------------------------------------
 
@@ -158,6 +195,24 @@ class IntervalMDP:
     def confidence(self) -> float:
         """``1 − δ``."""
         return 1.0 - self.delta
+
+    @property
+    def assumptions(self) -> tuple[str, ...]:
+        """What a certificate built on these intervals rests on, one sentence each.
+
+        The sampling, the support mode (and P if given), the interval method and the split
+        of δ, in that order; printed with every certificate (docs/semantics.md,
+        "Certificates and their assumptions"). ASCII only, so that they fit in any file's
+        comments.
+
+        Examples
+        --------
+        >>> from stlverify.mdp.model import MDP
+        >>> coin = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 1.0]})
+        >>> IntervalMDP.exact(coin).assumptions
+        ('bounds given: the true transition function lies inside them (no sampling)',)
+        """
+        return _assumptions(self)
 
     def width(self) -> np.ndarray:
         """``u − l`` of every support entry, concatenated over actions."""
@@ -360,7 +415,8 @@ def interval_mdp_from_counts(
     state_names: Sequence[str] | None = None,
     delta: float = 0.05,
     method: str = "clopper-pearson",
-    support: Any = None,
+    support: Any = "all",
+    min_probability: float | None = None,
 ) -> IntervalMDP:
     """An interval MDP at joint confidence ``1 − δ`` from logged transition counts.
 
@@ -378,8 +434,14 @@ def interval_mdp_from_counts(
         In (0, 1): every interval holds at once with probability at least ``1 − δ``.
     method : {"clopper-pearson", "hoeffding", "l1"}
         See the module docstring; Clopper–Pearson by default.
-    support : None, "observed", "all", or a Boolean mask per action
-        The possible successors; by default the observed ones.
+    support : {"all", "declared", "observed"} or a Boolean mask per action
+        The possible successors (see the module docstring): every state (default, no
+        assumption), the successor sets of `like` (``"declared"``; a mask declares its own),
+        or the observed ones (an assumption, only on request).
+    min_probability : float, optional
+        P in (0, 1]: assume every true successor has probability ≥ P, exclude the unseen
+        candidates and charge the chance of missing one to δ (the module docstring). Only
+        with the ``"all"`` or a declared support.
 
     Returns
     -------
@@ -388,8 +450,11 @@ def interval_mdp_from_counts(
     Raises
     ------
     ArgumentError
-        For δ outside (0, 1), an unknown method, counts that are not non-negative integers,
-        a pair (s, a) never sampled, or an observed successor outside a declared support.
+        For δ outside (0, 1), an unknown method or support, counts that are not non-negative
+        integers, a pair (s, a) never sampled, an observed successor outside a declared
+        support, ``"declared"`` without `like`, a `min_probability` outside (0, 1] or with
+        the observed support, too few samples for it (the chance of missing a successor
+        reaches δ), or counts that contradict it (more observed successors than 1/P fit).
     ModelError
         For counts of the wrong shape, or bad valuations.
 
@@ -398,8 +463,14 @@ def interval_mdp_from_counts(
     >>> import numpy as np
     >>> counts = np.array([[[60, 40], [0, 100]]])
     >>> model = interval_mdp_from_counts(counts, valuations={"x": [0.0, 1.0]}, delta=0.1)
-    >>> model.samples.tolist(), model.n_entries
-    ([[100, 100]], 3)
+    >>> model.samples.tolist(), model.n_entries, model.support     # every state may follow
+    ([[100, 100]], 4, 'all')
+    >>> observed = interval_mdp_from_counts(counts, valuations={"x": [0.0, 1.0]}, delta=0.1,
+    ...                                     support="observed")
+    >>> observed.n_entries, float(observed.upper[0][1, 0])  # 1 -> 0 never seen: impossible
+    (3, 0.0)
+    >>> print(observed.assumptions[1])
+    support observed: ASSUMED that every true successor was observed; an unseen successor is taken as impossible
     >>> interval_mdp_from_counts(counts, valuations={"x": [0.0, 1.0]}, delta=1.5)
     Traceback (most recent call last):
     ...
@@ -425,10 +496,20 @@ def interval_mdp_from_counts(
             f"counts: expected no samples from (state {s}, action {template.actions[a]!r}), "
             f"which `like` disables, got {totals[a, s]}"
         )
-    supports = [_support(support, a, A, S, matrices[a], template.actions[a]) for a in range(A)]
+    if min_probability is not None:
+        min_probability = check_probability(min_probability, "min_probability", low_open=True)
+    mode = _support_mode(support, like, min_probability)
+    supports = [_support(support, a, A, S, matrices[a], template.actions[a], template)
+                for a in range(A)]
     if not template.all_enabled:  # a disabled pair's row is empty, whatever the support says
-        supports = [sp.csr_matrix(mask.multiply(offered[a][:, None]), dtype=bool)
+        supports = [sp.csr_matrix(sp.diags(offered[a].astype(np.float64)) @ mask) > 0
                     for a, mask in enumerate(supports)]
+    delta_support = 0.0
+    if min_probability is not None:
+        delta_support = _missing_risk(supports, totals, offered, min_probability, delta)
+        # on the event that every true successor was seen, the observed ones are the support
+        supports = [sp.csr_matrix(matrix > 0) for matrix in matrices]
+    delta_intervals = delta - delta_support
     n_entries = sum(mask.nnz for mask in supports)
     lowers, uppers = [], []
     radii = np.zeros((A, S))
@@ -437,11 +518,11 @@ def interval_mdp_from_counts(
         rows = np.repeat(np.arange(S), np.diff(mask.indptr))
         n = totals[a][rows].astype(np.float64)
         if method == "clopper-pearson":
-            level = delta / n_entries  # both tails together, per entry
+            level = delta_intervals / n_entries  # both tails together, per entry
             low = np.where(k > 0, beta_distribution.ppf(level / 2, k, n - k + 1), 0.0)
             high = np.where(k < n, beta_distribution.isf(level / 2, k + 1, n - k), 1.0)
         elif method == "hoeffding":
-            half = np.sqrt(math.log(2 * n_entries / delta) / (2 * n))
+            half = np.sqrt(math.log(2 * n_entries / delta_intervals) / (2 * n))
             low, high = k / n - half, k / n + half
         else:
             size = np.diff(mask.indptr)[rows].astype(np.float64)
@@ -450,18 +531,24 @@ def interval_mdp_from_counts(
                 size > 1, size * math.log(2) + np.log1p(-np.exp2(1 - np.maximum(size, 2))), -np.inf
             )
             radius = np.sqrt(
-                np.maximum(2.0 / n * (log_ways + math.log(S * A / delta)), 0.0)
+                np.maximum(2.0 / n * (log_ways + math.log(S * A / delta_intervals)), 0.0)
             )
             low, high = k / n - radius / 2, k / n + radius / 2
             radii[a, rows] = radius
+        if min_probability is not None:  # every entry is a true successor, so at least P
+            low = np.maximum(low, min_probability)
+            _check_min_probability(low, rows, S, min_probability, template.actions[a])
         lowers.append(sp.csr_matrix((np.clip(low, 0, 1), mask.indices, mask.indptr),
                                     shape=(S, S)))
         uppers.append(sp.csr_matrix((np.clip(high, 0, 1), mask.indices, mask.indptr),
                                     shape=(S, S)))
     empirical = [sp.csr_matrix(matrix / np.maximum(totals[a], 1)[:, None])
                  for a, matrix in enumerate(matrices)]
+    union = n_entries if method != "l1" else int(offered.sum())
     return _assemble(lowers, uppers, template, totals, delta, method, empirical,
-                     radii if method == "l1" else None)
+                     radii if method == "l1" else None, support=mode,
+                     min_probability=min_probability, delta_support=delta_support,
+                     union_size=union)
 
 
 def sample_counts(
@@ -529,7 +616,8 @@ def sample_interval_mdp(
     n_states: int | None = None,
     delta: float = 0.05,
     method: str = "clopper-pearson",
-    support: Any = None,
+    support: Any = "all",
+    min_probability: float | None = None,
     seed: object = None,
 ) -> IntervalMDP:
     """Sample `n` transitions per (state, action) and build the interval MDP.
@@ -547,10 +635,11 @@ def sample_interval_mdp(
     """
     delta = check_probability(delta, "delta", low_open=True, high_open=True)
     template = _template(None, like, valuations, actions, initial, state_names, n_states)
+    _support_mode(support, like, min_probability)  # refuse a bad support before sampling
     counts = sample_counts(sampler, template.n_states, template.n_actions, n, seed,
                            enabled=template.enabled)
     return interval_mdp_from_counts(counts, like=template, delta=delta, method=method,
-                                    support=support)
+                                    support=support, min_probability=min_probability)
 
 
 def mdp_sampler(mdp: MDP) -> TransitionSampler:
@@ -661,20 +750,52 @@ def _count_matrix(counts: Any, a: int, A: int, S: int, name: str) -> sp.csr_matr
     return sp.csr_matrix(array.astype(np.int64))
 
 
-def _support(
-    support: Any, a: int, A: int, S: int, counts: sp.csr_matrix, name: str
-) -> sp.csr_matrix:
-    """The support of action a as a canonical Boolean CSR matrix."""
-    if support is None or (isinstance(support, str) and support == "observed"):
-        return sp.csr_matrix(counts > 0)
+#: The named support modes of :func:`interval_mdp_from_counts`.
+SUPPORT_MODES = ("all", "declared", "observed")
+
+
+def _support_mode(support: Any, like: MDP | None, min_probability: float | None) -> str:
+    """The support's mode name, after refusing a bad combination."""
     if isinstance(support, str):
-        if support != "all":
+        if support not in SUPPORT_MODES:
             raise ArgumentError(
-                f"support: expected None, 'observed', 'all' or a Boolean mask per action, "
+                f"support: expected one of {SUPPORT_MODES} or a Boolean mask per action, "
                 f"got {support!r}"
             )
+        mode = support
+    elif support is None:
+        raise ArgumentError(
+            f"support: expected one of {SUPPORT_MODES} or a Boolean mask per action, got None "
+            "(the observed support is an assumption: ask for it by name)"
+        )
+    else:
+        mode = "declared"
+    if mode == "declared" and isinstance(support, str) and like is None:
+        raise ArgumentError(
+            "support='declared': expected like=MDP, whose successor sets are declared, "
+            "or a Boolean mask per action"
+        )
+    if min_probability is not None and mode == "observed":
+        raise ArgumentError(
+            "min_probability: expected the 'all' or a declared support, got 'observed' "
+            "(which already assumes every successor was seen)"
+        )
+    return mode
+
+
+def _support(
+    support: Any, a: int, A: int, S: int, counts: sp.csr_matrix, name: str,
+    like: MDP,
+) -> sp.csr_matrix:
+    """The support of action a as a canonical Boolean CSR matrix."""
+    if isinstance(support, str) and support == "observed":
+        return sp.csr_matrix(counts > 0)
+    if isinstance(support, str) and support == "all":
         return sp.csr_matrix(np.ones((S, S), bool))
-    mask = _dense_action(support, a, A, S, "support") != 0
+    if isinstance(support, str):  # "declared": the successor sets of `like`
+        mask = like.transitions[a].toarray() > 0
+    else:
+        mask = _dense_action(support, a, A, S, "support") != 0
     missing = (counts.toarray() > 0) & ~mask
     if missing.any():
         s, t = np.argwhere(missing)[0]
@@ -683,6 +804,85 @@ def _support(
             f"support, got a transition to {t} outside it"
         )
     return sp.csr_matrix(mask)
+
+
+def _missing_risk(
+    supports: list[sp.csr_matrix], totals: np.ndarray, offered: np.ndarray, P: float,
+    delta: float,
+) -> float:
+    """``Σ_(s,a) min(c, ⌊1/P⌋) (1 − P)^n(s,a)``: the chance that a true successor is unseen.
+
+    A union bound over the true successors, at most ``min(c, ⌊1/P⌋)`` per pair (c its
+    candidates), each unseen in n samples with probability ``(1 − p)^n ≤ (1 − P)^n``.
+    Refuses a risk of δ or more, with the samples per pair that would bring it to δ/2.
+    """
+    risk = 0.0
+    pairs = 0
+    most = 0
+    for a, mask in enumerate(supports):
+        candidates = np.diff(mask.indptr)[offered[a]]
+        n = totals[a][offered[a]].astype(np.float64)
+        successors = np.minimum(candidates, math.floor(1.0 / P + 1e-12))
+        risk += float(np.sum(successors * np.exp(n * math.log1p(-P)))) if P < 1 else 0.0
+        pairs += int(offered[a].sum())
+        most = max(most, int(successors.max(initial=0)))
+    if risk >= delta:
+        needed = math.ceil(math.log(2 * pairs * max(most, 1) / delta) / -math.log1p(-P))
+        raise ArgumentError(
+            f"min_probability {P!r}: the chance of never seeing a successor of probability "
+            f">= {P!r} is {min(risk, 1.0):.3g} over the pairs, not below delta = {delta!r}; "
+            f"expected about {needed} samples per (state, action) or more"
+        )
+    return risk
+
+
+def _check_min_probability(
+    low: np.ndarray, rows: np.ndarray, S: int, P: float, action: str
+) -> None:
+    """Refuse a row whose observed successors cannot all have probability ≥ P."""
+    total = np.bincount(rows, low, minlength=S)
+    bad = total > 1 + ROW_TOLERANCE
+    if bad.any():
+        s = int(np.argmax(bad))
+        raise ArgumentError(
+            f"min_probability {P!r}: (state {s}, action {action!r}) has "
+            f"{int(np.sum(rows == s))} observed successors, more than the {math.floor(1 / P)} "
+            "that can each have that probability: the assumption is false for these data"
+        )
+
+
+def _assumptions(model: IntervalMDP) -> tuple[str, ...]:
+    """The sentences of :attr:`IntervalMDP.assumptions`."""
+    if model.support == "bounds":
+        return ("bounds given: the true transition function lies inside them (no sampling)",)
+    lines = ["samples: independent draws from each (state, action)'s fixed true distribution"]
+    if model.support == "all":
+        lines.append("support all: no assumption on unseen successors (every state may follow "
+                     "every (state, action))")
+    elif model.support == "declared":
+        lines.append("support declared: ASSUMED that every true successor lies in the "
+                     "declared successor sets; their probabilities unknown")
+    else:
+        lines.append("support observed: ASSUMED that every true successor was observed; an "
+                     "unseen successor is taken as impossible")
+    P = model.min_probability
+    if P is not None:
+        lines.append(f"min-probability {P!r}: ASSUMED that every true successor has "
+                     f"probability >= {P!r}; unseen successors excluded, observed ones "
+                     f"bounded below by {P!r}")
+    events = "(state, action) pairs" if model.method == "l1" else "entries"
+    described = {"clopper-pearson": "Clopper-Pearson interval per entry",
+                 "hoeffding": "Hoeffding interval per entry",
+                 "l1": "Weissman L1 ball per (state, action)"}[model.method]
+    lines.append(f"intervals: {described}, union bound over {model.union_size} {events}")
+    intervals = model.delta - model.delta_support
+    if P is None:
+        lines.append(f"delta {model.delta!r}: all of it to the intervals")
+    else:
+        lines.append(f"delta {model.delta!r}: {model.delta_support:.3g} to missing a successor "
+                     f"(union bound over (1 - P)^n per true successor), {intervals:.6g} to the "
+                     "intervals")
+    return tuple(lines)
 
 
 def _on_support(support: sp.csr_matrix, values: np.ndarray) -> sp.csr_matrix:
@@ -704,6 +904,7 @@ def _assemble(
     method: str,
     nominal: list[sp.csr_matrix] | None,
     radius: np.ndarray | None = None,
+    **support: Any,
 ) -> IntervalMDP:
     """Check every row, tighten the bounds to what the row sum allows, and freeze."""
     tight_lowers, tight_uppers = [], []
@@ -742,7 +943,7 @@ def _assemble(
         radius = np.array(radius, np.float64)
         radius.flags.writeable = False
     return IntervalMDP(tuple(tight_lowers), tuple(tight_uppers), _like(template, nominal),
-                       samples, float(delta), method, radius)
+                       samples, float(delta), method, radius, **support)
 
 
 def _feasible_point(low: sp.csr_matrix, high: sp.csr_matrix) -> np.ndarray:

@@ -116,6 +116,11 @@ class Certificate:
     policy : Policy or None
         The policy certified.
     initial : int
+    assumptions : tuple of str
+        What the bounds rest on, one sentence each: the sampling, the support mode (and the
+        minimum probability, if assumed), the interval method and the split of δ
+        (:attr:`~stlverify.certify.intervals.IntervalMDP.assumptions`). The bounds hold with
+        probability ``≥ 1 − δ`` under these and no others.
     """
 
     lower: float
@@ -127,6 +132,7 @@ class Certificate:
     robust_policy: Policy
     policy: Policy | None
     initial: int
+    assumptions: tuple[str, ...] = ()
 
     @property
     def confidence(self) -> float:
@@ -411,6 +417,8 @@ def certify(
     ...                 initial=world.cell_of(1.5, 1.5))
     >>> round(exact.lower, 6), round(exact.upper, 6), exact.gap
     (0.999887, 0.999887, None)
+    >>> exact.assumptions
+    ('bounds given: the true transition function lies inside them (no sampling)',)
     """
     model = _check_model(model)
     low = robust_satisfaction(model, formula, initial, maximise=True, pessimistic=True)
@@ -429,6 +437,7 @@ def certify(
         robust_policy=low.policy,
         policy=policy,
         initial=low.initial,
+        assumptions=model.assumptions,
     )
 
 
@@ -441,7 +450,8 @@ def certify_known(
     *,
     delta: float = 0.05,
     method: str = "clopper-pearson",
-    support: Any = None,
+    support: Any = "all",
+    min_probability: float | None = None,
     seed: object = None,
 ) -> ValidatedCertificate:
     """Validation on a known model: sample it, certify, and solve it exactly beside.
@@ -449,7 +459,10 @@ def certify_known(
     Samples `samples` transitions per (state, action) of `mdp`
     (:func:`~stlverify.certify.intervals.mdp_sampler`), builds the interval MDP, certifies,
     and computes ``pmax_exact`` (:func:`stlverify.solve.max_satisfaction`) and
-    ``policy_exact`` (:func:`stlverify.solve.satisfaction_probability`).
+    ``policy_exact`` (:func:`stlverify.solve.satisfaction_probability`). `support` and
+    `min_probability` are those of
+    :func:`~stlverify.certify.intervals.interval_mdp_from_counts`: by default every state
+    may follow every pair (no assumption); ``"declared"`` declares `mdp`'s successor sets.
 
     Examples
     --------
@@ -463,7 +476,8 @@ def certify_known(
     from stlverify.solve import max_satisfaction, satisfaction_probability
 
     model = sample_interval_mdp(mdp_sampler(mdp), samples, like=mdp, delta=delta,
-                                method=method, support=support, seed=seed)
+                                method=method, support=support,
+                                min_probability=min_probability, seed=seed)
     certificate = certify(model, formula, policy, initial)
     pmax = max_satisfaction(mdp, formula, initial).probability
     policy_exact = (
