@@ -396,7 +396,7 @@ _PRISM = {"--prism", "--jani", "--constants"}  # --constants needs --prism or --
 NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", "--policy", *_PRISM},
                "bound": {"--model", "--counterexample", *_PRISM},
                "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
-               "certify": {"--model", *_PRISM}, "test": {"--model", *_PRISM}}
+               "certify": {"--model", "--min-probability", *_PRISM}, "test": {"--model", *_PRISM}}
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)

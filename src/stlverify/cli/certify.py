@@ -8,6 +8,7 @@ from typing import Any
 from stlverify.cli.common import (
     add_model_arguments,
     check_open_unit,
+    check_range,
     load_world,
     memory_budget,
     parse_spec,
@@ -26,7 +27,9 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "MDP at joint confidence 1 - DELTA, and certify by robust backward induction: a lower "
         "and an upper bound on Pmax, the robust policy's certified lower bound and the "
         "certified optimality gap. The model being known here, the exact Pmax and the "
-        "certified policy's exact probability are printed beside (docs/certify.md).",
+        "certified policy's exact probability are printed beside (docs/certify.md). By "
+        "default nothing is assumed about successors never sampled; every assumption made "
+        "is printed with the result.",
     )
     add_model_arguments(command)
     command.add_argument("--samples", type=int, required=True,
@@ -38,9 +41,15 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
                          default="clopper-pearson",
                          help="interval per entry (Clopper-Pearson, Hoeffding; union bound) or "
                          "an L1 ball per pair (default clopper-pearson)")
-    command.add_argument("--support", choices=("observed", "all"), default="observed",
-                         help="successors an interval may give mass to: those observed "
-                         "(default) or every state")
+    command.add_argument("--support", choices=("all", "declared", "observed"), default="all",
+                         help="successors an interval may give mass to: every state (default, "
+                         "no assumption), the model's successor sets (declared: assumes the "
+                         "topology is known), or those observed (assumes every true successor "
+                         "was sampled)")
+    command.add_argument("--min-probability", type=float, metavar="P",
+                         help="assume every true successor has probability >= P: unseen "
+                         "successors are excluded and the chance (1 - P)^N of missing one is "
+                         "charged to DELTA (with --support all or declared)")
     command.add_argument("--policy", metavar="FILE",
                          help="certify this policy file's policy (from 'stlverify export "
                          "--policy') instead of the robust one")
@@ -54,6 +63,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     check_open_unit(args.delta, "--delta")
     if args.seed < 0:
         raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.min_probability is not None:
+        check_range(args.min_probability, "--min-probability", 0.0, 1.0)
+        if args.support == "observed":
+            raise UsageError("--min-probability: expected --support all or declared, got "
+                             "observed (which already assumes every successor was seen)")
     formula = parse_spec(args.spec)
     mdp, initial = load_world(args)
     import time
@@ -75,11 +89,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 f"--policy: certify takes a policy of the exact monitor or the flags (a "
                 f"formula of the paper's fragment), got a {given.memory.value!r} policy"
             )
+    from stlverify.errors import ArgumentError
+
     start = time.perf_counter()
-    check = certify_known(
-        mdp, formula, args.samples, given, initial, delta=args.delta, method=args.method,
-        support=None if args.support == "observed" else "all", seed=args.seed,
-    )
+    try:
+        check = certify_known(
+            mdp, formula, args.samples, given, initial, delta=args.delta, method=args.method,
+            support=args.support, min_probability=args.min_probability, seed=args.seed,
+        )
+    except ArgumentError as error:
+        if str(error).startswith("min_probability"):  # too few samples, or data against P
+            raise UsageError("--min-probability" + str(error)[len("min_probability"):]) from None
+        raise
     certificate = check.certificate
     if given is None:
         # the certified policy is the robust one, which attains the lower bound on Pmax
@@ -99,6 +120,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "delta": certificate.delta,
         "method": args.method,
         "support": args.support,
+        "min_probability": args.min_probability,
+        "delta_support": check.model.delta_support,
+        "assumptions": list(certificate.assumptions),
         "pmax_exact": check.pmax_exact,
         "policy_exact": robust_exact,
         "contains_pmax": certificate.lower - 1e-12 <= check.pmax_exact
@@ -119,5 +143,6 @@ def render(result: dict[str, Any]) -> str:
         f"  {which} policy: Pr >= {result['policy_lower']:.6f}, certified gap "
         f"{result['gap']:.6f}\n"
         f"  exactly (the model is known): Pmax = {result['pmax_exact']:.6f}, the {which} "
-        f"policy's Pr = {result['policy_exact']:.6f}"
+        f"policy's Pr = {result['policy_exact']:.6f}\n"
+        "  rests on:\n" + "\n".join(f"    - {line}" for line in result["assumptions"])
     )
