@@ -846,8 +846,8 @@ def _check_min_probability(
         s = int(np.argmax(bad))
         raise ArgumentError(
             f"min_probability {P!r}: (state {s}, action {action!r}) has "
-            f"{int(np.sum(rows == s))} observed successors, more than the {math.floor(1 / P)} "
-            "that can each have that probability: the assumption is false for these data"
+            f"{int(np.sum(rows == s))} observed successors whose lower bounds, each at least "
+            f"{P!r}, sum to {total[s]:.6g} > 1: the assumption is false for these data"
         )
 
 
