@@ -36,14 +36,18 @@ from hypothesis.errors import InvalidArgument
 from stlverify.mdp.model import MDP
 from stlverify.stl.ast import (
     COMPARISONS,
+    EQUALITIES,
+    ORDER_COMPARISONS,
     Always,
     And,
+    Constant,
     Eventually,
     Formula,
     Implies,
     Not,
     Or,
     Predicate,
+    Proposition,
     Until,
     horizon,
 )
@@ -94,14 +98,25 @@ def _check_count(value: int, name: str, least: int) -> None:
         raise InvalidArgument(f"{name}: expected an integer >= {least}, got {value!r}")
 
 
+def _check_comparisons(comparisons: Sequence[str]) -> tuple[str, ...]:
+    chosen = tuple(dict.fromkeys(comparisons)) if not isinstance(comparisons, str) else ()
+    if not chosen or not set(chosen) <= set(COMPARISONS):
+        raise InvalidArgument(
+            f"comparisons: expected a non-empty sequence of {COMPARISONS}, got {comparisons!r}"
+        )
+    return chosen
+
+
 def predicates(
-    variables: Sequence[str] = ("x", "y"), max_terms: int | None = None
+    variables: Sequence[str] = ("x", "y"),
+    max_terms: int | None = None,
+    comparisons: Sequence[str] = ORDER_COMPARISONS,
 ) -> st.SearchStrategy[Predicate]:
     """Affine predicates ``sum_i c_i * x_i  op  bound`` over some of `variables`.
 
     Coefficients are drawn from {±0.5, ±1, 1.5, ±2, 3}; bounds are mostly multiples of 0.5 in
-    [-5, 5] (so that :func:`signals` hits them exactly), sometimes any float in [-5, 5]. All four
-    comparisons occur.
+    [-5, 5] (so that :func:`signals` hits them exactly), sometimes any float in [-5, 5]. Every
+    one of `comparisons` occurs.
 
     Parameters
     ----------
@@ -109,6 +124,9 @@ def predicates(
         The names a predicate may read; each predicate reads 1 to `max_terms` of them.
     max_terms : int, optional
         At most this many terms (default: all variables).
+    comparisons : sequence of str, default ``ORDER_COMPARISONS``
+        The comparisons drawn: by default ``<``, ``<=``, ``>``, ``>=``, the paper's; pass
+        ``stlverify.stl.ast.COMPARISONS`` for ``==`` and ``!=`` too.
 
     Returns
     -------
@@ -124,6 +142,7 @@ def predicates(
     >>> test_reads_only_x()
     """
     names = _check_variables(variables)
+    ops = _check_comparisons(comparisons)
     most = len(names) if max_terms is None else max_terms
     _check_count(most, "max_terms", 1)
     most = min(most, len(names))
@@ -133,7 +152,7 @@ def predicates(
             *(st.tuples(st.just(name), st.sampled_from(_COEFFICIENTS)) for name in picked)
         )
     )
-    return st.builds(Predicate, terms, st.sampled_from(COMPARISONS), _grid_or_float())
+    return st.builds(Predicate, terms, st.sampled_from(ops), _grid_or_float())
 
 
 def _layers(
@@ -164,7 +183,10 @@ def _intervals(max_bound: int) -> st.SearchStrategy[tuple[int, int]]:
 
 
 def state_formulas(
-    variables: Sequence[str] = ("x", "y"), max_depth: int = 2, implies: bool = True
+    variables: Sequence[str] = ("x", "y"),
+    max_depth: int = 2,
+    implies: bool = True,
+    comparisons: Sequence[str] = ORDER_COMPARISONS,
 ) -> st.SearchStrategy[Formula]:
     """Formulas without temporal operators: predicates under ``!``, ``&``, ``|``, ``->``.
 
@@ -176,6 +198,8 @@ def state_formulas(
         Most connectives on a path from the root to a predicate (0: predicates only).
     implies : bool, default True
         Whether ``->`` may occur (the paper's fragment has only ``!``, ``&`` and ``|``).
+    comparisons : sequence of str, default ``ORDER_COMPARISONS``
+        As for :func:`predicates`.
 
     Returns
     -------
@@ -194,12 +218,18 @@ def state_formulas(
     """
     _check_count(max_depth, "max_depth", 0)
     return _layers(
-        predicates(variables), max_depth, lambda sub: _connectives(sub, implies=implies)
+        predicates(variables, comparisons=comparisons), max_depth,
+        lambda sub: _connectives(sub, implies=implies),
     )
 
 
 def formulas(
-    variables: Sequence[str] = ("x", "y"), max_depth: int = 3, max_bound: int = 3
+    variables: Sequence[str] = ("x", "y"),
+    max_depth: int = 3,
+    max_bound: int = 3,
+    comparisons: Sequence[str] = ORDER_COMPARISONS,
+    booleans: Sequence[str] = (),
+    constants: bool = False,
 ) -> st.SearchStrategy[Formula]:
     """Full discrete-time STL: every node type, intervals with ``0 <= a <= b <= max_bound``.
 
@@ -207,6 +237,14 @@ def formulas(
     ----------
     variables : sequence of str, default ("x", "y")
         The names the predicates read.
+    comparisons : sequence of str, default ``ORDER_COMPARISONS``
+        As for :func:`predicates`.
+    booleans : sequence of str, default ()
+        Names drawn as Boolean atoms (``b``, :class:`~stlverify.stl.ast.Proposition`) besides
+        the predicates; :func:`signals_for` gives them 0/1 signals. Keep them apart from
+        `variables`, which take other values.
+    constants : bool, default False
+        Whether ``true`` and ``false`` occur as atoms.
     max_depth : int, default 3
         Most operators on a path from the root to a predicate.
     max_bound : int, default 3
@@ -228,6 +266,8 @@ def formulas(
     _check_count(max_depth, "max_depth", 0)
     _check_count(max_bound, "max_bound", 0)
     interval = _intervals(max_bound)
+    leaves = _with_boolean_atoms(predicates(variables, comparisons=comparisons), booleans,
+                                 constants)
 
     def step(sub: st.SearchStrategy[Formula]) -> list[st.SearchStrategy[Formula]]:
         return [
@@ -237,7 +277,23 @@ def formulas(
             st.builds(lambda ab, left, right: Until(*ab, left, right), interval, sub, sub),
         ]
 
-    return _layers(predicates(variables), max_depth, step)
+    return _layers(leaves, max_depth, step)
+
+
+def _with_boolean_atoms(
+    atoms: st.SearchStrategy[Formula], booleans: Sequence[str], constants: bool
+) -> st.SearchStrategy[Formula]:
+    """`atoms`, or now and then a Boolean atom of `booleans` or a constant."""
+    if isinstance(booleans, str):
+        raise InvalidArgument(f"booleans: expected a sequence of names, got {booleans!r}")
+    if not isinstance(constants, bool):
+        raise InvalidArgument(f"constants: expected a bool, got {constants!r}")
+    extra: list[st.SearchStrategy[Formula]] = []
+    if booleans:
+        extra.append(st.sampled_from(tuple(Proposition(name) for name in booleans)))
+    if constants:
+        extra.append(st.sampled_from((Constant(True), Constant(False))))
+    return st.one_of(atoms, atoms, *extra) if extra else atoms
 
 
 def fragment_formulas(
@@ -305,6 +361,9 @@ def bounded_formulas(
     predicates: Sequence[Predicate] | st.SearchStrategy[Predicate],
     max_depth: int = 3,
     max_horizon: int = 6,
+    *,
+    equalities: bool = True,
+    constants: bool = False,
 ) -> st.SearchStrategy[Formula]:
     """Bounded STL formulas of depth <= `max_depth` and horizon <= `max_horizon`, every operator.
 
@@ -318,12 +377,21 @@ def bounded_formulas(
     Parameters
     ----------
     predicates : sequence of Predicate, or SearchStrategy of Predicate
-        The atoms: a fixed pool (say, predicates that split the states of a model), or a
+        The atoms: a fixed pool (say, predicates that split the states of a model, Boolean
+        atoms :class:`~stlverify.stl.ast.Proposition` of its labels among them), or a
         strategy such as :func:`predicates`.
     max_depth : int, default 3
         Most operators on a path from the root to a predicate.
     max_horizon : int, default 6
         Largest ``hrz(Φ)``.
+    equalities : bool, default True
+        Also draw, for a pool predicate ``e < c`` (or ``<=``, ``>``, ``>=``), the equality
+        ``e == c`` and the inequality ``e != c`` on the same expression and bound, where it
+        meets the states the pool was chosen to split. False: the pool's atoms only, the
+        behaviour before equality atoms existed.
+    constants : bool, default False
+        Also draw ``true`` and ``false``. Off by default: a formula that folds to a constant
+        has infinite robustness, and the robustness profile refuses it.
 
     Returns
     -------
@@ -342,8 +410,13 @@ def bounded_formulas(
     """
     _check_count(max_depth, "max_depth", 0)
     _check_count(max_horizon, "max_horizon", 0)
+    if not isinstance(equalities, bool):
+        raise InvalidArgument(f"equalities: expected a bool, got {equalities!r}")
     if isinstance(predicates, st.SearchStrategy):
         atoms = predicates
+        if equalities:
+            atoms = st.one_of(atoms, atoms, st.builds(_equality_variant, atoms,
+                                                      st.sampled_from(EQUALITIES)))
     else:
         pool = tuple(predicates)
         if not pool or not all(isinstance(atom, Predicate) for atom in pool):
@@ -351,6 +424,14 @@ def bounded_formulas(
                 f"predicates: expected a non-empty sequence of Predicate, got {predicates!r}"
             )
         atoms = st.sampled_from(pool)
+        if equalities:
+            variants = tuple(dict.fromkeys(
+                _equality_variant(atom, op) for atom in pool for op in EQUALITIES
+                if type(atom) is Predicate and atom.op in ORDER_COMPARISONS
+            ))
+            if variants:
+                atoms = st.one_of(atoms, atoms, st.sampled_from(variants))
+    atoms = _with_boolean_atoms(atoms, (), constants)
     temporal = ("F", "G", "U")
     boolean = ("not", "and", "or", "implies", "iff")
 
@@ -385,8 +466,18 @@ def bounded_formulas(
     return build(max_depth, max_horizon, True)
 
 
+def _equality_variant(atom: Predicate, op: str) -> Predicate:
+    """``e == c`` or ``e != c`` on the expression and bound of `atom` (itself if no order one)."""
+    if type(atom) is not Predicate or atom.op not in ORDER_COMPARISONS:
+        return atom
+    return Predicate(atom.terms, op, atom.bound)
+
+
 def signals(
-    variables: Sequence[str] = ("x", "y"), min_length: int = 1, max_length: int = 20
+    variables: Sequence[str] = ("x", "y"),
+    min_length: int = 1,
+    max_length: int = 20,
+    booleans: Sequence[str] = (),
 ) -> st.SearchStrategy[dict[str, np.ndarray]]:
     """Signals: a dict of equal-length float64 arrays, one per variable.
 
@@ -399,6 +490,8 @@ def signals(
         The keys.
     min_length, max_length : int, default 1, 20
         Range of the common length N.
+    booleans : sequence of str, default ()
+        Keys whose samples are 0 or 1 (the signals of Boolean atoms), besides `variables`.
 
     Returns
     -------
@@ -413,20 +506,29 @@ def signals(
     ...     assert 3 <= len(signal["x"]) <= 5
     >>> test_length()
     """
-    names = _check_variables(variables)
+    names = _check_variables(variables) if variables else ()
+    flags = _check_variables(booleans) if booleans else ()
+    if not names and not flags:
+        _check_variables(variables)
     _check_count(min_length, "min_length", 1)
     _check_count(max_length, "max_length", min_length)
 
     @st.composite
     def build(draw: st.DrawFn) -> dict[str, np.ndarray]:
         length = draw(st.integers(min_length, max_length))
-        return {
+        drawn = {
             name: np.array(
                 draw(st.lists(_grid_or_float(), min_size=length, max_size=length)),
                 dtype=np.float64,
             )
-            for name in names
+            for name in names if name not in flags
         }
+        for name in flags:
+            drawn[name] = np.array(
+                draw(st.lists(st.sampled_from((0.0, 1.0)), min_size=length, max_size=length)),
+                dtype=np.float64,
+            )
+        return drawn
 
     return build()
 
@@ -449,6 +551,8 @@ def signals_for(
     -------
     SearchStrategy of dict of str to ndarray
         Length N with ``hrz(formula) + extra + 1 <= N <= hrz(formula) + extra + 1 + slack``.
+        A variable that a Boolean atom (:class:`~stlverify.stl.ast.Proposition`) reads is
+        drawn as 0 or 1.
 
     Examples
     --------
@@ -466,7 +570,9 @@ def signals_for(
     _check_count(extra, "extra", 0)
     _check_count(slack, "slack", 0)
     needed = horizon(formula) + extra + 1
-    return signals(sorted(formula.variables()) or ("x",), needed, needed + slack)
+    flags = sorted({node.name for node in formula.walk() if isinstance(node, Proposition)})
+    others = sorted(formula.variables() - set(flags))
+    return signals(others or ([] if flags else ["x"]), needed, needed + slack, booleans=flags)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -23,8 +23,14 @@ thresholded values (so no bound ``c + r`` is ever rounded).
 **Convention for the comparison.** Robustness does not tell ``>`` from ``≥`` (both ``e − c``);
 the Boolean semantics does, at ``e = c``. For every policy ``Pr[ρ > 0] <= Pr[Φ] <= Pr[ρ ≥ 0]``,
 so ``greater_than(0) <= Pmax(Φ) <= at_least(0)``: Pmax(Φ) is ``greater_than(0)`` (the profile
-just right of 0, ``at_least(0⁺)``) when every atom of the normal form is strict (``<``, ``>``),
-``at_least(0)`` when every one is non-strict, and both when no state has ``e(x_s) = c``.
+just right of 0, ``at_least(0⁺)``) when every atom of the normal form is strict (``<``, ``>``,
+``!=``), ``at_least(0)`` when every one is non-strict (``<=``, ``>=``, ``==``), and both when no
+state has ``e(x_s) = c``. An equality ``e == c`` has robustness ``−|e − c| <= 0``: it never
+counts for ``ρ > 0``, exactly as ``e >= c`` does not at ``e = c``. A Boolean atom ``b`` has
+robustness ``±1/2`` (``b − 0.5``), never 0, so it is strict and non-strict at once.
+``true`` and ``false`` (robustness ``±∞``) are folded away first
+(:func:`~stlverify.stl.transform.simplify_constants`, which keeps ρ on every trajectory); a
+formula that folds to a constant has no finite breakpoint and is refused.
 
 Examples
 --------
@@ -55,6 +61,7 @@ from stlverify.solve.general import evaluate_probability, solve_probability
 from stlverify.stl.ast import (
     Always,
     And,
+    Constant,
     Eventually,
     Formula,
     Implies,
@@ -64,7 +71,7 @@ from stlverify.stl.ast import (
     Until,
 )
 from stlverify.stl.semantics import robustness_trace
-from stlverify.stl.transform import negate_predicate
+from stlverify.stl.transform import negate_predicate, simplify_constants
 
 __all__ = [
     "negation_normal_form",
@@ -240,7 +247,13 @@ def _thresholds(mdp: MDP, formula: Formula | str) -> tuple[Formula, Formula, np.
     if not isinstance(mdp, MDP):
         raise StlVerifyError(f"mdp: expected a stlverify MDP, got {type(mdp).__name__}")
     formula = _as_formula(formula)
-    normal = negation_normal_form(formula)
+    normal = negation_normal_form(simplify_constants(formula))
+    if isinstance(normal, Constant):
+        raise FormulaError(
+            f"{formula} is equivalent to {normal}: its robustness is "
+            f"{'+' if normal.value else '-'}inf on every trajectory, so it has no robustness "
+            f"profile (its probability is {int(normal.value)} under every policy)"
+        )
     values = atom_robustness(atoms_of(normal), mdp)
     return formula, normal, values, np.unique(values)
 

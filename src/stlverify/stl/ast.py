@@ -1,10 +1,13 @@
 """Formulas of discrete-time STL as frozen dataclasses, their horizon, and printing back to text.
 
-A formula is a tree of :class:`Predicate`, :class:`Not`, :class:`And`, :class:`Or`,
+A formula is a tree of atoms — :class:`Predicate` (``e < c``, ``e == c``, …), its Boolean
+special cases :class:`Proposition` (a label or Boolean variable read as a 0/1 signal) and
+:class:`Constant` (``true``, ``false``) — and :class:`Not`, :class:`And`, :class:`Or`,
 :class:`Implies`, :class:`Eventually` (``F[a,b]``), :class:`Always` (``G[a,b]``) and
 :class:`Until` (``U[a,b]``) nodes. Time bounds are integer numbers of steps (Δt = 1).
 ``str(formula)`` prints text that :func:`stlverify.stl.parse.parse` reads back to an equal
-formula.
+formula (a negative :class:`Proposition`, which only the negation normal form makes, reads back
+as ``Not`` of the positive one: the same formula in both semantics).
 
 Examples
 --------
@@ -20,6 +23,7 @@ F[0,6] G[0,1] (x > 4 & y > 4)
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
@@ -30,6 +34,8 @@ from stlverify.errors import FormulaError
 __all__ = [
     "Formula",
     "Predicate",
+    "Proposition",
+    "Constant",
     "Not",
     "And",
     "Or",
@@ -39,10 +45,20 @@ __all__ = [
     "Until",
     "horizon",
     "COMPARISONS",
+    "ORDER_COMPARISONS",
+    "EQUALITIES",
 ]
 
+#: The order comparisons: the predicates of the paper's fragment, eq. (1).
+ORDER_COMPARISONS = ("<", "<=", ">", ">=")
+#: Equality and inequality of an expression with a constant (RTAMT's ``==`` and ``!==``).
+EQUALITIES = ("==", "!=")
 #: The comparison operators a predicate may use.
-COMPARISONS = ("<", "<=", ">", ">=")
+COMPARISONS = ORDER_COMPARISONS + EQUALITIES
+#: Names a formula's text reserves: they cannot name a signal outside quotes.
+KEYWORDS = frozenset({"F", "G", "U", "eventually", "always", "until", "not", "and", "or",
+                      "implies", "true", "false"})
+_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 class Formula:
@@ -131,8 +147,10 @@ class Predicate(Formula):
     ----------
     terms : tuple of (str, float)
         Variable names and their coefficients.
-    op : {"<", "<=", ">", ">="}
-        The comparison.
+    op : {"<", "<=", ">", ">=", "==", "!="}
+        The comparison. ``==`` and ``!=`` are exact in the Boolean semantics (the expression,
+        accumulated in float64, equals the bound or not); their robustness is RTAMT's,
+        ``−|e − c|`` and ``|e − c|`` (docs/stl.md, "Semantics").
     bound : float
         The constant on the right-hand side.
 
@@ -167,6 +185,10 @@ class Predicate(Formula):
         if not math.isfinite(bound):
             raise FormulaError(f"predicate: bound is {self.bound}")
         canonical = tuple((n, c + 0.0) for n, c in sorted(merged.items()) if c != 0.0)
+        if self.op in EQUALITIES and canonical and canonical[0][1] < 0:
+            # e == c and -e == -c are one predicate: the first coefficient is made positive
+            canonical = tuple((n, -c) for n, c in canonical)
+            bound = -bound
         object.__setattr__(self, "terms", canonical)
         object.__setattr__(self, "bound", bound + 0.0)  # -0.0 -> 0.0
 
@@ -186,6 +208,105 @@ class Predicate(Formula):
                 parts.append(f"- {text}" if coefficient < 0 else f"+ {text}")
         expression = " ".join(parts) if parts else "0"
         return f"{expression} {self.op} {format_number(self.bound)}"
+
+
+def _check_name(name: object) -> str:
+    if not isinstance(name, str) or not _IDENTIFIER.fullmatch(name):
+        raise FormulaError(
+            f"proposition: expected a name (letters, digits, '_', not starting with a digit), "
+            f"got {name!r}"
+        )
+    return name
+
+
+@dataclass(frozen=True, slots=True, init=False, repr=False)
+class Proposition(Predicate):
+    """A Boolean atom: a label or Boolean variable ``name``, read as a signal that is 0 or 1.
+
+    It holds where the signal is 1 (``positive=False``: where it is 0). As a predicate it is
+    ``name > 0.5`` (``name < 0.5``), so its robustness is ``name − 0.5`` (``0.5 − name``),
+    ±1/2 — never 0, so the strict ``ρ > 0`` and the Boolean verdict always agree, and ``!b``
+    has the robustness ``−ρ(b)`` (docs/stl.md, "Boolean atoms"). Every evaluation checks that
+    the signal is 0 or 1 and raises :class:`~stlverify.errors.SignalError` otherwise: a bare
+    name on a signal such as an integer variable is refused, not guessed at.
+
+    Parameters
+    ----------
+    name : str
+        The signal's name: a PRISM label (``goal`` for ``label "goal"``) or Boolean variable.
+    positive : bool, default True
+        False for the negated atom ``!name``, the form negation normal form puts it in.
+
+    Examples
+    --------
+    >>> elected = Proposition("elected")
+    >>> print(elected, ~elected, Proposition("elected", positive=False))
+    elected !elected !elected
+    >>> elected.terms, elected.op, elected.bound
+    ((('elected', 1.0),), '>', 0.5)
+    """
+
+    def __init__(self, name: str, positive: bool = True) -> None:
+        if not isinstance(positive, bool):
+            raise FormulaError(f"proposition: positive: expected a bool, got {positive!r}")
+        object.__setattr__(self, "terms", ((_check_name(name), 1.0),))
+        object.__setattr__(self, "op", ">" if positive else "<")
+        object.__setattr__(self, "bound", 0.5)
+
+    @property
+    def name(self) -> str:
+        """The signal's name."""
+        return self.terms[0][0]
+
+    @property
+    def positive(self) -> bool:
+        """True for ``name``, False for ``!name``."""
+        return self.op == ">"
+
+    def __repr__(self) -> str:
+        sign = "" if self.positive else ", positive=False"
+        return f"Proposition({self.name!r}{sign})"
+
+    def __str__(self) -> str:
+        text = self.name if self.name not in KEYWORDS else f'"{self.name}"'
+        return text if self.positive else f"!{text}"
+
+
+@dataclass(frozen=True, slots=True, init=False, repr=False)
+class Constant(Predicate):
+    """``true`` or ``false``: the atom that holds at every time, or at none.
+
+    Its robustness is ``+∞`` (``true``) or ``−∞`` (``false``), the neutral elements of min and
+    max, so that ``true & φ``, ``false | φ`` and ``true U[a,b] φ`` have the robustness of
+    ``φ`` and ``F[a,b] φ``. As a predicate it reads no variable: ``0 >= 0`` or ``0 < 0``.
+
+    Parameters
+    ----------
+    value : bool
+
+    Examples
+    --------
+    >>> print(Constant(True), Constant(False) | Predicate.of({"x": 1}, ">", 1))
+    true false | x > 1
+    """
+
+    def __init__(self, value: bool) -> None:
+        if not isinstance(value, bool):
+            raise FormulaError(f"constant: expected True or False, got {value!r}")
+        object.__setattr__(self, "terms", ())
+        object.__setattr__(self, "op", ">=" if value else "<")
+        object.__setattr__(self, "bound", 0.0)
+
+    @property
+    def value(self) -> bool:
+        """True for ``true``."""
+        return self.op == ">="
+
+    def __repr__(self) -> str:
+        return f"Constant({self.value})"
+
+    def __str__(self) -> str:
+        return "true" if self.value else "false"
 
 
 @dataclass(frozen=True, slots=True)
@@ -331,7 +452,7 @@ def _precedence(formula: Formula) -> int:
 
 def _unary_operand(operand: Formula) -> str:
     # Predicates are parenthesised under unary operators for readability only.
-    if isinstance(operand, Not | Eventually | Always):
+    if isinstance(operand, Not | Eventually | Always | Proposition | Constant):
         return str(operand)
     return f"({operand})"
 

@@ -9,10 +9,18 @@ Grammar, loosest binding first (every binary operator but ``->`` and ``U`` group
     unary     := ("!" | "~" | "not" | "¬") unary
                | ("F" | "eventually") interval unary
                | ("G" | "always") interval unary
-               | "(" formula ")" | predicate
+               | "(" formula ")" | atom
     interval  := "[" number ("," | ":") number "]"
-    predicate := affine ("<" | "<=" | ">" | ">=" | "≤" | "≥") affine
+    atom      := "true" | "false" | name | '"' name '"' | predicate
+    predicate := affine comparison affine
+    comparison:= "<" | "<=" | ">" | ">=" | "≤" | "≥"
+               | "=" | "==" | "!=" | "!==" | "≠"
     affine    := sums and differences of number, variable, number*variable, variable/number, (affine)
+
+A bare name (``elected``) or a quoted one (``"elected"``, PRISM's and Storm's spelling of a
+label) is a Boolean atom (:class:`~stlverify.stl.ast.Proposition`): it reads a 0/1 signal.
+``=`` and ``==`` are equality, ``!=``, ``!==`` and ``≠`` inequality (PRISM's, Python's and
+RTAMT's spellings).
 
 No ``eval`` is involved: the text is tokenised and parsed by hand, and every error is a
 :class:`~stlverify.errors.ParseError` with line, column, a caret under the offending character,
@@ -31,12 +39,14 @@ from stlverify.inputs import MAX_NUMBER_LENGTH
 from stlverify.stl.ast import (
     Always,
     And,
+    Constant,
     Eventually,
     Formula,
     Implies,
     Not,
     Or,
     Predicate,
+    Proposition,
     Until,
 )
 
@@ -56,7 +66,8 @@ _TOKEN = re.compile(
     (?P<space>\s+)
   | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
   | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
-  | (?P<symbol>->|=>|<=|>=|==|!=|&&|\|\||[-+*/()\[\],:<>!~&|=]|[∧∨¬→⇒≤≥])
+  | (?P<label>"[^"\n]*")
+  | (?P<symbol><=>|<->|!==|->|=>|<=|>=|==|!=|<>|&&|\|\||[-+*/()\[\],:<>!~&|=]|[∧∨¬→⇒≤≥≠])
     """,
     re.VERBOSE,
 )
@@ -68,13 +79,19 @@ _IMPLIES = {"->", "=>", "implies", "→", "⇒"}
 _UNTIL = {"U", "until"}
 _EVENTUALLY = {"F", "eventually"}
 _ALWAYS = {"G", "always"}
-_COMPARISON = {"<": "<", "<=": "<=", ">": ">", ">=": ">=", "≤": "<=", "≥": ">="}
-_KEYWORDS = _NOT | _AND | _OR | _IMPLIES | _UNTIL | _EVENTUALLY | _ALWAYS
+_COMPARISON = {"<": "<", "<=": "<=", ">": ">", ">=": ">=", "≤": "<=", "≥": ">=",
+               "=": "==", "==": "==", "!=": "!=", "!==": "!=", "≠": "!="}
+_CONSTANTS = {"true": True, "false": False}
+_KEYWORDS = _NOT | _AND | _OR | _IMPLIES | _UNTIL | _EVENTUALLY | _ALWAYS | set(_CONSTANTS)
+_ACCEPTED_COMPARISONS = "<, <=, >, >=, =, !="
+# A Storm or PRISM property, "Pmax=? [F<=5 \"goal\"]", possibly named: not a formula here.
+_PROPERTY = re.compile(r'\s*("[^"]*"\s*:\s*)?(P|Pmax|Pmin|R|Rmax|Rmin|S|LRA|T|E)\s*(\{[^}]*\})?'
+                       r'\s*(=\s*\?|[<>]=?\s*[\d.eE+-]+\s*\[)')
 
 
 @dataclass(frozen=True, slots=True)
 class _Token:
-    kind: str  # "number", "name", "symbol" or "end"
+    kind: str  # "number", "name", "label", "symbol" or "end"
     text: str
     position: int
 
@@ -218,7 +235,13 @@ class _Parser:
         return result
 
     def atom(self) -> Formula:
-        if not (self.current.kind == "symbol" and self.current.text == "("):
+        token = self.current
+        if token.kind == "label":
+            return self.label()
+        if token.kind == "name" and token.text in _CONSTANTS:
+            self.advance()
+            return Constant(_CONSTANTS[token.text])
+        if not (token.kind == "symbol" and token.text == "("):
             return self.predicate()
         # "(" opens either an arithmetic group, as in "(x + 1) > 2", or a formula, as in
         # "(x > 1 & y > 2)": try the predicate first, then the formula, and report whichever
@@ -239,9 +262,37 @@ class _Parser:
                         raise attempt from None
                 raise as_formula if as_formula.position >= as_predicate.position else as_predicate
 
+    def label(self) -> Proposition:
+        """A quoted label, ``"goal"``: the Boolean atom of that name."""
+        token = self.advance()
+        name = token.text[1:-1]
+        try:
+            atom = Proposition(name)
+        except FormulaError:
+            raise ParseError(
+                f"expected a label name inside the quotes (letters, digits, '_', not starting "
+                f"with a digit), got {token.text}", self.text, token.position,
+            ) from None
+        following = self.current
+        if following.kind == "symbol" and following.text in _COMPARISON:
+            raise ParseError(
+                f"a quoted label is a Boolean atom and compares with nothing: write {token.text} "
+                f"alone (or, on its 0/1 signal, {name} {following.text} ...)",
+                self.text, following.position,
+            )
+        return atom
+
     def interval(self, keyword: _Token) -> tuple[int, int]:
         if not (self.current.kind == "symbol" and self.current.text == "["):
-            raise self.fail(f"'[' after {keyword.text!r} (time bounds are required)")
+            bound = self.storm_bound()
+            if bound is not None:
+                raise ParseError(
+                    f"expected '[' after {keyword.text!r}, got {self.current.text!r}: Storm's "
+                    f"and PRISM's {keyword.text}{bound[0]} is written {keyword.text}{bound[1]} "
+                    "in STL", self.text, self.current.position,
+                )
+            raise self.fail(f"'[' after {keyword.text!r} (time bounds are required, as in "
+                            f"{keyword.text}[0,5]; unbounded operators are not part of STL here)")
         self.advance()
         a_token = self.current
         a = self.time_bound()
@@ -258,6 +309,17 @@ class _Parser:
                 a_token.position,
             )
         return a, b
+
+    def storm_bound(self) -> tuple[str, str] | None:
+        """A Storm-style bound ``<=k`` or ``<k`` at the current token, and its interval."""
+        token = self.current
+        if token.kind != "symbol" or token.text not in ("<=", "<", "≤"):
+            return None
+        following = self.tokens[self.index + 1]
+        if following.kind != "number" or not following.text.isdigit():
+            return None
+        k = int(following.text) - (token.text == "<")
+        return f"{token.text}{following.text}", f"[0,{k}]" if k >= 0 else "false"
 
     def time_bound(self) -> int:
         token = self.current
@@ -287,17 +349,27 @@ class _Parser:
     # -- predicates ----------------------------------------------------------------------------
     def predicate(self) -> Predicate:
         start = self.current
+        first = self.index
         left = self.affine()
         token = self.current
-        if token.kind == "symbol" and token.text in ("==", "=", "!="):
-            raise ParseError(
-                f"expected one of <, <=, >, >=, got {token.text!r} "
-                "(equality is not a predicate of STL's fragment; use a <= e & e <= b)",
-                self.text,
-                token.position,
-            )
         if not (token.kind == "symbol" and token.text in _COMPARISON):
-            raise self.fail("a comparison <, <=, >, >=")
+            if token.kind == "symbol" and token.text == "<>":
+                raise ParseError(
+                    "expected a comparison, got '<>'; inequality is written != (or !==)",
+                    self.text, token.position,
+                )
+            if token.kind == "symbol" and token.text in ("<=>", "<->"):
+                raise ParseError(
+                    f"there is no iff operator {token.text!r} here: write (a -> b) & (b -> a)",
+                    self.text, token.position,
+                )
+            if self.index == first + 1 and start.kind == "name":
+                # a bare name: a Boolean atom, a label or Boolean variable read as 0/1
+                return Proposition(start.text)
+            raise self.fail(
+                f"a comparison {_ACCEPTED_COMPARISONS} after an expression (only a bare name "
+                "is a formula on its own: a Boolean atom)"
+            )
         op = _COMPARISON[self.advance().text]
         right = self.affine()
         difference = left.plus(right, sign=-1.0)
@@ -354,6 +426,12 @@ class _Parser:
             if not math.isfinite(value):
                 raise ParseError(f"number {token.text} is out of range", self.text, token.position)
             return _Affine((), value)
+        if token.kind == "label":
+            raise ParseError(
+                f"a quoted label is a Boolean atom, not a number: write {token.text} alone "
+                f"(or {token.text[1:-1]} for its 0/1 signal in arithmetic)",
+                self.text, token.position,
+            )
         if token.kind == "name":
             if token.text in _KEYWORDS:
                 raise self.fail("a variable, a number or '('")
@@ -408,6 +486,14 @@ def parse(text: str, dt: float | str | None = None) -> Formula:
     """
     if not isinstance(text, str):
         raise TypeError(f"parse: expected a str, got {type(text).__name__}")
+    storm = _PROPERTY.match(text)
+    if storm is not None:
+        raise ParseError(
+            "this is a Storm/PRISM property, not an STL formula: pass it as a property "
+            "(--property on the command line, stlverify.stl.storm_property.parse_property in "
+            "Python), which translates its bounded path formula to STL",
+            text, storm.start(2),
+        )
     step = None
     if dt is not None:
         try:

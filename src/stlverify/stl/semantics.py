@@ -12,13 +12,16 @@ from stlverify.errors import FormulaError, SignalError
 from stlverify.stl.ast import (
     Always,
     And,
+    Constant,
     Eventually,
     Formula,
     Implies,
     Not,
     Or,
     Predicate,
+    Proposition,
     Until,
+    format_number,
     horizon,
 )
 
@@ -205,10 +208,15 @@ def _counted_window(full: bool) -> Callable[[np.ndarray, int, int, int], np.ndar
     return window
 
 
-_COMPARE = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal}
+_COMPARE = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal,
+            "==": np.equal, "!=": np.not_equal}
 
 
 def _predicate_robustness(expression: np.ndarray, op: str, bound: float) -> np.ndarray:
+    if op == "==":  # RTAMT's equality: -|e - c|, 0 exactly where it holds
+        return 0.0 - np.abs(expression - bound)  # 0.0, not -0.0, where it holds
+    if op == "!=":
+        return np.abs(expression - bound)
     return expression - bound if op in (">", ">=") else bound - expression
 
 
@@ -256,6 +264,34 @@ def _expression(predicate: Predicate, values: Mapping[str, np.ndarray], n: int) 
     return total
 
 
+def _boolean_signal(proposition: Proposition, values: Mapping[str, np.ndarray],
+                    n: int) -> np.ndarray:
+    """The 0/1 samples of a Boolean atom's signal at times 0..n-1, checked to be 0 or 1."""
+    samples = values[proposition.name][:n]
+    bad = (samples != 0.0) & (samples != 1.0)
+    if bad.any():
+        index = int(np.argmax(bad))
+        raise SignalError(
+            f"{proposition.name!r} is read as a Boolean atom (a label or Boolean variable), so "
+            f"its signal must be 0 or 1, but at sample (or model state) {index} it is "
+            f"{format_number(samples[index])}; compare it explicitly instead, e.g. "
+            f"{proposition.name} > 0.5 or {proposition.name} = {format_number(samples[index])}"
+        )
+    return samples
+
+
+def _atom(formula: Predicate, values: Mapping[str, np.ndarray], n: int,
+          algebra: _Algebra) -> np.ndarray:
+    match formula:
+        case Constant():
+            # the neutral elements: +inf / -inf in robustness, True / False as verdicts
+            value = algebra.top if formula.value else algebra.bottom
+            return np.full(n, value, dtype=algebra.dtype)
+        case Proposition():
+            return algebra.atom(_boolean_signal(formula, values, n), formula.op, formula.bound)
+    return algebra.atom(_expression(formula, values, n), formula.op, formula.bound)
+
+
 def _evaluate(
     formula: Formula, values: Mapping[str, np.ndarray], n: int, algebra: _Algebra
 ) -> np.ndarray:
@@ -265,8 +301,8 @@ def _evaluate(
     horizon than its sibling is simply evaluated on a shorter stretch than the data allows.
     """
     match formula:
-        case Predicate(_, op, bound):
-            return algebra.atom(_expression(formula, values, n), op, bound)
+        case Predicate():
+            return _atom(formula, values, n, algebra)
         case Not(operand):
             return algebra.negate(_evaluate(operand, values, n, algebra))
         case And(left, right):

@@ -22,12 +22,14 @@ from stlverify.errors import FormulaError
 from stlverify.stl.ast import (
     Always,
     And,
+    Constant,
     Eventually,
     Formula,
     Implies,
     Not,
     Or,
     Predicate,
+    Proposition,
     Until,
 )
 
@@ -36,12 +38,13 @@ __all__ = [
     "substitute",
     "rename_variable",
     "negate_predicate",
+    "simplify_constants",
     "replacements_by_child",
     "and_or_prunings",
 ]
 
 #: The comparison that holds exactly when the given one fails.
-_COMPLEMENT = {"<": ">=", "<=": ">", ">": "<=", ">=": "<"}
+_COMPLEMENT = {"<": ">=", "<=": ">", ">": "<=", ">=": "<", "==": "!=", "!=": "=="}
 #: The opposite strict comparison: the complement where no value equals the bound.
 _OPPOSITE = {">": "<", "<": ">"}
 
@@ -161,6 +164,10 @@ def rename_variable(formula: Formula, old: str, new: str) -> Formula:
     """
     if not isinstance(new, str) or not new:
         raise FormulaError(f"rename_variable: expected a variable name, got {new!r}")
+    if isinstance(formula, Proposition):
+        return Proposition(new, formula.positive) if formula.name == old else formula
+    if isinstance(formula, Constant):
+        return formula
     if isinstance(formula, Predicate):
         return Predicate(
             tuple((new if name == old else name, c) for name, c in formula.terms),
@@ -172,12 +179,18 @@ def rename_variable(formula: Formula, old: str, new: str) -> Formula:
 def negate_predicate(predicate: Predicate, strict: bool = False) -> Predicate:
     """The predicate that holds where `predicate` fails: ``!(e > c)`` is ``e <= c``.
 
+    Its robustness is the negated robustness of `predicate` too, so negation normal form can
+    absorb ``¬`` into the atoms: ``!(e == c)`` is ``e != c`` (``|e − c| = −(−|e − c|)``), a
+    Boolean atom ``b`` becomes ``!b`` (``Proposition(b, positive=False)``, robustness
+    ``0.5 − b``), ``true`` becomes ``false``.
+
     Parameters
     ----------
     predicate : Predicate
     strict : bool
         Give the opposite *strict* comparison instead (``e > c`` becomes ``e < c``): the
-        negation on signals whose expression never equals the bound. Only for ``<`` and ``>``.
+        negation on signals whose expression never equals the bound. Only for ``<`` and ``>``
+        (a Boolean atom, whose signal is never 0.5, is negated exactly either way).
 
     Returns
     -------
@@ -186,7 +199,8 @@ def negate_predicate(predicate: Predicate, strict: bool = False) -> Predicate:
     Raises
     ------
     FormulaError
-        With ``strict=True``, for a comparison ``<=`` or ``>=``.
+        With ``strict=True``, for a comparison ``<=``, ``>=``, ``==`` or ``!=``, or for a
+        constant.
 
     Examples
     --------
@@ -198,12 +212,84 @@ def negate_predicate(predicate: Predicate, strict: bool = False) -> Predicate:
     """
     if not isinstance(predicate, Predicate):
         raise FormulaError(f"negate_predicate: expected a Predicate, got {predicate!r}")
+    if isinstance(predicate, Proposition):
+        return Proposition(predicate.name, not predicate.positive)
+    if isinstance(predicate, Constant):
+        if strict:
+            raise FormulaError(f"negate_predicate: strict=True needs '<' or '>', got {predicate}")
+        return Constant(not predicate.value)
     if strict and predicate.op not in _OPPOSITE:
         raise FormulaError(
             f"negate_predicate: strict=True needs '<' or '>', got {predicate.op!r}"
         )
     op = _OPPOSITE[predicate.op] if strict else _COMPLEMENT[predicate.op]
     return Predicate(predicate.terms, op, predicate.bound)
+
+
+def simplify_constants(formula: Formula) -> Formula:
+    """`formula` with ``true`` and ``false`` folded away, equal in both semantics.
+
+    ``true & φ = φ``, ``true | φ = true``, ``F[a,b] true = true``, ``G[a,b] false = false``,
+    ``true U[a,b] ψ = F[a,b] ψ``, ``φ U[a,b] false = false``, ``φ U[0,b] true = true``,
+    ``φ U[a,b] true = G[0,a−1] φ`` for ``a > 0``, ``false U[a,b] ψ`` is ψ for ``a = 0`` and
+    false otherwise, and ¬ and → likewise. Each rewrite holds in the Boolean semantics and in
+    robustness (``+∞`` and ``−∞`` are the neutral elements of min and max), so a constant is
+    left only where the whole formula is one; the horizon may shrink.
+
+    Parameters
+    ----------
+    formula : Formula
+
+    Returns
+    -------
+    Formula
+
+    Examples
+    --------
+    >>> from stlverify.stl.parse import parse
+    >>> print(simplify_constants(parse("true U[0,4] goal & (false | G[0,2] true)")))
+    F[0,4] goal
+    >>> print(simplify_constants(parse("x > 1 U[2,3] true")))
+    G[0,1] (x > 1)
+    """
+    match formula:
+        case Predicate():
+            return formula
+        case Not(operand):
+            inner = simplify_constants(operand)
+            return Constant(not inner.value) if isinstance(inner, Constant) else Not(inner)
+        case And(left, right) | Or(left, right) | Implies(left, right):
+            lhs, rhs = simplify_constants(left), simplify_constants(right)
+            if isinstance(formula, Implies):
+                if isinstance(lhs, Constant):
+                    return rhs if lhs.value else Constant(True)
+                if isinstance(rhs, Constant):
+                    return Constant(True) if rhs.value else simplify_constants(Not(lhs))
+                return Implies(lhs, rhs)
+            unit = isinstance(formula, And)  # true for &, false for |
+            for constant, other in ((lhs, rhs), (rhs, lhs)):
+                if isinstance(constant, Constant):
+                    return other if constant.value == unit else constant
+            return rebuild(formula, [lhs, rhs])
+        case Eventually(a, b, operand) | Always(a, b, operand):
+            inner = simplify_constants(operand)
+            return inner if isinstance(inner, Constant) else rebuild(formula, [inner])
+        case Until(a, b, left, right):
+            lhs, rhs = simplify_constants(left), simplify_constants(right)
+            if isinstance(rhs, Constant):
+                if not rhs.value:
+                    return rhs
+                if a == 0:
+                    return Constant(True)
+                if isinstance(lhs, Constant):
+                    return lhs
+                return Always(0, a - 1, lhs)
+            if isinstance(lhs, Constant):
+                if lhs.value:
+                    return Eventually(a, b, rhs)
+                return rhs if a == 0 else Constant(False)
+            return Until(a, b, lhs, rhs)
+    raise FormulaError(f"simplify_constants: expected a Formula node, got {formula!r}")
 
 
 def replacements_by_child(formula: Formula) -> Iterator[Formula]:
