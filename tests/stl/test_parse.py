@@ -9,13 +9,16 @@ from hypothesis import strategies as st
 
 from stlverify.errors import ParseError
 from stlverify.stl.ast import (
+    COMPARISONS,
     Always,
     And,
+    Constant,
     Eventually,
     Implies,
     Not,
     Or,
     Predicate,
+    Proposition,
     Until,
 )
 from stlverify.stl.parse import MAX_NESTING, parse
@@ -130,8 +133,33 @@ def test_decimal_and_scientific_numbers(text, value):
 
 def test_comparisons():
     for symbol, op in [("<", "<"), ("<=", "<="), (">", ">"), (">=", ">="), ("≤", "<="),
-                       ("≥", ">=")]:
+                       ("≥", ">="), ("=", "=="), ("==", "=="), ("!=", "!="), ("!==", "!="),
+                       ("≠", "!=")]:
         assert parse(f"x {symbol} 1").op == op
+
+
+def test_equality_is_normalised_like_the_other_predicates():
+    assert parse("-x = -3") == parse("x == 3") == Predicate((("x", 1.0),), "==", 3.0)
+    assert parse("s1 + 1 != 5") == Predicate((("s1", 1.0),), "!=", 4.0)
+    assert parse("y - 2*x == 1") == parse("2*x - y = -1")
+    assert str(parse("F[0,25] (s1 = 4)")) == "F[0,25] (s1 == 4)"
+
+
+def test_bare_and_quoted_names_are_boolean_atoms():
+    assert parse("elected") == parse('"elected"') == parse("(elected)") == Proposition("elected")
+    assert parse("F[0,25] elected") == Eventually(0, 25, Proposition("elected"))
+    assert parse('F[0,25] "elected"') == Eventually(0, 25, Proposition("elected"))
+    assert parse("!crashed & x > 1") == And(Not(Proposition("crashed")), gt("x", 1))
+    assert parse("a U[0,3] b") == Until(0, 3, Proposition("a"), Proposition("b"))
+    # a quoted name may be a keyword of the formula language; it prints quoted
+    assert parse('"F" | "until"') == Or(Proposition("F"), Proposition("until"))
+    assert str(parse('"F" | "until"')) == '"F" | "until"'
+
+
+def test_true_and_false_are_atoms():
+    assert parse("true") == Constant(True)
+    assert parse("!false & (true)") == And(Not(Constant(False)), Constant(True))
+    assert parse("true U[0,4] goal") == Until(0, 4, Constant(True), Proposition("goal"))
 
 
 # -- time bounds -------------------------------------------------------------------------------
@@ -236,15 +264,22 @@ def test_non_string_input_is_a_type_error():
 
 
 @settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow])
-@given(formulas(max_depth=4))
+@given(formulas(max_depth=4, comparisons=COMPARISONS, booleans=("b", "F"), constants=True))
 def test_printing_reads_back_to_the_same_formula(formula):
     assert parse(str(formula)) == formula
+
+
+def test_a_negative_proposition_reads_back_as_its_negation():
+    # the one exception to the round trip: the form negation normal form puts !b in
+    negative = Proposition("b", positive=False)
+    assert str(negative) == "!b" and parse("!b") == Not(Proposition("b"))
 
 
 _GRAMMAR_PIECES = [
     "F", "G", "U", "[", "]", "0", "1", "2", ",", ":", "(", ")", "x", "y", ">", "<", "<=", ">=",
     "&", "|", "!", "~", "->", "-", "+", "*", "/", ".", "e", "1.5", "and", "or", "not",
     "eventually", "always", "until", "implies", " ", "∧", "∨", "¬", "=", "\n", "inf", "3e400",
+    "==", "!=", "!==", "≠", '"', '"goal"', "true", "false", "<=>", "<>", "Pmax=?",
 ]
 
 

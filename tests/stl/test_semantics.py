@@ -11,13 +11,16 @@ from scipy.ndimage import maximum_filter1d
 
 from stlverify.errors import FormulaError, SignalError
 from stlverify.stl.ast import (
+    COMPARISONS,
     Always,
     And,
+    Constant,
     Eventually,
     Implies,
     Not,
     Or,
     Predicate,
+    Proposition,
     Until,
 )
 from stlverify.stl.semantics import (
@@ -42,11 +45,24 @@ def expression(predicate, signal, t):
     return value
 
 
+def boolean_sample(proposition, signal, t):
+    value = float(signal[proposition.name][t])
+    assert value in (0.0, 1.0), "a Boolean atom's signal is 0/1 in these tests"
+    return value
+
+
 def reference_robustness(formula, signal, t):
     def rho(f, t):
         match f:
+            case Constant():
+                return math.inf if f.value else -math.inf
+            case Proposition():
+                b = boolean_sample(f, signal, t)
+                return b - 0.5 if f.positive else 0.5 - b
             case Predicate(_, op, bound):
                 e = expression(f, signal, t)
+                if op in ("==", "!="):
+                    return -abs(e - bound) if op == "==" else abs(e - bound)
                 return e - bound if op in (">", ">=") else bound - e
             case Not(g):
                 return -rho(g, t)
@@ -73,9 +89,14 @@ def reference_robustness(formula, signal, t):
 def reference_satisfaction(formula, signal, t):
     def sat(f, t):
         match f:
+            case Constant():
+                return f.value
+            case Proposition():
+                return boolean_sample(f, signal, t) == (1.0 if f.positive else 0.0)
             case Predicate(_, op, bound):
                 e = expression(f, signal, t)
-                return {"<": e < bound, "<=": e <= bound, ">": e > bound, ">=": e >= bound}[op]
+                return {"<": e < bound, "<=": e <= bound, ">": e > bound, ">=": e >= bound,
+                        "==": e == bound, "!=": e != bound}[op]
             case Not(g):
                 return not sat(g, t)
             case And(left, right):
@@ -104,7 +125,9 @@ def length(signal):
 
 @st.composite
 def formula_and_signal(draw, max_depth=3, max_bound=3, extra=4):
-    formula = draw(formulas(("x", "y"), max_depth=max_depth, max_bound=max_bound))
+    # every atom: order comparisons, == and !=, the Boolean atom b (a 0/1 signal), true, false
+    formula = draw(formulas(("x", "y"), max_depth=max_depth, max_bound=max_bound,
+                            comparisons=COMPARISONS, booleans=("b",), constants=True))
     signal = draw(signals_for(formula, extra=draw(st.integers(1, extra))))
     if not verdicts_mixed(formula, signal):  # redraw half the cases with one verdict throughout
         assume(draw(st.booleans()))
@@ -528,6 +551,159 @@ def test_evaluate_state_formula_example():
 def test_evaluate_state_formula_rejects_temporal_operators(formula, node):
     with pytest.raises(FormulaError, match=r"expected a state formula.*temporal operator " + node):
         evaluate_state_formula(formula, {"x": [1.0, 2.0, 3.0]})
+
+
+# ---------------------------------------------------------------------------------------------
+# The atoms of the model's language: Boolean atoms, equality, constants
+
+
+def test_boolean_atom_reads_the_zero_one_signal_exactly():
+    b = Proposition("b")
+    signal = {"b": [0.0, 1.0, 1.0, 0.0]}
+    assert satisfaction_trace(b, signal).tolist() == [False, True, True, False]
+    assert satisfaction_trace(~b, signal).tolist() == [True, False, False, True]
+    # robustness b - 1/2: never 0, so the sign is the verdict, and !b has -rho(b)
+    assert robustness_trace(b, signal).tolist() == [-0.5, 0.5, 0.5, -0.5]
+    assert robustness_trace(~b, signal).tolist() == [0.5, -0.5, -0.5, 0.5]
+    assert robustness_trace(Proposition("b", positive=False), signal).tolist() == [
+        0.5, -0.5, -0.5, 0.5]
+
+
+@pytest.mark.parametrize("value", [2.0, 0.5, -1.0])
+def test_boolean_atom_on_a_signal_that_is_not_zero_one_is_refused(value):
+    signal = {"n": [0.0, 1.0, value]}
+    for evaluate in (satisfaction_trace, robustness_trace, evaluate_state_formula):
+        with pytest.raises(SignalError, match=r"'n' is read as a Boolean atom.* 2 it is "
+                           r".*compare it explicitly instead, e\.g\. n > 0\.5 or n = "):
+            evaluate(Proposition("n"), signal)
+    # the explicit comparison is the accepted spelling, and works
+    assert satisfaction_trace(p({"n": 1}, ">", 0.5), signal).tolist() == [False, True, value > 0.5]
+
+
+def test_equality_is_exact_and_its_robustness_is_rtamts():
+    signal = {"x": [2.0, 3.0, 3.5, 3.0 + 2**-50]}
+    equal, unequal = p({"x": 1}, "==", 3), p({"x": 1}, "!=", 3)
+    assert satisfaction_trace(equal, signal).tolist() == [False, True, False, False]
+    assert satisfaction_trace(unequal, signal).tolist() == [True, False, True, True]
+    assert robustness_trace(equal, signal).tolist() == [-1.0, 0.0, -0.5, -(2**-50)]
+    assert robustness_trace(unequal, signal).tolist() == [1.0, 0.0, 0.5, 2**-50]
+    assert math.copysign(1, robustness(equal, signal, 1)) == 1  # 0.0, not -0.0
+
+
+def test_constants_are_the_neutral_elements():
+    signal = {"x": [0.0, 2.0, 5.0]}
+    x = p({"x": 1}, ">", 1)
+    assert robustness_trace(Constant(True), signal).tolist() == [math.inf] * 3
+    assert robustness_trace(Constant(False), signal).tolist() == [-math.inf] * 3
+    assert robustness_trace(Constant(True) & x, signal).tolist() == [-1.0, 1.0, 4.0]
+    assert robustness_trace(Constant(False) | x, signal).tolist() == [-1.0, 1.0, 4.0]
+    assert robustness(Until(0, 2, Constant(True), x), signal) == robustness(
+        Eventually(0, 2, x), signal) == 4.0
+    assert satisfaction_trace(Constant(False), signal).tolist() == [False] * 3
+
+
+# RTAMT (pip install rtamt) is the independent reference for robustness. Its language differs
+# from ours in three places, which the translation below states: a Boolean atom b is our
+# `b > 0.5` (RTAMT reads a bare `b` as the signal's value, docs/stl.md, "Boolean atoms"), and
+# RTAMT has no `true`/`false` and spells inequality `!==`.
+
+
+def rtamt_text(formula):
+    match formula:
+        case Proposition():
+            text = f"({formula.name} > 0.5)"
+            return text if formula.positive else f"(not {text})"
+        case Constant():
+            raise AssertionError("RTAMT has no constants")
+        case Predicate(terms, op, bound):
+            expression = " + ".join(f"({c!r})*{name}" for name, c in terms) or "0"
+            return f"(({expression}) {'!==' if op == '!=' else op} ({bound!r}))"
+        case Not(g):
+            return f"(not {rtamt_text(g)})"
+        case And(left, right):
+            return f"({rtamt_text(left)} and {rtamt_text(right)})"
+        case Or(left, right):
+            return f"({rtamt_text(left)} or {rtamt_text(right)})"
+        case Implies(left, right):
+            return f"({rtamt_text(left)} implies {rtamt_text(right)})"
+        case Eventually(a, b, g):
+            return f"(eventually[{a}:{b}] {rtamt_text(g)})"
+        case Always(a, b, g):
+            return f"(always[{a}:{b}] {rtamt_text(g)})"
+        case Until(a, b, left, right):
+            return f"({rtamt_text(left)} until[{a}:{b}] {rtamt_text(right)})"
+    raise AssertionError(formula)
+
+
+def rtamt_robustness(formula, signal):
+    """RTAMT's discrete-time robustness of `formula` at every time of `signal`."""
+    import warnings
+
+    rtamt = pytest.importorskip("rtamt")
+    spec = rtamt.StlDiscreteTimeSpecification()
+    names = sorted(signal)
+    for name in names:
+        spec.declare_var(name, "float")
+    spec.declare_var("out", "float")
+    spec.spec = f"out = {rtamt_text(formula)}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        spec.parse()
+        n = length(signal)
+        dataset = {"time": list(range(n)), **{k: [float(v) for v in signal[k]] for k in names}}
+        return [value for _, value in spec.evaluate(dataset)]
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.data())
+def test_new_atoms_agree_with_rtamt_on_random_traces(data):
+    # 100 formulas x 5 traces = 500 traces per run, every time step of each compared.
+    pytest.importorskip("rtamt")
+    formula = data.draw(formulas(("x", "y"), max_depth=2, max_bound=2, comparisons=COMPARISONS,
+                                 booleans=("b",)))
+    new_atoms = [node for node in formula.walk() if isinstance(node, Predicate)
+                 and (isinstance(node, Proposition) or node.op in ("==", "!="))]
+    assume(new_atoms)
+    hits = 0
+    for _ in range(5):
+        signal = data.draw(signals_for(formula, extra=3))
+        ours = robustness_trace(formula, signal)
+        theirs = rtamt_robustness(formula, signal)[: len(ours)]
+        assert ours.tolist() == pytest.approx(theirs, abs=1e-9)
+        verdicts = satisfaction_trace(formula, signal)
+        # RTAMT has no Boolean semantics: where its robustness is non-zero its sign decides
+        rho = np.asarray(theirs)
+        assert np.all(verdicts[rho > 1e-9]) and not np.any(verdicts[rho < -1e-9])
+        hits += any(satisfaction_trace(atom, signal).any() for atom in new_atoms
+                    if not isinstance(atom, Proposition))
+    TALLY.record("rtamt equality hit", hits > 0 or all(
+        isinstance(atom, Proposition) for atom in new_atoms))
+    TALLY.record("rtamt", len(set(verdicts.tolist())) == 2)
+
+
+def test_boolean_atom_differs_from_rtamts_bare_name_as_documented():
+    # RTAMT reads a bare name as its value: b = 0 gives robustness 0 for both b and not b, so
+    # under the strict rho > 0 reading `not b` would fail where it holds. Ours is b - 1/2.
+    pytest.importorskip("rtamt")
+    signal = {"b": [0.0, 1.0]}
+    b = Proposition("b")
+    import warnings
+
+    rtamt = pytest.importorskip("rtamt")
+    for text, theirs in (("b", [0.0, 1.0]), ("not b", [0.0, -1.0])):
+        spec = rtamt.StlDiscreteTimeSpecification()
+        spec.declare_var("b", "float")
+        spec.declare_var("out", "float")
+        spec.spec = f"out = {text}"
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            spec.parse()
+            assert [v for _, v in spec.evaluate({"time": [0, 1], "b": signal["b"]})] == theirs
+    assert robustness_trace(b, signal).tolist() == [-0.5, 0.5]
+    assert robustness_trace(~b, signal).tolist() == [0.5, -0.5]
+    assert satisfaction_trace(~b, signal).tolist() == [True, False]
+    # ours is RTAMT's `b > 0.5`, exactly
+    assert rtamt_robustness(b, signal) == [-0.5, 0.5]
 
 
 # ---------------------------------------------------------------------------------------------

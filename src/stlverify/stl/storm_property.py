@@ -1,0 +1,576 @@
+"""Storm's and PRISM's step-bounded probability properties, translated to STL.
+
+:func:`parse_property` reads one property such as ``Pmax=? [F<=25 "elected"]`` or
+``Pmin=? [!"crash" U<=10 "goal"]`` and returns the equivalent STL formula with the direction of
+the optimum. The correspondence, on a discrete-time model (docs/stl.md, "Storm's properties"):
+
+==============================  ==========================  =====================================
+Storm / PRISM                   STL                         holds on ``s_0 s_1 …`` when
+==============================  ==========================  =====================================
+``F<=k φ``                      ``F[0,k] φ``                φ at some step ``i <= k``
+``F<k φ``                       ``F[0,k-1] φ``              φ at some step ``i < k``
+``F[a,b] φ``                    ``F[a,b] φ``                φ at some ``i ∈ [a, b]``
+``G<=k φ`` (PRISM; not Storm)   ``G[0,k] φ``                φ at every ``i <= k``
+``G[a,b] φ``                    ``G[a,b] φ``                φ at every ``i ∈ [a, b]``
+``X φ``                         ``F[1,1] φ``                φ at step 1
+``φ U<=k ψ``                    ``φ U[0,k] ψ``              ψ at some ``i <= k``, φ at every ``j < i``
+``φ U[a,b] ψ``                  ``φ U[a,b] ψ``              ψ at some ``i ∈ [a,b]``, φ at every ``j < i``
+``"label"``, Boolean ``b``      ``label``, ``b``            the 0/1 signal is 1
+``x=3``, ``x!=3``, ``x>=2``     ``x == 3``, …               the comparison, exactly
+``true``, ``false``, ``!``,     the same
+``&``, ``|``, ``=>``
+==============================  ==========================  =====================================
+
+Steps are counted as Storm counts them: ``F<=k`` looks at the ``k + 1`` states
+``s_0 … s_k``, which is STL's ``F[0,k]`` judged at time 0; the until's ψ-step ``i`` is the STL
+until's ``t'``, and φ is required on ``[0, i)``, strictly before it, in both. Operators read as
+Storm reads them: ``F``, ``G`` and ``X`` take everything to their right up to a ``U`` or the
+closing bracket as their operand (``F<=2 "a" | "b"`` is ``F[0,2] (a | b)``), ``U`` binds more
+loosely than ``&`` and ``|`` and does not chain.
+
+Refused, with one line naming the reason: unbounded operators (``F "goal"``, ``U``, ``G`` with
+no bound or only a lower one), rewards (``R``), steady state (``S``, ``LRA``), expected time
+(``T``), nested ``P`` operators, thresholds (``P>=0.5 [...]``), ``P=?`` without ``max`` or
+``min``, reward bounds (``F{"steps"}<=2``), non-integer step bounds and non-affine arithmetic.
+
+Examples
+--------
+>>> formula, direction = parse_property('Pmax=? [F<=25 "elected"]')
+>>> print(formula, direction)
+F[0,25] elected max
+>>> formula, direction = parse_property('Pmin=? [!"crash" U<=10 (x=3 & !crashed)]')
+>>> print(formula, direction)
+!crash U[0,10] (x == 3 & !crashed) min
+>>> parse_property('Pmax=? [F "goal"]')
+Traceback (most recent call last):
+...
+stlverify.errors.ParseError: 1:9: unbounded 'F': STL here has bounded operators only; give a step bound, e.g. F<=10 or F[2,10]
+  Pmax=? [F "goal"]
+          ^
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from fractions import Fraction
+
+from stlverify.errors import FormulaError, ParseError
+from stlverify.inputs import MAX_NUMBER_LENGTH
+from stlverify.stl.ast import (
+    Always,
+    And,
+    Constant,
+    Eventually,
+    Formula,
+    Implies,
+    Not,
+    Or,
+    Predicate,
+    Proposition,
+    Until,
+)
+from stlverify.stl.parse import MAX_NESTING, MAX_TIME_BOUND
+
+__all__ = ["parse_property", "DIRECTIONS"]
+
+#: The directions :func:`parse_property` returns: ``Pmax=?`` and ``Pmin=?``.
+DIRECTIONS = ("max", "min")
+
+_TOKEN = re.compile(
+    r"""
+    (?P<space>\s+|//[^\n]*)
+  | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
+  | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
+  | (?P<label>"[^"\n]*")
+  | (?P<symbol><=>|=>|<=|>=|!=|==|=\?|[-+*/()\[\]{},:;<>!&|=?^%])
+    """,
+    re.VERBOSE,
+)
+_RELATIONS = {"=": "==", "==": "==", "!=": "!=", "<": "<", "<=": "<=", ">": ">", ">=": ">="}
+_TEMPORAL = {"F", "G", "X", "U", "W", "R"}
+_OTHER_QUERIES = {
+    "R": "reward properties (R) compute expected rewards, not the probability of an STL "
+         "formula",
+    "Rmax": "reward properties (R) compute expected rewards, not the probability of an STL "
+            "formula",
+    "Rmin": "reward properties (R) compute expected rewards, not the probability of an STL "
+            "formula",
+    "S": "steady-state properties (S) are long-run averages, unbounded in time",
+    "LRA": "long-run average properties (LRA) are unbounded in time",
+    "T": "expected-time properties (T) are unbounded in time",
+    "Tmax": "expected-time properties (T) are unbounded in time",
+    "Tmin": "expected-time properties (T) are unbounded in time",
+    "E": "expected-value properties are not probabilities of STL formulas",
+    "multi": "multi-objective queries are not supported: give one Pmax=? or Pmin=? property",
+    "filter": "filter(...) is not supported: give the Pmax=? or Pmin=? property itself",
+}
+_FUNCTIONS = {"min", "max", "floor", "ceil", "pow", "mod", "log", "abs", "round"}
+
+
+@dataclass(frozen=True, slots=True)
+class _Token:
+    kind: str  # "number", "name", "label", "symbol" or "end"
+    text: str
+    position: int
+
+    def describe(self) -> str:
+        return "end of input" if self.kind == "end" else repr(self.text)
+
+
+@dataclass(frozen=True, slots=True)
+class _Affine:
+    coefficients: dict[str, float]
+    constant: float
+
+    def scaled(self, factor: float) -> _Affine:
+        return _Affine({n: c * factor for n, c in self.coefficients.items()},
+                       self.constant * factor)
+
+    def plus(self, other: _Affine, sign: float = 1.0) -> _Affine:
+        merged = dict(self.coefficients)
+        for name, coefficient in other.coefficients.items():
+            merged[name] = merged.get(name, 0.0) + sign * coefficient
+        return _Affine(merged, self.constant + sign * other.constant)
+
+
+def _tokenize(text: str) -> list[_Token]:
+    tokens: list[_Token] = []
+    position = 0
+    while position < len(text):
+        match = _TOKEN.match(text, position)
+        if match is None:
+            raise ParseError(f"unexpected character {text[position]!r}", text, position)
+        kind = match.lastgroup
+        assert kind is not None
+        if kind == "number" and match.end() - position > MAX_NUMBER_LENGTH:
+            raise ParseError(f"a number of {match.end() - position} characters; expected at "
+                             f"most {MAX_NUMBER_LENGTH}", text, position)
+        if kind != "space":
+            tokens.append(_Token(kind, match.group(), position))
+        position = match.end()
+    tokens.append(_Token("end", "", len(text)))
+    return tokens
+
+
+class _Parser:
+    def __init__(self, text: str, constants: Mapping[str, float]) -> None:
+        self.text = text
+        self.constants = constants
+        self.tokens = _tokenize(text)
+        self.index = 0
+        self.depth = 0
+
+    # -- helpers ---------------------------------------------------------------------------
+    @property
+    def current(self) -> _Token:
+        return self.tokens[self.index]
+
+    def peek(self, offset: int = 1) -> _Token:
+        return self.tokens[min(self.index + offset, len(self.tokens) - 1)]
+
+    def at(self, *texts: str) -> bool:
+        token = self.current
+        return token.kind in ("symbol", "name") and token.text in texts
+
+    def advance(self) -> _Token:
+        token = self.current
+        if token.kind != "end":
+            self.index += 1
+        return token
+
+    def error(self, message: str, token: _Token | None = None) -> ParseError:
+        token = token or self.current
+        return ParseError(message, self.text, token.position)
+
+    def fail(self, expected: str, token: _Token | None = None) -> ParseError:
+        token = token or self.current
+        return self.error(f"expected {expected}, got {token.describe()}", token)
+
+    def expect(self, symbol: str, expected: str | None = None) -> _Token:
+        if self.current.kind == "symbol" and self.current.text == symbol:
+            return self.advance()
+        raise self.fail(expected or repr(symbol))
+
+    def nest(self) -> None:
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            raise self.error(f"property nested more than {MAX_NESTING} levels deep")
+
+    # -- the query -------------------------------------------------------------------------
+    def query(self) -> tuple[Formula, str]:
+        if self.current.kind == "label" and self.peek().text == ":":
+            self.advance()  # a property's name, "name": P...
+            self.advance()
+        token = self.current
+        if token.kind != "name":
+            raise self.fail("a query such as Pmax=? [F<=10 \"goal\"]")
+        if token.text in _OTHER_QUERIES:
+            raise self.error(f"{token.text}: {_OTHER_QUERIES[token.text]}; stlverify takes "
+                             "Pmax=? or Pmin=? of a step-bounded path formula")
+        if token.text not in ("P", "Pmax", "Pmin"):
+            raise self.fail("Pmax=? or Pmin=?")
+        self.advance()
+        direction = {"Pmax": "max", "Pmin": "min"}.get(token.text)
+        if not self.at("=?"):
+            if self.at("<", "<=", ">", ">="):
+                raise self.error(
+                    f"{token.text}{self.current.text}...: a threshold query, whose answer is "
+                    "true or false; ask for the value with Pmax=? or Pmin=? and compare it",
+                )
+            if self.at("{"):
+                raise self.error("conditions and reward names in braces are not supported")
+            raise self.fail("'=?' after " + repr(token.text))
+        self.advance()
+        if direction is None:
+            raise self.error(
+                "P=?: on an MDP the probability depends on the policy; write Pmax=? or Pmin=? "
+                "(on a DTMC the two are equal)", token,
+            )
+        self.expect("[", "'[' before the path formula")
+        formula = self.path()
+        self.expect("]", "']' after the path formula (or an operator)")
+        if self.current.kind != "end":
+            if self.at(";"):
+                raise self.error("more than one property: give one at a time")
+            raise self.fail("end of the property")
+        return formula, direction
+
+    # -- path formulas ---------------------------------------------------------------------
+    def path(self) -> Formula:
+        """Storm's until level: ``φ U ψ`` over or-formulas, not chained."""
+        self.nest()
+        left = self.iff()
+        if self.at("U", "W", "R"):
+            operator = self.advance()
+            if operator.text in ("W", "R"):
+                raise self.error(
+                    f"{operator.text!r} (weak until, release) is not Storm's; write it with U "
+                    "and G: a W<=k b is (a U<=k b) | G<=k a", operator,
+                )
+            a, b = self.bound(operator)
+            right = self.iff()
+            if self.at("U"):
+                raise self.error("U does not chain (Storm refuses a U b U c): add parentheses")
+            left = _until(a, b, left, right)
+        self.depth -= 1
+        return left
+
+    def iff(self) -> Formula:
+        left = self.implies()
+        if self.at("<=>"):
+            self.advance()
+            right = self.implies()
+            left = And(Implies(left, right), Implies(right, left))
+            if self.at("<=>"):
+                raise self.error("<=> does not chain here: add parentheses")
+        return left
+
+    def implies(self) -> Formula:
+        first = self.index
+        left = self.or_formula()
+        if self.at("=>"):
+            arrow = self.advance()
+            if self.tokens[first].text == "!" and self.tokens[first + 1].text != "(":
+                raise self.error(
+                    "ambiguous: PRISM reads !a => b as (!a) => b and Storm as !(a => b); add "
+                    "parentheses", arrow,
+                )
+            right = self.or_formula()
+            if self.at("=>"):
+                raise self.error(
+                    "=> does not chain unambiguously (Storm reads a => b => c as (a => b) => c): "
+                    "add parentheses, "
+                    "(a => b) => c or a => (b => c)"
+                )
+            left = Implies(left, right)
+        return left
+
+    def or_formula(self) -> Formula:
+        depth = self.depth
+        left = self.and_formula()
+        while self.at("|"):
+            self.advance()
+            self.nest()
+            left = Or(left, self.and_formula())
+        self.depth = depth
+        return left
+
+    def and_formula(self) -> Formula:
+        depth = self.depth
+        left = self.unary()
+        while self.at("&"):
+            self.advance()
+            self.nest()
+            left = And(left, self.unary())
+        self.depth = depth
+        return left
+
+    def unary(self) -> Formula:
+        self.nest()
+        token = self.current
+        if self.at("!"):
+            self.advance()
+            result: Formula = Not(self.unary())
+        elif token.kind == "name" and token.text in ("F", "G", "X"):
+            self.advance()
+            if token.text == "X":
+                result = Eventually(1, 1, self.iff())
+            else:
+                a, b = self.bound(token)
+                # Storm: the operand reaches as far right as it can, up to a U or the bracket
+                operand = self.iff()
+                result = (Eventually if token.text == "F" else Always)(a, b, operand)
+        elif token.kind == "name" and token.text in ("P", "Pmax", "Pmin", *_OTHER_QUERIES):
+            raise self.error(
+                f"nested {token.text} operator: the path formula of a property must be an STL "
+                "formula over the states, and a probability inside it is not one"
+            )
+        else:
+            result = self.atom()
+        self.depth -= 1
+        return result
+
+    def bound(self, operator: _Token) -> tuple[int, int]:
+        """The step bound after F, G or U: ``<=k``, ``<k`` or ``[a,b]``."""
+        name = operator.text
+        token = self.current
+        if self.at("{"):
+            raise self.error(f"reward-bounded {name}{{...}}: only step bounds are supported "
+                             f"(e.g. {name}<=10)")
+        if self.at("<=", "<"):
+            self.advance()
+            k = self.steps()
+            if token.text == "<":
+                if k == 0:
+                    raise self.error(f"{name}<0 has no step in it", token)
+                k -= 1
+            return 0, k
+        if self.at("["):
+            self.advance()
+            a = self.steps()
+            self.expect(",", "',' between the step bounds")
+            b = self.steps()
+            self.expect("]", "']' after the step bounds")
+            if b < a:
+                raise self.error(f"{name}[{a},{b}]: the lower step bound is above the upper one",
+                                 token)
+            return a, b
+        if self.at(">=", ">"):
+            raise self.error(
+                f"{name}{token.text}...: a lower bound alone leaves {name!r} unbounded; give an "
+                f"interval, e.g. {name}[2,10]"
+            )
+        raise self.error(
+            f"unbounded {name!r}: STL here has bounded operators only; give a step bound, e.g. "
+            f"{name}<=10 or {name}[2,10]", operator,
+        )
+
+    def steps(self) -> int:
+        token = self.advance()
+        if token.kind == "name" and token.text in self.constants:
+            value = Fraction(str(self.constants[token.text]))
+        elif token.kind == "number":
+            value = Fraction(token.text)
+        elif token.kind == "name":
+            raise self.error(
+                f"step bound {token.text!r}: expected a whole number of steps (constants of the "
+                "model are not known here; give the number, or its value with --constants)",
+                token,
+            )
+        else:
+            raise self.fail("a whole number of steps", token)
+        if value.denominator != 1 or value < 0:
+            raise self.error(f"step bound {token.text}: expected a whole number of steps "
+                             "(on a discrete-time model bounds count steps)", token)
+        if value > MAX_TIME_BOUND:
+            raise self.error(f"step bound {token.text} is beyond {MAX_TIME_BOUND} steps", token)
+        return int(value)
+
+    # -- state formulas --------------------------------------------------------------------
+    def atom(self) -> Formula:
+        token = self.current
+        if token.kind == "label":
+            self.advance()
+            name = token.text[1:-1]
+            try:
+                return Proposition(name)
+            except FormulaError:
+                raise self.error(f"label {token.text}: expected a label name (letters, digits, "
+                                 "'_', not starting with a digit)", token) from None
+        if token.kind == "name" and token.text in ("true", "false"):
+            self.advance()
+            return Constant(token.text == "true")
+        if self.at("("):
+            # "(" opens a formula or an arithmetic group: as in stlverify.stl.parse, try the
+            # comparison first and report whichever attempt got further
+            start, depth = self.index, self.depth
+            try:
+                return self.comparison()
+            except ParseError as as_comparison:
+                self.index, self.depth = start, depth
+                try:
+                    self.advance()
+                    inner = self.path()
+                    self.expect(")", "')' or an operator")
+                    return inner
+                except ParseError as as_formula:
+                    if as_formula.position >= as_comparison.position:
+                        raise as_formula from None
+                    raise as_comparison from None
+        return self.comparison()
+
+    def comparison(self) -> Formula:
+        start = self.current
+        first = self.index
+        left = self.affine()
+        token = self.current
+        if not (token.kind == "symbol" and token.text in _RELATIONS):
+            if self.index == first + 1 and start.kind == "name":
+                if start.text in _TEMPORAL:
+                    raise self.fail("a state formula", start)
+                return Proposition(start.text)  # a Boolean variable
+            raise self.fail("a comparison =, !=, <, <=, >, >= after an expression")
+        op = _RELATIONS[self.advance().text]
+        right = self.affine()
+        if self.current.kind == "symbol" and self.current.text in _RELATIONS:
+            raise self.error("comparisons do not chain: write 1<x & x<3 for 1<x<3")
+        difference = left.plus(right, sign=-1.0)
+        try:
+            return Predicate(tuple(difference.coefficients.items()), op, -difference.constant)
+        except FormulaError as error:
+            raise self.error(str(error), start) from None
+
+    def affine(self) -> _Affine:
+        result = self.term()
+        while self.at("+", "-"):
+            sign = 1.0 if self.advance().text == "+" else -1.0
+            result = result.plus(self.term(), sign)
+        return result
+
+    def term(self) -> _Affine:
+        if self.at("-"):
+            self.advance()
+            self.nest()
+            result = self.term().scaled(-1.0)
+            self.depth -= 1
+            return result
+        result = self.factor()
+        while self.at("*", "/", "^", "%"):
+            operator = self.advance()
+            if operator.text in ("^", "%"):
+                raise self.error(f"{operator.text!r}: STL predicates here are affine (sums of "
+                                 "numbers times variables)", operator)
+            factor_token = self.current
+            right = self.factor()
+            if operator.text == "*":
+                if result.coefficients and right.coefficients:
+                    raise self.error("a product of two variables: STL predicates here are "
+                                     "affine", operator)
+                result = (right.scaled(result.constant) if not result.coefficients
+                          else result.scaled(right.constant))
+            else:
+                if right.coefficients:
+                    raise self.error("expected a constant divisor, got a variable", factor_token)
+                if right.constant == 0:
+                    raise self.error("division by zero", factor_token)
+                result = result.scaled(1.0 / right.constant)
+        return result
+
+    def factor(self) -> _Affine:
+        token = self.current
+        if token.kind == "number":
+            self.advance()
+            value = float(token.text)
+            if not math.isfinite(value):
+                raise self.error(f"number {token.text} is out of range", token)
+            return _Affine({}, value)
+        if token.kind == "name":
+            if token.text in _FUNCTIONS and self.peek().text == "(":
+                raise self.error(f"{token.text}(...): functions are not supported; STL "
+                                 "predicates here are affine", token)
+            if token.text in _TEMPORAL or token.text in ("true", "false"):
+                raise self.fail("a variable, a number or '('")
+            self.advance()
+            if token.text in self.constants:
+                return _Affine({}, float(self.constants[token.text]))
+            return _Affine({token.text: 1.0}, 0.0)
+        if token.kind == "label":
+            raise self.error(f"label {token.text} in arithmetic: a label is a Boolean atom",
+                             token)
+        if self.at("("):
+            self.advance()
+            self.nest()
+            inner = self.affine()
+            self.depth -= 1
+            self.expect(")", "')' or an arithmetic operator")
+            return inner
+        raise self.fail("a variable, a number or '('")
+
+
+def _until(a: int, b: int, left: Formula, right: Formula) -> Formula:
+    """``left U[a,b] right``; ``true U`` is ``F``, the form Storm prints ``F`` in."""
+    if isinstance(left, Constant) and left.value:
+        return Eventually(a, b, right)
+    return Until(a, b, left, right)
+
+
+def parse_property(
+    text: str, constants: Mapping[str, float] | None = None
+) -> tuple[Formula, str]:
+    """Translate a step-bounded Storm/PRISM property to STL (see the module docstring).
+
+    Parameters
+    ----------
+    text : str
+        One property: ``Pmax=? [path]`` or ``Pmin=? [path]``, optionally named
+        (``"name": Pmax=? [...]``), with a path formula of ``F``, ``G``, ``X`` and ``U``
+        with step bounds (``<=k``, ``<k``, ``[a,b]``) over state formulas: labels
+        (``"goal"``), Boolean variables, comparisons of affine expressions (``x=3``,
+        ``x+y>=2``), ``true``, ``false``, ``!``, ``&``, ``|``, ``=>``, ``<=>``.
+    constants : mapping of str to number, optional
+        Values for names that are constants of the model (as ``--constants N=4`` gives them);
+        they may stand in step bounds and expressions.
+
+    Returns
+    -------
+    formula : Formula
+        The STL formula whose Pmax (Pmin) on the model is the property's value.
+    direction : {"max", "min"}
+
+    Raises
+    ------
+    ParseError
+        With a caret under the offending token: a syntax error, or a property outside the
+        step-bounded fragment (unbounded operators, rewards, steady state, nested ``P``,
+        thresholds, ``P=?``), in one line naming the reason.
+
+    Examples
+    --------
+    >>> print(*parse_property('Pmax=? [G<=4 !"crash"]'))
+    G[0,4] !crash max
+    >>> print(*parse_property('Pmin=? [F[2,5] x>=2 & y<1]'))
+    F[2,5] (x >= 2 & y < 1) min
+    >>> print(*parse_property('Pmax=? [F<=2 "a" | X "b"]'))
+    F[0,2] (a | F[1,1] b) max
+    >>> parse_property('R=? [F "goal"]')  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    stlverify.errors.ParseError: 1:1: R: reward properties (R) compute expected rewards, ...
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"parse_property: expected a str, got {type(text).__name__}")
+    values: dict[str, float] = {}
+    for name, value in (constants or {}).items():
+        if isinstance(value, bool):
+            continue
+        try:
+            values[str(name)] = float(value)
+        except (TypeError, ValueError):
+            continue
+    parser = _Parser(text, values)
+    if parser.current.kind == "end":
+        raise parser.fail("a property such as Pmax=? [F<=10 \"goal\"]")
+    return parser.query()
