@@ -8,6 +8,9 @@ from hypothesis.errors import InvalidArgument
 
 from stlverify.stl.ast import (
     COMPARISONS,
+    ORDER_COMPARISONS,
+    Constant,
+    Proposition,
     Always,
     And,
     Eventually,
@@ -18,6 +21,7 @@ from stlverify.stl.ast import (
     Until,
 )
 from stlverify.strategies import (
+    bounded_formulas,
     formulas,
     fragment_formulas,
     predicates,
@@ -85,8 +89,10 @@ def test_predicates(predicate):
 
 
 def test_predicates_produce_every_comparison_and_exact_ties():
-    for op in COMPARISONS:
+    for op in ORDER_COMPARISONS:
         exists(predicates(), lambda pr, op=op: pr.op == op)
+    for op in COMPARISONS:  # == and != on request
+        exists(predicates(comparisons=COMPARISONS), lambda pr, op=op: pr.op == op)
     # A tie e == c on a signal from signals(): where < and <= differ. Computed here directly.
     pairs = st.tuples(predicates(("x",)), signals(("x",), max_length=3))
 
@@ -246,3 +252,46 @@ def test_signals_for_formula_without_variables():
     constant = Eventually(0, 2, Predicate((), "<", 1))
     signal = exists(signals_for(constant), lambda s: True)
     assert set(signal) == {"x"} and len(signal["x"]) >= 3
+
+
+# -- the atoms of the model's language -----------------------------------------------------------
+
+POOL = (Predicate.of({"x": 1}, ">", 1), Predicate.of({"x": 1}, ">=", 3), Proposition("b"))
+
+
+def test_bounded_formulas_draw_equality_variants_of_the_pool():
+    def atoms(formula):
+        return {node for node in formula.walk() if isinstance(node, Predicate)}
+
+    allowed = set(POOL) | {Predicate.of({"x": 1}, op, c) for op in ("==", "!=") for c in (1, 3)}
+    for op in ("==", "!="):
+        found = exists(bounded_formulas(POOL), lambda f, op=op: any(
+            a.op == op and type(a) is Predicate for a in atoms(f)))
+        assert atoms(found) <= allowed
+    exists(bounded_formulas(POOL), lambda f: Proposition("b") in atoms(f))
+    exists(bounded_formulas(POOL, constants=True), lambda f: any(
+        isinstance(a, Constant) for a in atoms(f)))
+
+
+@settings(max_examples=60)
+@given(bounded_formulas(POOL, equalities=False))
+def test_bounded_formulas_without_equalities_keep_to_the_pool(formula):
+    assert {node for node in formula.walk() if isinstance(node, Predicate)} <= set(POOL)
+
+
+@settings(max_examples=40)
+@given(st.data())
+def test_boolean_atoms_get_zero_one_signals(data):
+    formula = data.draw(formulas(("x",), booleans=("b", "c"), constants=True, max_depth=2))
+    signal = data.draw(signals_for(formula))
+    for node in formula.walk():
+        if isinstance(node, Proposition):
+            assert set(signal[node.name].tolist()) <= {0.0, 1.0}
+    assert set(signal) == (formula.variables() or {"x"})
+
+
+def test_formulas_draw_boolean_atoms_and_constants_on_request():
+    exists(formulas(("x",), booleans=("b",)), lambda f: Proposition("b") in set(f.walk()))
+    exists(formulas(("x",), constants=True), lambda f: Constant(False) in set(f.walk()))
+    with pytest.raises(InvalidArgument, match="comparisons"):
+        predicates(comparisons=("=",)).example()
