@@ -12,7 +12,7 @@ from stlverify.cli.common import (
     check_range,
     load_world,
     memory_budget,
-    parse_spec,
+    formula_of,
 )
 from stlverify.errors import UsageError
 
@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.counterexample is not None:
         return _replay_counterexample(args)
     check_range(args.beta, "--beta", 0, math.inf)
-    formula = parse_spec(args.spec)
+    formula, _ = formula_of(args, ("max",))
     mdp, initial = load_world(args)
     from dataclasses import asdict
 
@@ -82,7 +82,8 @@ def _replay_counterexample(args: argparse.Namespace) -> dict[str, Any]:
 
     from stlverify.theorem.counterexample import load_counterexample
 
-    given = [option for option, value in (("--spec", args.spec), ("--grid", args.grid),
+    given = [option for option, value in (("--spec", args.spec), ("--property", args.property),
+                                          ("--grid", args.grid),
                                           ("--model", args.model), ("--beta", args.beta),
                                           ("--init", args.init)) if value is not None]
     if given:

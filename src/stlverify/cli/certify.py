@@ -10,7 +10,7 @@ from stlverify.cli.common import (
     check_open_unit,
     load_world,
     memory_budget,
-    parse_spec,
+    formula_of,
 )
 from stlverify.errors import UsageError
 
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     check_open_unit(args.delta, "--delta")
     if args.seed < 0:
         raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
-    formula = parse_spec(args.spec)
+    formula, _ = formula_of(args, ("max",))
     mdp, initial = load_world(args)
     import time
 

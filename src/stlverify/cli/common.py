@@ -28,6 +28,7 @@ __all__ = [
     "load_world",
     "memory_budget",
     "parse_spec",
+    "formula_of",
 ]
 
 
@@ -133,6 +134,29 @@ def parse_spec(text: str, dt: float | None = None):
     return parse(text, dt=dt)
 
 
+def formula_of(args: argparse.Namespace, directions: tuple[str, ...] = ("max", "min")):
+    """The formula of ``--spec`` or ``--property``, and the property's direction (None for --spec).
+
+    A ``--property`` (Storm's ``Pmax=? [F<=k "goal"]``) is translated to STL by
+    :func:`stlverify.stl.storm_property.parse_property`, with the numeric ``--constants`` known
+    in it; a direction outside `directions` (``Pmin`` where the command maximises) is refused.
+    """
+    text = getattr(args, "property", None)
+    if text is None:
+        return parse_spec(args.spec), None
+    from stlverify.mdp.prism import parse_constants
+    from stlverify.stl.storm_property import parse_property
+
+    constants = getattr(args, "constants", None)
+    known = {name: value for name, value in parse_constants(constants).items()
+             if not isinstance(value, bool)} if constants is not None else {}
+    formula, direction = parse_property(text, {k: float(v) for k, v in known.items()})
+    if direction not in directions:
+        wanted = " or ".join(f"P{d}=?" for d in directions)
+        raise UsageError(f"--property: this command computes {wanted}, got P{direction}=?")
+    return formula, direction
+
+
 def check_range(
     value: float, flag: str, low: float, high: float, low_open: bool = True
 ) -> None:
@@ -153,8 +177,16 @@ def check_open_unit(value: float, flag: str) -> None:
 
 
 def add_model_arguments(command: argparse.ArgumentParser) -> None:
-    """--spec, the model (--grid, --model, --prism or --jani), --init, --json and the limits."""
-    command.add_argument("--spec", required=True, help="the STL formula")
+    """--spec or --property, the model (--grid, --model, --prism or --jani), --init, --json and
+    the limits."""
+    formula = command.add_mutually_exclusive_group(required=True)
+    formula.add_argument("--spec", help="the STL formula")
+    formula.add_argument(
+        "--property", metavar="PROP",
+        help="instead of --spec, a Storm/PRISM step-bounded property such as "
+        "'Pmax=? [F<=25 \"elected\"]' or 'Pmin=? [!\"crash\" U<=10 \"goal\"]', translated to "
+        "STL (printed as its spec; docs/stl.md, \"Storm's properties\")",
+    )
     source = command.add_mutually_exclusive_group(required=True)
     source.add_argument(
         "--grid", metavar="NXxNY",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from stlverify.cli.common import add_model_arguments, load_world, memory_budget, parse_spec
+from stlverify.cli.common import add_model_arguments, formula_of, load_world, memory_budget
 
 __all__ = ["add", "render", "run"]
 
@@ -27,7 +27,7 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """``stlverify evaluate`` on the parsed `args`: the result, ready for JSON."""
-    formula = parse_spec(args.spec)
+    formula, _ = formula_of(args)
     mdp, initial = load_world(args)
     from stlverify.policy_io import load_policy
     from stlverify.problem import Problem

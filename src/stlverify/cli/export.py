@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from stlverify.cli.common import add_model_arguments, load_world, memory_budget, parse_spec
+from stlverify.cli.common import add_model_arguments, formula_of, load_world, memory_budget
 from stlverify.errors import UsageError
 
 __all__ = ["add", "render", "run"]
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         )
     if args.policy is not None:
         output_file(args.policy, "--policy")
-    formula = parse_spec(args.spec)
+    formula, direction = formula_of(args)
     mdp, initial = load_world(args)
     from stlverify.mdp.io import export_drn, export_prism
     from stlverify.problem import Problem
@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.policy is not None:
         from stlverify.policy_io import export_induced_drn, save_policy
 
-        best = problem.max_probability()
+        best = problem.min_probability() if direction == "min" else problem.max_probability()
         try:
             written = save_policy(problem, best.policy, args.policy)
             if args.out is not None:
@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "transitions": counts.transitions,
         "spec": str(formula),
         "initial": initial,
-        "property": 'Pmax=? [F "accept"]',
+        "property": f'P{direction or "max"}=? [F "accept"]',
     }
 
 

@@ -11,7 +11,7 @@ from stlverify.cli.common import (
     check_range,
     load_world,
     memory_budget,
-    parse_spec,
+    formula_of,
 )
 from stlverify.errors import UsageError
 
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(f"--rollouts: expected a positive number, got {args.rollouts}")
     if args.seed < 0:
         raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
-    formula = parse_spec(args.spec)
+    formula, _ = formula_of(args, ("max",))
     mdp, initial = load_world(args)
     from stlverify.problem import Problem
 

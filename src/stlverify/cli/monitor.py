@@ -7,7 +7,7 @@ import math
 from typing import Any
 
 from stlverify.cli.common import add_limits, check_range, parse_spec
-from stlverify.errors import SignalError
+from stlverify.errors import SignalError, UsageError
 
 __all__ = ["add", "render", "run"]
 
@@ -53,6 +53,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         )
     rho = robustness_trace(formula, signal)
     verdicts = satisfaction_trace(formula, signal)
+    if getattr(args, "json", False) and not np.isfinite(rho).all():
+        t = int(np.argmax(~np.isfinite(rho)))
+        raise UsageError(
+            f"--json: the robustness at t = {t} is {rho[t]}: there true or false alone decides "
+            f"{formula} (their robustness is +inf and -inf), and JSON has no infinities; the "
+            "text output (without --json) shows it"
+        )
     times = time[: len(rho)] if time is not None else np.arange(len(rho))
     return {
         "spec": str(formula),

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from stlverify.cli.common import add_model_arguments, load_world, memory_budget, parse_spec
+from stlverify.cli.common import add_model_arguments, formula_of, load_world, memory_budget
+from stlverify.errors import UsageError
 
 __all__ = ["add", "render", "run"]
 
@@ -33,7 +34,11 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """``stlverify solve`` on the parsed `args`: the result, ready for JSON."""
-    formula = parse_spec(args.spec)
+    formula, direction = formula_of(args)
+    if direction is not None:
+        if args.min and direction == "max":
+            raise UsageError("--min contradicts the Pmax=? of --property; leave one out")
+        args.min = direction == "min"
     mdp, initial = load_world(args)
     from stlverify.problem import Problem
 

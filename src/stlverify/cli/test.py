@@ -11,7 +11,7 @@ from stlverify.cli.common import (
     check_range,
     load_world,
     memory_budget,
-    parse_spec,
+    formula_of,
 )
 from stlverify.errors import UsageError
 
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(f"--max-samples: expected a positive integer, got {args.max_samples}")
     if args.learn is not None and args.learn < 1:
         raise UsageError(f"--learn: expected a positive number of episodes, got {args.learn}")
-    formula = parse_spec(args.spec)
+    formula, _ = formula_of(args)
     mdp, initial = load_world(args)
     from stlverify.certify import policy_sampler, sprt
     from stlverify.solve import max_satisfaction, satisfaction_probability
