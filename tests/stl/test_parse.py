@@ -9,13 +9,16 @@ from hypothesis import strategies as st
 
 from stlverify.errors import ParseError
 from stlverify.stl.ast import (
+    COMPARISONS,
     Always,
     And,
+    Constant,
     Eventually,
     Implies,
     Not,
     Or,
     Predicate,
+    Proposition,
     Until,
 )
 from stlverify.stl.parse import MAX_NESTING, parse
@@ -130,8 +133,33 @@ def test_decimal_and_scientific_numbers(text, value):
 
 def test_comparisons():
     for symbol, op in [("<", "<"), ("<=", "<="), (">", ">"), (">=", ">="), ("≤", "<="),
-                       ("≥", ">=")]:
+                       ("≥", ">="), ("=", "=="), ("==", "=="), ("!=", "!="), ("!==", "!="),
+                       ("≠", "!=")]:
         assert parse(f"x {symbol} 1").op == op
+
+
+def test_equality_is_normalised_like_the_other_predicates():
+    assert parse("-x = -3") == parse("x == 3") == Predicate((("x", 1.0),), "==", 3.0)
+    assert parse("s1 + 1 != 5") == Predicate((("s1", 1.0),), "!=", 4.0)
+    assert parse("y - 2*x == 1") == parse("2*x - y = -1")
+    assert str(parse("F[0,25] (s1 = 4)")) == "F[0,25] (s1 == 4)"
+
+
+def test_bare_and_quoted_names_are_boolean_atoms():
+    assert parse("elected") == parse('"elected"') == parse("(elected)") == Proposition("elected")
+    assert parse("F[0,25] elected") == Eventually(0, 25, Proposition("elected"))
+    assert parse('F[0,25] "elected"') == Eventually(0, 25, Proposition("elected"))
+    assert parse("!crashed & x > 1") == And(Not(Proposition("crashed")), gt("x", 1))
+    assert parse("a U[0,3] b") == Until(0, 3, Proposition("a"), Proposition("b"))
+    # a quoted name may be a keyword of the formula language; it prints quoted
+    assert parse('"F" | "until"') == Or(Proposition("F"), Proposition("until"))
+    assert str(parse('"F" | "until"')) == '"F" | "until"'
+
+
+def test_true_and_false_are_atoms():
+    assert parse("true") == Constant(True)
+    assert parse("!false & (true)") == And(Not(Constant(False)), Constant(True))
+    assert parse("true U[0,4] goal") == Until(0, 4, Constant(True), Proposition("goal"))
 
 
 # -- time bounds -------------------------------------------------------------------------------
@@ -186,12 +214,21 @@ def test_bad_dt():
         ("x * y > 1", 3, "product of two variables"),
         ("x / y > 1", 5, "constant divisor"),
         ("x / 0 > 1", 5, "division by zero"),
-        ("x == 1", 3, "equality is not a predicate"),
+            ("x <> 1", 3, "inequality is written !="),
+            ("a <=> b", 3, "no iff operator"),
+            ("F<=25 elected", 2, r"Storm's and PRISM's F<=25 is written F\[0,25\] in STL"),
+            ("G<3 x", 2, r"G<3 is written G\[0,2\]"),
+            ("F elected", 3, r"time bounds are required, as in F\[0,5\]"),
+            ('Pmax=? [F<=25 "elected"]', 1, "a Storm/PRISM property.*--property"),
+            ('"goal" > 0.5', 8, 'a quoted label is a Boolean atom.*write "goal" alone'),
+            ('x + "goal" > 1', 5, "a quoted label is a Boolean atom, not a number"),
+            ('"2x"', 1, "expected a label name inside the quotes"),
+            ("x + y", 6, "comparison <, <=, >, >=, =, != after an expression"),
         ("x > 1 &", 8, "got end of input"),
         ("x > 1 y > 2", 7, "logical operator or end of input"),
         ("(x > 1", 7, "'\\)' or a logical operator"),
         ("x @ 1", 3, "unexpected character '@'"),
-        ("x", 2, "comparison"),
+            ("2*x", 4, "comparison"),
         ("", 1, "expected a formula"),
         ("F > 1", 3, "'\\[' after 'F'"),
         ("x > 1e999", 5, "out of range"),
@@ -236,15 +273,22 @@ def test_non_string_input_is_a_type_error():
 
 
 @settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow])
-@given(formulas(max_depth=4))
+@given(formulas(max_depth=4, comparisons=COMPARISONS, booleans=("b", "F"), constants=True))
 def test_printing_reads_back_to_the_same_formula(formula):
     assert parse(str(formula)) == formula
+
+
+def test_a_negative_proposition_reads_back_as_its_negation():
+    # the one exception to the round trip: the form negation normal form puts !b in
+    negative = Proposition("b", positive=False)
+    assert str(negative) == "!b" and parse("!b") == Not(Proposition("b"))
 
 
 _GRAMMAR_PIECES = [
     "F", "G", "U", "[", "]", "0", "1", "2", ",", ":", "(", ")", "x", "y", ">", "<", "<=", ">=",
     "&", "|", "!", "~", "->", "-", "+", "*", "/", ".", "e", "1.5", "and", "or", "not",
     "eventually", "always", "until", "implies", " ", "∧", "∨", "¬", "=", "\n", "inf", "3e400",
+    "==", "!=", "!==", "≠", '"', '"goal"', "true", "false", "<=>", "<>", "Pmax=?",
 ]
 
 

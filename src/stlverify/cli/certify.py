@@ -11,7 +11,7 @@ from stlverify.cli.common import (
     check_range,
     load_world,
     memory_budget,
-    parse_spec,
+    formula_of,
 )
 from stlverify.errors import UsageError
 
@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if args.support == "observed":
             raise UsageError("--min-probability: expected --support all or declared, got "
                              "observed (which already assumes every successor was seen)")
-    formula = parse_spec(args.spec)
+    formula, _ = formula_of(args, ("max",))
     mdp, initial = load_world(args)
     import time
 
