@@ -13,6 +13,7 @@ OPTIONAL = {
     "stlverify.strategies": "hypothesis",
     "stlverify.storm": "stormpy",
     "stlverify.mdp.prism": "stormpy",
+    "stlverify.mdp.umb": "stormpy",
     "stlverify.envs": "gymnasium",
 }
 

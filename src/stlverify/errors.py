@@ -15,6 +15,7 @@ __all__ = [
     "SignalError",
     "ModelError",
     "SizeError",
+    "BuildLimitError",
     "OutputError",
     "ArgumentError",
     "UsageError",
@@ -135,6 +136,11 @@ class SizeError(StlVerifyError, MemoryError):
             f"{what} would need {format_bytes(needed)}, over the memory budget of "
             f"{format_bytes(budget)}"
         )
+
+
+class BuildLimitError(StlVerifyError, MemoryError):
+    """A model builder (Storm's) stopped at the memory budget or the timeout, the model
+    unfinished; the message says how far it got and which flag raises the limit."""
 
 
 class OutputError(StlVerifyError, ValueError):

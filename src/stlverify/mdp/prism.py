@@ -53,8 +53,12 @@ import contextlib
 import math
 import os
 import re
+import select
+import signal
+import sys
 import tempfile
-from collections.abc import Iterator, Mapping
+import time
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from fractions import Fraction
 from pathlib import Path
 from typing import Any
@@ -62,11 +66,15 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from stlverify.errors import ModelError, StlVerifyError
+from stlverify.budget import DEFAULT_MEMORY_BUDGET, check_budget
+from stlverify.errors import BuildLimitError, ModelError, StlVerifyError, format_bytes
 from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
 from stlverify.mdp.model import MDP
+from stlverify.mdp.umb import UmbModel, read_umb, write_umb
 
-__all__ = ["DTMC_ACTION", "UNLABELLED", "load_jani", "load_prism", "parse_constants"]
+__all__ = [
+    "DTMC_ACTION", "UNLABELLED", "build_limits", "load_jani", "load_prism", "parse_constants",
+]
 
 #: The action of the choices that carry no label (PRISM's ``[]`` commands).
 UNLABELLED = "[]"
@@ -223,6 +231,9 @@ def load_prism(
     constants: str | Mapping[str, Any] | None = None,
     *,
     max_input_size: int = DEFAULT_MAX_INPUT_SIZE,
+    signals: Iterable[str] | None = None,
+    memory_budget: int | None = None,
+    timeout: float | None = None,
 ) -> MDP:
     """Build a PRISM program with Storm and return it as an MDP (see the module docstring).
 
@@ -234,6 +245,17 @@ def load_prism(
         Values of the constants the file leaves undefined (:func:`parse_constants`).
     max_input_size : int
         Largest file accepted, in bytes.
+    signals : iterable of str, optional
+        The only signals wanted (the variables and labels a formula reads,
+        :attr:`stlverify.stl.ast.Formula.variables`): the others are not built, Storm builds
+        no state valuations unless a variable is wanted, and the MDP has no state names. A
+        name the model does not have makes the whole model be built, so that the formula's
+        error lists every signal. None (default): every signal, and the state names.
+    memory_budget : int, optional
+        Bytes Storm's builder may allocate (default
+        :data:`~stlverify.budget.DEFAULT_MEMORY_BUDGET`); see :func:`build_limits`.
+    timeout : float, optional
+        Seconds Storm's builder may take; None for no limit.
 
     Returns
     -------
@@ -247,12 +269,15 @@ def load_prism(
         For a file that cannot be read, a syntax error (with Storm's line:column), an
         undefined or unknown constant, a continuous-time model or a POMDP, or a label with a
         variable's name.
+    BuildLimitError
+        If Storm's builder reaches `memory_budget` or `timeout` before the model is built.
 
     Notes
     -----
-    Storm builds the model quickly; copying its transitions out is a Python loop over its
-    rows (stormpy offers no bulk access), about 4 µs per transition: 1.5 s for a 100 × 100
-    grid (10⁴ states, 3.3·10⁵ transitions).
+    Storm builds the explicit model and writes it as a binary archive
+    (:mod:`stlverify.mdp.umb`), which is read into the MDP's arrays without a loop over
+    states; the build runs in a child process under the memory limit and the timeout
+    (:func:`build_limits`).
     """
     stormpy = _stormpy()
     where = os.fspath(path)
@@ -266,10 +291,18 @@ def load_prism(
             )
         except RuntimeError as error:
             raise ModelError(f"{where}: {_storm_message(error)}") from None
-        kind = program.model_type.name
-        _check_model_type(kind, where)
+        _check_model_type(program.model_type.name, where)
         program = _define(program, stormpy, parse_constants(constants), where)
-        return _build(stormpy, program, where, {label.name for label in program.labels})
+        labels = {label.name for label in program.labels}
+        variables = {variable.name for variable in program.variables}
+        clash = sorted(labels & variables)
+        if clash:
+            raise ModelError(
+                f"{where}: label {clash[0]!r} has the name of a variable: both would be the "
+                f"signal {clash[0]!r}; rename one of them"
+            )
+        source = _Source(where, labels, variables, frozenset(), program.model_type.name == "DTMC")
+        return _build(stormpy, program, source, Path(folder), signals, memory_budget, timeout)
 
 
 def load_jani(
@@ -277,6 +310,9 @@ def load_jani(
     constants: str | Mapping[str, Any] | None = None,
     *,
     max_input_size: int = DEFAULT_MAX_INPUT_SIZE,
+    signals: Iterable[str] | None = None,
+    memory_budget: int | None = None,
+    timeout: float | None = None,
 ) -> MDP:
     """Build a JANI model with Storm and return it as an MDP (see the module docstring).
 
@@ -287,17 +323,21 @@ def load_jani(
     stormpy = _stormpy()
     where = os.fspath(path)
     text = read_text(path, what="JANI file", error=ModelError, max_input_size=max_input_size)
-    with _quiet(stormpy):
+    with _quiet(stormpy), tempfile.TemporaryDirectory() as folder:
         try:
             model, _ = stormpy.parse_jani_model_from_string(text)
         except RuntimeError as error:
             raise ModelError(f"{where}: {_storm_message(error)}") from None
         _check_model_type(model.model_type.name, where)
         model = _define(model, stormpy, parse_constants(constants), where)
-        transient = {
-            variable.name for variable in model.global_variables if variable.is_transient
-        }
-        return _build(stormpy, model, where, transient, transient=transient)
+        every = list(model.global_variables)
+        for automaton in model.automata:
+            every.extend(automaton.variables)
+        transient = frozenset(variable.name for variable in every if variable.is_transient)
+        variables = {variable.name for variable in every if not variable.is_transient}
+        source = _Source(where, set(transient), variables, transient,
+                         model.model_type.name == "DTMC")
+        return _build(stormpy, model, source, Path(folder), signals, memory_budget, timeout)
 
 
 def _check_model_type(kind: str, where: str) -> None:
@@ -311,87 +351,280 @@ def _check_model_type(kind: str, where: str) -> None:
     )
 
 
-def _build(
-    stormpy, description, where: str, own_labels: set[str], transient: set[str] = frozenset()
-) -> MDP:
-    """Build the explicit model as an MDP. `transient` variables (JANI's) have no value in a
-    state: they are left out, and the transient Booleans come back as labels."""
+class _Source:
+    """What is known of a model before Storm builds it: its file, labels and variables."""
+
+    def __init__(self, where: str, labels: set[str], variables: set[str],
+                 transient: frozenset[str], dtmc: bool) -> None:
+        self.where, self.labels, self.variables = where, labels, variables
+        self.transient, self.dtmc = transient, dtmc
+
+    def wanted(self, signals: Iterable[str] | None) -> tuple[set[str] | None, bool]:
+        """The signals to build (None: all) and whether Storm must build state valuations."""
+        if signals is None:
+            return None, True
+        wanted = {str(name) for name in signals}
+        known = self.labels | self.variables | set(_STORM_LABELS)
+        if not wanted <= known:
+            return None, True  # an unknown name: everything, so that its error lists all
+        return wanted, any(
+            name in self.variables or (name not in self.labels and name not in _STORM_LABELS)
+            for name in wanted
+        )
+
+
+def _build(stormpy, description, source: _Source, folder: Path, signals, memory_budget,
+           timeout) -> MDP:
+    """Build the explicit model (in a child process, under the limits), read it as an MDP."""
+    wanted, valuations = source.wanted(signals)
     options = stormpy.BuilderOptions()
-    options.set_build_state_valuations()
-    options.set_build_choice_labels()
+    if valuations:
+        options.set_build_state_valuations()
+    if not source.dtmc:
+        options.set_build_choice_labels()
     options.set_build_all_labels()
-    try:
-        model = stormpy.build_model(description, options=options)
-    except (RuntimeError, stormpy.exceptions.StormError) as error:
-        raise ModelError(f"{where}: Storm cannot build the model: {_storm_message(error)}") \
-            from None
-    kind = model.model_type.name
-    _check_model_type(kind, where)
-    S = model.nr_states
-    valuations = model.state_valuations
+    archive = build_limits(
+        lambda: stormpy.build_model(description, options=options),
+        folder, source.where, memory_budget, timeout,
+    )
+    variables = None if wanted is None else wanted - source.labels
+    aps = None if wanted is None else (wanted & source.labels) | (wanted & set(_STORM_LABELS))
+    umb = read_umb(archive, aps=aps, variables=variables)
+    return _mdp(umb, source, wanted)
+
+
+def _mdp(umb: UmbModel, source: _Source, wanted: set[str] | None) -> MDP:
+    """The MDP of a read archive: signals, one CSR matrix per action, initial state, names."""
+    S = umb.n_states
     signals: dict[str, np.ndarray] = {}
-    for variable in sorted(valuations.get_all_variables(), key=lambda v: v.name):
-        if variable.name in transient:
-            continue
-        values = valuations.get_values_states(variable)
-        signals[variable.name] = np.array([float(value) for value in values], np.float64)
+    for name in sorted(umb.variables):
+        if name not in source.transient:
+            signals[name] = umb.variables[name].astype(np.float64)
     variables = list(signals)
-    labels = model.labeling
-    for name in sorted(labels.get_labels(), key=lambda n: (n in _STORM_LABELS, n)):
-        if name in signals:
-            if name in _STORM_LABELS and name not in own_labels:
+    truths = dict(umb.aps)
+    if wanted is None or "init" in wanted:
+        truths["init"] = umb.initial
+    variable_names = set(umb.variable_names) - source.transient | source.variables
+    for name in sorted(truths, key=lambda n: (n in _STORM_LABELS, n)):
+        if name in variable_names:
+            if name in _STORM_LABELS and name not in source.labels:
                 continue  # Storm's own label yields to the program's variable
             raise ModelError(
-                f"{where}: label {name!r} has the name of a variable: both would be the signal "
-                f"{name!r}; rename one of them"
+                f"{source.where}: label {name!r} has the name of a variable: both would be "
+                f"the signal {name!r}; rename one of them"
             )
-        truth = np.zeros(S, np.float64)
-        truth[list(labels.get_states(name))] = 1.0
-        signals[name] = truth
-    matrices, actions = _matrices(model, kind == "DTMC")
-    initial_states = list(model.initial_states)
-    columns = [
-        [f"{name}={value:g}" for value in signals[name].tolist()] for name in variables
-    ]
-    names = [",".join(values) for values in zip(*columns)] if columns else None
-    if names is not None and len(set(names)) != S:
-        names = None
-    initial = int(initial_states[0]) if len(initial_states) == 1 else None
-    return MDP(matrices, signals, actions, initial, names)
+        if wanted is None or name in wanted:
+            signals[name] = truths[name].astype(np.float64)
+    matrices, actions = _matrices(umb, source.dtmc or umb.players == 0)
+    initial_states = np.flatnonzero(umb.initial)
+    names = None
+    if wanted is None and variables:
+        columns = [[f"{name}={value:g}" for value in signals[name].tolist()]
+                   for name in variables]
+        names = [",".join(values) for values in zip(*columns)]
+        if len(set(names)) != S:
+            names = None
+    initial = int(initial_states[0]) if initial_states.size == 1 else None
+    return MDP.from_checked(matrices, signals, tuple(actions), initial, names)
 
 
-def _matrices(model, dtmc: bool) -> tuple[list[sp.csr_matrix], list[str]]:
-    """One CSR matrix per action: choice ``c`` of state ``s`` goes to the action of its label."""
-    S = model.nr_states
-    matrix = model.transition_matrix
-    choice_labels = None if dtmc or not model.has_choice_labeling() else model.choice_labeling
-    rows: dict[str, list[np.ndarray]] = {}
-    columns: dict[str, list[np.ndarray]] = {}
-    values: dict[str, list[np.ndarray]] = {}
-    for s in range(S):  # a loop over Storm's rows: its matrix offers no bulk access
-        seen: dict[str, int] = {}
-        for choice in range(matrix.get_row_group_start(s), matrix.get_row_group_end(s)):
-            if dtmc:
-                name = DTMC_ACTION
-            else:
-                names = sorted(choice_labels.get_labels_of_choice(choice)) if choice_labels else []
-                name = "+".join(names) if names else UNLABELLED
-                seen[name] = seen.get(name, 0) + 1
-                if seen[name] > 1:
-                    name = f"{name}#{seen[name]}"
-            entries = [(entry.column, entry.value) for entry in matrix.get_row(choice)]
-            rows.setdefault(name, []).append(np.full(len(entries), s, np.int64))
-            columns.setdefault(name, []).append(np.array([c for c, _ in entries], np.int64))
-            values.setdefault(name, []).append(np.array([v for _, v in entries], np.float64))
-    actions = sorted(rows)
+def _matrices(umb: UmbModel, dtmc: bool) -> tuple[list[sp.csr_matrix], list[str]]:
+    """One CSR matrix per action: choice ``c`` of state ``s`` goes to the action of its label,
+    the k-th choice of one label in a state to that label's k-th action (``go``, ``go#2``)."""
+    S, C = umb.n_states, umb.n_choices
+    choice_state = np.repeat(np.arange(S, dtype=np.int64),
+                             np.diff(umb.state_to_choices).astype(np.int64))
+    if dtmc or umb.choice_action is None:
+        label = np.zeros(C, np.int64)
+        base = [DTMC_ACTION if dtmc else UNLABELLED]
+    else:
+        label = umb.choice_action.astype(np.int64)
+        base = [name if name else UNLABELLED for name in umb.action_names]
+    pieces: dict[str, np.ndarray] = {}  # action name -> its choices, in order of state
+    for code, name in enumerate(base):
+        choices = np.flatnonzero(label == code)
+        if choices.size == 0:
+            continue
+        states = choice_state[choices]
+        first = np.ones(choices.size, bool)
+        first[1:] = states[1:] != states[:-1]
+        if first.all():
+            pieces[_action_name(pieces, name)] = choices
+            continue
+        # several choices of one label in a state: rank them in Storm's order
+        starts = np.maximum.accumulate(np.where(first, np.arange(choices.size), 0))
+        rank = np.arange(choices.size) - starts
+        for k in range(int(rank.max()) + 1):
+            pieces[_action_name(pieces, name if k == 0 else f"{name}#{k + 1}")] = \
+                choices[rank == k]
+    actions = sorted(pieces)
+    index = np.int32 if max(S, umb.branch_to_target.size) < 2**31 - 1 else np.int64
+    lengths = np.diff(umb.choice_to_branches).astype(index)
+    target = umb.branch_to_target.astype(index)
+    probability = umb.branch_to_probability
+    if len(actions) > 1:
+        # the branches grouped by action (a stable radix sort), each group in order of state
+        action_of_choice = np.empty(C, np.int16 if len(actions) < 2**15 else np.int32)
+        for a, name in enumerate(actions):
+            action_of_choice[pieces[name]] = a
+        order = np.argsort(np.repeat(action_of_choice, lengths), kind="stable")
+        probability, target = probability[order], target[order]
+    else:
+        probability = probability.copy()  # a view of the archive's bytes, read-only
     matrices = []
+    start = 0
     for name in actions:
-        built = sp.csr_matrix(
-            (np.concatenate(values[name]),
-             (np.concatenate(rows[name]), np.concatenate(columns[name]))),
-            shape=(S, S),
+        choices = pieces[name]
+        row_length = np.zeros(S, index)
+        row_length[choice_state[choices]] = lengths[choices]
+        indptr = np.zeros(S + 1, index)
+        np.cumsum(row_length, out=indptr[1:])
+        end = start + int(indptr[-1])
+        matrix = sp.csr_matrix(
+            (probability[start:end], target[start:end], indptr), shape=(S, S)
         )
-        built.sum_duplicates()
-        built.sort_indices()
-        matrices.append(built)
+        start = end
+        if not matrix.has_canonical_format:
+            matrix.sum_duplicates()
+        matrices.append(matrix)
     return matrices, actions
+
+
+def _action_name(taken: Mapping[str, Any], name: str) -> str:
+    if name in taken:  # a label that reads like another's numbered copy ("go#2")
+        raise ModelError(f"choice label {name!r} is used twice: rename it")
+    return name
+
+
+def build_limits(
+    build: Callable[[], Any],
+    folder: str | os.PathLike[str],
+    where: str,
+    memory_budget: int | None = None,
+    timeout: float | None = None,
+) -> Path:
+    """Run Storm's `build` in a child process under a memory limit and a timeout.
+
+    The child (a ``fork`` of this process) limits its address space to what it holds plus
+    `memory_budget` (``RLIMIT_AS``), calls `build`, and writes the model it returns into
+    `folder` as a UMB archive (:func:`stlverify.mdp.umb.write_umb`), whose path is returned:
+    the arrays reach this process as one file, not as Python objects. A build that runs out
+    of memory, or is still running after `timeout` seconds (the child is then killed), raises
+    :class:`BuildLimitError` naming how long it ran, how much memory it took and the flag
+    that raises the limit. Where ``fork`` is missing (Windows) the build runs in this process,
+    without either limit.
+
+    Parameters
+    ----------
+    build : callable
+        Returns Storm's sparse model.
+    folder : str or path-like
+        A private temporary folder.
+    where : str
+        The model file, for messages.
+    memory_budget : int, optional
+        Bytes the build may allocate; default
+        :data:`~stlverify.budget.DEFAULT_MEMORY_BUDGET`.
+    timeout : float, optional
+        Seconds; None for no limit.
+
+    Returns
+    -------
+    Path
+        The UMB archive.
+
+    Raises
+    ------
+    BuildLimitError
+        At either limit.
+    ModelError
+        If Storm cannot build the model, or builds one of an unsupported type.
+    """
+    budget = DEFAULT_MEMORY_BUDGET if memory_budget is None else check_budget(memory_budget)
+    if timeout is not None and not (isinstance(timeout, int | float) and timeout > 0
+                                    and math.isfinite(timeout)):
+        raise StlVerifyError(f"timeout: expected a positive number of seconds, got {timeout!r}")
+    folder = Path(folder)
+    archive, failure = folder / "model.umb", folder / "failure.txt"
+    if not hasattr(os, "fork"):
+        _build_and_write(build, archive, where)
+        return archive
+    started = time.monotonic()
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: never returns into the caller's code
+        status = _CHILD_FAILED
+        try:
+            os.close(read_end)
+            _limit_address_space(budget)
+            try:
+                _build_and_write(build, archive, where)
+                status = 0
+            except MemoryError:
+                status = _CHILD_OUT_OF_MEMORY
+            except StlVerifyError as error:
+                failure.write_text(str(error), encoding="utf-8")
+        finally:
+            os._exit(status)
+    os.close(write_end)
+    try:
+        # the pipe's write end closes when the child exits: readable (EOF) at its end
+        finished, _, _ = select.select([read_end], [], [], timeout)
+        if not finished:
+            os.kill(pid, signal.SIGKILL)
+    finally:
+        os.close(read_end)
+    _, status, usage = os.wait4(pid, 0)
+    seconds = time.monotonic() - started
+    peak = usage.ru_maxrss * (1 if sys.platform == "darwin" else 1024)
+    if not finished:
+        raise BuildLimitError(
+            f"{where}: Storm's builder had not finished the model after {seconds:.1f} s "
+            f"(the timeout; {format_bytes(peak)} of memory by then); --timeout raises the limit"
+        )
+    code = os.waitstatus_to_exitcode(status)
+    if code == 0:
+        return archive
+    if code == _CHILD_FAILED and failure.exists():
+        raise ModelError(failure.read_text(encoding="utf-8"))
+    if code in (_CHILD_OUT_OF_MEMORY, -signal.SIGABRT, -signal.SIGSEGV, -signal.SIGKILL):
+        raise BuildLimitError(
+            f"{where}: Storm's builder stopped at the memory budget of {format_bytes(budget)} "
+            f"after {seconds:.1f} s, the model unfinished; --memory-budget raises the limit"
+        )
+    raise ModelError(f"{where}: Storm's builder failed (exit status {code}) after "
+                     f"{seconds:.1f} s")
+
+
+_CHILD_FAILED = 3
+_CHILD_OUT_OF_MEMORY = 4
+
+
+def _limit_address_space(budget: int) -> None:
+    """Let this process map at most `budget` bytes more than it has mapped now (Linux)."""
+    try:
+        import resource
+
+        with open("/proc/self/statm") as statm:
+            mapped = int(statm.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (ImportError, OSError, ValueError):
+        return  # no /proc (macOS): the timeout still holds
+    limit = mapped + budget
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:
+        limit = min(limit, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+
+
+def _build_and_write(build: Callable[[], Any], archive: Path, where: str) -> None:
+    import stormpy
+
+    try:
+        model = build()
+    except (RuntimeError, stormpy.exceptions.StormError) as error:
+        if "bad_alloc" in str(error) or "std::bad_alloc" in repr(error):
+            raise MemoryError(str(error)) from None
+        raise ModelError(f"{where}: Storm cannot build the model: {_storm_message(error)}") \
+            from None
+    _check_model_type(model.model_type.name, where)
+    write_umb(model, archive)
