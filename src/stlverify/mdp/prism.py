@@ -64,11 +64,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, check_budget
 from stlverify.errors import BuildLimitError, ModelError, StlVerifyError, format_bytes
 from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
+from stlverify.mdp.choices import ChoiceMDP
 from stlverify.mdp.model import MDP
 from stlverify.mdp.umb import UmbModel, read_umb, write_umb
 
@@ -415,7 +415,7 @@ def _mdp(umb: UmbModel, source: _Source, wanted: set[str] | None) -> MDP:
             )
         if wanted is None or name in wanted:
             signals[name] = truths[name].astype(np.float64)
-    matrices, actions = _matrices(umb, source.dtmc or umb.players == 0)
+    actions, choice_of = _actions(umb, source.dtmc or umb.players == 0)
     initial_states = np.flatnonzero(umb.initial)
     names = None
     if wanted is None and variables:
@@ -425,12 +425,17 @@ def _mdp(umb: UmbModel, source: _Source, wanted: set[str] | None) -> MDP:
         if len(set(names)) != S:
             names = None
     initial = int(initial_states[0]) if initial_states.size == 1 else None
-    return MDP.from_checked(matrices, signals, tuple(actions), initial, names)
+    index = np.int32 if max(S, umb.branch_to_target.size) < 2**31 - 1 else np.int64
+    return ChoiceMDP(choice_of, umb.choice_to_branches.astype(index),
+                     umb.branch_to_target.astype(index), umb.branch_to_probability,
+                     signals, tuple(actions), initial, names)
 
 
-def _matrices(umb: UmbModel, dtmc: bool) -> tuple[list[sp.csr_matrix], list[str]]:
-    """One CSR matrix per action: choice ``c`` of state ``s`` goes to the action of its label,
-    the k-th choice of one label in a state to that label's k-th action (``go``, ``go#2``)."""
+def _actions(umb: UmbModel, dtmc: bool) -> tuple[list[str], np.ndarray]:
+    """The actions, sorted, and the ``(A, S)`` choice of each in each state (-1: none).
+
+    Choice ``c`` of state ``s`` goes to the action of its label, the k-th choice of one label
+    in a state to that label's k-th action (``go``, ``go#2``)."""
     S, C = umb.n_states, umb.n_choices
     choice_state = np.repeat(np.arange(S, dtype=np.int64),
                              np.diff(umb.state_to_choices).astype(np.int64))
@@ -458,36 +463,11 @@ def _matrices(umb: UmbModel, dtmc: bool) -> tuple[list[sp.csr_matrix], list[str]
             pieces[_action_name(pieces, name if k == 0 else f"{name}#{k + 1}")] = \
                 choices[rank == k]
     actions = sorted(pieces)
-    index = np.int32 if max(S, umb.branch_to_target.size) < 2**31 - 1 else np.int64
-    lengths = np.diff(umb.choice_to_branches).astype(index)
-    target = umb.branch_to_target.astype(index)
-    probability = umb.branch_to_probability
-    if len(actions) > 1:
-        # the branches grouped by action (a stable radix sort), each group in order of state
-        action_of_choice = np.empty(C, np.int16 if len(actions) < 2**15 else np.int32)
-        for a, name in enumerate(actions):
-            action_of_choice[pieces[name]] = a
-        order = np.argsort(np.repeat(action_of_choice, lengths), kind="stable")
-        probability, target = probability[order], target[order]
-    else:
-        probability = probability.copy()  # a view of the archive's bytes, read-only
-    matrices = []
-    start = 0
-    for name in actions:
-        choices = pieces[name]
-        row_length = np.zeros(S, index)
-        row_length[choice_state[choices]] = lengths[choices]
-        indptr = np.zeros(S + 1, index)
-        np.cumsum(row_length, out=indptr[1:])
-        end = start + int(indptr[-1])
-        matrix = sp.csr_matrix(
-            (probability[start:end], target[start:end], indptr), shape=(S, S)
-        )
-        start = end
-        if not matrix.has_canonical_format:
-            matrix.sum_duplicates()
-        matrices.append(matrix)
-    return matrices, actions
+    index = np.int32 if C < 2**31 - 1 else np.int64
+    choice_of = np.full((len(actions), S), -1, index)
+    for a, name in enumerate(actions):
+        choice_of[a, choice_state[pieces[name]]] = pieces[name]
+    return actions, choice_of
 
 
 def _action_name(taken: Mapping[str, Any], name: str) -> str:
