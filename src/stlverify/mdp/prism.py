@@ -114,24 +114,40 @@ def _storm_message(error: BaseException) -> str:
     return " ".join(text.split())
 
 
+#: A constant's name: a PRISM identifier (ASCII letters, digits, underscores).
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+#: A constant's number: decimal, optionally with a fraction and an exponent (ASCII only).
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE]([+-]?[0-9]+))?")
+#: Storm's integers are 64-bit.
+_INT64 = (-(2**63), 2**63 - 1)
+#: Longest number text and largest decimal exponent read: a double has at most 17
+#: significant digits and exponents within ±324, and a longer text only costs time.
+_MAX_NUMBER_TEXT, _MAX_EXPONENT = 100, 400
+
+
 def parse_constants(text: str | Mapping[str, Any] | None) -> dict[str, Any]:
     """Constant definitions from ``"N=4,p=0.3"`` text (as PRISM's ``-const``) or a mapping.
+
+    Every name and value is checked here, before Storm sees it: names are PRISM identifiers,
+    integers fit Storm's 64 bits, decimals are finite doubles (read exactly, as PRISM reads
+    them), and nothing else (``nan``, ``inf``, ``1e999``, ``1_0``, ``0x10``, ``N=1;x``) is a
+    value.
 
     Parameters
     ----------
     text : str, mapping of str to value, or None
-        ``NAME=VALUE`` pairs separated by commas; values are integers, decimals (read exactly,
-        as PRISM reads them) or ``true``/``false``.
+        ``NAME=VALUE`` pairs separated by commas; values are integers, decimals or
+        ``true``/``false``.
 
     Returns
     -------
-    dict of str to int, Fraction, float or bool
+    dict of str to int, Fraction or bool
 
     Raises
     ------
     ModelError
-        For a pair without ``=``, an empty name, a name given twice or a value that is not a
-        number or a Boolean.
+        For a pair without ``=``, an empty pair, a name that is not an identifier or is given
+        twice, or a value that is not a number or a Boolean, or out of range.
 
     Examples
     --------
@@ -141,36 +157,64 @@ def parse_constants(text: str | Mapping[str, Any] | None) -> dict[str, Any]:
     Traceback (most recent call last):
     ...
     stlverify.errors.ModelError: constants: expected NAME=VALUE, got 'N'
+    >>> parse_constants("p=1e999")
+    Traceback (most recent call last):
+    ...
+    stlverify.errors.ModelError: constants: p: expected a finite number, got '1e999'
     """
     if text is None:
         return {}
     if isinstance(text, Mapping):
-        return {str(name): value for name, value in text.items()}
+        result = {}
+        for name, value in text.items():
+            if not isinstance(name, str) or not _NAME.fullmatch(name):
+                raise ModelError(f"constants: {name!r} is not a constant name (an identifier)")
+            result[name] = value
+        return result
     if not isinstance(text, str):
         raise ModelError(f"constants: expected NAME=VALUE,... text or a mapping, got {text!r}")
     result: dict[str, Any] = {}
-    for part in text.split(","):
+    parts = text.split(",")
+    for k, part in enumerate(parts):
         part = part.strip()
         if not part:
-            continue
+            if k == len(parts) - 1 and k > 0:
+                continue  # a trailing comma
+            raise ModelError(f"constants: empty definition in {text!r}")
         name, sep, value = part.partition("=")
         name, value = name.strip(), value.strip()
         if not sep or not name or not value:
             raise ModelError(f"constants: expected NAME=VALUE, got {part!r}")
+        if not _NAME.fullmatch(name):
+            raise ModelError(f"constants: {name!r} is not a constant name (an identifier)")
         if name in result:
             raise ModelError(f"constants: {name!r} given twice")
-        if value in ("true", "false"):
-            result[name] = value == "true"
-        elif re.fullmatch(r"[+-]?\d+", value):
-            result[name] = int(value)
-        else:
-            try:
-                result[name] = Fraction(value)
-            except (ValueError, ZeroDivisionError):
-                raise ModelError(
-                    f"constants: {name}: expected a number or true/false, got {value!r}"
-                ) from None
+        result[name] = _constant_value(name, value)
     return result
+
+
+def _constant_value(name: str, value: str) -> int | Fraction | bool:
+    if value in ("true", "false"):
+        return value == "true"
+    number = _NUMBER.fullmatch(value)
+    if number is None or len(value) > _MAX_NUMBER_TEXT:
+        raise ModelError(f"constants: {name}: expected a number or true/false, got {value!r}")
+    exponent = number.group(1)
+    if exponent is not None and abs(int(exponent)) > _MAX_EXPONENT:
+        raise ModelError(f"constants: {name}: expected a finite number, got {value!r}")
+    exact = Fraction(value)
+    if not math.isfinite(_as_double(exact)):
+        raise ModelError(f"constants: {name}: expected a finite number, got {value!r}")
+    if exact.denominator == 1 and re.fullmatch(r"[+-]?[0-9]+", value):
+        return int(exact)
+    return exact
+
+
+def _as_double(value: Fraction) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf
 
 
 def _expression(manager, stormpy, name: str, kind, value: Any):
@@ -184,14 +228,18 @@ def _expression(manager, stormpy, name: str, kind, value: Any):
     if kind.is_integer:
         if isinstance(value, Fraction) and value.denominator == 1:
             value = int(value)
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
         if not isinstance(value, int | np.integer):
             raise ModelError(f"constant {name} is an int, got {value!r}")
+        if not _INT64[0] <= int(value) <= _INT64[1]:
+            raise ModelError(f"constant {name}: expected a 64-bit integer, got {value!r}")
         return manager.integer(int(value))
     try:
         exact = Fraction(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise ModelError(f"constant {name} is a double, got {value!r}") from None
-    if not math.isfinite(float(exact)):
+    if not math.isfinite(_as_double(exact)):
         raise ModelError(f"constant {name}: expected a finite number, got {value!r}")
     return manager.rational(stormpy.Rational(exact))
 
