@@ -289,3 +289,183 @@ def test_without_stormpy_the_error_names_the_extra(monkeypatch, capsys):
     status = main(["solve", "--prism", str(GRID), "--spec", "F[0,3] goal > 0.5"])
     err = capsys.readouterr().err
     assert status == 2 and err.count("\n") == 1 and "stlverify[storm]" in err
+
+
+# ---------------------------------------------------------------------------------------------
+# The bulk read (Storm's UMB archive) against a reference read through stormpy's row accessors
+
+MULTI = """
+mdp
+module a
+  x : [-2..3] init -1;
+  [go] x<3 -> 0.5:(x'=x+1) + 0.5:true;
+  [go] x>-2 -> (x'=x-1);
+  [] x=0 -> true;
+endmodule
+module b
+  y : [0..1] init 0;
+  z : bool init true;
+  [go] true -> (y'=1-y);
+  [stop] y=1 -> (z'=!z);
+endmodule
+label "zero" = x=0;
+label "neg" = x<0;
+"""
+COIN = ("dtmc\nmodule coin\n  x : [0..2] init 0;\n  [flip] x=0 -> 0.5 : (x'=1) + 0.5 : (x'=2);"
+        "\n  [] x>0 -> true;\nendmodule\nlabel \"heads\" = x=1;\n")
+WIDE = ("mdp\nmodule w\n  big : [-70000..70000] init -70000;\n  b : bool init false;\n"
+        "  [up] big < 70000 -> 0.5 : (big'=min(big+40000, 70000)) + 0.5 : (b'=!b);\n"
+        "  [down] big > 0 -> (big'=-big);\nendmodule\n")
+
+
+def reference(description, dtmc=False):
+    """Storm's model read row by row (stormpy's own accessors): per (state, action name) the
+    sorted (column, value) entries, the valuations and the labels."""
+    options = stormpy.BuilderOptions()
+    options.set_build_state_valuations()
+    options.set_build_choice_labels()
+    options.set_build_all_labels()
+    model = stormpy.build_model(description, options=options)
+    matrix = model.transition_matrix
+    rows = {}
+    for s in range(model.nr_states):
+        seen = {}
+        for c in range(matrix.get_row_group_start(s), matrix.get_row_group_end(s)):
+            if dtmc:
+                name = "step"
+            else:
+                labels = sorted(model.choice_labeling.get_labels_of_choice(c))
+                name = "+".join(labels) if labels else "[]"
+                seen[name] = seen.get(name, 0) + 1
+                name = name if seen[name] == 1 else f"{name}#{seen[name]}"
+            rows[s, name] = sorted((e.column, e.value) for e in matrix.get_row(c))
+    valuations = model.state_valuations
+    values = {v.name: np.array(valuations.get_values_states(v), float)
+              for v in valuations.get_all_variables()}
+    labels = {name: np.isin(np.arange(model.nr_states), list(model.labeling.get_states(name)))
+              for name in model.labeling.get_labels()}
+    return rows, values, labels
+
+
+def assert_read_like_the_reference(mdp, description, dtmc=False, transient=()):
+    rows, values, labels = reference(description, dtmc)
+    assert {name for _, name in rows} == set(mdp.actions)
+    for a, name in enumerate(mdp.actions):
+        matrix = mdp.transition_matrix(name)
+        for s in range(mdp.n_states):
+            entries = rows.get((s, name))
+            assert bool(mdp.enabled[s, a]) == (entries is not None)
+            start, end = matrix.indptr[s], matrix.indptr[s + 1]
+            got = list(zip(matrix.indices[start:end].tolist(), matrix.data[start:end].tolist()))
+            assert got == (entries or [])
+    # rows() without the matrices: the same probabilities
+    states = np.arange(mdp.n_states)
+    batch = mdp.rows(states)
+    for i, s in enumerate(states):
+        for a, name in enumerate(mdp.actions):
+            dense = np.zeros(mdp.n_states)
+            for column, value in rows.get((s, name), []):
+                dense[column] = value
+            ours = np.zeros(mdp.n_states)
+            present = batch.successors[i] >= 0
+            ours[batch.successors[i][present]] = batch.probabilities[i, a][present]
+            np.testing.assert_array_equal(ours, dense)
+    for name, truth in values.items():
+        if name not in transient:
+            np.testing.assert_array_equal(mdp.signal[name], truth)
+    for name, truth in labels.items():
+        if name in mdp.signal and name not in values:
+            np.testing.assert_array_equal(mdp.signal[name], truth.astype(float))
+
+
+def parsed(path, constants=None):
+    program = stormpy.parse_prism_program(str(path), prism_compatibility=True, simplify=False)
+    if constants:
+        manager = program.expression_manager
+        program = program.define_undefined_constants({
+            program.get_constant(name).expression_variable: manager.integer(value)
+            for name, value in constants.items()})
+    return program
+
+
+@pytest.mark.parametrize("text, dtmc", [(MULTI, False), (COIN, True), (WIDE, False)],
+                         ids=["duplicate-labels", "dtmc", "wide-integers"])
+def test_the_bulk_read_equals_the_row_by_row_read(tmp_path, text, dtmc):
+    path = write(tmp_path, text)
+    mdp = load_prism(path)
+    assert not mdp.transitions_built  # the matrices are built on the first read only
+    assert_read_like_the_reference(mdp, parsed(path), dtmc)
+
+
+def test_the_bulk_read_of_the_delivery_and_jani_models():
+    from fractions import Fraction
+
+    description = parsed(DELIVERY)
+    manager = description.expression_manager
+    description = description.define_undefined_constants({
+        description.get_constant("N").expression_variable: manager.integer(4),
+        description.get_constant("p").expression_variable:
+            manager.rational(stormpy.Rational(Fraction(7, 10)))})
+    assert_read_like_the_reference(load_prism(DELIVERY, "N=4,p=0.7"), description)
+    jani, _ = stormpy.parse_jani_model(str(COUNTER))
+    jani = jani.define_undefined_constants(
+        {jani.get_constant("K").expression_variable: jani.expression_manager.integer(3)})
+    assert_read_like_the_reference(load_jani(COUNTER, "K=3"), jani, transient=("goal",))
+
+
+def test_only_the_signals_asked_for_are_built(tmp_path):
+    path = write(tmp_path, MULTI)
+    full = load_prism(path)
+    only = load_prism(path, signals={"zero"})
+    assert set(only.signal) == {"zero"} and only.state_names is None
+    np.testing.assert_array_equal(only.signal["zero"], full.signal["zero"])
+    both = load_prism(path, signals={"neg", "x"})
+    assert set(both.signal) == {"neg", "x"}
+    np.testing.assert_array_equal(both.signal["x"], full.signal["x"])
+    # a name the model lacks builds everything, so that the formula's error lists it all
+    assert set(load_prism(path, signals={"nope"}).signal) == set(full.signal)
+    for name in ("x", "zero"):
+        spec = f"F[0,3] {name} > 0.5" if name == "zero" else "F[0,3] x > 0.5"
+        assert (Problem(only if name == "zero" else both, spec).max_probability().probability
+                == Problem(full, spec).max_probability().probability)
+
+
+HUGE = MODELS.parents[1] / "benchmarks" / "models" / "gather.prism"
+
+
+def test_a_build_past_the_memory_budget_is_stopped(tmp_path):
+    import resource
+
+    from stlverify.errors import BuildLimitError
+
+    budget = 64 * 2**20
+    with pytest.raises(BuildLimitError, match=r"memory budget of 64\.0 MiB.*--memory-budget"):
+        load_prism(HUGE, "N=10,B=100000", signals={"success"}, memory_budget=budget)
+    # the child held its allocations under the budget (what it had at the fork, plus 64 MiB)
+    assert resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024 < (
+        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 + budget)
+
+
+def test_a_build_past_the_timeout_is_stopped():
+    from stlverify.errors import BuildLimitError
+
+    with pytest.raises(BuildLimitError, match=r"after 0\.\d s \(the timeout.*--timeout"):
+        load_prism(HUGE, "N=10,B=100000", signals={"success"}, timeout=0.3)
+
+
+def test_hostile_constants_are_refused_before_storm():
+    for bad, message in (
+        ("N=99999999999999999999999,p=0.5", "64-bit integer"),
+        ("N=2,p=1e999", "finite number"), ("N=2,p=nan", "a number"), ("N=2,p=inf", "a number"),
+        ("N=1;x,p=0.5", "a number"), ("N=2,p=0.5,1x=3", "not a constant name"),
+        ("N=2,p=1_0", "a number"), ("N=\u0663,p=0.5", "a number"), (",,", "empty"),
+        ("N=2,p=" + "1" * 200, "a number"),
+    ):
+        with pytest.raises(ModelError, match=message):
+            load_prism(DELIVERY, bad)
+    with pytest.raises(ModelError, match="is a double"):
+        load_prism(DELIVERY, {"N": 2, "p": float("inf")})
+    with pytest.raises(ModelError, match="not a constant name"):
+        load_prism(DELIVERY, {"N x": 2})
+    # a whole number written as a decimal is an int; a trailing comma is harmless
+    assert load_prism(DELIVERY, "N=2.0,p=0.5,") == load_prism(DELIVERY, "N=2,p=0.5")

@@ -18,6 +18,7 @@ from stlverify.errors import UsageError
 
 __all__ = [
     "Parser",
+    "add_build_timeout",
     "add_limits",
     "add_model_arguments",
     "byte_count",
@@ -169,6 +170,7 @@ def add_model_arguments(command: argparse.ArgumentParser) -> None:
         "--constants", metavar="N=V,...",
         help="PRISM/JANI only: values of the constants the file leaves undefined",
     )
+    add_build_timeout(command)
     command.add_argument(
         "--p-intended", type=float, default=0.93,
         help="grid only: probability that a move goes as intended (default 0.93)",
@@ -182,8 +184,21 @@ def add_model_arguments(command: argparse.ArgumentParser) -> None:
     add_limits(command)
 
 
-def load_world(args: argparse.Namespace):
-    """The MDP named by --grid, --model, --prism or --jani, and the state named by --init."""
+def add_build_timeout(command: argparse.ArgumentParser) -> None:
+    """--timeout: the seconds Storm's builder may take on a PRISM or JANI model."""
+    command.add_argument(
+        "--timeout", type=float, default=None, metavar="SECONDS",
+        help="PRISM/JANI only: seconds Storm's builder may take (default: no limit); its "
+        "memory is bounded by --memory-budget",
+    )
+
+
+def load_world(args: argparse.Namespace, signals=None):
+    """The MDP named by --grid, --model, --prism or --jani, and the state named by --init.
+
+    `signals` (the variables a formula reads) lets a PRISM or JANI model be built with only
+    those labels and variables (:func:`stlverify.mdp.prism.load_prism`).
+    """
     from stlverify.errors import ModelError
 
     # sweep reads its models here too, without the PRISM flags
@@ -194,8 +209,12 @@ def load_world(args: argparse.Namespace):
     if prism is not None or jani is not None:
         from stlverify.mdp.prism import load_jani, load_prism
 
+        timeout = getattr(args, "timeout", None)
+        if timeout is not None:
+            check_range(timeout, "--timeout", 0, math.inf)
         load, path = (load_prism, prism) if prism is not None else (load_jani, jani)
-        mdp = load(path, constants, max_input_size=args.max_input_size)
+        mdp = load(path, constants, max_input_size=args.max_input_size, signals=signals,
+                   timeout=timeout, **memory_budget(args))
     elif args.grid is not None:
         from stlverify.mdp.gridworld import GridWorld
 

@@ -34,7 +34,7 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """``stlverify solve`` on the parsed `args`: the result, ready for JSON."""
     formula = parse_spec(args.spec)
-    mdp, initial = load_world(args)
+    mdp, initial = load_world(args, signals=formula.variables())
     from stlverify.problem import Problem
 
     problem = Problem(mdp, formula, initial, **memory_budget(args))

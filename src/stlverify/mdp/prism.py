@@ -295,7 +295,7 @@ def load_prism(
         Largest file accepted, in bytes.
     signals : iterable of str, optional
         The only signals wanted (the variables and labels a formula reads,
-        :attr:`stlverify.stl.ast.Formula.variables`): the others are not built, Storm builds
+        ``formula.variables()``): the others are not built, Storm builds
         no state valuations unless a variable is wanted, and the MDP has no state names. A
         name the model does not have makes the whole model be built, so that the formula's
         error lists every signal. None (default): every signal, and the state names.
