@@ -34,6 +34,11 @@ from stlverify.inputs import MAX_NUMBER_LENGTH
 from stlverify.signals import MAX_SIGNAL_COLUMNS, read_signal_csv
 
 HANG_GUARD = 10  # seconds
+MODELS = Path(__file__).resolve().parent / "models"
+DELIVERY = MODELS / "delivery.prism"
+COUNTER = MODELS / "counter.jani"
+GATHER = MODELS.parent.parent / "benchmarks" / "models" / "gather.prism"
+HAVE_STORM = __import__("importlib").util.find_spec("stormpy") is not None
 MEMORY_CEILING = 2**30  # bytes of peak RSS a refusal may take
 CASE_1 = "F[0,6] G[0,1] (x>4 & y>4)"
 GRID = ["--grid", "6x6", "--init", "1"]
@@ -269,6 +274,7 @@ def child_cases(hostile):
          r"--threshold: expected a number in \[0, 1\], got -0\.5$"),
         ("test", "duplicated flag", ["--spec", CASE_1, *GRID, *sprt, "--seed", "1"],
          r"argument --seed: given more than once"),
+        *storm_cases(h),
         ("reproduce", "empty --out", ["--quick", "--out", ""], r"expected a path, got an empty"),
         ("reproduce", "missing parent", ["--quick", "--out", "/nonexistent/x"],
          r"--out: folder /nonexistent does not exist"),
@@ -279,15 +285,55 @@ def child_cases(hostile):
     ]
 
 
+def storm_cases(h):
+    """The child cases on PRISM and JANI models (none without stormpy)."""
+    if not HAVE_STORM:
+        return []
+    prism, jani = ["--prism", DELIVERY], ["--jani", COUNTER]
+    certify = ["--samples", "10", "--delta", "0.1", "--seed", "0"]
+    sprt = ["--threshold", "0.5", "--seed", "0"]
+    spec = "F[0,4] goal > 0.5"
+    huge = ["--prism", GATHER, "--constants", "N=10,B=100000"]
+    return [
+        ("solve", "huge integer constant", ["--spec", spec, *prism, "--constants",
+                                            "N=99999999999999999999999,p=0.5"],
+         r"constant N: expected a 64-bit integer"),
+        ("solve", "overflowing constant", ["--spec", spec, *prism, "--constants", "N=2,p=1e999"],
+         r"constants: p: expected a finite number, got '1e999'"),
+        ("solve", "build past the memory budget", ["--spec", "F[0,9] success > 0.5", *huge,
+                                                   "--memory-budget", "64MiB"],
+         r"gather\.prism: Storm's builder stopped at the memory budget of 64\.0 MiB after .* "
+         r"--memory-budget raises the limit"),
+        ("solve", "build past the timeout", ["--spec", "F[0,9] success > 0.5", *huge,
+                                             "--timeout", "0.5"],
+         r"had not finished the model after 0\.\d s .*--timeout raises the limit"),
+        ("evaluate", "injected constant", ["--spec", spec, *prism, "--constants", "N=1;x,p=0.5",
+                                           "--policy", h["coin"]],
+         r"constants: N: expected a number or true/false, got '1;x'"),
+        ("certify", "NaN constant", ["--spec", spec, *prism, "--constants", "N=2,p=nan",
+                                     *certify], r"constants: p: expected a number"),
+        ("certify", "JANI name not an identifier", ["--spec", spec, *jani, "--constants",
+                                                    "K=1,1x=2", *certify],
+         r"'1x' is not a constant name"),
+        ("test", "duplicate constant", ["--spec", spec, *jani, "--constants", "K=1,K=2", *sprt],
+         r"constants: 'K' given twice"),
+        ("test", "unknown JANI constant", ["--spec", spec, *jani, "--constants", "K=1,Q=2",
+                                           *sprt], r"unknown constant 'Q'"),
+    ]
+
+
+CHILD_CASES = 47 + (9 if HAVE_STORM else 0)
+
+
 def test_every_subcommand_has_child_cases(hostile):
     covered = {case[0] for case in child_cases(hostile)}
     assert covered == set(SUBCOMMANDS)
 
 
-@pytest.mark.parametrize("index", range(47))
+@pytest.mark.parametrize("index", range(CHILD_CASES))
 def test_hostile_input_in_a_child_process(hostile, index):
     cases = child_cases(hostile)
-    assert len(cases) == 47
+    assert len(cases) == CHILD_CASES
     command, _, argv, pattern = cases[index]
     assert_refused(run_child([command, *argv], hostile["root"]), pattern)
     untouched(hostile)
@@ -392,7 +438,7 @@ GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold",
                 "--max-samples", "50", "--learn", "5", "--json", "--p-intended", "0.9",
                 "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
-_PRISM = {"--prism", "--jani", "--constants"}  # --constants needs --prism or --jani
+_PRISM = {"--prism", "--jani", "--constants", "--timeout"}  # they need --prism or --jani
 NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", "--policy", *_PRISM},
                "bound": {"--model", "--counterexample", *_PRISM},
                "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
@@ -692,3 +738,34 @@ def test_a_policy_asked_without_its_memory_names_the_argument():
             policy.action(0, state=1)
         assert policy.action(0, state=1, memory=2) == table[1, 2]
     assert Policy("tau", np.array([1, 0, 1])).action(0, state=2) == 1
+
+
+# ---------------------------------------------------------------------------------------------
+# --constants drawn as an attacker would: every outcome is a result or one line, never a crash
+
+constant_values = st.one_of(
+    st.integers(-(2**80), 2**80).map(str),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(["1e999", "-1e999", "1e-99999", "nan", "inf", "0x10", "1_0", "1/2", "1;x",
+                     "\u0663", "true", "false", "", " ", "0.5e", ".5", "5.", "+3", "-0"]),
+    st.text(alphabet="0123456789.eE+-_;=, x", max_size=12),
+)
+constant_names = st.one_of(st.sampled_from(["N", "p", "TRIES", "q", "1x", "N x", "", "N;"]),
+                           st.text(max_size=4))
+
+
+@pytest.mark.skipif(not HAVE_STORM, reason="needs stormpy")
+@QUICK
+@given(pairs=st.lists(st.tuples(constant_names, constant_values), min_size=1, max_size=3))
+def test_hostile_constants_end_in_a_result_or_one_line(pairs, capsys):
+    text = ",".join(f"{name}={value}" for name, value in pairs)
+    assume(not text.startswith("-"))  # argparse would read it as a flag
+    status = main(["solve", "--prism", str(DELIVERY), "--constants", text, "--spec",
+                   "F[0,2] goal > 0.5", "--json", "--timeout", "5",
+                   "--memory-budget", "256MiB"])
+    out, err = capsys.readouterr()
+    assert status in (0, 2), err
+    if status == 2:
+        assert out == "" and err.count("\n") == 1 and "internal error" not in err, err
+    else:
+        assert 0 <= json.loads(out)["probability"] <= 1

@@ -206,6 +206,8 @@ def load_world(args: argparse.Namespace, signals=None):
     constants = getattr(args, "constants", None)
     if constants is not None and prism is None and jani is None:
         raise UsageError("--constants needs --prism or --jani")
+    if getattr(args, "timeout", None) is not None and prism is None and jani is None:
+        raise UsageError("--timeout needs --prism or --jani (it bounds Storm's builder)")
     if prism is not None or jani is not None:
         from stlverify.mdp.prism import load_jani, load_prism
 
