@@ -14,6 +14,7 @@ OPTIONAL = {
     "stlverify.strategies": "hypothesis",
     "stlverify.storm": "stormpy",
     "stlverify.mdp.prism": "stormpy",
+    "stlverify.mdp.umb": "stormpy",
     "stlverify.envs": "gymnasium",
 }
 

@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if args.min and direction == "max":
             raise UsageError("--min contradicts the Pmax=? of --property; leave one out")
         args.min = direction == "min"
-    mdp, initial = load_world(args)
+    mdp, initial = load_world(args, signals=formula.variables())
     from stlverify.problem import Problem
 
     problem = Problem(mdp, formula, initial, **memory_budget(args))
