@@ -16,12 +16,12 @@ from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, exact_product
+from stlverify.product.layers import monitor_layers
 from stlverify.product.reachable import (
     LocalModel,
     forward_step_twin,
     layer_backup_twin,
     layer_evaluate_twin,
-    verdict_mode,
 )
 from stlverify.product.reachable_kernels import (
     forward_step,
@@ -149,17 +149,22 @@ def test_forward_layers_equal_explicit_search(spec):
 
 
 def local_layers(product, start, rng):
-    """A LocalModel with every layer's rows read, and the layers (local codes)."""
-    M = product.shape[1]
-    local = LocalModel(product.mdp, product.labelling.class_of, M)
-    s0, m0 = divmod(start, M)
-    layers = [local.add(np.array([s0])) * M + m0]
-    decomposition = product.decomposition
-    for t in range(1, decomposition.T + 1):
-        local.expand(layers[-1] // M)
-        layers.append(forward_step_twin(local, product.next_monitor, product.sat_table,
-                                        layers[-1], verdict_mode(decomposition, t)))
-    return local, layers
+    """A LocalModel with every layer's rows read, the layers (local codes) and the monitor."""
+    monitor = monitor_layers(product)
+    W = monitor.width
+    local = LocalModel(product.mdp, product.labelling.class_of, W)
+    s0, m0 = divmod(start, product.shape[1])
+    layers = [local.add(np.array([s0])) * W + monitor.position(0, np.array([m0]))]
+    for t in range(1, monitor.horizon + 1):
+        local.expand(layers[-1] // W)
+        layers.append(forward_step_twin(local, monitor.next_monitor(t - 1),
+                                        monitor.decision(t), layers[-1]))
+    return local, layers, monitor
+
+
+def step_tables(monitor, t):
+    """The tables of the step from layer t to layer t + 1."""
+    return monitor.next_monitor(t), monitor.decision(t + 1)
 
 
 def test_kernels_equal_their_twins_to_the_last_bit():
@@ -168,29 +173,26 @@ def test_kernels_equal_their_twins_to_the_last_bit():
         mdp = random_mdp(rng, 9, 3)
         product = exact_product(mdp, spec)
         M = product.shape[1]
-        local, layers = local_layers(product, product.initial_state(0), rng)
+        local, layers, monitor = local_layers(product, product.initial_state(0), rng)
         marks = np.zeros(local.n_local * M, np.int32)
         flags = np.zeros(len(marks), bool)
-        args = (product.next_monitor, product.sat_table)
-        decomposition = product.decomposition
-        for t in range(decomposition.T):
+        for t in range(monitor.horizon):
             codes, following = layers[t], layers[t + 1]
-            mode = verdict_mode(decomposition, t + 1)
-            np.testing.assert_array_equal(forward_step(local, *args, codes, mode, flags),
+            args = step_tables(monitor, t)
+            np.testing.assert_array_equal(forward_step(local, *args, codes, flags),
                                           following)
             values = rng.random(len(following))
             for maximise in (True, False):
-                plain = layer_backup_twin(local, *args, codes, following, values, mode,
-                                          maximise)
+                plain = layer_backup_twin(local, *args, codes, following, values, maximise)
                 for parallel in (False, True):  # the serial kernel and the threaded one
-                    compiled = layer_backup(local, *args, codes, following, values, mode,
+                    compiled = layer_backup(local, *args, codes, following, values,
                                             maximise, marks, parallel=parallel)
                     np.testing.assert_array_equal(compiled[0], plain[0])
                     np.testing.assert_array_equal(compiled[1], plain[1])
             chosen = rng.integers(0, mdp.n_actions, len(codes))
             np.testing.assert_array_equal(
-                layer_evaluate(local, *args, codes, chosen, following, values, mode, marks),
-                layer_evaluate_twin(local, *args, codes, chosen, following, values, mode),
+                layer_evaluate(local, *args, codes, chosen, following, values, marks),
+                layer_evaluate_twin(local, *args, codes, chosen, following, values),
             )
             assert not marks.any()  # the kernels leave their marks clear
 
@@ -203,29 +205,27 @@ def test_disabled_actions_are_never_chosen_by_the_step():
         mdp = random_mdp(rng, 8, 3)
         product = exact_product(mdp, spec)
         M = product.shape[1]
-        local, layers = local_layers(product, product.initial_state(1), rng)
+        local, layers, monitor = local_layers(product, product.initial_state(1), rng)
         mask = rng.random(local.enabled.shape) < 0.6
         mask[np.arange(len(mask)), rng.integers(0, 3, len(mask))] = True  # one at least
         local.enabled &= mask
         local.enabled[~local.expanded] = False
         marks = np.zeros(local.n_local * M, np.int32)
-        args = (product.next_monitor, product.sat_table)
-        decomposition = product.decomposition
-        for t in range(decomposition.T):
+        for t in range(monitor.horizon):
             codes, following = layers[t], layers[t + 1]
             if not len(codes):
                 continue
-            mode = verdict_mode(decomposition, t + 1)
+            args = step_tables(monitor, t)
             values = rng.random(len(following))
             ell = codes // M
             q = np.stack([layer_evaluate_twin(local, *args, codes, np.full(len(codes), a),
-                                              following, values, mode) for a in range(3)], 1)
+                                              following, values) for a in range(3)], 1)
             for maximise in (True, False):
                 masked = np.where(local.enabled[ell], q, -np.inf if maximise else np.inf)
                 expected = masked.max(1) if maximise else masked.min(1)
                 for best, choice in (
-                    layer_backup(local, *args, codes, following, values, mode, maximise, marks),
-                    layer_backup_twin(local, *args, codes, following, values, mode, maximise),
+                    layer_backup(local, *args, codes, following, values, maximise, marks),
+                    layer_backup_twin(local, *args, codes, following, values, maximise),
                 ):
                     np.testing.assert_array_equal(best, expected)
                     assert local.enabled[ell, choice].all()

@@ -13,7 +13,8 @@ A product state is ``(s_t, m_t)``, index ``s · M + m``, with ``m_t`` the monito
 and ``m_0`` is the monitor's initial state. So the monitor state after reading ``s_t`` too is
 ``next[m_t, class_of[s_t]]``, and Φ holds exactly when that state is ``ACCEPTED`` at ``t = T``
 (:attr:`AutomatonProduct.accepted`). Only the monitor states of ``layers[t]`` occur at time t;
-the solvers of :mod:`stlverify.solve.general` touch only those columns.
+the layer engine (:mod:`stlverify.solve.reachable`) numbers only those per layer
+(:attr:`AutomatonProduct.monitor_layers`).
 
 Examples
 --------
@@ -24,6 +25,8 @@ Examples
 """
 
 from __future__ import annotations
+
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -137,7 +140,7 @@ class AutomatonProduct:
             self.formula, classes, minimise=minimise, memory_budget=budget.limit - budget.used
         )
         M, L = self.monitor.n_states, self.monitor.n_classes
-        entries = sum(matrix.nnz for matrix in mdp.transitions)
+        entries = mdp.n_transitions  # counted without building a grid's matrices
         # the monitor's tables (next_state, verdict, layers) and the product's: P_a's rows per
         # label class (data, indices, indptr) and the rows of each class
         budget.reserve(
@@ -155,7 +158,21 @@ class AutomatonProduct:
         self.n_states = S * M
         self.n_actions = A
         self.horizon = self.monitor.horizon
-        self._blocks = [[matrix[r] for r in rows] for matrix in mdp.transitions]
+
+    @cached_property
+    def _blocks(self) -> list[list[sp.csr_matrix]]:
+        """``P_a``'s rows per label class, for the whole-matrix steps (built on first use: the
+        layer engine reads rows, and a grid world then never builds its matrices)."""
+        return [[matrix[r] for r in self.labelling.rows] for matrix in self.mdp.transitions]
+
+    @cached_property
+    def monitor_layers(self):
+        """The monitor as the layer engine reads it
+        (:class:`~stlverify.product.layers.AutomatonLayers`): per time, only the open
+        monitor states reachable then."""
+        from stlverify.product.layers import AutomatonLayers
+
+        return AutomatonLayers(self.monitor, self.labelling.class_of)
 
     # -- indices -------------------------------------------------------------------------------
 

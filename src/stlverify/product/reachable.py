@@ -5,17 +5,28 @@ undecided (:mod:`stlverify.solve.reachable`; docs/semantics.md, "Implicit produc
 touches the model's other states. It asks the model for the rows of the MDP states it meets
 (:meth:`stlverify.mdp.MDP.rows`; a grid world computes them from its geometry), a batch per
 time layer, and numbers them locally in the order met: a :class:`LocalModel`. A product state
-is then the *local code* ``ℓ · M + m`` of a local MDP state ℓ and a monitor state m, and a time
-layer is a sorted array of local codes. Memory follows the states met: ``ℓ · M`` codes, not
-``S · M``.
+is then the *local code* ``ℓ · W + i`` of a local MDP state ℓ and the position i of a monitor
+state among those of its time layer (:mod:`stlverify.product.layers`: every monitor state for
+the counter monitors, only those reachable at t for the compiled DFA), and a time layer is a
+sorted array of local codes. Memory follows the states met: ``ℓ · W`` codes, not ``S · M``.
+
+The monitor enters a step as two small tables (:class:`~stlverify.product.layers.MonitorStep`):
+
+- ``next_monitor[ℓ, i]``: the position in layer t + 1 of the monitor state after reading a
+  state of label class ℓ in position i of layer t;
+- ``decision[ℓ, j]``: Φ's verdict on entering, at t + 1, a state of class ℓ in position j of
+  layer t + 1: +1 satisfied, −1 violated, 0 undecided (the rule of
+  :func:`stlverify.solve.objective.verdict` for the counter monitors, the DFA's verdict after
+  reading the state for a compiled monitor).
 
 One backward step computes, for every code of layer t and every action a enabled in ℓ,
 
-    Q(ℓ, m, a) = Σ_d P_a(ℓ, d) · V_{t+1}(succ(ℓ, d), m'),   m' = next_monitor[class(ℓ), m],
+    Q(ℓ, i, a) = Σ_d P_a(ℓ, d) · V_{t+1}(succ(ℓ, d), j),   j = next_monitor[class(ℓ), i],
 
-where ``V_{t+1}`` of a successor is 1 or 0 if Φ is decided on entering it at t + 1 (the
-verdict of docs/semantics.md, "Problems 1 and 3"), else its value in layer t + 1. The sums run
-over the padded row in order ``d = 0 … D − 1``, here and in the compiled kernels of
+where ``V_{t+1}`` of a successor is 1 or 0 where the decision is +1 or −1, else its value in
+layer t + 1. The best action is the **first enabled best**: the lowest-numbered enabled action
+whose Q equals the best one (the one tie-breaking rule of every solver). The sums run over the
+padded row in order ``d = 0 … D − 1``, here and in the compiled kernels of
 :mod:`stlverify.product.reachable_kernels`, so the two agree to the last bit. This module does
 not load numba.
 """
@@ -26,33 +37,15 @@ import numpy as np
 
 from stlverify.budget import MemoryBudget
 from stlverify.mdp.rows import rows_bytes
-from stlverify.stl.fragment import Decomposition
 
 __all__ = [
-    "ACCEPT_IF_SAT",
-    "LAST_WINDOW",
-    "NOT_DECIDED",
-    "REJECT_IF_UNSAT",
     "LocalModel",
     "StepPlan",
     "distinct",
     "forward_step_twin",
     "layer_backup_twin",
     "layer_evaluate_twin",
-    "undecided",
-    "verdict_mode",
 ]
-
-#: How Φ's verdict reads a state entered at time t (docs/semantics.md, "Problems 1 and 3"):
-#: no window ends at t ...
-NOT_DECIDED = 0
-#: ... the last window (t = T): 1 where the window is satisfied, 0 elsewhere ...
-LAST_WINDOW = 1
-#: ... a window of an outer F: 1 where satisfied, undecided elsewhere ...
-ACCEPT_IF_SAT = 2
-#: ... a window of an outer G: 0 where unsatisfied, undecided elsewhere.
-REJECT_IF_UNSAT = 3
-
 
 def distinct(values: np.ndarray) -> np.ndarray:
     """The distinct integers of `values`, ascending (``np.unique`` without its import of
@@ -70,40 +63,6 @@ def distinct(values: np.ndarray) -> np.ndarray:
     keep[0] = True
     np.not_equal(ordered[1:], ordered[:-1], out=keep[1:])
     return ordered[keep]
-
-
-def verdict_mode(decomposition: Decomposition, t: int) -> int:
-    """How :func:`stlverify.solve.objective.verdict` reads the states entered at time `t`.
-
-    The same rule as ``verdict``, as one of the four constants the kernels take.
-
-    Examples
-    --------
-    >>> from stlverify.stl.fragment import as_decomposition
-    >>> parts = as_decomposition("G[1,2] G[0,0] x > 0")           # windows at t = 1, 2
-    >>> [verdict_mode(parts, t) for t in range(3)] == [NOT_DECIDED, REJECT_IF_UNSAT, LAST_WINDOW]
-    True
-    """
-    if t not in decomposition.window_times:
-        return NOT_DECIDED
-    if t == decomposition.T:
-        return LAST_WINDOW
-    return ACCEPT_IF_SAT if decomposition.outer == "F" else REJECT_IF_UNSAT
-
-
-def undecided(sat: np.ndarray, mode: int) -> np.ndarray:
-    """Where Φ is still open on entering states whose window verdicts are `sat`, under `mode`.
-
-    Examples
-    --------
-    >>> undecided(np.array([True, False]), REJECT_IF_UNSAT).tolist()
-    [True, False]
-    """
-    if mode == NOT_DECIDED:
-        return np.ones(len(sat), bool)
-    if mode == LAST_WINDOW:
-        return np.zeros(len(sat), bool)
-    return ~sat if mode == ACCEPT_IF_SAT else sat.copy()
 
 
 class LocalModel:
@@ -239,11 +198,11 @@ class LocalModel:
 
 
 
-def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, sat_table: np.ndarray,
-                      codes: np.ndarray, mode: int, marks: np.ndarray | None = None) -> np.ndarray:
+def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, decision: np.ndarray,
+                      codes: np.ndarray, marks: np.ndarray | None = None) -> np.ndarray:
     """The sorted distinct undecided successors of layer `codes` (rows already expanded).
 
-    `marks`, a zeroed bool array of at least ``n_local · M`` entries, saves a sort: the
+    `marks`, a zeroed bool array of at least ``n_local · W`` entries, saves a sort: the
     successors are marked there, read back in order, and the marks cleared.
 
     Examples
@@ -252,25 +211,21 @@ def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, sat_table: np
     >>> chain = MDP([[[0.5, 0.5], [0.0, 1.0]]], {})
     >>> local = LocalModel(chain, np.zeros(2, np.int64), 1)
     >>> local.expand(local.add(np.array([0])))
-    >>> forward_step_twin(local, np.zeros((1, 1), np.int64), np.zeros((1, 1), bool),
-    ...                   np.array([0]), NOT_DECIDED).tolist()
+    >>> forward_step_twin(local, np.zeros((1, 1), np.int64), np.zeros((1, 1), np.int8),
+    ...                   np.array([0])).tolist()
     [0, 1]
     """
-    if mode == LAST_WINDOW:
-        return np.zeros(0, np.int64)
-    M = next_monitor.shape[1]
-    ell, m = np.divmod(codes, M)
+    W = next_monitor.shape[1]
+    ell, m = np.divmod(codes, W)
     m_next = next_monitor[local.local_class[ell], m]
     succ = local.successors[ell]
     keep = succ >= 0
-    if mode != NOT_DECIDED:
-        sat = sat_table[local.local_class[succ], m_next[:, None]]
-        keep &= ~sat if mode == ACCEPT_IF_SAT else sat
-    targets = (succ * M + m_next[:, None])[keep]
+    keep &= decision[local.local_class[succ], m_next[:, None]] == 0
+    targets = (succ * W + m_next[:, None])[keep]
     if marks is None:
         return distinct(targets)
     marks[targets] = True
-    entered = np.flatnonzero(marks[: local.n_local * M])
+    entered = np.flatnonzero(marks[: local.n_local * W])
     marks[entered] = False
     return entered
 
@@ -280,26 +235,27 @@ class StepPlan:
 
     The successors of every code of layer t, whether Φ is decided on entering each and its
     verdict if so, else its position in layer t + 1, and the codes' rows of probabilities.
-    Where a long window's layers have settled (the same states under the same verdict rule,
+    Where a long window's layers have settled (the same states under the same monitor tables,
     shared arrays: :func:`stlverify.solve.reachable.reachable_satisfaction`), consecutive
     steps have the same plan, and the twin builds it once.
 
     Parameters
     ----------
-    local, next_monitor, sat_table, codes, next_codes, mode
+    local, next_monitor, decision, codes, next_codes
         As for :func:`layer_backup_twin`.
     positions : ndarray of int32, optional
-        Zeroed scratch of at least ``n_local · M`` entries (saves a search; left zeroed).
+        Zeroed scratch of at least ``n_local · W`` entries (saves a search; left zeroed).
     """
 
-    def __init__(self, local, next_monitor, sat_table, codes, next_codes, mode, positions=None):
-        self.codes, self.next_codes, self.mode = codes, next_codes, mode
-        M = next_monitor.shape[1]
-        ell, m = np.divmod(codes, M)
+    def __init__(self, local, next_monitor, decision, codes, next_codes, positions=None):
+        self.codes, self.next_codes = codes, next_codes
+        self.next_monitor, self.decision = next_monitor, decision
+        W = next_monitor.shape[1]
+        ell, m = np.divmod(codes, W)
         m_next = next_monitor[local.local_class[ell], m]
         succ = local.successors[ell]
         valid = succ >= 0
-        targets = np.where(valid, succ * M + m_next[:, None], 0)
+        targets = np.where(valid, succ * W + m_next[:, None], 0)
         if positions is None:
             position = np.searchsorted(next_codes, targets)
             found = position < len(next_codes)
@@ -311,14 +267,10 @@ class StepPlan:
             positions[next_codes] = 0
         # neither decided nor in the layer: NaN (no successor of a layer-t state is)
         fixed = np.full(targets.shape, np.nan)
-        if mode != NOT_DECIDED:
-            sat = sat_table[local.local_class[succ], m_next[:, None]]
-            if mode == LAST_WINDOW:
-                decided = np.ones(sat.shape, bool)
-            else:
-                decided = sat if mode == ACCEPT_IF_SAT else ~sat
-            fixed[decided] = sat[decided]
-            position[decided] = -1
+        judged = decision[local.local_class[succ], m_next[:, None]]
+        decided = judged != 0
+        fixed[decided] = judged[decided] > 0
+        position[decided] = -1
         fixed[~valid] = 0.0
         position[~valid] = -1
         self.ell = ell
@@ -329,9 +281,11 @@ class StepPlan:
         self.enabled = local.enabled[ell]
         self._penalty: dict[bool, np.ndarray] = {}
 
-    def matches(self, codes, next_codes, mode) -> bool:
-        """Whether this plan is the one of the step from `codes` to `next_codes` under `mode`."""
-        return self.codes is codes and self.next_codes is next_codes and self.mode == mode
+    def matches(self, codes, next_codes, next_monitor, decision) -> bool:
+        """Whether this plan is the one of the step from `codes` to `next_codes` under these
+        monitor tables (the same arrays, not equal ones)."""
+        return (self.codes is codes and self.next_codes is next_codes
+                and self.next_monitor is next_monitor and self.decision is decision)
 
     def values(self, next_values: np.ndarray) -> np.ndarray:
         """V_{t+1} of every successor of every code, ``(n, D)``; 0 at the padding."""
@@ -360,11 +314,10 @@ def _expected(probabilities, values):
 def layer_backup_twin(
     local: LocalModel,
     next_monitor: np.ndarray,
-    sat_table: np.ndarray,
+    decision: np.ndarray,
     codes: np.ndarray,
     next_codes: np.ndarray,
     next_values: np.ndarray,
-    mode: int,
     maximise: bool,
     positions: np.ndarray | None = None,
     plan: StepPlan | None = None,
@@ -375,19 +328,18 @@ def layer_backup_twin(
     ----------
     local : LocalModel
         With the rows of every code's state expanded.
-    next_monitor : ndarray of int64, shape ``(L, M)``
-        The monitor's update per label class.
-    sat_table : ndarray of bool, shape ``(L, M)``
-        Whether the window ending in a state of class ℓ in monitor state m is satisfied.
+    next_monitor : ndarray of int64, shape ``(L, W)``
+        The monitor's update per label class, from positions in layer t to positions in
+        layer t + 1.
+    decision : ndarray of int8, shape ``(L, W)``
+        Φ's verdict on entering a state of class ℓ in position j of layer t + 1.
     codes : ndarray of int64
         Layer t's local codes, sorted.
     next_codes, next_values : ndarray of int64, ndarray of float64
         Layer t + 1's sorted undecided codes and their values.
-    mode : int
-        :func:`verdict_mode` at t + 1.
     maximise : bool
     positions : ndarray of int32, optional
-        Zeroed scratch of at least ``n_local · M`` entries (saves a search; left zeroed).
+        Zeroed scratch of at least ``n_local · W`` entries (saves a search; left zeroed).
     plan : StepPlan, optional
         This step's plan if built already (:meth:`StepPlan.matches`); else it is built.
 
@@ -397,10 +349,11 @@ def layer_backup_twin(
     choice : ndarray of int16, shape ``(len(codes),)``
         The first enabled action attaining `best`.
     """
-    if plan is None or not plan.matches(codes, next_codes, mode):
-        plan = StepPlan(local, next_monitor, sat_table, codes, next_codes, mode, positions)
+    if plan is None or not plan.matches(codes, next_codes, next_monitor, decision):
+        plan = StepPlan(local, next_monitor, decision, codes, next_codes, positions)
     q = _expected(plan.probabilities, plan.values(next_values))
     q += plan.penalty(maximise)
+    # argmax/argmin return the first position of the best: the first enabled best
     choice = np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)
     return np.take_along_axis(q, choice[:, None], axis=1)[:, 0], choice.astype(np.int16)
 
@@ -408,16 +361,15 @@ def layer_backup_twin(
 def layer_evaluate_twin(
     local: LocalModel,
     next_monitor: np.ndarray,
-    sat_table: np.ndarray,
+    decision: np.ndarray,
     codes: np.ndarray,
     chosen: np.ndarray,
     next_codes: np.ndarray,
     next_values: np.ndarray,
-    mode: int,
     positions: np.ndarray | None = None,
 ) -> np.ndarray:
     """Expected V_{t+1} under the action `chosen[i]` in each code (see :func:`layer_backup_twin`)."""
-    plan = StepPlan(local, next_monitor, sat_table, codes, next_codes, mode, positions)
+    plan = StepPlan(local, next_monitor, decision, codes, next_codes, positions)
     values = plan.values(next_values)
     chosen = np.asarray(chosen, np.int64)
     probabilities = local.probabilities[plan.ell, :, chosen]  # (n, D)

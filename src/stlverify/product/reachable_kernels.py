@@ -3,11 +3,12 @@
 The compiled counterparts of :func:`stlverify.product.reachable.forward_step_twin`,
 :func:`~stlverify.product.reachable.layer_backup_twin` and
 :func:`~stlverify.product.reachable.layer_evaluate_twin`, held equal to them to the last bit by
-the tests: the sums run over the padded row in order ``d = 0 … D − 1``, and ``V_{t+1}`` of a
-successor is its verdict where Φ is decided on entering it, else its value in layer t + 1.
+the tests: the sums run over the padded row in order ``d = 0 … D − 1``, ``V_{t+1}`` of a
+successor is its verdict where Φ is decided on entering it (the step's ``decision`` table),
+else its value in layer t + 1, and the best action is the first enabled best.
 
 Both read the :class:`~stlverify.product.reachable.LocalModel`'s padded rows. Instead of
-sorting or searching, they mark local codes in an array of ``n_local · M`` entries: the forward
+sorting or searching, they mark local codes in an array of ``n_local · W`` entries: the forward
 step marks the successors it has listed, the backward step writes each code's position in layer
 t + 1 there (and clears it after), so a successor's value is one read away.
 """
@@ -18,13 +19,6 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from stlverify.product.reachable import (
-    ACCEPT_IF_SAT,
-    LAST_WINDOW,
-    NOT_DECIDED,
-    REJECT_IF_UNSAT,
-)
-
 __all__ = ["PARALLEL_FROM", "forward_step", "layer_backup", "layer_evaluate"]
 
 #: Layers of this many codes or more are backed up on all of numba's threads.
@@ -33,7 +27,7 @@ PARALLEL_FROM = 20_000
 
 @njit(cache=True)
 def _forward_step(
-    successors, local_class, next_monitor, sat_table, mode, codes, marks, out,
+    successors, local_class, next_monitor, decision, codes, marks, out,
 ):  # pragma: no cover - compiled; checked against forward_step_twin in the tests
     """The distinct undecided successors of `codes` (unsorted) into `out`; returns how many."""
     n_monitor = next_monitor.shape[1]
@@ -46,14 +40,8 @@ def _forward_step(
             target = successors[ell, d]
             if target < 0:
                 break
-            if mode == LAST_WINDOW:
+            if decision[local_class[target], m_next] != 0:
                 continue
-            if mode != NOT_DECIDED:
-                sat = sat_table[local_class[target], m_next]
-                if mode == ACCEPT_IF_SAT and sat:
-                    continue
-                if mode == REJECT_IF_UNSAT and not sat:
-                    continue
             code = target * n_monitor + m_next
             if not marks[code]:
                 marks[code] = True
@@ -64,45 +52,43 @@ def _forward_step(
     return count
 
 
-def forward_step(local, next_monitor: np.ndarray, sat_table: np.ndarray, codes: np.ndarray,
-                 mode: int, marks: np.ndarray) -> np.ndarray:
+def forward_step(local, next_monitor: np.ndarray, decision: np.ndarray, codes: np.ndarray,
+                 marks: np.ndarray) -> np.ndarray:
     """The sorted distinct undecided successors of layer `codes`, compiled.
 
     As :func:`stlverify.product.reachable.forward_step_twin`; `marks` is a zeroed bool array
-    of at least ``local.n_local · M`` entries, left zeroed.
+    of at least ``local.n_local · W`` entries, left zeroed.
 
     Examples
     --------
     >>> from stlverify.mdp.model import MDP
-    >>> from stlverify.product.reachable import NOT_DECIDED, LocalModel
+    >>> from stlverify.product.reachable import LocalModel
     >>> chain = MDP([[[0.5, 0.5], [0.0, 1.0]]], {})
     >>> local = LocalModel(chain, np.zeros(2, np.int64), 1)
     >>> local.expand(local.add(np.array([0])))
-    >>> forward_step(local, np.zeros((1, 1), np.int64), np.zeros((1, 1), bool), np.array([0]),
-    ...              NOT_DECIDED, np.zeros(2, bool)).tolist()
+    >>> forward_step(local, np.zeros((1, 1), np.int64), np.zeros((1, 1), np.int8), np.array([0]),
+    ...              np.zeros(2, bool)).tolist()
     [0, 1]
     """
     out = np.empty(len(codes) * local.width, np.int64)
-    count = _forward_step(local.successors, local.local_class, next_monitor, sat_table, mode,
+    count = _forward_step(local.successors, local.local_class, next_monitor, decision,
                           codes, marks, out)
     return np.sort(out[:count])
 
 
 @njit(cache=True)
-def _values(successors, local_class, sat_table, n_monitor, mode, ell, m_next, positions,
+def _values(successors, local_class, decision, n_monitor, ell, m_next, positions,
             next_values, value):  # pragma: no cover - compiled
-    """V_{t+1} of the successors of local state ℓ entered in monitor state `m_next`."""
+    """V_{t+1} of the successors of local state ℓ entered in monitor position `m_next`."""
     for d in range(successors.shape[1]):
         target = successors[ell, d]
         if target < 0:
             value[d] = 0.0
             continue
-        if mode != NOT_DECIDED:
-            sat = sat_table[local_class[target], m_next]
-            if (mode == LAST_WINDOW or (mode == ACCEPT_IF_SAT and sat)
-                    or (mode == REJECT_IF_UNSAT and not sat)):
-                value[d] = 1.0 if sat else 0.0
-                continue
+        judged = decision[local_class[target], m_next]
+        if judged != 0:
+            value[d] = 1.0 if judged > 0 else 0.0
+            continue
         position = positions[target * n_monitor + m_next] - 1
         value[d] = next_values[position] if position >= 0 else np.nan
 
@@ -115,19 +101,19 @@ def _mark_positions(positions, next_codes, sign):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _layer_backup(
-    successors, probabilities, enabled, local_class, next_monitor, sat_table, codes,
-    next_codes, next_values, mode, maximise, positions, best, choice,
+    successors, probabilities, enabled, local_class, next_monitor, decision, codes,
+    next_codes, next_values, maximise, positions, best, choice,
 ):  # pragma: no cover - compiled; checked against its twin in the tests
     _mark_positions(positions, next_codes, 1)
-    _backup_range(successors, probabilities, enabled, local_class, next_monitor, sat_table,
-                  codes, next_values, mode, maximise, positions, best, choice, 0, len(codes))
+    _backup_range(successors, probabilities, enabled, local_class, next_monitor, decision,
+                  codes, next_values, maximise, positions, best, choice, 0, len(codes))
     _mark_positions(positions, next_codes, -1)
 
 
 @njit(cache=True, parallel=True)
 def _layer_backup_parallel(
-    successors, probabilities, enabled, local_class, next_monitor, sat_table, codes,
-    next_codes, next_values, mode, maximise, positions, best, choice, n_chunks,
+    successors, probabilities, enabled, local_class, next_monitor, decision, codes,
+    next_codes, next_values, maximise, positions, best, choice, n_chunks,
 ):  # pragma: no cover - compiled; checked against its twin in the tests
     # the codes in n_chunks contiguous ranges, one per task; each code's result is its own,
     # so the order the tasks run in changes nothing
@@ -135,15 +121,15 @@ def _layer_backup_parallel(
     n = len(codes)
     for k in prange(n_chunks):
         _backup_range(successors, probabilities, enabled, local_class, next_monitor,
-                      sat_table, codes, next_values, mode, maximise, positions, best, choice,
+                      decision, codes, next_values, maximise, positions, best, choice,
                       k * n // n_chunks, (k + 1) * n // n_chunks)
     _mark_positions(positions, next_codes, -1)
 
 
 @njit(cache=True)
 def _backup_range(
-    successors, probabilities, enabled, local_class, next_monitor, sat_table, codes,
-    next_values, mode, maximise, positions, best, choice, begin, end,
+    successors, probabilities, enabled, local_class, next_monitor, decision, codes,
+    next_values, maximise, positions, best, choice, begin, end,
 ):  # pragma: no cover - compiled
     """The backup of codes ``begin … end − 1`` (positions already marked)."""
     n_monitor = next_monitor.shape[1]
@@ -154,7 +140,7 @@ def _backup_range(
     for i in range(begin, end):
         ell = codes[i] // n_monitor
         m_next = next_monitor[local_class[ell], codes[i] % n_monitor]
-        _values(successors, local_class, sat_table, n_monitor, mode, ell, m_next, positions,
+        _values(successors, local_class, decision, n_monitor, ell, m_next, positions,
                 next_values, value)
         # Σ_d P[ℓ, d, a] · V_d for all a at once, d ascending; a zero V_d adds nothing
         q[:] = 0.0
@@ -163,6 +149,7 @@ def _backup_range(
             if v != 0.0:
                 for a in range(n_actions):
                     q[a] += probabilities[ell, d, a] * v
+        # the first enabled best: a later action replaces the best only if strictly better
         first = True
         for a in range(n_actions):
             if not enabled[ell, a]:
@@ -175,8 +162,8 @@ def _backup_range(
 
 @njit(cache=True)
 def _layer_evaluate(
-    successors, probabilities, local_class, next_monitor, sat_table, codes, chosen,
-    next_codes, next_values, mode, positions, out,
+    successors, probabilities, local_class, next_monitor, decision, codes, chosen,
+    next_codes, next_values, positions, out,
 ):  # pragma: no cover - compiled; checked against its twin in the tests
     n_monitor = next_monitor.shape[1]
     width = successors.shape[1]
@@ -185,7 +172,7 @@ def _layer_evaluate(
     for i in range(len(codes)):
         ell = codes[i] // n_monitor
         m_next = next_monitor[local_class[ell], codes[i] % n_monitor]
-        _values(successors, local_class, sat_table, n_monitor, mode, ell, m_next, positions,
+        _values(successors, local_class, decision, n_monitor, ell, m_next, positions,
                 next_values, value)
         a = chosen[i]
         total = 0.0
@@ -196,20 +183,20 @@ def _layer_evaluate(
     _mark_positions(positions, next_codes, -1)
 
 
-def layer_backup(local, next_monitor, sat_table, codes, next_codes, next_values, mode: int,
+def layer_backup(local, next_monitor, decision, codes, next_codes, next_values,
                  maximise: bool, positions: np.ndarray,
                  parallel: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One backward step over the codes of a layer, compiled.
 
     As :func:`stlverify.product.reachable.layer_backup_twin`; `positions` is a zeroed int32
-    array of at least ``local.n_local · M`` entries, left zeroed. With `parallel` (by default
+    array of at least ``local.n_local · W`` entries, left zeroed. With `parallel` (by default
     from :data:`PARALLEL_FROM` codes on) the codes are shared among numba's threads; each
     code's result is computed as in the serial kernel, so the two agree to the last bit.
     """
     best = np.empty(len(codes))
     choice = np.zeros(len(codes), np.int16)
     args = (local.successors, local.probabilities, local.enabled, local.local_class,
-            next_monitor, sat_table, codes, next_codes, next_values, mode, maximise, positions,
+            next_monitor, decision, codes, next_codes, next_values, maximise, positions,
             best, choice)
     if parallel is None:
         parallel = len(codes) >= PARALLEL_FROM
@@ -220,14 +207,14 @@ def layer_backup(local, next_monitor, sat_table, codes, next_codes, next_values,
     return best, choice
 
 
-def layer_evaluate(local, next_monitor, sat_table, codes, chosen, next_codes, next_values,
-                   mode: int, positions: np.ndarray) -> np.ndarray:
+def layer_evaluate(local, next_monitor, decision, codes, chosen, next_codes, next_values,
+                   positions: np.ndarray) -> np.ndarray:
     """Expected V_{t+1} under the action `chosen[i]` in each code, compiled.
 
     As :func:`stlverify.product.reachable.layer_evaluate_twin`.
     """
     out = np.empty(len(codes))
     _layer_evaluate(local.successors, local.probabilities, local.local_class, next_monitor,
-                    sat_table, codes, np.asarray(chosen, np.int64), next_codes, next_values,
-                    mode, positions, out)
+                    decision, codes, np.asarray(chosen, np.int64), next_codes, next_values,
+                    positions, out)
     return out

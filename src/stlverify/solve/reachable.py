@@ -1,4 +1,11 @@
-"""Backward induction over the product states the initial state reaches with Φ undecided.
+"""The one backward engine: induction over the product states the start reaches with Φ undecided.
+
+Every exact answer of the toolkit — Problem 1's maximum and minimum, a policy's value,
+Problem 3's count of windows — is computed here, whatever the monitor (the paper's flags, the
+exact counter monitor, the compiled DFA of any bounded formula: :mod:`stlverify.product.layers`)
+and the model (grid geometry, CSR matrices, PRISM and JANI, all through
+:meth:`~stlverify.mdp.MDP.rows`). ``every_state=True`` widens the layers to every product
+state of every time; it is the same induction over larger layers.
 
 Problem 1's answer from one initial state needs values only where a trajectory from it can be
 with Φ still open: states where Φ is decided are terminal (their value is the verdict, 1 or 0)
@@ -31,15 +38,13 @@ import numpy as np
 from stlverify.budget import MemoryBudget
 from stlverify.errors import PolicyError, SizeError
 from stlverify.policy import Memory, Policy
+from stlverify.product.layers import MonitorLayers, monitor_layers
 from stlverify.product.reachable import (
-    NOT_DECIDED,
     LocalModel,
     StepPlan,
     forward_step_twin,
     layer_backup_twin,
     layer_evaluate_twin,
-    undecided,
-    verdict_mode,
 )
 
 __all__ = [
@@ -71,10 +76,15 @@ class ReachableValue:
     local : LocalModel
         The MDP states met, numbered locally.
     layers : tuple of ndarray of int64
-        The states of each time layer, sorted local codes ``ℓ · M + m``.
+        The states of each time layer, sorted local codes ``ℓ · W + i`` (i: the monitor
+        state's position in its layer, :mod:`stlverify.product.layers`).
     choices : tuple of ndarray of int16
         For an optimum, the first optimal action in each state of ``layers[t]``,
         ``t = 0 … T − 1`` (empty for an evaluation).
+    monitor : MonitorLayers
+        The monitor's numbering per layer.
+    first_values : ndarray of float64
+        ``V_0`` of every code of ``layers[0]``.
     """
 
     value: float
@@ -83,6 +93,8 @@ class ReachableValue:
     local: LocalModel
     layers: tuple[np.ndarray, ...] = ()
     choices: tuple[np.ndarray, ...] = ()
+    monitor: MonitorLayers | None = None
+    first_values: np.ndarray | None = None
 
     @property
     def reachable_states(self) -> int:
@@ -91,7 +103,32 @@ class ReachableValue:
 
     def policy(self, shape: tuple[int, int], memory: Memory = Memory.EXACT) -> ReachablePolicy:
         """The optimal actions as a time-indexed :class:`ReachablePolicy` on ``(S, M)``."""
-        return ReachablePolicy(memory, shape, self.local, self.layers[:-1], self.choices)
+        return ReachablePolicy(memory, shape, self.local, self.layers[:-1], self.choices,
+                               self.monitor)
+
+    def initial_values(self, shape: tuple[int, int]) -> np.ndarray:
+        """``V_0`` as an ``(S, M)`` array: the values of layer 0, the verdict where Φ is
+        decided at 0 in a monitor state of layer 0, NaN in monitor states not in layer 0.
+
+        Only meaningful for a solve with ``every_state=True`` (else layer 0 is the start).
+        """
+        S, M = shape
+        monitor, local = self.monitor, self.local
+        W = monitor.width
+        size = monitor.size(0)
+        columns = monitor.state(0, np.arange(size))
+        values = np.full((S, M), np.nan)
+        ell = local.local_of(np.arange(S))
+        met = ell >= 0
+        classes = monitor.class_of
+        judged = monitor.decision(0)[classes[:, None], np.arange(size)[None, :]]
+        block = np.where(judged > 0, 1.0, 0.0)
+        if len(self.layers[0]):
+            ell0, i0 = np.divmod(self.layers[0], W)
+            block[local.states[ell0], i0] = self.first_values
+        block[~met] = np.where(judged[~met] > 0, 1.0, np.where(judged[~met] < 0, 0.0, np.nan))
+        values[:, columns] = block
+        return values
 
 
 class ReachablePolicy(Policy):
@@ -101,25 +138,29 @@ class ReachablePolicy(Policy):
     undecided ``(s, m)`` the start reaches, and nothing for the states it cannot reach, which
     no trajectory from it visits. It reads like any :class:`~stlverify.policy.Policy`;
     :meth:`table` fills the unreached entries of a layer with each state's first enabled
-    action, and :attr:`actions`
-    builds the whole ``(T, S, M)`` table on first use (its memory is ``T · S · M`` int16).
+    action, and :attr:`actions` builds the whole ``(T, S, M)`` table on first use (its memory
+    is ``T · S · M`` int16): only ask for it where that fits.
 
     Parameters
     ----------
     memory : Memory
     shape : tuple of int
-        ``(S, M)``.
+        ``(S, M)``, M in the monitor's own numbering.
     local : LocalModel
     layers, choices : sequence of ndarray
         Per time ``t = 0 … T − 1``: the sorted local codes, and the action in each.
+    monitor : MonitorLayers, optional
+        How the codes number monitor states per layer; positions are the states themselves
+        by default (a counter monitor).
     """
 
-    def __init__(self, memory, shape, local, layers, choices) -> None:
+    def __init__(self, memory, shape, local, layers, choices, monitor=None) -> None:
         object.__setattr__(self, "memory", Memory.parse(memory, "policy memory"))
         object.__setattr__(self, "shape", tuple(shape))
         object.__setattr__(self, "local", local)
         object.__setattr__(self, "layers", tuple(layers))
         object.__setattr__(self, "choices", tuple(choices))
+        object.__setattr__(self, "monitor", monitor)
 
     def __repr__(self) -> str:
         return (f"ReachablePolicy(memory={self.memory!r}, horizon={len(self.layers)}, "
@@ -134,16 +175,30 @@ class ReachablePolicy(Policy):
         """T, the number of time layers."""
         return len(self.layers)
 
-    def _codes(self, states, memories) -> np.ndarray:
+    @property
+    def width(self) -> int:
+        """W: codes are ``ℓ · W + i``."""
+        return self.shape[1] if self.monitor is None else self.monitor.width
+
+    def _codes(self, t: int, states, memories) -> np.ndarray:
         ell = self.local.local_of(np.asarray(states, np.int64))
-        return np.where(ell >= 0, ell * self.shape[1] + np.asarray(memories, np.int64), -1)
+        memories = np.asarray(memories, np.int64)
+        position = memories if self.monitor is None else self.monitor.position(t, memories)
+        return np.where((ell >= 0) & (position >= 0), ell * self.width + position, -1)
+
+    def reached(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reached product states of layer t and their actions: MDP states, monitor
+        states (the monitor's numbering) and actions, in the layer's order."""
+        ell, position = np.divmod(self.layers[t], self.width)
+        memories = position if self.monitor is None else self.monitor.state(t, position)
+        return self.local.states[ell], memories, self.choices[t]
 
     def actions_at(self, t: int, states, memories) -> np.ndarray:
         """The actions at time `t` in product states ``(states[i], memories[i])``.
 
         A state the start does not reach gets its first enabled action.
         """
-        codes = self._codes(states, memories)
+        codes = self._codes(t, states, memories)
         layer, choice = self.layers[t], self.choices[t]
         position = np.searchsorted(layer, codes)
         found = (position < len(layer)) & (codes >= 0)
@@ -166,8 +221,8 @@ class ReachablePolicy(Policy):
     def table(self, t: int) -> np.ndarray:
         S, M = self.shape
         out = np.repeat(self._unreached(np.arange(S), np.zeros(S, bool))[:, None], M, axis=1)
-        ell, m = np.divmod(self.layers[t], M)
-        out[self.local.states[ell], m] = self.choices[t]
+        states, memories, choice = self.reached(t)
+        out[states, memories] = choice
         out.setflags(write=False)
         return out
 
@@ -232,76 +287,103 @@ class _Passes:
         self._marks()
         return self.flags
 
-    def forward(self, next_monitor, sat_table, codes, mode):
+    def forward(self, next_monitor, decision, codes):
         if self.compiled:
             from stlverify.product.reachable_kernels import forward_step
 
             self.used_kernel = True
-            return forward_step(self.local, next_monitor, sat_table, codes, mode, self._flags())
-        return forward_step_twin(self.local, next_monitor, sat_table, codes, mode, self._flags())
+            return forward_step(self.local, next_monitor, decision, codes, self._flags())
+        return forward_step_twin(self.local, next_monitor, decision, codes, self._flags())
 
-    def backup(self, next_monitor, sat_table, codes, next_codes, next_values, mode, maximise):
+    def backup(self, next_monitor, decision, codes, next_codes, next_values, maximise):
         if self.compiled:
             from stlverify.product.reachable_kernels import layer_backup
 
             self.used_kernel = True
-            return layer_backup(self.local, next_monitor, sat_table, codes, next_codes,
-                                next_values, mode, maximise, self._marks())
-        if self.plan is None or not self.plan.matches(codes, next_codes, mode):
-            self.plan = StepPlan(self.local, next_monitor, sat_table, codes, next_codes, mode,
+            return layer_backup(self.local, next_monitor, decision, codes, next_codes,
+                                next_values, maximise, self._marks())
+        if self.plan is None or not self.plan.matches(codes, next_codes, next_monitor,
+                                                      decision):
+            self.plan = StepPlan(self.local, next_monitor, decision, codes, next_codes,
                                  self._marks())
-        return layer_backup_twin(self.local, next_monitor, sat_table, codes, next_codes,
-                                 next_values, mode, maximise, plan=self.plan)
+        return layer_backup_twin(self.local, next_monitor, decision, codes, next_codes,
+                                 next_values, maximise, plan=self.plan)
 
-    def evaluate(self, next_monitor, sat_table, codes, chosen, next_codes, next_values, mode):
+    def evaluate(self, next_monitor, decision, codes, chosen, next_codes, next_values):
         if self.compiled:
             from stlverify.product.reachable_kernels import layer_evaluate
 
             self.used_kernel = True
-            return layer_evaluate(self.local, next_monitor, sat_table, codes, chosen,
-                                  next_codes, next_values, mode, self._marks())
-        return layer_evaluate_twin(self.local, next_monitor, sat_table, codes, chosen,
-                                   next_codes, next_values, mode, self._marks())
+            return layer_evaluate(self.local, next_monitor, decision, codes, chosen,
+                                  next_codes, next_values, self._marks())
+        return layer_evaluate_twin(self.local, next_monitor, decision, codes, chosen,
+                                   next_codes, next_values, self._marks())
 
 
-def _explore(product, start: int, budget, compiled, decisions: bool = True):
-    """The forward layers over local codes, and the passes object that ran them.
+def _start(product, monitor: MonitorLayers, start: int) -> tuple[int, int]:
+    """The start's MDP state and its monitor state's position in layer 0."""
+    s0, m0 = divmod(int(start), product.shape[1])
+    position = int(monitor.position(0, np.array([m0]))[0])
+    if position < 0:
+        raise PolicyError(f"initial product state {start}: monitor state {m0} does not occur "
+                          "at t = 0")
+    return s0, position
+
+
+def _explore(product, start: int, budget, compiled, decisions: bool = True,
+             every_state: bool = False):
+    """The forward layers over local codes, the passes object that ran them, and the monitor.
 
     With `decisions` false no state is a leaf: every state the start reaches is explored (what
-    Problem 3's count of satisfied windows needs).
+    Problem 3's count of satisfied windows needs). With `every_state` each layer holds every
+    product state undecided at its time, reached or not.
     """
-    S, M = product.shape
-    decomposition = product.decomposition
-    T = decomposition.T
-    local = LocalModel(product.mdp, product.labelling.class_of, M, budget)
+    monitor = (product if isinstance(product, MonitorLayers)
+               else monitor_layers(product, decisions))
+    mdp = product.mdp
+    W, T = monitor.width, monitor.horizon
+    local = LocalModel(mdp, monitor.class_of, W, budget)
     passes = _Passes(local, compiled, budget)
-    next_monitor, sat_table = product.next_monitor, product.sat_table
-    s0, m0 = divmod(int(start), M)
+    s0, i0 = _start(product, monitor, start)
     ell0 = int(local.add(np.array([s0]))[0])
-    code0 = ell0 * M + m0
-    modes = [verdict_mode(decomposition, t) if decisions else NOT_DECIDED for t in range(T + 1)]
-    open_at_0 = undecided(np.array([sat_table[product.labelling.class_of[s0], m0]]),
-                          modes[0])[0]
-    layers = [np.array([code0] if open_at_0 else [], np.int64)]
+    if every_state:
+        local.add(np.arange(mdp.n_states))
+        local.expand(np.arange(local.n_local))
+        layers = [_every_code(local, monitor, t) for t in range(T + 1)]
+        for layer in layers:
+            passes.count(len(layer))
+        return layers, passes, monitor
+    open_at_0 = monitor.decision(0)[monitor.class_of[s0], i0] == 0
+    layers = [np.array([ell0 * W + i0] if open_at_0 else [], np.int64)]
     for t in range(1, T + 1):  # a loop over time layers
         codes = layers[-1]
-        if t >= 2 and modes[t] == modes[t - 1] and len(codes) == len(layers[-2]) and (
-                codes is layers[-2] or np.array_equal(codes, layers[-2])):
-            # the same states entered under the same verdict rule: the same successors (the
-            # layers of a long G or F window settle so; the array is shared, not copied)
+        next_monitor, decision = monitor.next_monitor(t - 1), monitor.decision(t)
+        if t >= 2 and decision is monitor.decision(t - 1) and (
+                next_monitor is monitor.next_monitor(t - 2)) and len(codes) == len(
+                layers[-2]) and (codes is layers[-2] or np.array_equal(codes, layers[-2])):
+            # the same states entered under the same monitor tables: the same successors (the
+            # layers of a long window settle so; the array is shared, not copied)
             layers.append(codes)
             passes.count(len(codes))
             continue
-        local.expand(codes // M)
+        local.expand(codes // W)
         if budget is not None:
             budget.reserve(len(codes) * local.width * 16,
                            f"layer {t} of the forward search ({len(codes)} product states)")
-        entered = passes.forward(next_monitor, sat_table, codes, modes[t])
+        entered = passes.forward(next_monitor, decision, codes)
         if budget is not None:
             budget.release(len(codes) * local.width * 16 - entered.nbytes)
         layers.append(entered)
         passes.count(len(entered))
-    return layers, passes
+    return layers, passes, monitor
+
+
+def _every_code(local: LocalModel, monitor: MonitorLayers, t: int) -> np.ndarray:
+    """Every code of layer t undecided on entering: all local states × the monitor's layer."""
+    W, size = monitor.width, monitor.size(t)
+    judged = monitor.decision(t)[local.local_class[: local.n_local]][:, :size]
+    ell, i = np.nonzero(judged == 0)
+    return ell * W + i
 
 
 def _step_bytes(n_codes: int, local: LocalModel, compiled: bool) -> int:
@@ -319,14 +401,16 @@ def reachable_satisfaction(
     maximise: bool = True,
     budget: MemoryBudget | None = None,
     compiled: bool | None = None,
+    every_state: bool = False,
 ) -> ReachableValue:
     """``max_π`` (or ``min_π``) ``Pr^π[Φ]`` from one product state, over its reachable part only.
 
     Parameters
     ----------
-    product : stlverify.product.Product
-        MDP × exact monitor (:func:`~stlverify.product.exact_product`), or MDP × flags × exact
-        monitor.
+    product : stlverify.product.Product or AutomatonProduct
+        MDP × exact monitor (:func:`~stlverify.product.exact_product`), MDP × flags × exact
+        monitor, or MDP × compiled monitor
+        (:class:`~stlverify.product.automaton.AutomatonProduct`).
     initial_product_state : int
         ``s_0 · M + m_0``.
     maximise : bool
@@ -337,6 +421,9 @@ def reachable_satisfaction(
     compiled : bool, optional
         Run the compiled kernels or their NumPy twins; they agree exactly. By default as the
         module says: the twins while the work is small, unless numba is loaded.
+    every_state : bool
+        Every product state of every layer, not only those the start reaches
+        (:meth:`ReachableValue.initial_values` then holds ``V_0`` everywhere).
 
     Returns
     -------
@@ -357,26 +444,26 @@ def reachable_satisfaction(
     >>> round(best.value, 6), best.layer_sizes
     (0.999887, (1, 9, 16, 25, 40, 40, 40, 0))
     """
-    layers, passes = _explore(product, initial_product_state, budget, compiled)
-    next_monitor, sat_table = product.next_monitor, product.sat_table
-    decomposition = product.decomposition
-    T = decomposition.T
+    layers, passes, monitor = _explore(product, initial_product_state, budget, compiled,
+                                       every_state=every_state)
+    T = monitor.horizon
     next_codes, next_values = layers[T], np.zeros(0)
     choices = [np.zeros(0, np.int16)] * T
     for t in range(T - 1, -1, -1):  # a loop over time layers, each one pass over its codes
-        codes, mode = layers[t], verdict_mode(decomposition, t + 1)
+        codes = layers[t]
         step = _step_bytes(len(codes), passes.local, passes.compiled)
         if budget is not None:
             budget.reserve(step, f"backward step {t} ({len(codes)} product states)")
-        best, choice = passes.backup(next_monitor, sat_table, codes, next_codes, next_values,
-                                     mode, maximise)
+        best, choice = passes.backup(monitor.next_monitor(t), monitor.decision(t + 1), codes,
+                                     next_codes, next_values, maximise)
         choices[t] = choice
         if budget is not None:
             # best stays as layer t's values, choice as its optimal actions
             budget.release(step - best.nbytes - choice.nbytes)
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, best
-    return _answer(product, initial_product_state, layers, next_values, passes, choices)
+    return _answer(product, monitor, initial_product_state, layers, next_values, passes,
+                   choices)
 
 
 def reachable_evaluation(
@@ -390,12 +477,12 @@ def reachable_evaluation(
 
     Parameters
     ----------
-    product : stlverify.product.Product
+    product : stlverify.product.Product or AutomatonProduct
         The product the policy is judged on.
     initial_product_state : int
     table_of : callable
         ``table_of(t, s, m)`` → the action taken at time t in product states ``(s, m)``
-        (arrays of int64), as an integer array.
+        (arrays of int64, m in the monitor's own numbering), as an integer array.
     budget, compiled
         As for :func:`reachable_satisfaction`.
 
@@ -408,35 +495,33 @@ def reachable_evaluation(
     PolicyError
         If the policy takes an action a state does not offer.
     """
-    layers, passes = _explore(product, initial_product_state, budget, compiled)
+    layers, passes, monitor = _explore(product, initial_product_state, budget, compiled)
     local = passes.local
-    next_monitor, sat_table = product.next_monitor, product.sat_table
-    M = product.shape[1]
-    decomposition = product.decomposition
-    T = decomposition.T
+    W, T = monitor.width, monitor.horizon
     next_codes, next_values = layers[T], np.zeros(0)
     for t in range(T - 1, -1, -1):  # a loop over time layers
-        codes, mode = layers[t], verdict_mode(decomposition, t + 1)
+        codes = layers[t]
         step = _step_bytes(len(codes), local, passes.compiled) + len(codes) * 24
         if budget is not None:
             budget.reserve(step, f"evaluation step {t} ({len(codes)} product states)")
-        ell, m = np.divmod(codes, M)
+        ell, i = np.divmod(codes, W)
+        m = monitor.state(t, i)
         chosen = np.asarray(table_of(t, local.states[ell], m), np.int64)
         bad = (chosen < 0) | (chosen >= product.n_actions)
         bad[~bad] = ~local.enabled[ell[~bad], chosen[~bad]]
         if bad.any():
-            i = int(np.flatnonzero(bad)[0])
+            k = int(np.flatnonzero(bad)[0])
             raise PolicyError(
-                f"policy: at t = {t} in state {int(local.states[ell[i]])} (monitor state "
-                f"{int(m[i])}) it takes action {int(chosen[i])}, which that state does not offer"
+                f"policy: at t = {t} in state {int(local.states[ell[k]])} (monitor state "
+                f"{int(m[k])}) it takes action {int(chosen[k])}, which that state does not offer"
             )
-        value = passes.evaluate(next_monitor, sat_table, codes, chosen, next_codes, next_values,
-                                mode)
+        value = passes.evaluate(monitor.next_monitor(t), monitor.decision(t + 1), codes, chosen,
+                                next_codes, next_values)
         if budget is not None:
             budget.release(step - value.nbytes)
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, value
-    return _answer(product, initial_product_state, layers, next_values, passes)
+    return _answer(product, monitor, initial_product_state, layers, next_values, passes)
 
 
 def reachable_reward(
@@ -473,10 +558,10 @@ def reachable_reward(
     >>> round(reachable_reward(flags, flags.initial_state(world.cell_of(1.5, 1.5))).value, 6)
     3.781479
     """
-    layers, passes = _explore(product, initial_product_state, budget, compiled,
-                              decisions=False)
+    layers, passes, monitor = _explore(product, initial_product_state, budget, compiled,
+                                       decisions=False)
     local = passes.local
-    next_monitor, sat_table = product.next_monitor, product.sat_table
+    sat_table = product.sat_table
     M = product.shape[1]
     decomposition = product.decomposition
     T = decomposition.T
@@ -497,8 +582,8 @@ def reachable_reward(
         step = _step_bytes(len(codes), local, passes.compiled) + len(codes) * 8
         if budget is not None:
             budget.reserve(step, f"backward step {t} ({len(codes)} F-MDP states)")
-        best, choice = passes.backup(next_monitor, sat_table, codes, next_codes, next_values,
-                                     NOT_DECIDED, True)
+        best, choice = passes.backup(monitor.next_monitor(t), monitor.decision(t + 1), codes,
+                                     next_codes, next_values, True)
         best += count(codes, t)
         choices[t] = choice
         if budget is not None:
@@ -506,16 +591,19 @@ def reachable_reward(
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, best
     return ReachableValue(float(next_values[0]), tuple(len(layer) for layer in layers),
-                          passes.used_kernel, local, tuple(layers), tuple(choices))
+                          passes.used_kernel, local, tuple(layers), tuple(choices), monitor,
+                          next_values)
 
 
-def _answer(product, start, layers, values_0, passes, choices=()) -> ReachableValue:
+def _answer(product, monitor, start, layers, values_0, passes, choices=()) -> ReachableValue:
     """V_0 of the start: its layer-0 value if undecided at 0, else the verdict."""
     sizes = tuple(len(layer) for layer in layers)
-    if len(layers[0]):
-        value = float(values_0[0])
+    s0, i0 = _start(product, monitor, start)
+    judged = monitor.decision(0)[monitor.class_of[s0], i0]
+    if judged == 0:
+        ell0 = int(passes.local.local_of(np.array([s0]))[0])
+        value = float(values_0[np.searchsorted(layers[0], ell0 * monitor.width + i0)])
     else:  # decided on entering at t = 0: the verdict is the window's
-        s0, m0 = divmod(int(start), product.shape[1])
-        value = float(product.sat_table[product.labelling.class_of[s0], m0])
+        value = 1.0 if judged > 0 else 0.0
     return ReachableValue(value, sizes, passes.used_kernel, passes.local, tuple(layers),
-                          tuple(choices))
+                          tuple(choices), monitor, values_0)
