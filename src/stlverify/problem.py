@@ -330,25 +330,26 @@ class Problem:
     ) -> SatisfactionResult:
         if method not in ("backward", "lp"):
             raise StlVerifyError(f"method: expected 'backward' or 'lp', got {method!r}")
+        if method == "lp" and every_state:
+            raise StlVerifyError(
+                "every_state=True needs method='backward': the LP is posed on the states "
+                "the initial state reaches"
+            )
         if not self.in_fragment:
             if method == "lp":
-                raise StlVerifyError(
-                    f"method='lp' is posed on the paper's fragment; {self.formula} is outside "
-                    "it: use method='backward' (it runs on the compiled monitor)"
-                )
+                from stlverify.solve.lp import satisfaction_lp
+
+                # on MDP × compiled monitor unrolled in time from the initial state
+                return satisfaction_lp(self.automaton_product, self.initial, maximise,
+                                       solver=solver, memory_budget=self.memory_budget)
             from stlverify.solve.general import solve_probability
 
             return solve_probability(
-                self.automaton_product, self.initial, maximise, self.memory_budget
+                self.automaton_product, self.initial, maximise, self.memory_budget, every_state
             )
         if method == "lp":
             from stlverify.solve.lp import satisfaction_lp
 
-            if every_state:
-                raise StlVerifyError(
-                    "every_state=True needs method='backward': the LP is posed on the states "
-                    "the initial state reaches"
-                )
             return satisfaction_lp(
                 self.exact_product, self.initial, maximise, solver=solver,
                 unrolled=self.unrolled, memory_budget=self.memory_budget,

@@ -217,9 +217,12 @@ def test_memory_budget_refuses_before_building():
     with pytest.raises(SizeError, match="budget"):
         AutomatonProduct(world, SIX[1], memory_budget=20_000)
     product = AutomatonProduct(world, SIX[1])
-    needed = product.horizon * product.n_states * 2
-    with pytest.raises(SizeError, match="policy"):
-        solve_probability(product, 0, memory_budget=product.memory_bytes + needed - 1)
+    # no dense (T, S, M) policy table: one action per reached state
+    result = solve_probability(product, 0)
+    stored = sum(len(choice) for choice in result.policy.choices)
+    assert stored <= result.reachable_states < product.horizon * product.n_states / 3
+    with pytest.raises(SizeError, match="budget"):
+        solve_probability(product, 0, memory_budget=product.memory_bytes + 1000)
     with pytest.raises(SizeError, match="unrolled"):
         unroll_automaton(product, 0, memory_budget=product.memory_bytes + 1000)
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from stlverify.monitors.compiled import Verdict
 
-__all__ = ["AutomatonLayers", "CounterLayers", "MonitorLayers", "monitor_layers"]
+__all__ = ["AutomatonLayers", "CounterLayers", "JointLayers", "MonitorLayers", "monitor_layers"]
 
 
 class MonitorLayers:
@@ -150,11 +150,18 @@ class AutomatonLayers(MonitorLayers):
     monitor : CompiledMonitor
     class_of : ndarray of int64, shape ``(S,)``
         Each MDP state's letter among the monitor's classes.
+    decisions : bool
+        False for a monitor that a policy only reads (:class:`JointLayers`): every state of
+        ``monitor.layers[t]``, decided ones too, and nothing is ever decided.
+    horizon : int, optional
+        Layers ``0 … horizon`` (default the monitor's T); a read monitor may run on past its
+        own T, in its absorbing decided states.
     """
 
-    def __init__(self, monitor, class_of: np.ndarray) -> None:
+    def __init__(self, monitor, class_of: np.ndarray, decisions: bool = True,
+                 horizon: int | None = None) -> None:
         self.monitor = monitor
-        self.horizon = T = monitor.horizon
+        self.horizon = T = monitor.horizon if horizon is None else horizon
         self.n_monitor_states = monitor.n_states
         self.class_of = class_of
         verdict = monitor.verdict
@@ -163,10 +170,10 @@ class AutomatonLayers(MonitorLayers):
         decided_as[Verdict.ACCEPTED], decided_as[Verdict.REJECTED] = 1, -1
         self._states = []
         for t in range(T + 1):  # a loop over time layers
-            states = monitor.layers[t]
+            states = monitor.layers[min(t, len(monitor.layers) - 1)]
             keep = verdict[states] == Verdict.OPEN
-            if t == 0:
-                keep |= states == monitor.initial
+            if t == 0 or not decisions:
+                keep |= (states == monitor.initial) | (not decisions)
             self._states.append(states[keep])
         self.width = max(1, max(len(states) for states in self._states))
         L, W = monitor.n_classes, self.width
@@ -176,13 +183,14 @@ class AutomatonLayers(MonitorLayers):
             states = self._states[t]
             after = monitor.next_state[states].T  # (L, |layer t|)
             decision = np.full((L, W), -1, np.int8)  # padding: never entered
-            decision[:, : len(states)] = decided_as[verdict[after]]
+            decision[:, : len(states)] = decided_as[verdict[after]] if decisions else 0
             self._decisions.append(self._shared(self._decisions, decision))
             if t < T:
                 following = self._states[t + 1]
                 position = np.searchsorted(following, after)
                 position = np.minimum(position, max(len(following) - 1, 0))
                 found = (following[position] == after) if len(following) else (after < 0)
+                assert decisions or found.all(), "a read monitor state outside its next layer"
                 table = np.zeros((L, W), np.int64)
                 # where the state after reading is decided, no code moves on: any position
                 table[:, : len(states)] = np.where(found, position, 0)
@@ -216,12 +224,81 @@ class AutomatonLayers(MonitorLayers):
         return len(self._states[t])
 
 
-def monitor_layers(product, decisions: bool = True) -> MonitorLayers:
-    """The layers of `product`'s monitor: :class:`AutomatonLayers` for a compiled monitor's
-    product (:class:`~stlverify.product.automaton.AutomatonProduct`), else
-    :class:`CounterLayers`."""
-    from stlverify.product.automaton import AutomatonProduct
+class JointLayers(MonitorLayers):
+    """Two compiled monitors on one MDP: the one a policy reads and the one Φ is judged by.
 
-    if isinstance(product, AutomatonProduct):
-        return product.monitor_layers
+    A policy solved for one formula, judged against another (say a robustness threshold's):
+    the layer t of the pair holds ``(r, j)`` with r any state the reader reaches at t (it
+    keeps running after its own verdict: the policy reads it) and j an open state of the judged
+    monitor; position ``i_r · W_j + i_j``, and a joint state ``r · M_j + j`` in the monitors'
+    numbering. Only the judged monitor decides.
+
+    Parameters
+    ----------
+    reader, judged : AutomatonProduct
+        On the same MDP.
+    """
+
+    def __init__(self, reader, judged) -> None:
+        self.judged = judged.monitor_layers
+        self.horizon = self.judged.horizon
+        self.reader = AutomatonLayers(reader.monitor, reader.labelling.class_of, False,
+                                      max(self.horizon, reader.monitor.horizon))
+        pairs = np.stack([reader.labelling.class_of, judged.labelling.class_of], axis=1)
+        joint, class_of = np.unique(pairs, axis=0, return_inverse=True)
+        self.class_of = class_of.ravel().astype(np.int64)
+        self._letters = joint
+        self._wide = self.judged.width
+        self.width = self.reader.width * self._wide
+        self.n_monitor_states = reader.monitor.n_states * judged.monitor.n_states
+        self._judged_states = judged.monitor.n_states
+        self._next: dict[tuple[int, int], np.ndarray] = {}
+        self._decisions: dict[int, np.ndarray] = {}
+
+    def _combine(self, reading: np.ndarray, judging: np.ndarray, decide: bool) -> np.ndarray:
+        # one row per joint letter: the reader's row of its letter with the judged one's
+        r = reading[self._letters[:, 0]]  # (L, W_r)
+        j = judging[self._letters[:, 1]]  # (L, W_j)
+        if decide:
+            return np.repeat(j[:, None, :], r.shape[1], axis=1).reshape(len(r), -1)
+        return (r[:, :, None] * self._wide + j[:, None, :]).reshape(len(r), -1)
+
+    def next_monitor(self, t: int) -> np.ndarray:
+        key = (id(self.reader.next_monitor(t)), id(self.judged.next_monitor(t)))
+        if key not in self._next:
+            self._next[key] = self._combine(self.reader.next_monitor(t),
+                                            self.judged.next_monitor(t), False)
+        return self._next[key]
+
+    def decision(self, t: int) -> np.ndarray:
+        key = id(self.judged.decision(t))
+        if key not in self._decisions:
+            self._decisions[key] = self._combine(self.reader.decision(t),
+                                                 self.judged.decision(t), True)
+        return self._decisions[key]
+
+    def position(self, t: int, monitor_states: np.ndarray) -> np.ndarray:
+        r, j = np.divmod(np.asarray(monitor_states, np.int64), self._judged_states)
+        i_r, i_j = self.reader.position(t, r), self.judged.position(t, j)
+        return np.where((i_r >= 0) & (i_j >= 0), i_r * self._wide + i_j, -1)
+
+    def state(self, t: int, positions: np.ndarray) -> np.ndarray:
+        i_r, i_j = np.divmod(np.asarray(positions, np.int64), self._wide)
+        return self.reader.state(t, i_r) * self._judged_states + self.judged.state(t, i_j)
+
+    def reader_state(self, joint_states: np.ndarray) -> np.ndarray:
+        """The reader's state of joint states ``r · M_j + j``."""
+        return np.asarray(joint_states, np.int64) // self._judged_states
+
+    def size(self, t: int) -> int:
+        return self.reader.size(t) * self._wide
+
+
+def monitor_layers(product, decisions: bool = True) -> MonitorLayers:
+    """The layers of `product`'s monitor: its own ``monitor_layers`` where it has them (a
+    compiled monitor's product, :class:`~stlverify.product.automaton.AutomatonProduct`, keeps
+    its :class:`AutomatonLayers`), else :class:`CounterLayers` of a counter monitor's product."""
+    own = getattr(product, "monitor_layers", None)
+    if isinstance(own, MonitorLayers):
+        return own
     return CounterLayers(product, decisions)

@@ -96,16 +96,16 @@ def solve_satisfaction(
     ModelError
         For a bad initial state.
     SizeError
-        If the computation would exceed the memory budget; with `every_state`, also if the
-        policy table would.
+        If the computation would exceed the memory budget.
 
     Notes
     -----
-    Without `every_state` the work and the memory follow the product states the initial
-    state reaches with Φ undecided (:func:`stlverify.solve.reachable.reachable_satisfaction`),
-    except for the result's dense ``(S, M)`` values and ``(T, S, M)`` policy table. The
-    policy table is kept only when it fits the memory budget; otherwise ``result.policy`` is
-    None and the probability is computed all the same.
+    One backward engine (:func:`stlverify.solve.reachable.reachable_satisfaction`): without
+    `every_state` the work and the memory follow the product states the initial state
+    reaches with Φ undecided; with it, every product state of every layer, and the result
+    keeps the ``(S, M)`` values at t = 0. The policy is kept on the states solved
+    (:class:`~stlverify.solve.reachable.ReachablePolicy`); its dense ``(T, S, M)`` table is
+    built only when ``policy.actions`` is asked for.
 
     Examples
     --------
@@ -125,40 +125,19 @@ def solve_satisfaction(
     S, M = product.shape
     s0 = product.initial_state(initial)
     budget = MemoryBudget(memory_budget, used=product.memory_bytes)
-    table = f"the optimal policy's table ({T} x {S * M} actions)"
+    # docs/semantics.md, "Implicit product": the one engine, over the (t, s, m) the start
+    # reaches undecided, or over every product state of every layer
+    reached = reachable_satisfaction(product, s0, maximise, budget, every_state=every_state)
+    policy = reached.policy(product.shape)
     if every_state:
-        budget.reserve(T * S * M * 2, table)
-    if every_state:
-        sat = product.sat
-        # a value layer, the continuation, decide's verdict and its two float temporaries,
-        # settled_rows' per-state counts, and one backup of every row
-        budget.reserve(
-            S * M * (8 + 8 + 17) + S * 48 + product.backup_bytes(S) + product.kernel_bytes(),
-            f"backward induction over every one of {S * M} product states",
+        values = np.clip(reached.initial_values(product.shape), 0.0, 1.0)
+        return SatisfactionResult.of_values(
+            product, s0, values, maximise, policy, T, "backward",
+            time.perf_counter() - start, budget.peak,
         )
-    if every_state:
-        actions = first_enabled_table(product.mdp, T, M)
-        adjacency = product.mdp.adjacency()
-        values = decide(decomposition, T, sat, np.zeros(product.shape))
-        for t in range(T - 1, -1, -1):
-            # graph-based: rows whose successors are all 0 or all 1 need no arithmetic
-            active, known = settled_rows(adjacency, values)
-            rows = np.flatnonzero(active)
-            continuation = np.repeat(known[:, None], product.shape[1], axis=1)
-            continuation[rows], actions[t, rows] = product.backup(values, maximise, rows=rows)
-            values = decide(decomposition, t, sat, continuation)
-    else:
-        # docs/semantics.md, "Implicit product": only the (t, s, m) the start reaches undecided
-        reached = reachable_satisfaction(product, s0, maximise, budget)
-        return SatisfactionResult.of_probability(
-            product, s0, float(np.clip(reached.value, 0.0, 1.0)), maximise,
-            reached.policy(product.shape), T, "backward", time.perf_counter() - start,
-            budget.peak, reachable_states=reached.reachable_states,
-        )
-    np.clip(values, 0.0, 1.0, out=values)
-    return SatisfactionResult.of_values(
-        product, s0, values, maximise, Policy("exact", actions), T, "backward",
-        time.perf_counter() - start, budget.peak,
+    return SatisfactionResult.of_probability(
+        product, s0, float(np.clip(reached.value, 0.0, 1.0)), maximise, policy, T, "backward",
+        time.perf_counter() - start, budget.peak, reachable_states=reached.reachable_states,
     )
 
 

@@ -4,24 +4,27 @@ Problem 1 for a general bounded formula Φ (docs/semantics.md, "Beyond the fragm
 ``max_π Pr^π[s_{0:T} ⊨ Φ]`` (or ``min_π``) over history-dependent policies, ``T = hrz(Φ)``.
 The compiled monitor (:class:`~stlverify.monitors.compiled.CompiledMonitor`) summarises a
 prefix exactly — two prefixes in one monitor state have the same accepting continuations — so
-the optimum is Markov in MDP state × monitor state × time and backward induction on
-:class:`~stlverify.product.automaton.AutomatonProduct` computes it:
+the optimum is Markov in MDP state × monitor state × time:
 
-    ``V_T(s, m) = [verdict[next[m, ℓ(s)]] = ACCEPTED]``,
-    ``V_t(s, m) = max_a Σ_s' P_a(s, s') · V_{t+1}(s', next[m, ℓ(s)])``,
-    ``Pr_max[Φ] = V_0(s_0, initial)``,
+    ``V_t(s, m) = [verdict[next[m, ℓ(s)]] = ACCEPTED]`` where that verdict is decided,
+    ``V_t(s, m) = max_a Σ_s' P_a(s, s') · V_{t+1}(s', next[m, ℓ(s)])`` elsewhere,
+    ``Pr_max[Φ] = V_0(s_0, initial)``.
 
-one step per label class ℓ, touching only the monitor states of ``layers[t]``; in an
-``ACCEPTED`` (``REJECTED``) monitor state the value is 1 (0) whatever is done, so those columns
-are set, not computed. On the paper's fragment the values are those of the exact counter monitor
+This module poses the question; the one backward engine
+(:mod:`stlverify.solve.reachable`) answers it over the ``(t, s, m)`` the start reaches with
+Φ open, each layer holding only the monitor states open and reachable at its time
+(:class:`~stlverify.product.layers.AutomatonLayers`): ``F[0,k] p`` costs O(k · reached
+states). On the paper's fragment the values are those of the exact counter monitor
 (:func:`~stlverify.solve.backward.max_satisfaction`); the tests hold them equal.
 
-**The policy's memory.** The optimal policy is a :class:`~stlverify.policy.Policy` with memory
-``"automaton"`` and actions of shape ``(T, S, M)``: at time t in MDP state s, with the compiled
-monitor in state m after reading ``s_0 … s_{t−1}``, take ``actions[t, s, m]``. It reads the
+**The policy's memory.** The optimal policy is a
+:class:`~stlverify.solve.reachable.ReachablePolicy` with memory ``"automaton"`` over
+``(S, M)``: at time t in MDP state s, with the compiled monitor in state m after reading
+``s_0 … s_{t−1}``, take ``actions_at(t, s, m)``. It is stored on the reached states only; a
+dense ``(T, S, M)`` table (``policy.actions``) is built only when asked for. It reads the
 monitor of ``AutomatonProduct(mdp, formula)`` — deterministic, so building the product again
-from the same model and formula gives the same monitor states. Entries for monitor states that
-do not occur at t (or are decided) are 0 and never used.
+from the same model and formula gives the same monitor states. A state not reached gets its
+first enabled action.
 
 :func:`unroll_automaton` builds the same problem as an explicit MDP unrolled over time with
 absorbing ``accept`` and ``reject`` (:class:`~stlverify.solve.unrolled.UnrolledProduct`), for
@@ -48,9 +51,11 @@ from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors.compiled import Verdict
-from stlverify.policy import Policy, check_enabled, first_enabled_table
+from stlverify.policy import Memory, Policy
 from stlverify.product.automaton import AutomatonProduct
+from stlverify.product.layers import JointLayers
 from stlverify.solve.objective import SatisfactionResult
+from stlverify.solve.reachable import reachable_evaluation, reachable_satisfaction
 from stlverify.solve.unrolled import ACCEPT, REJECT, UnrolledProduct
 from stlverify.stl.ast import Formula
 
@@ -84,8 +89,14 @@ def solve_probability(
     initial: int | None = None,
     maximise: bool = True,
     memory_budget: int | None = None,
+    every_state: bool = False,
+    compiled: bool | None = None,
 ) -> SatisfactionResult:
-    """``max_π`` (or ``min_π``) ``Pr^π[s_{0:T} ⊨ Φ]`` by backward induction on a built product.
+    """``max_π`` (or ``min_π``) ``Pr^π[s_{0:T} ⊨ Φ]`` by the layer engine on a built product.
+
+    The one backward induction (:func:`stlverify.solve.reachable.reachable_satisfaction`) over
+    the ``(t, s, m)`` the start reaches with Φ open, layer t holding only the monitor states
+    open and reachable at t (:class:`~stlverify.product.layers.AutomatonLayers`).
 
     Parameters
     ----------
@@ -97,21 +108,26 @@ def solve_probability(
         ``max_π`` (default) or ``min_π``.
     memory_budget : int, optional
         Bytes the solve may take on top of the product; the product's budget by default.
+    every_state : bool
+        Solve every product state of every layer, and keep ``V_0`` of every MDP state in the
+        initial monitor state (``result.values``).
+    compiled : bool, optional
+        As for :func:`~stlverify.solve.reachable.reachable_satisfaction`.
 
     Returns
     -------
     SatisfactionResult
-        ``policy`` reads the compiled monitor (memory ``"automaton"``, shape ``(T, S, M)``);
-        ``values`` holds ``V_0(s, initial)`` for every MDP state s in the monitor's initial
-        column and NaN elsewhere (only the initial monitor state occurs at t = 0);
-        ``monitor_states`` is M.
+        ``policy`` is a :class:`~stlverify.solve.reachable.ReachablePolicy` with memory
+        ``"automaton"`` over ``(S, M)``, given on the reached states; ``values`` (with
+        `every_state`) holds ``V_0(s, initial)`` for every MDP state s in the monitor's
+        initial column and NaN elsewhere; ``monitor_states`` is M.
 
     Raises
     ------
     ModelError
         For a bad initial state.
     SizeError
-        If the policy table and the value layers would pass the memory budget.
+        If the layers and their steps would pass the memory budget.
 
     Examples
     --------
@@ -128,55 +144,21 @@ def solve_probability(
     if memory_budget is None:
         memory_budget = product.memory_budget
     start = time.perf_counter()
-    T = product.horizon
-    S, M = product.shape
     s0 = product.initial_state(initial)
-    monitor = product.monitor
     budget = MemoryBudget(memory_budget, used=product.memory_bytes)
-    budget.reserve(T * S * M * 2, f"the optimal policy's table ({T} x {S * M} actions)")
-    widest = max(monitor.layer_sizes)
-    # two value layers, and one backup's gathered columns, per-action values and choices
-    budget.reserve(
-        S * M * 8 * 2 + S * widest * (8 * 3 + 2 + 1),
-        f"backward induction over {S} x {M} product states",
+    reached = reachable_satisfaction(product, s0, maximise, budget, compiled, every_state)
+    policy = reached.policy(product.shape, Memory.AUTOMATON)
+    if every_state:
+        values = np.clip(reached.initial_values(product.shape), 0.0, 1.0)
+        return SatisfactionResult.of_values(
+            product, s0, values, maximise, policy, product.horizon, "backward",
+            time.perf_counter() - start, budget.peak,
+        )
+    return SatisfactionResult.of_probability(
+        product, s0, float(np.clip(reached.value, 0.0, 1.0)), maximise, policy,
+        product.horizon, "backward", time.perf_counter() - start, budget.peak,
+        reachable_states=reached.reachable_states,
     )
-    # where nothing is computed, the first enabled action: no entry names a disabled one
-    actions = first_enabled_table(product.mdp, T, M)
-    values = _terminal(product)
-    for t in range(T - 1, -1, -1):  # a loop over time layers
-        values, open_columns, best_actions = _step(product, values, t, maximise)
-        actions[t][:, open_columns] = best_actions
-    np.clip(values, 0.0, 1.0, out=values)
-    return SatisfactionResult.of_values(
-        product, s0, values, maximise, Policy("automaton", actions), T, "backward",
-        time.perf_counter() - start, budget.peak,
-    )
-
-
-def _terminal(product: AutomatonProduct) -> np.ndarray:
-    """``V_T`` on the monitor states of time T, NaN elsewhere."""
-    values = np.full(product.shape, np.nan)
-    columns = product.layer(product.horizon)
-    values[:, columns] = product.accepted(columns)
-    return values
-
-
-def _decided(product: AutomatonProduct, values: np.ndarray, columns: np.ndarray) -> np.ndarray:
-    """Fill the decided monitor states among `columns` (1 accepted, 0 rejected); the open ones."""
-    verdict = product.monitor.verdict[columns]
-    decided = verdict != Verdict.OPEN
-    values[:, columns[decided]] = (verdict[decided] == Verdict.ACCEPTED).astype(np.float64)
-    return columns[~decided]
-
-
-def _step(
-    product: AutomatonProduct, values_next: np.ndarray, t: int, maximise: bool
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    values = np.full(product.shape, np.nan)
-    open_columns = _decided(product, values, product.layer(t))
-    best, choice = product.backup(values_next, open_columns, maximise)
-    values[:, open_columns] = best
-    return values, open_columns, choice
 
 
 def max_probability(
@@ -303,8 +285,8 @@ def evaluate_probability(
         The product whose monitor `policy` reads, on the same MDP: by default `product`
         itself; another one (say, the product of the formula the policy was solved for) to
         judge the policy against a different Φ. Then the evaluation runs on MDP × both
-        monitors, ``(S, M', M)`` values per step. A time-indexed policy needs at least
-        ``T = product.horizon`` layers.
+        monitors (:class:`~stlverify.product.layers.JointLayers`), over the states the start
+        reaches. A time-indexed policy needs at least ``T = product.horizon`` layers.
 
     Returns
     -------
@@ -340,78 +322,33 @@ def evaluate_probability(
     T = product.horizon
     policy.check(product.n_actions, reader.shape, T)
     s0 = product.initial_state(initial)
-    S0, M0 = product.decode(s0)
-    _check_enabled_choices(reader, policy, int(S0))
+    budget = MemoryBudget(product.memory_budget, used=product.memory_bytes)
     if reader is product:
-        S, M = product.shape
-        budget = MemoryBudget(product.memory_budget, used=product.memory_bytes)
-        budget.reserve(S * M * 8 * 3, f"evaluating a policy on {S} x {M} product states")
-        values = _terminal(product)
-        for t in range(T - 1, -1, -1):  # a loop over time layers
-            following = values
-            values = np.full(product.shape, np.nan)
-            open_columns = _decided(product, values, product.layer(t))
-            values[:, open_columns] = product.evaluate_step(following, policy.table(t),
-                                                           open_columns)
-        return float(np.clip(values[S0, M0], 0.0, 1.0))
-    return _evaluate_joint(product, reader, policy, int(S0))
+        def table_of(t, s, m):
+            return policy.actions_at(t, s, m)
+
+        value = reachable_evaluation(product, s0, table_of, budget).value
+        return float(np.clip(value, 0.0, 1.0))
+    # on MDP × the reader's monitor × the judged one: the policy reads the first
+    joint = JointLayers(reader, product)
+    S0 = int(product.decode(s0)[0])
+    start = S0 * joint.n_monitor_states + reader.monitor.initial * product.shape[1] + (
+        product.monitor.initial)
+    pair = _Pair(product.mdp, joint, product.n_actions)
+
+    def joint_table_of(t, s, m):
+        return policy.actions_at(t, s, joint.reader_state(m))
+
+    value = reachable_evaluation(pair, start, joint_table_of, budget).value
+    return float(np.clip(value, 0.0, 1.0))
 
 
-def _check_enabled_choices(reader: AutomatonProduct, policy: Policy, s0: int) -> None:
-    """PolicyError if `policy` takes a disabled action where it may act.
+class _Pair:
+    """An MDP with joint monitor layers, as :func:`reachable_evaluation` reads a product."""
 
-    That is at time t, in an MDP state reachable from `s0` in t steps, in a monitor state
-    of ``reader.layer(t)`` (docs/semantics.md, "Enabled actions").
-    """
-    mdp = reader.mdp
-    if mdp.all_enabled:
-        return
-    adjacency = mdp.adjacency().T.tocsr()
-    reached = np.zeros(mdp.n_states, bool)
-    reached[s0] = True
-    for t in range(reader.horizon):  # a loop over time layers
-        states = np.flatnonzero(reached)
-        columns = reader.layer(t)
-        chosen = policy.table(t)[np.ix_(states, columns)]
-        check_enabled(mdp, t, np.repeat(states, len(columns)), chosen.ravel(), policy.memory)
-        reached = (adjacency @ reached.astype(np.int64)) > 0
-
-
-def _evaluate_joint(
-    product: AutomatonProduct, reader: AutomatonProduct, policy: Policy, s0: int
-) -> float:
-    """Backward evaluation on MDP × reader's monitor × product's monitor, values ``(S, M', M)``."""
-    T = product.horizon
-    S, M = product.shape
-    M_reader = reader.shape[1]
-    budget = MemoryBudget(product.memory_budget, used=product.memory_bytes + reader.memory_bytes)
-    budget.reserve(S * M_reader * M * 8 * 4, f"a joint value layer of {S} x {M_reader} x {M}")
-    pairs = np.stack([reader.labelling.class_of, product.labelling.class_of], axis=1)
-    joint, joint_of = np.unique(pairs, axis=0, return_inverse=True)
-    joint_of = joint_of.ravel()
-    next_reader, next_judged = reader.monitor.next_state, product.monitor.next_state
-    transitions = product.mdp.transitions
-    # V_T: accepted once s_T is read, whatever the reader's state
-    values = np.full((S, M_reader, M), np.nan)
-    judged = product.layer(T)
-    values[:, :, judged] = product.accepted(judged)[:, None, :]
-    for t in range(T - 1, -1, -1):  # a loop over time layers
-        following = values
-        values = np.full((S, M_reader, M), np.nan)
-        watched, judged = reader.layer(t), product.layer(t)
-        table = policy.table(t)
-        for label, (reading, judging) in enumerate(joint):  # a loop over joint label classes
-            rows = np.flatnonzero(joint_of == label)
-            gathered = following[:, next_reader[watched, reading]][
-                :, :, next_judged[judged, judging]
-            ].reshape(S, -1)
-            chosen = table[np.ix_(rows, watched)]  # (R, C')
-            result = np.zeros((len(rows), len(watched), len(judged)))
-            for action in np.unique(chosen):  # a loop over actions
-                value = (transitions[int(action)][rows] @ gathered).reshape(result.shape)
-                np.copyto(result, value, where=(chosen == action)[:, :, None])
-            values[np.ix_(rows, watched, judged)] = result
-    return float(np.clip(values[s0, reader.monitor.initial, product.monitor.initial], 0.0, 1.0))
+    def __init__(self, mdp, layers: JointLayers, n_actions: int) -> None:
+        self.mdp, self.monitor_layers, self.n_actions = mdp, layers, n_actions
+        self.shape = (mdp.n_states, layers.n_monitor_states)
 
 
 def probability_of_policy(

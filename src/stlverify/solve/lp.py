@@ -233,24 +233,31 @@ def satisfaction_lp(
     unrolled: UnrolledProduct | None = None,
     memory_budget: int | None = None,
 ) -> SatisfactionResult:
-    """Problem 1 as a linear program on an already built MDP × exact monitor.
+    """Problem 1 as a linear program on an already built MDP × exact or compiled monitor.
 
-    What :func:`max_satisfaction_lp` runs after building the product.
+    What :func:`max_satisfaction_lp` runs after building the product. Any bounded formula:
+    on MDP × compiled monitor (:class:`~stlverify.product.automaton.AutomatonProduct`) the
+    program is posed on :func:`~stlverify.solve.general.unroll_automaton`'s unrolled product.
 
     Parameters
     ----------
-    product : stlverify.product.Product
-        MDP × exact monitor (:func:`~stlverify.product.exact_product`).
+    product : stlverify.product.Product or AutomatonProduct
+        MDP × exact monitor (:func:`~stlverify.product.exact_product`), or MDP × compiled
+        monitor.
     initial, maximise, solver, max_states, solver_options
         As for :func:`max_satisfaction_lp`.
     unrolled : UnrolledProduct, optional
-        ``unroll(product, initial)``, if built already; built here otherwise.
+        ``unroll(product, initial)`` (``unroll_automaton``), if built already; built here
+        otherwise.
     memory_budget : int, optional
         Bytes the unrolled product and the program may take; the product's by default.
 
     Returns
     -------
     SatisfactionResult
+        Its policy is given on the unrolled states only
+        (:class:`~stlverify.solve.reachable.ReachablePolicy`); elsewhere each state's first
+        enabled action.
 
     Examples
     --------
@@ -263,12 +270,21 @@ def satisfaction_lp(
     if memory_budget is None:
         memory_budget = product.memory_budget
     start = time.perf_counter()
-    decomposition = product.decomposition
+    from stlverify.product.automaton import AutomatonProduct
+    from stlverify.product.layers import monitor_layers
+    from stlverify.solve.reachable import ReachablePolicy
+
+    automaton = isinstance(product, AutomatonProduct)
     s0 = product.initial_state(initial)
     S, M = product.shape
-    T = decomposition.T
+    T = product.horizon if automaton else product.decomposition.T
     if unrolled is None:
-        unrolled = unroll(product, initial, memory_budget)
+        if automaton:
+            from stlverify.solve.general import unroll_automaton
+
+            unrolled = unroll_automaton(product, initial, memory_budget)
+        else:
+            unrolled = unroll(product, initial, memory_budget)
     _check_states(unrolled.n_states, max_states, "the unrolled product")
     budget = MemoryBudget(memory_budget, used=max(unrolled.memory_bytes, product.memory_bytes))
     budget.reserve(
@@ -282,7 +298,7 @@ def satisfaction_lp(
         rows = matrix[2:]
         matrices.append(rows[:, 2:])
         constants.append(rows[:, ACCEPT].toarray().ravel())
-    actions = first_enabled_table(product.mdp, T, M)
+    chosen = np.zeros(0, np.int16)
     if unrolled.initial == ACCEPT:
         probability = 1.0
     elif len(variables) == 0:  # the initial state is already rejected
@@ -291,14 +307,18 @@ def satisfaction_lp(
         x, choice = _solve_layered(matrices, constants, maximise, solver, solver_options,
                                    unrolled.mdp.enabled[2:])
         probability = min(1.0, max(0.0, float(x[unrolled.initial - 2])))  # also no -0.0
-        actions[
-            unrolled.time[variables], unrolled.state[variables], unrolled.monitor_state[variables]
-        ] = choice
+        chosen = choice
+    listed = variables[: len(chosen)]
+    policy = ReachablePolicy.from_states(
+        "automaton" if automaton else "exact", product.shape, product.mdp,
+        monitor_layers(product), T, unrolled.time[listed], unrolled.state[listed],
+        unrolled.monitor_state[listed], chosen,
+    )
     values = np.full((S, M), np.nan)
     values[product.decode(s0)] = probability
     return SatisfactionResult.of_values(
-        product, s0, values, maximise, Policy("exact", actions), T, "lp",
-        time.perf_counter() - start, budget.peak,
+        product, s0, values, maximise, policy, T, "lp", time.perf_counter() - start,
+        budget.peak,
     )
 
 

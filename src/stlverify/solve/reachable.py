@@ -162,6 +162,28 @@ class ReachablePolicy(Policy):
         object.__setattr__(self, "choices", tuple(choices))
         object.__setattr__(self, "monitor", monitor)
 
+    @classmethod
+    def from_states(cls, memory, shape, mdp, monitor: MonitorLayers, horizon: int, times,
+                    states, memories, actions) -> ReachablePolicy:
+        """The policy taking ``actions[k]`` at time ``times[k]`` in ``(states[k],
+        memories[k])`` (m in the monitor's own numbering), and each state's first enabled
+        action elsewhere: how a solver that lists its states (the linear program on the
+        unrolled product) keeps its policy on those states only.
+        """
+        times, states = np.asarray(times, np.int64), np.asarray(states, np.int64)
+        memories, actions = np.asarray(memories, np.int64), np.asarray(actions, np.int16)
+        local = LocalModel(mdp, np.zeros(mdp.n_states, np.int64), monitor.width)
+        ell = local.add(states)
+        W = monitor.width
+        layers, choices = [], []
+        for t in range(horizon):  # a loop over time layers
+            here = times == t
+            codes = ell[here] * W + monitor.position(t, memories[here])
+            order = np.argsort(codes, kind="stable")
+            layers.append(codes[order])
+            choices.append(actions[here][order])
+        return cls(memory, shape, local, layers, choices, monitor)
+
     def __repr__(self) -> str:
         return (f"ReachablePolicy(memory={self.memory!r}, horizon={len(self.layers)}, "
                 f"states={sum(len(layer) for layer in self.layers)})")
@@ -304,6 +326,7 @@ class _Passes:
                                 next_values, maximise, self._marks())
         if self.plan is None or not self.plan.matches(codes, next_codes, next_monitor,
                                                       decision):
+            self.plan = None  # the last step's plan goes before this one is built
             self.plan = StepPlan(self.local, next_monitor, decision, codes, next_codes,
                                  self._marks())
         return layer_backup_twin(self.local, next_monitor, decision, codes, next_codes,
@@ -349,9 +372,14 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
     if every_state:
         local.add(np.arange(mdp.n_states))
         local.expand(np.arange(local.n_local))
-        layers = [_every_code(local, monitor, t) for t in range(T + 1)]
-        for layer in layers:
-            passes.count(len(layer))
+        layers = []
+        for t in range(T + 1):  # a loop over time layers
+            if budget is not None:
+                # the layer's codes, and its values and actions in the backward pass
+                budget.reserve(local.n_local * monitor.size(t) * (8 + 8 + 2),
+                               f"layer {t} of every product state")
+            layers.append(_every_code(local, monitor, t))
+            passes.count(len(layers[-1]))
         return layers, passes, monitor
     open_at_0 = monitor.decision(0)[monitor.class_of[s0], i0] == 0
     layers = [np.array([ell0 * W + i0] if open_at_0 else [], np.int64)]
