@@ -52,6 +52,7 @@ __all__ = [
     "ReachablePolicy",
     "ReachableValue",
     "reachable_evaluation",
+    "reachable_restricted",
     "reachable_reward",
     "reachable_satisfaction",
 ]
@@ -550,6 +551,65 @@ def reachable_evaluation(
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, value
     return _answer(product, monitor, initial_product_state, layers, next_values, passes)
+
+
+def reachable_restricted(
+    product,
+    initial_product_state: int,
+    allowed_of,
+    maximise: bool = True,
+    budget: MemoryBudget | None = None,
+    compiled: bool | None = None,
+) -> ReachableValue:
+    """``max_π`` (``min_π``) ``Pr^π[Φ]`` over policies restricted to allowed actions, reached part.
+
+    The optimum when, at time t in ``(s, m)``, only the actions of ``allowed_of(t, s, m)``
+    (an ``(n, A)`` bool array, within the enabled ones) may be taken: what Theorem 1's range
+    over Problem 3's optimal policies asks (:mod:`stlverify.theorem.check`). Each action's
+    expected next value is one :func:`reachable_evaluation`-style pass (a loop over actions),
+    then the first allowed best is taken, the one tie rule.
+
+    Parameters
+    ----------
+    product, initial_product_state, maximise, budget, compiled
+        As for :func:`reachable_satisfaction`.
+    allowed_of : callable
+        ``allowed_of(t, s, m)`` → bool array ``(len(s), A)``; every state needs one allowed
+        enabled action.
+
+    Returns
+    -------
+    ReachableValue
+    """
+    layers, passes, monitor = _explore(product, initial_product_state, budget, compiled)
+    local = passes.local
+    W, T = monitor.width, monitor.horizon
+    A = product.n_actions
+    next_codes, next_values = layers[T], np.zeros(0)
+    choices = [np.zeros(0, np.int16)] * T
+    for t in range(T - 1, -1, -1):  # a loop over time layers
+        codes = layers[t]
+        step = len(codes) * (A * 9 + 10) + _step_bytes(len(codes), local, passes.compiled)
+        if budget is not None:
+            budget.reserve(step, f"restricted step {t} ({len(codes)} product states)")
+        ell, i = np.divmod(codes, W)
+        allowed = np.asarray(allowed_of(t, local.states[ell], monitor.state(t, i)), bool)
+        allowed = allowed & local.enabled[ell]
+        q = np.empty((len(codes), A))
+        for a in range(A):  # a loop over actions
+            q[:, a] = passes.evaluate(monitor.next_monitor(t), monitor.decision(t + 1), codes,
+                                      np.full(len(codes), a), next_codes, next_values)
+        q[~allowed] = -np.inf if maximise else np.inf
+        # argmax/argmin: the first allowed best
+        choice = (np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)).astype(np.int16)
+        best = q[np.arange(len(codes)), choice]
+        choices[t] = choice
+        if budget is not None:
+            budget.release(step - best.nbytes - choice.nbytes)
+            budget.release(next_values.nbytes)
+        next_codes, next_values = codes, best
+    return _answer(product, monitor, initial_product_state, layers, next_values, passes,
+                   choices)
 
 
 def reachable_reward(

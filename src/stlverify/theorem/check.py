@@ -29,12 +29,11 @@ from stlverify.policy import Policy
 from stlverify.product import FlagMDP, Product, TauMDP, as_decomposition, exact_product
 from stlverify.solve.backward import (
     check_beta,
-    decide,
     evaluate_satisfaction,
     solve_reward,
     solve_satisfaction,
 )
-from stlverify.solve.qualitative import reachable_undecided
+from stlverify.solve.reachable import reachable_restricted
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
 
@@ -129,32 +128,29 @@ def _range_over_optimal(
     the bounds when the formula is aligned; for a misaligned one the bounds may need to read
     the exact monitor, and the extracted policies say what a flag policy attains).
     """
-    decomposition = judged.decomposition
     reader = _reader(judged)
     joint = reader is not None
     if not joint:
         reader = np.arange(judged.shape[1])
-    T = decomposition.T
     start = judged.initial_state(initial)
-    s0, m0 = judged.decode(start)
-    layers = reachable_undecided(judged, start) if joint else None
+
+    def allowed_of(t, s, m):
+        return optimal[t][s, reader[m]]  # (n, A)
+
     bounds, attained = [], []
     for maximise in (False, True):
-        values = decide(decomposition, T, judged.sat, np.zeros(judged.shape))
-        # a flag policy: first optimal action everywhere, then the bound's choices where reached
-        table = np.argmax(optimal, axis=-1).astype(np.int16)  # (T, S, M_flags)
-        for t in range(T - 1, -1, -1):
-            q = judged.q_values(values)  # (A, S, M_judged)
-            allowed = np.moveaxis(optimal[t][:, reader, :], -1, 0)  # (A, S, M_judged)
-            masked = np.where(allowed, q, np.inf if not maximise else -np.inf)
-            choice = masked.argmax(axis=0) if maximise else masked.argmin(axis=0)
-            best = np.take_along_axis(masked, choice[None], 0)[0]
-            if layers is not None and len(layers[t]):
-                s, j = judged.decode(layers[t])
-                table[t, s, reader[j]] = choice[s, j]
-            values = decide(decomposition, t, judged.sat, best)
-        bounds.append(float(np.clip(values[s0, m0], 0.0, 1.0)))
+        # the one engine over the (t, s, m) the start reaches, actions restricted to the
+        # optimal ones of Problem 3
+        reached = reachable_restricted(judged, start, allowed_of, maximise)
+        bounds.append(float(np.clip(reached.value, 0.0, 1.0)))
         if joint:
+            # a flag policy: the first optimal action everywhere, the bound's choices where
+            # the start reaches
+            table = np.argmax(optimal, axis=-1).astype(np.int16)  # (T, S, M_flags)
+            policy = reached.policy(judged.shape)
+            for t in range(len(policy.layers)):  # a loop over time layers
+                s, j, choice = policy.reached(t)
+                table[t, s, reader[j]] = choice
             attained.append(
                 evaluate_satisfaction(flags, Policy("flags", table), initial, judged=judged)
             )
