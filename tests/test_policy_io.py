@@ -233,3 +233,34 @@ def test_a_tau_policy_is_refused(tmp_path):
     learned = problem.q_learning(10, 50, seed=0, on="tau").policy
     with pytest.raises(PolicyError, match="expected 'exact', 'automaton'"):
         save_policy(problem, learned, tmp_path / "p.json")
+
+
+@pytest.mark.parametrize("spec", [GENERAL, "F[0,6] G[0,1] (x>4 & y>4)"])
+def test_the_minimising_policy_goes_out_and_back_and_storm_checks_it(tmp_path, spec):
+    # export --policy --min: the policy attaining Pmin, kept on the states it reaches; read
+    # back, it has Pmin's value, and Storm's P=? on the DTMC it induces agrees
+    pytest.importorskip("stormpy")
+    from stlverify.cli import main
+    from stlverify.solve.reachable import ReachablePolicy
+    from stlverify.storm import check_drn
+
+    start = WORLD.cell_of(2.5, 2.5)
+    problem = Problem(WORLD, spec, start)
+    worst = problem.min_probability()
+    path, drn = tmp_path / "min.json", tmp_path / "min.drn"
+    assert main(["export", "--spec", spec, "--grid", "6x6", "--init", str(start),
+                 "--policy", str(path), "--min", "--format", "drn", "--out", str(drn)]) == 0
+    document = json.loads(path.read_text())
+    again = load_policy(path, problem)
+    assert isinstance(again, ReachablePolicy)
+    assert sum(len(layer) for layer in again.layers) == len(document["entries"])
+    assert problem.probability(again) == pytest.approx(worst.probability, abs=1e-12)
+    storm = check_drn(drn, 'P=? [F "accept"]')
+    assert abs(storm.value - worst.probability) <= 1e-9
+    # Storm's own minimum on the unrolled product: the written policy attains it
+    unrolled = tmp_path / "unrolled.drn"
+    assert main(["export", "--spec", spec, "--grid", "6x6", "--init", str(start),
+                 "--format", "drn", "--out", str(unrolled)]) == 0
+    assert abs(check_drn(unrolled, 'Pmin=? [F "accept"]').value - storm.value) <= 1e-9
+    best = problem.max_probability().probability
+    assert worst.probability < best  # the two policies differ

@@ -246,8 +246,7 @@ def induced_dtmc(problem: Problem, policy: Policy) -> InducedDTMC:
     chosen = np.full(n, -1, np.int64)
     for t in range(unrolled.horizon):  # a loop over time layers
         rows = inner[unrolled.time[inner] == t]
-        table = policy.table(t)
-        chosen[rows] = table[unrolled.state[rows], read[rows]]
+        chosen[rows] = policy.actions_at(t, unrolled.state[rows], read[rows])
     pieces = []
     for a, matrix in enumerate(unrolled.mdp.transitions):  # a loop over actions
         mask = np.zeros(n)
@@ -409,16 +408,19 @@ def load_policy(
         The problem to apply it to. Then the file is checked against it — the same Φ, the same
         initial state, the model's states and action names, and the same monitor (states,
         initial state and, for every label class of the model, the same transitions) — and
-        actions are matched by name. Table entries the file does not list (product states
-        the policy never reaches) take the first action each state offers. Without a problem,
-        actions are the file's indices and unlisted entries are 0.
+        actions are matched by name; the policy is kept on the listed states only (a
+        :class:`~stlverify.solve.reachable.ReachablePolicy`), and a product state the file
+        does not list (one the policy never reaches) takes the first action its state offers.
+        Without a problem, actions are the file's indices, in a dense ``(T, S, M)`` table
+        whose unlisted entries are 0.
     max_input_size : int
         Largest file accepted, in bytes.
 
     Returns
     -------
     Policy
-        Memory ``"exact"``, ``"automaton"`` or ``"flags"``, actions of shape ``(T, S, M)``.
+        Memory ``"exact"``, ``"automaton"`` or ``"flags"``, over ``(S, M)`` product states
+        and T time layers.
 
     Raises
     ------
@@ -426,7 +428,7 @@ def load_policy(
         For a file that cannot be read, is not JSON, is not a policy file of this version, or
         does not fit `problem` (naming the first difference).
     SizeError
-        If the ``(T, S, M)`` table would pass the problem's memory budget.
+        Without a problem, if the dense ``(T, S, M)`` table would pass the default budget.
     """
     where = os.fspath(path)
     text = read_text(path, what="policy file", error=PolicyError, max_input_size=max_input_size)
@@ -466,15 +468,11 @@ def load_policy(
     entries = _field(document, "entries", list, where)
     if problem is not None:
         action_index = _check_against(document, problem, memory, where)
-        default = problem.model.first_enabled.astype(np.int64)
-        budget = problem.memory_budget
     else:
         action_index = {name: a for a, name in enumerate(actions)}
-        default = np.zeros(S, np.int64)
-        budget = DEFAULT_MEMORY_BUDGET
-    if T * S * M * 2 > budget:
-        raise SizeError(f"the policy's {T} x {S} x {M} action table", T * S * M * 2, budget)
-    table = np.broadcast_to(default[None, :, None], (T, S, M)).astype(np.int16)
+    n = len(entries)
+    times, states, memories = (np.zeros(n, np.int64) for _ in range(3))
+    chosen = np.zeros(n, np.int16)
     for i, entry in enumerate(entries):
         if (
             not isinstance(entry, list) or len(entry) != 4
@@ -496,9 +494,32 @@ def load_policy(
                 f"{where}: entries[{i}]: unknown action {name!r}, expected one of "
                 f"{', '.join(action_index)}"
             )
-        table[t, s, m] = action_index[name]
+        times[i], states[i], memories[i], chosen[i] = t, s, m, action_index[name]
     if problem is None and initial >= S:
         raise PolicyError(f"{where}: initial: state {initial} out of range 0..{S - 1}")
+    if problem is not None:
+        # kept on the listed states only, as the solvers keep theirs
+        from stlverify.product.layers import monitor_layers
+        from stlverify.solve.reachable import ReachablePolicy
+
+        product = _product(problem, memory)
+        layers = monitor_layers(product)
+        for t in range(T):  # a loop over time layers
+            here = times == t
+            bad = layers.position(t, memories[here]) < 0
+            if bad.any():
+                i = int(np.flatnonzero(here)[np.argmax(bad)])
+                raise PolicyError(
+                    f"{where}: entries[{i}]: monitor state {int(memories[i])} does not occur "
+                    f"at t = {t} with the formula undecided"
+                )
+        return ReachablePolicy.from_states(memory, product.shape, problem.model, layers, T,
+                                           times, states, memories, chosen)
+    if T * S * M * 2 > DEFAULT_MEMORY_BUDGET:
+        raise SizeError(f"the policy's {T} x {S} x {M} action table", T * S * M * 2,
+                        DEFAULT_MEMORY_BUDGET)
+    table = np.zeros((T, S, M), np.int16)
+    table[times, states, memories] = chosen
     return Policy(memory, table)
 
 

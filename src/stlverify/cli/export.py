@@ -34,6 +34,11 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--policy", metavar="OUT.json",
         help="also (or only) write the optimal policy with its monitor to this file",
     )
+    command.add_argument(
+        "--min", action="store_true",
+        help="with --policy: the policy attaining the minimum over policies (as solve --min) "
+        "instead of the maximum",
+    )
     return command
 
 
@@ -45,6 +50,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError("export: --format and --out go together")
     if args.policy is None and args.format is None:
         raise UsageError("export: expected --format and --out, or --policy OUT.json, or both")
+    if args.min and args.policy is None:
+        raise UsageError("export: --min chooses the policy written by --policy; expected "
+                         "--policy OUT.json with it")
     if args.policy is not None and args.format == "prism":
         raise UsageError("--policy with --format prism: the induced DTMC is written as DRN "
                          "only; use --format drn")
@@ -64,7 +72,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if args.policy is not None:
         from stlverify.policy_io import export_induced_drn, save_policy
 
-        best = problem.max_probability()
+        # the optimum's policy, kept on the states the start reaches: those the file lists
+        best = problem.min_probability() if args.min else problem.max_probability()
         try:
             written = save_policy(problem, best.policy, args.policy)
             if args.out is not None:
@@ -76,6 +85,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "policy_entries": written.entries,
             "monitor_states": written.monitor_states,
             "probability": best.probability,
+            "optimum": "min" if args.min else "max",
         })
         if args.out is not None:
             report.update({"path": args.out, "files": [args.out], "format": "drn",
@@ -113,7 +123,8 @@ def render(result: dict[str, Any]) -> str:
     lines = []
     if "policy" in result:
         lines.append(
-            f"wrote {result['policy']}: the optimal policy (Pr = {result['probability']:.12g}), "
+            f"wrote {result['policy']}: the {'minimising' if result['optimum'] == 'min' else 'optimal'}"
+            f" policy (Pr = {result['probability']:.12g}), "
             f"{result['policy_entries']} entries, {result['monitor_states']} monitor states"
         )
     if "files" in result:
