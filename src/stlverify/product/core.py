@@ -853,6 +853,15 @@ class TauMDP(ProductModel):
             self._matrices[action] = matrix
         return self._matrices[action]
 
+    @property
+    def history_mdp(self) -> MDP:
+        """The τ-MDP as an :class:`MDP` over its histories (no valuations), built on first use:
+        what the layer engine evaluates a τ policy on."""
+        if "_history_mdp" not in vars(self):
+            self._history_mdp = MDP([self.transition_matrix(a) for a in range(self.n_actions)],
+                                    {}, actions=self.mdp.actions)
+        return self._history_mdp
+
     def expected(self, values_next: np.ndarray, action: int) -> np.ndarray:
         """``E[V_next]`` after `action` from every history, shape ``(n,)``."""
         return self.transition_matrix(action) @ values_next

@@ -37,7 +37,7 @@ import numpy as np
 
 from stlverify.monitors.compiled import Verdict
 
-__all__ = ["AutomatonLayers", "CounterLayers", "JointLayers", "MonitorLayers", "monitor_layers"]
+__all__ = ["AutomatonLayers", "CounterLayers", "HistoryLayers", "JointLayers", "MonitorLayers", "monitor_layers"]
 
 
 class MonitorLayers:
@@ -135,6 +135,39 @@ class CounterLayers(MonitorLayers):
 
     def size(self, t: int) -> int:
         return self.width
+
+
+class HistoryLayers(CounterLayers):
+    """The τ-MDP's histories as an MDP with a one-state monitor: the window verdict is a
+    function of the history (``tau.sat``), two label classes, decided by
+    :func:`stlverify.solve.objective.verdict` as for the counters.
+
+    Parameters
+    ----------
+    tau : stlverify.product.TauMDP
+    """
+
+    def __init__(self, tau) -> None:
+        from stlverify.solve.objective import verdict
+
+        decomposition = tau.decomposition
+        self.horizon = decomposition.T
+        self.width = self.n_monitor_states = 1
+        self.class_of = np.asarray(tau.sat, bool).astype(np.int64)
+        self._next = np.zeros((2, 1), np.int64)
+        sat_table = np.array([[False], [True]])
+        kinds: dict[bool, np.ndarray] = {}
+        undecided = np.zeros((2, 1), np.int8)
+        windows = set(decomposition.window_times)
+        self._decisions = []
+        for t in range(self.horizon + 1):  # a loop over time layers
+            if t not in windows:
+                self._decisions.append(undecided)
+                continue
+            last = t == self.horizon
+            if last not in kinds:
+                kinds[last] = verdict(decomposition, t, sat_table)
+            self._decisions.append(kinds[last])
 
 
 class AutomatonLayers(MonitorLayers):

@@ -509,30 +509,30 @@ def evaluate_satisfaction(
     return float(np.clip(value, 0.0, 1.0))
 
 
+class _HistoryChain:
+    """The τ-MDP as the layer engine reads a product: its histories as an MDP, a one-state
+    monitor deciding on ``tau.sat``."""
+
+    def __init__(self, tau: TauMDP) -> None:
+        from stlverify.product.layers import HistoryLayers
+
+        self.mdp = tau.history_mdp
+        self.monitor_layers = HistoryLayers(tau)
+        self.shape = (tau.n_states, 1)
+        self.n_actions = tau.n_actions
+
+
 def _evaluate_tau(tau: TauMDP, policy: Policy, initial: int | None) -> float:
-    decomposition = tau.decomposition
-    T = decomposition.T
+    T = tau.decomposition.T
     policy.check(tau.n_actions, (tau.n_states,), T)
     h0 = tau.initial_state(initial)
-    if not tau.mdp.all_enabled:
-        _check_tau_enabled(tau, policy, h0, T)
-    values = decide(decomposition, T, tau.sat, np.zeros(tau.n_states))
-    for t in range(T - 1, -1, -1):
-        table = policy.table(t)
-        expected = np.zeros(tau.n_states)
-        for action in np.unique(table):
-            chosen = table == action
-            expected[chosen] = tau.expected(values, int(action))[chosen]
-        values = decide(decomposition, t, tau.sat, expected)
-    return float(np.clip(values[h0], 0.0, 1.0))
 
+    def table_of(t: int, h: np.ndarray, m: np.ndarray) -> np.ndarray:
+        chosen = policy.table(t)[h]
+        check_enabled(tau.mdp, t, tau.mdp_states(h), chosen, "tau")
+        return chosen
 
-def _check_tau_enabled(tau: TauMDP, policy: Policy, h0: int, T: int) -> None:
-    """:func:`check_enabled` over the histories a τ policy reaches, forward from `h0`."""
-    layer = np.array([h0], np.int64)
-    for t in range(T):  # a loop over time layers
-        chosen = policy.table(t)[layer]
-        check_enabled(tau.mdp, t, tau.mdp_states(layer), chosen, "tau")
-        layer = layer[undecided(tau.decomposition, t, tau.sat[layer])]
-        _, targets = tau.successors(layer)
-        layer = np.unique(targets)
+    # the one engine, over the histories the start reaches with Φ undecided
+    budget = MemoryBudget(tau.memory_budget, used=tau.memory_bytes)
+    value = reachable_evaluation(_HistoryChain(tau), h0, table_of, budget).value
+    return float(np.clip(value, 0.0, 1.0))
