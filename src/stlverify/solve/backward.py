@@ -96,16 +96,16 @@ def solve_satisfaction(
     ModelError
         For a bad initial state.
     SizeError
-        If the computation would exceed the memory budget; with `every_state`, also if the
-        policy table would.
+        If the computation would exceed the memory budget.
 
     Notes
     -----
-    Without `every_state` the work and the memory follow the product states the initial
-    state reaches with Φ undecided (:func:`stlverify.solve.reachable.reachable_satisfaction`),
-    except for the result's dense ``(S, M)`` values and ``(T, S, M)`` policy table. The
-    policy table is kept only when it fits the memory budget; otherwise ``result.policy`` is
-    None and the probability is computed all the same.
+    One backward engine (:func:`stlverify.solve.reachable.reachable_satisfaction`): without
+    `every_state` the work and the memory follow the product states the initial state
+    reaches with Φ undecided; with it, every product state of every layer, and the result
+    keeps the ``(S, M)`` values at t = 0. The policy is kept on the states solved
+    (:class:`~stlverify.solve.reachable.ReachablePolicy`); its dense ``(T, S, M)`` table is
+    built only when ``policy.actions`` is asked for.
 
     Examples
     --------
@@ -125,40 +125,19 @@ def solve_satisfaction(
     S, M = product.shape
     s0 = product.initial_state(initial)
     budget = MemoryBudget(memory_budget, used=product.memory_bytes)
-    table = f"the optimal policy's table ({T} x {S * M} actions)"
+    # docs/semantics.md, "Implicit product": the one engine, over the (t, s, m) the start
+    # reaches undecided, or over every product state of every layer
+    reached = reachable_satisfaction(product, s0, maximise, budget, every_state=every_state)
+    policy = reached.policy(product.shape)
     if every_state:
-        budget.reserve(T * S * M * 2, table)
-    if every_state:
-        sat = product.sat
-        # a value layer, the continuation, decide's verdict and its two float temporaries,
-        # settled_rows' per-state counts, and one backup of every row
-        budget.reserve(
-            S * M * (8 + 8 + 17) + S * 48 + product.backup_bytes(S) + product.kernel_bytes(),
-            f"backward induction over every one of {S * M} product states",
+        values = np.clip(reached.initial_values(product.shape), 0.0, 1.0)
+        return SatisfactionResult.of_values(
+            product, s0, values, maximise, policy, T, "backward",
+            time.perf_counter() - start, budget.peak,
         )
-    if every_state:
-        actions = first_enabled_table(product.mdp, T, M)
-        adjacency = product.mdp.adjacency()
-        values = decide(decomposition, T, sat, np.zeros(product.shape))
-        for t in range(T - 1, -1, -1):
-            # graph-based: rows whose successors are all 0 or all 1 need no arithmetic
-            active, known = settled_rows(adjacency, values)
-            rows = np.flatnonzero(active)
-            continuation = np.repeat(known[:, None], product.shape[1], axis=1)
-            continuation[rows], actions[t, rows] = product.backup(values, maximise, rows=rows)
-            values = decide(decomposition, t, sat, continuation)
-    else:
-        # docs/semantics.md, "Implicit product": only the (t, s, m) the start reaches undecided
-        reached = reachable_satisfaction(product, s0, maximise, budget)
-        return SatisfactionResult.of_probability(
-            product, s0, float(np.clip(reached.value, 0.0, 1.0)), maximise,
-            reached.policy(product.shape), T, "backward", time.perf_counter() - start,
-            budget.peak, reachable_states=reached.reachable_states,
-        )
-    np.clip(values, 0.0, 1.0, out=values)
-    return SatisfactionResult.of_values(
-        product, s0, values, maximise, Policy("exact", actions), T, "backward",
-        time.perf_counter() - start, budget.peak,
+    return SatisfactionResult.of_probability(
+        product, s0, float(np.clip(reached.value, 0.0, 1.0)), maximise, policy, T, "backward",
+        time.perf_counter() - start, budget.peak, reachable_states=reached.reachable_states,
     )
 
 
@@ -530,30 +509,30 @@ def evaluate_satisfaction(
     return float(np.clip(value, 0.0, 1.0))
 
 
+class _HistoryChain:
+    """The τ-MDP as the layer engine reads a product: its histories as an MDP, a one-state
+    monitor deciding on ``tau.sat``."""
+
+    def __init__(self, tau: TauMDP) -> None:
+        from stlverify.product.layers import HistoryLayers
+
+        self.mdp = tau.history_mdp
+        self.monitor_layers = HistoryLayers(tau)
+        self.shape = (tau.n_states, 1)
+        self.n_actions = tau.n_actions
+
+
 def _evaluate_tau(tau: TauMDP, policy: Policy, initial: int | None) -> float:
-    decomposition = tau.decomposition
-    T = decomposition.T
+    T = tau.decomposition.T
     policy.check(tau.n_actions, (tau.n_states,), T)
     h0 = tau.initial_state(initial)
-    if not tau.mdp.all_enabled:
-        _check_tau_enabled(tau, policy, h0, T)
-    values = decide(decomposition, T, tau.sat, np.zeros(tau.n_states))
-    for t in range(T - 1, -1, -1):
-        table = policy.table(t)
-        expected = np.zeros(tau.n_states)
-        for action in np.unique(table):
-            chosen = table == action
-            expected[chosen] = tau.expected(values, int(action))[chosen]
-        values = decide(decomposition, t, tau.sat, expected)
-    return float(np.clip(values[h0], 0.0, 1.0))
 
+    def table_of(t: int, h: np.ndarray, m: np.ndarray) -> np.ndarray:
+        chosen = policy.table(t)[h]
+        check_enabled(tau.mdp, t, tau.mdp_states(h), chosen, "tau")
+        return chosen
 
-def _check_tau_enabled(tau: TauMDP, policy: Policy, h0: int, T: int) -> None:
-    """:func:`check_enabled` over the histories a τ policy reaches, forward from `h0`."""
-    layer = np.array([h0], np.int64)
-    for t in range(T):  # a loop over time layers
-        chosen = policy.table(t)[layer]
-        check_enabled(tau.mdp, t, tau.mdp_states(layer), chosen, "tau")
-        layer = layer[undecided(tau.decomposition, t, tau.sat[layer])]
-        _, targets = tau.successors(layer)
-        layer = np.unique(targets)
+    # the one engine, over the histories the start reaches with Φ undecided
+    budget = MemoryBudget(tau.memory_budget, used=tau.memory_bytes)
+    value = reachable_evaluation(_HistoryChain(tau), h0, table_of, budget).value
+    return float(np.clip(value, 0.0, 1.0))
