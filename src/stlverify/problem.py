@@ -39,8 +39,9 @@ Problem(F[0,6] G[0,1] (x > 4 & y > 4) on GridWorld(6 x 6), initial=7, horizon=7,
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -66,6 +67,7 @@ from stlverify.stl.fragment import Decomposition
 if TYPE_CHECKING:  # the learner and the theorem are imported when first asked for
     from stlverify.product.automaton import AutomatonProduct
     from stlverify.solve.robustness import RobustnessDistribution, RobustnessProfile
+    from stlverify.learn.curves import LearningCurve
     from stlverify.learn.qlearning import QLearningResult
     from stlverify.learn.rollout import RolloutResult
     from stlverify.learn.schedules import Schedule
@@ -526,12 +528,14 @@ class Problem:
         evaluate_every: int | None = None,
         progress: bool = False,
         compiled: bool = True,
+        checkpoints: Iterable[int] | None = None,
+        evaluate: Callable[[Policy], float] | None = None,
     ) -> QLearningResult:
         """Tabular Q-learning on :attr:`flag_mdp`, :attr:`tau_mdp` or :attr:`automaton_product`.
 
         Parameters
         ----------
-        episodes, beta, seed, reward, evaluate_every, progress, compiled
+        episodes, beta, seed, reward, evaluate_every, progress, compiled, checkpoints, evaluate
             As for :func:`~stlverify.learn.qlearning.q_learning`; every episode starts in
             :attr:`initial`, and the memory budget is the problem's. `beta` is required on
             the F-MDP and the τ-MDP, and refused on the automaton (its reward is 1 at
@@ -599,7 +603,8 @@ class Problem:
             return q_learning_automaton(
                 self.automaton_product, episodes, seed=seed, initial=self.initial,
                 evaluate_every=evaluate_every, progress=progress, compiled=compiled,
-                memory_budget=self.memory_budget, **chosen,
+                memory_budget=self.memory_budget, checkpoints=checkpoints, evaluate=evaluate,
+                **chosen,
             )
         if not self.in_fragment:
             raise LearningError(
@@ -616,8 +621,33 @@ class Problem:
         return q_learning(
             product, episodes, beta, seed=seed, initial=self.initial, reward=reward,
             evaluate_every=evaluate_every, progress=progress, compiled=compiled,
-            memory_budget=self.memory_budget, **chosen,
+            memory_budget=self.memory_budget, checkpoints=checkpoints, evaluate=evaluate,
+            **chosen,
         )
+
+    def learning_curve(self, episodes: int, **options: Any) -> LearningCurve:
+        """Q-learning with the greedy policy's exact value at checkpoints: a learning curve.
+
+        See :func:`~stlverify.learn.curves.learning_curve`, which it runs on this problem:
+        ``checkpoints=K`` (or the episodes, or ``every=n``, ``spacing="log"``), and the
+        learner's arguments of :meth:`q_learning` (``on``, ``beta``, ``gamma``,
+        ``learning_rate``, ``epsilon``, ``seed``, ``reward``). Each value is
+        :meth:`probability` of the greedy policy at that checkpoint; checkpoints change no
+        number of the training.
+
+        Examples
+        --------
+        >>> from stlverify import GridWorld, Problem
+        >>> world = GridWorld(6, 6)
+        >>> problem = Problem(world, "F[0,6] G[0,1] (x>4 & y>4)", world.cell_of(1.5, 1.5))
+        >>> curve = problem.learning_curve(2000, checkpoints=4, beta=50, learning_rate=0.1,
+        ...                                seed=1)
+        >>> curve.episodes.tolist(), round(curve.pmax, 6)
+        ([500, 1000, 1500, 2000], 0.999887)
+        """
+        from stlverify.learn.curves import learning_curve
+
+        return learning_curve(self, episodes, **options)
 
     def rollout(
         self,

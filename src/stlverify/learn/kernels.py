@@ -16,6 +16,10 @@ product (:func:`build_tables`):
   that ends the scan inside the row whatever the rounding;
 - ``reward[x]``: the reward of product state x at a window time, ``reward_on[t]``: whether t
   is one.
+- ``live[x]``: 1 where a step from x is a step of the environment (every state of the F-MDP
+  and the τ-MDP, whose episodes run all ``T + 1`` steps; on MDP × compiled monitor the states
+  where Φ is still open, since that environment ends its episode at the decision), so that
+  the kernel counts each episode's environment steps (``lengths``) for the learning curves;
 - ``offered[offered_indptr[s] : offered_indptr[s + 1]]``: the actions MDP state s offers
   (:attr:`MDP.enabled`), ascending. Where an action is disabled its Q-value is −∞ from the
   start and never updated, so the greedy argmax and the bootstrap's max skip it with no test;
@@ -88,6 +92,8 @@ class QTables:
     cumulative : ndarray of float64, shape ``(S · A · D,)``
     reward : ndarray of float64, shape ``(X,)``
     reward_on : ndarray of uint8, shape ``(T + 1,)``
+    live : ndarray of uint8, shape ``(X,)``
+        1 where a step counts as an environment step.
     offered_indptr : ndarray of int32, shape ``(S + 1,)``
     offered : ndarray of int32
         The enabled actions of each MDP state, as CSR.
@@ -106,6 +112,11 @@ class QTables:
     offered_indptr: np.ndarray
     offered: np.ndarray
     all_enabled: bool = True
+    live: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.live is None:  # every step an environment step
+            object.__setattr__(self, "live", np.ones(self.n_states, np.uint8))
 
     def initial_q(self) -> np.ndarray:
         """A fresh Q-table, ``(X · A,)``: 0, and −∞ where the action is disabled."""
@@ -170,7 +181,7 @@ def tables_bytes(product: FlagMDP | TauMDP, width: int) -> int:
     # _cumulative: probability, cumsum, masks (S·A·D); rows, columns and one layer (S·D)
     cumulative = S * A * width * (8 + 8 + 1 + 1 + 8) + S * width * (1 + 8 + 8 + 8 + 24)
     # next states as int64 then int32, the monitor's or history's index arrays, reward
-    per_state = X * width * (8 + 4 + 8 + 1) + X * (8 + 4 + 8 + 8 + 1)
+    per_state = X * width * (8 + 4 + 8 + 1) + X * (8 + 4 + 8 + 8 + 1 + 2)
     return moves + cumulative + per_state
 
 
@@ -323,13 +334,17 @@ def build_automaton_tables(product: AutomatonProduct) -> QTables:
         reward=np.ascontiguousarray(accepting.ravel(), np.float64),
         reward_on=np.ones(product.horizon + 1, np.uint8),
         **offered_actions(mdp),
+        # the environment's episode ends at the decision: a step from a decided x is none
+        live=np.ascontiguousarray(
+            np.broadcast_to(monitor.verdict[None, :] == Verdict.OPEN, (S, M)).ravel(), np.uint8
+        ),
     )
 
 
 @njit(cache=True)
 def _episodes(
     q, n_actions, width, mdp_state, next_state, cumulative, reward, reward_on, x0, gamma,
-    alphas, epsilons, uniforms, returns, offered_indptr, offered, all_enabled,
+    alphas, epsilons, uniforms, returns, offered_indptr, offered, all_enabled, live, lengths,
 ):  # pragma: no cover - compiled; held to q_learning_twin bit for bit by the tests
     """Run ``len(alphas)`` episodes of ε-greedy Q-learning from x0, updating `q` in place."""
     A = n_actions
@@ -350,7 +365,9 @@ def _episodes(
                 best = q[base + b]
                 greedy = b
         total = 0.0
+        length = 0
         for t in range(steps):
+            length += live[x]
             if uniforms[e, t, 0] < epsilon:
                 if all_enabled:
                     a = int(uniforms[e, t, 1] * A)
@@ -394,6 +411,7 @@ def _episodes(
             else:
                 q[k] = keep * q[k] + alpha * r  # t = T is terminal: no bootstrap
         returns[e] = total
+        lengths[e] = length
 
 
 def q_learning_kernel(
@@ -405,6 +423,7 @@ def q_learning_kernel(
     epsilons: np.ndarray,
     uniforms: np.ndarray,
     returns: np.ndarray,
+    lengths: np.ndarray | None = None,
 ) -> None:
     """Run episodes with the compiled kernel, updating `q` in place.
 
@@ -423,12 +442,16 @@ def q_learning_kernel(
         Uniforms in [0, 1): per step the ε-test, the random action, the next state.
     returns : ndarray of float64, shape ``(N,)``
         Written: each episode's undiscounted return.
+    lengths : ndarray of int64, shape ``(N,)``, optional
+        Written: each episode's environment steps (its steps from states with ``live``).
     """
+    if lengths is None:
+        lengths = np.empty(len(alphas), np.int64)
     _episodes(
         q, tables.n_actions, tables.width, tables.mdp_state, tables.next_state,
         tables.cumulative, tables.reward, tables.reward_on, int(initial), float(gamma),
         alphas, epsilons, uniforms, returns, tables.offered_indptr, tables.offered,
-        bool(tables.all_enabled),
+        bool(tables.all_enabled), tables.live, lengths,
     )
 
 
@@ -441,6 +464,7 @@ def q_learning_twin(
     epsilons: np.ndarray,
     uniforms: np.ndarray,
     returns: np.ndarray,
+    lengths: np.ndarray | None = None,
 ) -> None:
     """The kernel in plain Python, same arguments and same arithmetic (the tests' reference)."""
     A, D = tables.n_actions, tables.width
@@ -450,7 +474,9 @@ def q_learning_twin(
         alpha, epsilon = float(alphas[e]), float(epsilons[e])
         x = int(initial)
         total = 0.0
+        length = 0
         for t in range(T + 1):
+            length += int(tables.live[x])
             explore, pick, move = (float(u) for u in uniforms[e, t])
             if explore < epsilon:
                 s = int(tables.mdp_state[x])
@@ -474,6 +500,8 @@ def q_learning_twin(
             Q[x, a] = (1.0 - alpha) * float(Q[x, a]) + alpha * target
             x = y
         returns[e] = total
+        if lengths is not None:
+            lengths[e] = length
 
 
 _warm = False

@@ -11,8 +11,10 @@ others, or the count form ``sat`` (docs/semantics.md, "Rewards and the count for
 
 The random numbers are drawn from one :class:`numpy.random.Generator` in chunks of episodes,
 outside the compiled kernel (:mod:`stlverify.learn.kernels`), so the Q-table depends on the
-seed alone — not on the chunking, on ``evaluate_every``, or on whether the kernel or its
-plain-Python twin ran.
+seed alone — not on the chunking, on ``evaluate_every`` or ``checkpoints``, or on whether
+the kernel or its plain-Python twin ran. A checkpoint only ends a chunk there and reads the
+Q-table: the stream of uniforms, the updates and the final table are those of a run without
+checkpoints (docs/semantics.md, "Learning curves"; the tests compare them).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import math
 import numbers
 import sys
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,6 +63,7 @@ __all__ = [
     "greedy_automaton_policy",
     "REWARDS",
     "AUTOMATON_REWARD",
+    "checkpoint_list",
 ]
 
 #: The reward forms :func:`q_learning` accepts.
@@ -94,7 +98,8 @@ class QLearningResult:
     returns : ndarray of float64, shape ``(episodes,)``
         The undiscounted return ``Σ_t r_t`` of each episode.
     evaluations : list of (int, float)
-        ``(episode, exact Pr of the greedy policy after it)`` every `evaluate_every` episodes.
+        ``(episode, value of the greedy policy after it)`` at each checkpoint (every
+        `evaluate_every` episodes, or the given `checkpoints`): its exact Pr by default.
     updates : int
         Q-updates made, ``episodes · (T + 1)``.
     train_seconds : float
@@ -110,6 +115,11 @@ class QLearningResult:
         ``"paper"`` or ``"count"``; ``"accept"`` for :func:`q_learning_automaton`.
     initial : int
         The MDP state every episode started in.
+    episode_steps : ndarray of int64, shape ``(episodes,)``
+        The environment steps of each episode: ``T + 1`` on the F-MDP and the τ-MDP (an
+        episode runs every step, as the paper's rewards go on after Φ is decided); on MDP ×
+        compiled monitor the steps until Φ is decided, where :class:`~stlverify.envs.
+        AutomatonEnv` ends its episode.
     """
 
     q: np.ndarray
@@ -125,6 +135,7 @@ class QLearningResult:
     seed: int | np.random.Generator | None
     reward: str
     initial: int
+    episode_steps: np.ndarray | None = None
 
     @property
     def updates_per_second(self) -> float:
@@ -197,6 +208,8 @@ def q_learning(
     progress: bool = False,
     compiled: bool = True,
     memory_budget: int | None = None,
+    checkpoints: Iterable[int] | None = None,
+    evaluate: Callable[[Policy], float] | None = None,
 ) -> QLearningResult:
     """Learn a stationary policy on an F-MDP or τ-MDP by ε-greedy tabular Q-learning (eq. (5)).
 
@@ -229,6 +242,14 @@ def q_learning(
         (:func:`~stlverify.solve.backward.evaluate_satisfaction`; a flag policy on
         :meth:`FlagMDP.judged <stlverify.product.FlagMDP.judged>`, built once) into
         ``evaluations``.
+    checkpoints : iterable of int, optional
+        The episodes after which to evaluate instead (strictly increasing, in
+        ``1 … episodes``); not with `evaluate_every`. Neither changes a number of the run.
+    evaluate : callable, optional
+        ``evaluate(policy) -> float``, called with the greedy policy
+        (:func:`greedy_policy`, ties as the result's) at each checkpoint; the exact
+        evaluation on `product` by default. :mod:`stlverify.learn.curves` passes
+        :meth:`Problem.probability <stlverify.problem.Problem.probability>`.
     progress : bool
         Show a progress bar on stderr for long runs (off by default: library code does not
         print unless asked).
@@ -246,8 +267,8 @@ def q_learning(
     ------
     LearningError
         For a product that is neither a FlagMDP nor a TauMDP, a non-positive `episodes` or
-        `evaluate_every`, a bad β (not positive, or so large that the paper's reward
-        overflows), γ outside (0, 1], an unknown `reward`.
+        `evaluate_every`, bad `checkpoints`, a bad β (not positive, or so large that the
+        paper's reward overflows), γ outside (0, 1], an unknown `reward`.
     ScheduleError
         For learning rates outside (0, 1] or exploration rates outside [0, 1].
     ModelError
@@ -282,8 +303,7 @@ def q_learning(
     decomposition = product.decomposition
     beta = check_reward_beta(beta, decomposition, reward, LearningError)
     gamma = _real_in(gamma, "gamma", 0.0, 1.0, low_open=True)
-    if evaluate_every is not None:
-        evaluate_every = check_count(evaluate_every, "evaluate_every", error=LearningError)
+    checkpoints = checkpoint_list(episodes, evaluate_every, checkpoints)
     if memory_budget is None:
         memory_budget = product.memory_budget
     budget = MemoryBudget(memory_budget, used=getattr(product, "memory_bytes", 0))
@@ -308,16 +328,23 @@ def q_learning(
     # written now, so that first touches of the table's pages are not counted as training
     q = tables.initial_q()  # −∞ where an action is disabled
     returns = np.empty(episodes)
+    lengths = np.empty(episodes, np.int64)
     updates = episodes * steps
+    if evaluate is None:
+        judged = product.judged() if isinstance(product, FlagMDP) and len(checkpoints) else None
 
-    def evaluate(q_now: np.ndarray) -> float:
-        return evaluate_satisfaction(product, greedy_policy(product, q_now), initial)
+        def evaluate(policy: Policy) -> float:
+            return evaluate_satisfaction(product, policy, initial, judged=judged)
+
+    def value(q_now: np.ndarray) -> float:
+        return evaluate(greedy_policy(product, q_now))
 
     seconds, evaluations = train(q, tables, start_state, gamma, alphas, epsilons, rng, returns,
-                                 chunk, compiled, progress, evaluate_every, evaluate)
+                                 chunk, compiled, progress, checkpoints, value, lengths)
     q_table = q.reshape(tables.n_states, tables.n_actions)
     q_table.setflags(write=False)
     returns.setflags(write=False)
+    lengths.setflags(write=False)
     return QLearningResult(
         q=q_table,
         policy=greedy_policy(product, q_table),
@@ -332,6 +359,7 @@ def q_learning(
         seed=seed,
         reward=reward,
         initial=int(tables.mdp_state[start_state]),
+        episode_steps=lengths,
     )
 
 
@@ -339,13 +367,55 @@ def q_learning(
 # Any bounded formula: Q-learning on MDP × compiled monitor
 
 
+def checkpoint_list(
+    episodes: int, evaluate_every: int | None, checkpoints: Iterable[int] | None
+) -> np.ndarray:
+    """The episodes after which a run evaluates: ``evaluate_every``'s multiples, or `checkpoints`.
+
+    Returns
+    -------
+    ndarray of int64
+        Strictly increasing, in ``1 … episodes``; empty for neither.
+
+    Raises
+    ------
+    LearningError
+        For both given, a non-positive `evaluate_every`, or checkpoints that are not
+        integers, not strictly increasing, or outside ``1 … episodes``.
+
+    Examples
+    --------
+    >>> checkpoint_list(10, 4, None).tolist(), checkpoint_list(10, None, [1, 10]).tolist()
+    ([4, 8], [1, 10])
+    """
+    if evaluate_every is not None and checkpoints is not None:
+        raise LearningError("checkpoints: expected evaluate_every or checkpoints, not both")
+    if evaluate_every is not None:
+        every = check_count(evaluate_every, "evaluate_every", error=LearningError)
+        return np.arange(every, episodes + 1, every, dtype=np.int64)
+    if checkpoints is None:
+        return np.zeros(0, np.int64)
+    values = list(checkpoints)
+    if not all(isinstance(e, numbers.Integral) and not isinstance(e, bool) for e in values):
+        raise LearningError(f"checkpoints: expected episode numbers (integers), got {values!r}")
+    found = np.asarray(values, np.int64)
+    if len(found) and (found[0] < 1 or found[-1] > episodes or np.any(np.diff(found) <= 0)):
+        raise LearningError(
+            f"checkpoints: expected strictly increasing episodes in 1..{episodes}, got "
+            f"{values[:5]}{'...' if len(values) > 5 else ''}"
+        )
+    return found
+
+
 def train(q, tables, start_state, gamma, alphas, epsilons, rng, returns, chunk, compiled,
-          progress, evaluate_every, evaluate) -> tuple[float, list[tuple[int, float]]]:
+          progress, checkpoints, evaluate, lengths=None) -> tuple[float, list[tuple[int, float]]]:
     """Run the episodes in chunks of `chunk` on the kernel or its twin, updating `q` in place.
 
-    Consecutive chunks draw from one stream of `rng`, so the chunking changes no number. Every
-    `evaluate_every` episodes (if given) ``evaluate(q)`` is recorded. Returns the seconds spent
-    in the kernel and the evaluations ``(episodes, value)``.
+    Consecutive chunks draw from one stream of `rng`, so the chunking changes no number: a
+    checkpoint (an episode of the array `checkpoints`) only ends a chunk there, and
+    ``evaluate(q)`` reads the table after it; its value is recorded. Returns the seconds spent
+    in the kernel (the evaluations excluded) and the evaluations ``(episodes, value)``.
+    `lengths`, if given, receives each episode's environment steps.
     """
     episodes, steps = len(alphas), tables.steps
     if compiled:
@@ -353,6 +423,8 @@ def train(q, tables, start_state, gamma, alphas, epsilons, rng, returns, chunk, 
         run, long_run = q_learning_kernel, PROGRESS_FROM
     else:
         run, long_run = q_learning_twin, TWIN_PROGRESS_FROM
+    if lengths is None:
+        lengths = np.empty(episodes, np.int64)
     bar = None
     if progress and episodes * steps >= long_run:
         from tqdm import tqdm
@@ -360,21 +432,22 @@ def train(q, tables, start_state, gamma, alphas, epsilons, rng, returns, chunk, 
         bar = tqdm(total=episodes, unit="episode", file=sys.stderr, desc="Q-learning")
     seconds = 0.0
     evaluations: list[tuple[int, float]] = []
-    begin = 0
+    begin, following = 0, 0  # following: the index of the next checkpoint
     try:
         while begin < episodes:
             end = min(begin + chunk, episodes)
-            if evaluate_every is not None:
-                end = min(end, (begin // evaluate_every + 1) * evaluate_every)
+            if following < len(checkpoints):
+                end = min(end, int(checkpoints[following]))
             uniforms = rng.random((end - begin, steps, UNIFORMS_PER_STEP))
             clock = time.perf_counter()
             run(q, tables, start_state, gamma, alphas[begin:end], epsilons[begin:end],
-                uniforms, returns[begin:end])
+                uniforms, returns[begin:end], lengths[begin:end])
             seconds += time.perf_counter() - clock
             if bar is not None:
                 bar.update(end - begin)
-            if evaluate_every is not None and end % evaluate_every == 0:
+            if following < len(checkpoints) and end == checkpoints[following]:
                 evaluations.append((end, evaluate(q)))
+                following += 1
             begin = end
     finally:
         if bar is not None:
@@ -432,6 +505,8 @@ def q_learning_automaton(
     progress: bool = False,
     compiled: bool = True,
     memory_budget: int | None = None,
+    checkpoints: Iterable[int] | None = None,
+    evaluate: Callable[[Policy], float] | None = None,
 ) -> QLearningResult:
     """Learn a policy for any bounded formula by ε-greedy Q-learning on MDP × compiled monitor.
 
@@ -477,6 +552,14 @@ def q_learning_automaton(
     evaluate_every : int, optional
         Every so many episodes, evaluate the greedy policy exactly
         (:func:`~stlverify.solve.general.evaluate_probability`) into ``evaluations``.
+    checkpoints : iterable of int, optional
+        The episodes after which to evaluate instead (strictly increasing, in
+        ``1 … episodes``); not with `evaluate_every`. Neither changes a number of the run.
+    evaluate : callable, optional
+        ``evaluate(policy) -> float``, called with the greedy policy
+        (:func:`greedy_automaton_policy`, ties as the result's) at each checkpoint; the exact
+        evaluation on `product` by default. :mod:`stlverify.learn.curves` passes
+        :meth:`Problem.probability <stlverify.problem.Problem.probability>`.
     progress : bool
         Show a progress bar on stderr for long runs.
     compiled : bool
@@ -498,7 +581,7 @@ def q_learning_automaton(
     ------
     LearningError
         For a product that is no AutomatonProduct, a non-positive `episodes` or
-        `evaluate_every`, γ outside (0, 1].
+        `evaluate_every`, bad `checkpoints`, γ outside (0, 1].
     ScheduleError
         For learning rates outside (0, 1] or exploration rates outside [0, 1].
     ModelError
@@ -531,8 +614,7 @@ def q_learning_automaton(
         )
     episodes = check_count(episodes, "episodes", error=LearningError)
     gamma = _real_in(gamma, "gamma", 0.0, 1.0, low_open=True)
-    if evaluate_every is not None:
-        evaluate_every = check_count(evaluate_every, "evaluate_every", error=LearningError)
+    checkpoints = checkpoint_list(episodes, evaluate_every, checkpoints)
     if memory_budget is None:
         memory_budget = product.memory_budget
     budget = MemoryBudget(memory_budget, used=product.memory_bytes)
@@ -555,15 +637,21 @@ def q_learning_automaton(
     tables = build_automaton_tables(product)
     q = tables.initial_q()  # −∞ where an action is disabled
     returns = np.empty(episodes)
+    lengths = np.empty(episodes, np.int64)
+    if evaluate is None:
 
-    def evaluate(q_now: np.ndarray) -> float:
-        return evaluate_probability(product, greedy_automaton_policy(product, q_now), initial)
+        def evaluate(policy: Policy) -> float:
+            return evaluate_probability(product, policy, initial)
+
+    def value(q_now: np.ndarray) -> float:
+        return evaluate(greedy_automaton_policy(product, q_now))
 
     seconds, evaluations = train(q, tables, start_state, gamma, alphas, epsilons, rng, returns,
-                                 chunk, compiled, progress, evaluate_every, evaluate)
+                                 chunk, compiled, progress, checkpoints, value, lengths)
     q_table = q.reshape(tables.n_states, tables.n_actions)
     q_table.setflags(write=False)
     returns.setflags(write=False)
+    lengths.setflags(write=False)
     return QLearningResult(
         q=q_table,
         policy=greedy_automaton_policy(product, q_table),
@@ -578,4 +666,5 @@ def q_learning_automaton(
         seed=seed,
         reward=AUTOMATON_REWARD,
         initial=int(tables.mdp_state[start_state]),
+        episode_steps=lengths,
     )
