@@ -19,6 +19,7 @@ __all__ = [
     "ArgumentError",
     "UsageError",
     "PolicyError",
+    "AgentError",
     "LearningError",
     "ScheduleError",
     "RolloutError",
@@ -153,6 +154,11 @@ class UsageError(StlVerifyError):
 
 class PolicyError(StlVerifyError, ValueError):
     """A policy table that does not fit the model and formula it is applied to."""
+
+
+class AgentError(PolicyError):
+    """A black-box agent that cannot be evaluated: a bad ``module:callable`` spec, an import
+    that fails, a call that raises, or actions of the wrong shape, out of range or disabled."""
 
 
 class LearningError(StlVerifyError, ValueError):

@@ -361,16 +361,34 @@ class Problem:
             self.exact_product, self.initial, maximise, every_state, self.memory_budget
         )
 
-    def probability(self, policy: Policy) -> float:
-        """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic policy.
+    def probability(
+        self,
+        policy: Policy | Callable[[Any], Any],
+        *,
+        observation: str | None = None,
+        time_in_observation: bool = False,
+    ) -> float:
+        """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic policy, or of a black-box agent.
 
         Evaluated on the product whose memory it reads: :attr:`exact_product` for an
         ``"exact"`` policy, :attr:`flag_mdp` judged on :attr:`judged` for ``"flags"``,
         :attr:`tau_mdp` for ``"tau"`` (:func:`~stlverify.solve.backward.evaluate_satisfaction`).
 
+        An agent — a callable from a batch of observations to a batch of actions, a deep-RL
+        library's ``predict`` — is run forward over the reached product states, called once
+        per time layer, and the policy it followed is evaluated exactly
+        (:func:`~stlverify.learn.agents.agent_policy`, whose docstring gives the observation
+        encoding).
+
         Parameters
         ----------
-        policy : Policy
+        policy : Policy or callable
+            A policy, or an agent ``agent(observations) -> actions``.
+        observation : {"fmdp", "tau", "automaton"}, optional
+            For an agent: the environment whose observations it reads (the F-MDP's by default
+            in the fragment, the compiled monitor's outside it).
+        time_in_observation : bool
+            For an agent: observations ``{"state": ..., "t": ...}``.
 
         Returns
         -------
@@ -395,6 +413,12 @@ class Problem:
         >>> Problem(world, spec, world.cell_of(1.5, 1.5)).probability(stay)   # far from it
         0.0
         """
+        if not isinstance(policy, Policy) and callable(policy):  # an agent
+            from stlverify.learn.agents import agent_policy
+
+            followed = agent_policy(self, policy, observation,
+                                    time_in_observation=time_in_observation)
+            return self.probability(followed.policy)
         if not isinstance(policy, Policy):
             raise StlVerifyError(
                 f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
