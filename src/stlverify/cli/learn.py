@@ -59,6 +59,22 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="write the learned policy with its monitor (F-MDP only; docs/models.md, "
         "\"Policy files\")",
     )
+    command.add_argument(
+        "--curve", metavar="OUT.csv",
+        help="write the exact learning curve: the greedy policy's exact Pr at each checkpoint, "
+        "columns seed, episode, steps, value, pmax, regret (docs/learning.md, \"Learning "
+        "curves\")",
+    )
+    command.add_argument(
+        "--checkpoints", type=int, default=None, metavar="K",
+        help="checkpoints of --curve and --curve-policies: episodes EPISODES/K, 2 EPISODES/K, "
+        "... EPISODES (50)",
+    )
+    command.add_argument(
+        "--curve-policies", metavar="DIR",
+        help="write each checkpoint's greedy policy as the policy file "
+        "DIR/seed{S}-episode{E}.json (F-MDP and compiled monitor only)",
+    )
     return command
 
 
@@ -106,6 +122,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         from stlverify.files import output_file
 
         output_file(args.policy, "--policy")
+    checkpoints = _check_curve_flags(args, on)
     # built first, so that an oversized product is refused before the learner is even loaded
     if automaton:
         product = problem.automaton_product
@@ -116,18 +133,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if automaton:
         gamma = 1.0 if args.gamma is None else args.gamma
         rate = Constant(0.1 if args.learning_rate is None else args.learning_rate)
-        learned = problem.q_learning(
-            args.episodes, None, gamma, rate, Constant(args.epsilon), args.seed, on=on,
-        )
-        q_entries = learned.q_entries
+        learner = {"beta": None, "reward": "paper"}
     else:
         gamma = 0.9999 if args.gamma is None else args.gamma
         rate = Exponential(0.95) if args.learning_rate is None else Constant(args.learning_rate)
-        learned = problem.q_learning(
-            args.episodes, args.beta, gamma, rate, Constant(args.epsilon), args.seed,
-            on=on, reward=args.reward or "paper",
-        )
-        q_entries = product.n_q_entries
+        learner = {"beta": args.beta, "reward": args.reward or "paper"}
+    learner.update(gamma=gamma, learning_rate=rate, epsilon=Constant(args.epsilon),
+                   seed=args.seed, on=on)
+    curve = None
+    if checkpoints is None:
+        learned = problem.q_learning(args.episodes, **learner)
+    else:  # the same training, its greedy policy evaluated exactly at each checkpoint
+        curve = problem.learning_curve(args.episodes, checkpoints=checkpoints,
+                                       keep_policies=args.curve_policies is not None, **learner)
+        learned = curve.result
+    q_entries = learned.q_entries if automaton else product.n_q_entries
     exact = problem.probability(learned.policy)
     rolled = problem.rollout(learned.policy, args.rollouts, seed=args.seed + 1)
     best = problem.max_probability()
@@ -141,6 +161,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             raise UsageError(f"--policy: cannot write {args.policy}: "
                              f"{error.strerror or error}") from None
         written = {"policy": args.policy, "policy_entries": entries}
+    if curve is not None:
+        written.update(_write_curve(args, problem, curve))
     return {
         **written,
         "spec": str(formula),
@@ -164,6 +186,62 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
+def _check_curve_flags(args: argparse.Namespace, on: str) -> int | None:
+    """The number of checkpoints (None: no curve), after checking the curve flags' paths."""
+    wanted = args.curve is not None or args.curve_policies is not None
+    if args.checkpoints is not None and not wanted:
+        raise UsageError("--checkpoints: it places the checkpoints of --curve or "
+                         "--curve-policies; give one of them")
+    if not wanted:
+        return None
+    checkpoints = 50 if args.checkpoints is None else args.checkpoints
+    if not 1 <= checkpoints <= args.episodes:
+        raise UsageError(f"--checkpoints: expected 1..{args.episodes} (at most one checkpoint "
+                         f"an episode), got {checkpoints}")
+    if args.curve_policies is not None and on == "tau":
+        raise UsageError("--curve-policies: a tau-MDP policy reads whole histories; policy "
+                         "files hold F-MDP and compiled-monitor policies (--on fmdp or automaton)")
+    from stlverify.files import output_file, output_folder
+
+    if args.curve is not None:
+        output_file(args.curve, "--curve")
+    if args.curve_policies is not None:
+        output_folder(args.curve_policies, "--curve-policies")
+    return checkpoints
+
+
+def _write_curve(args: argparse.Namespace, problem, curve) -> dict[str, Any]:
+    """Write the curve's CSV and its checkpoint policies; what the JSON reports of them."""
+    import os
+
+    from stlverify.files import output_folder
+    from stlverify.learn.curves import write_curve_csv
+
+    written: dict[str, Any] = {
+        "checkpoints": len(curve.episodes),
+        "episodes_to_0.05": curve.episodes_to(0.05),
+        "final_regret": float(curve.regret[-1]),
+        "cumulative_regret": float(curve.cumulative_regret[-1]),
+    }
+    try:
+        if args.curve is not None:
+            write_curve_csv(args.curve, [curve])
+            written["curve"] = args.curve
+        if args.curve_policies is not None:
+            from stlverify.policy_io import save_policy
+
+            folder = output_folder(args.curve_policies, "--curve-policies")
+            folder.mkdir(exist_ok=True)
+            for episode, policy in zip(curve.episodes, curve.policies, strict=True):
+                save_policy(problem, policy,
+                            os.path.join(folder, f"seed{args.seed}-episode{int(episode)}.json"))
+            written["curve_policies"] = args.curve_policies
+    except OSError as error:
+        raise UsageError(f"--curve: cannot write {error.filename or ''}: "
+                         f"{error.strerror or error}") from None
+    return written
+
+
 def render(result: dict[str, Any]) -> str:
     """The text report of `result`, what ``stlverify learn`` prints without ``--json``."""
     low, high = result["rollout_interval"]
@@ -178,4 +256,10 @@ def render(result: dict[str, Any]) -> str:
         f"  optimum: Pmax = {result['pmax']:.6f}"
         + (f"\n  wrote {result['policy']}: {result['policy_entries']} entries"
            if "policy" in result else "")
+        + (f"\n  learning curve: {result['checkpoints']} checkpoints, "
+           + ("not within 0.05 of Pmax at the end" if result["episodes_to_0.05"] is None
+              else f"within 0.05 of Pmax from episode {result['episodes_to_0.05']} on")
+           + "".join(f", wrote {result[key]}" for key in ("curve", "curve_policies")
+                     if key in result)
+           if "checkpoints" in result else "")
     )
