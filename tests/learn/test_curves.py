@@ -104,13 +104,17 @@ def test_checkpoints_change_nothing_in_training(world, on, reward, spec, options
     episodes = 600
     plain_rng, curve_rng = np.random.default_rng(17), np.random.default_rng(17)
     plain = problem.q_learning(episodes, seed=plain_rng, on=on, reward=reward, **options)
-    curve = problem.learning_curve(episodes, checkpoints=[1, 2, 50, 333, 599, 600],
-                                   seed=curve_rng, on=on, reward=reward, **options)
+    marks = [1, 2, *range(10, 600, 10), 599, 600]
+    curve = problem.learning_curve(episodes, checkpoints=marks, seed=curve_rng, on=on,
+                                   reward=reward, keep_policies=True, **options)
     assert same_training(plain, curve.result)
     # the generator was drawn from exactly as much, and in the same order
     assert plain_rng.bit_generator.state == curve_rng.bit_generator.state
     assert np.array_equal(plain.policy.actions, curve.result.policy.actions)
-    assert curve.episodes.tolist() == [1, 2, 50, 333, 599, 600]
+    assert curve.episodes.tolist() == marks
+    # each value is the engine's on that checkpoint's policy (the curve skips the engine for
+    # a policy unchanged where it reaches: that must never change a value)
+    assert curve.value.tolist() == [problem.probability(p) for p in curve.policies]
     # the last checkpoint is the end: its value is the final policy's
     assert curve.value[-1] == problem.probability(plain.policy)
     assert len(np.unique(plain.q[np.isfinite(plain.q)])) > 2  # something was learned

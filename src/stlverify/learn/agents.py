@@ -99,6 +99,11 @@ class AgentPolicy:
         Product states reached at each ``t = 0 … T − 1`` with Φ undecided before step t.
     observation : str
         ``"fmdp"``, ``"tau"`` or ``"automaton"``.
+    seen : ndarray of int64
+        The distinct observations (state parts, without t) the agent was shown, ascending.
+        For a stationary policy's lookup agent these are the entries of its table the value
+        depends on: another policy that agrees with it there reaches the same states and has
+        the same value, to the bit.
     """
 
     policy: Policy
@@ -106,6 +111,7 @@ class AgentPolicy:
     observations: int
     layer_sizes: tuple[int, ...]
     observation: str
+    seen: np.ndarray
 
 
 def _observation_kind(problem: Problem, observation: str | None) -> str:
@@ -234,7 +240,7 @@ def agent_policy(
     table = walk.table(first)
     layer = walk.start()
     calls = shown = 0
-    sizes = []
+    sizes, every = [], [np.zeros(0, np.int64)]
     for t in range(T):  # a loop over time layers: one agent call each
         sizes.append(len(layer))
         if len(layer) == 0:
@@ -242,6 +248,7 @@ def agent_policy(
         seen, back = np.unique(walk.observe(layer), return_inverse=True)
         answer = _ask(agent, _batch(seen, t, time_in_observation), len(seen), t, mdp.n_actions)
         calls, shown = calls + 1, shown + len(seen)
+        every.append(seen)
         actions = answer[back.ravel()]
         states = walk.mdp_states(layer)
         offered = mdp.enabled[states, actions]
@@ -260,7 +267,8 @@ def agent_policy(
         policy = Policy(_MEMORY[kind], table)
     except PolicyError as error:  # pragma: no cover - actions were range-checked above
         raise AgentError(str(error)) from None
-    return AgentPolicy(policy, calls, shown, tuple(sizes), kind)
+    return AgentPolicy(policy, calls, shown, tuple(sizes), kind,
+                       np.unique(np.concatenate(every)))
 
 
 class _FlagWalk:

@@ -294,11 +294,12 @@ def learning_curve(
             raise LearningError("checkpoints: expected a count, the episodes or every=, one")
         marks = checkpoints
     kept: list[Policy] = []
+    same = _SameValue(problem, on, reward)
 
     def evaluate(policy: Policy) -> float:
         if keep_policies:
             kept.append(policy)
-        return problem.probability(policy)
+        return same.value(policy)
 
     result = problem.q_learning(
         episodes, beta, gamma, learning_rate, epsilon, seed, on=on, reward=reward,
@@ -320,6 +321,60 @@ def learning_curve(
         cumulative_regret=cumulative, seed=seed, on=on, result=result,
         policies=tuple(kept) if keep_policies else None,
     )
+
+
+class _SameValue:
+    """:meth:`Problem.probability` of each checkpoint's greedy policy, run again only when the
+    policy changed where it matters.
+
+    A policy's exact value depends only on its actions in the states it reaches (at t < T,
+    with Φ open): each state's value is computed from its own action and its successors'
+    values. So a greedy policy that agrees with the last evaluated one on every state that
+    one reached (:func:`~stlverify.learn.kernels.reached_under` on the learner's tables)
+    reaches the same states with the same actions, and has the same value to the bit; the
+    engine is not run for it.
+    """
+
+    def __init__(self, problem: Problem, on: str | None, reward: str) -> None:
+        from stlverify.errors import SizeError
+        from stlverify.learn.kernels import build_automaton_tables, build_tables
+        from stlverify.solve.objective import undecided
+
+        self.problem = problem
+        self.last: tuple[np.ndarray, np.ndarray, float] | None = None
+        on = on or ("fmdp" if problem.in_fragment else "automaton")
+        self.keep = None
+        try:
+            if on == "automaton":
+                product = problem.automaton_product
+                self.tables = build_automaton_tables(product)
+                live = self.tables.live.astype(bool)
+                self.keep = lambda t, states: live[states]
+            else:
+                product = problem.flag_mdp if on == "fmdp" else problem.tau_mdp
+                self.tables = build_tables(product, "count", 1.0)  # the moves, not the reward
+                if on == "tau" or product.is_exact:  # the flags decide Φ when aligned
+                    sat = np.asarray(product.sat, bool).ravel()
+                    decomposition = product.decomposition
+                    self.keep = lambda t, states: undecided(decomposition, t, sat[states])
+        except (SizeError, AttributeError):  # pragma: no cover - then every policy is run
+            self.tables = None
+        if self.tables is not None:
+            self.start = product.initial_state(problem.initial)
+
+    def value(self, policy: Policy) -> float:
+        actions = np.asarray(policy.actions, np.int64).ravel()
+        if self.last is not None:
+            reached, before, value = self.last
+            if np.array_equal(actions[reached], before):
+                return value
+        value = self.problem.probability(policy)
+        if self.tables is not None:
+            from stlverify.learn.kernels import reached_under
+
+            reached = reached_under(self.tables, self.start, actions, self.keep)
+            self.last = reached, actions[reached], value
+        return value
 
 
 def curve_csv(curves: Iterable[LearningCurve], columns: Sequence[str] = CURVE_COLUMNS,

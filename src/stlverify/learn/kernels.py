@@ -69,6 +69,7 @@ __all__ = [
     "q_learning_kernel",
     "q_learning_twin",
     "warm_up",
+    "reached_under",
     "UNIFORMS_PER_STEP",
 ]
 
@@ -94,6 +95,9 @@ class QTables:
     reward_on : ndarray of uint8, shape ``(T + 1,)``
     live : ndarray of uint8, shape ``(X,)``
         1 where a step counts as an environment step.
+    positive : ndarray of uint8, shape ``(S · A · D,)``, optional
+        1 where the move has a positive probability (``P_a(s, s') > 0``): what
+        :func:`reached_under` follows.
     offered_indptr : ndarray of int32, shape ``(S + 1,)``
     offered : ndarray of int32
         The enabled actions of each MDP state, as CSR.
@@ -113,6 +117,7 @@ class QTables:
     offered: np.ndarray
     all_enabled: bool = True
     live: np.ndarray | None = None
+    positive: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.live is None:  # every step an environment step
@@ -146,8 +151,10 @@ def _moves(adjacency) -> tuple[np.ndarray, np.ndarray, int]:
     return degree, padded, width
 
 
-def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray, width: int) -> np.ndarray:
-    """Normalised running sums of ``P_a(s, ·)`` over the moves, last positive one set to 2."""
+def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray,
+                width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised running sums of ``P_a(s, ·)`` over the moves, last positive one set to 2;
+    and which moves have a positive probability (``P_a(s, s') > 0``, read from the rows)."""
     S, A = mdp.n_states, mdp.n_actions
     inside = np.arange(width)[None, :] < degree[:, None]
     rows = np.broadcast_to(np.arange(S)[:, None], padded.shape)[inside]
@@ -164,7 +171,12 @@ def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray, width: int) -> np.n
     positive = probability > 0
     last_positive = width - 1 - np.argmax(positive[:, :, ::-1], axis=2)
     cumulative[np.arange(width)[None, None, :] >= last_positive[:, :, None]] = _BEYOND
-    return cumulative.ravel()
+    return cumulative.ravel(), np.ascontiguousarray(positive.ravel(), np.uint8)
+
+
+def _move_tables(mdp, degree, padded, width) -> dict:
+    cumulative, positive = _cumulative(mdp, degree, padded, width)
+    return {"cumulative": cumulative, "positive": positive}
 
 
 def tables_bytes(product: FlagMDP | TauMDP, width: int) -> int:
@@ -250,7 +262,7 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
         width=width,
         mdp_state=np.ascontiguousarray(mdp_state, np.int32),
         next_state=np.ascontiguousarray(next_state, np.int32).ravel(),
-        cumulative=_cumulative(mdp, degree, padded, width),
+        **_move_tables(mdp, degree, padded, width),
         reward=np.ascontiguousarray(values, np.float64),
         reward_on=reward_on,
         **offered_actions(mdp),
@@ -330,7 +342,7 @@ def build_automaton_tables(product: AutomatonProduct) -> QTables:
         width=width,
         mdp_state=np.ascontiguousarray(np.repeat(np.arange(S, dtype=np.int64), M), np.int32),
         next_state=np.ascontiguousarray(next_state, np.int32).ravel(),
-        cumulative=_cumulative(mdp, degree, padded, width),
+        **_move_tables(mdp, degree, padded, width),
         reward=np.ascontiguousarray(accepting.ravel(), np.float64),
         reward_on=np.ones(product.horizon + 1, np.uint8),
         **offered_actions(mdp),
@@ -502,6 +514,63 @@ def q_learning_twin(
         returns[e] = total
         if lengths is not None:
             lengths[e] = length
+
+
+def reached_under(
+    tables: QTables, start: int, actions: np.ndarray, keep=None
+) -> np.ndarray:
+    """The product states a stationary policy reaches at ``t = 0 … T − 1`` from `start`.
+
+    The forward search of the kernel's own tables under one action per product state: layer
+    t + 1 is the moves of positive probability (:attr:`QTables.positive`) out of layer t under
+    ``actions[x]``, from the states `keep` lets through.
+
+    Parameters
+    ----------
+    tables : QTables
+        Built with ``positive`` (as :func:`build_tables` and :func:`build_automaton_tables`
+        build them).
+    start : int
+        The product state at t = 0.
+    actions : ndarray of int, shape ``(X,)``
+        The action in each product state.
+    keep : callable, optional
+        ``keep(t, states)`` → a boolean mask of the states of layer t whose action matters
+        (say, those with Φ open); only they are searched on. All by default.
+
+    Returns
+    -------
+    ndarray of int64
+        The distinct states of the layers ``0 … T − 1`` that `keep` lets through, ascending:
+        two policies that agree there reach the same states with the same actions.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.model import MDP
+    >>> from stlverify.product import FlagMDP
+    >>> chain = MDP.from_dense([[[0, 1, 0], [0, 0, 1], [0, 0, 1]], [[1, 0, 0], [0, 1, 0],
+    ...                         [0, 0, 1]]], {"x": [0.0, 1.0, 2.0]}, initial=0)
+    >>> fmdp = FlagMDP(chain, "F[0,3] G[0,0] x > 1.5")
+    >>> tables = build_tables(fmdp, "count", 1.0)
+    >>> fmdp.shape                                # G[0,0] needs no flag: x = s
+    (3, 1)
+    >>> reached_under(tables, 0, np.zeros(3, int)).tolist()     # walk right: 0, 1, 2
+    [0, 1, 2]
+    >>> reached_under(tables, 0, np.ones(3, int)).tolist()      # stay put
+    [0]
+    """
+    A, D = tables.n_actions, tables.width
+    columns = np.arange(D)
+    layer = np.array([start], np.int64)
+    found = []
+    for t in range(tables.steps - 1):  # a loop over time layers
+        if keep is not None:
+            layer = layer[keep(t, layer)]
+        found.append(layer)
+        rows = (tables.mdp_state[layer].astype(np.int64) * A + actions[layer])[:, None] * D
+        moves = tables.positive[rows + columns].astype(bool)
+        layer = np.unique(tables.next_state[layer[:, None] * D + columns][moves])
+    return np.unique(np.concatenate(found)) if found else np.zeros(0, np.int64)
 
 
 _warm = False
