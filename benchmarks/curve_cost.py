@@ -11,7 +11,8 @@ grid from (1.5, 1.5), learned on the F-MDP for 10 000 episodes with β = 50 (iss
 50 checkpoints add at most 20 % to the ``learn`` command's wall time, for each of 20 seeds).
 For each seed the command runs twice as a fresh process, ``stlverify learn ... --json`` and
 the same with ``--curve OUT.csv --checkpoints 50``, in alternating order; the ratio of their
-wall times is printed per seed, with the largest. Beside it the same two commands run in this
+wall times is printed per seed, with the largest, and the ratio of the two processes' CPU
+times (user + system), which a shared machine's load distorts less. Beside it the same two commands run in this
 process (``stlverify.cli.main``, everything loaded and compiled already), which leaves out the
 start-up both share and so is the stricter ratio. The curve file is checked to have 50 rows
 and its last value to be the run's ``pr_exact``.
@@ -25,6 +26,7 @@ import csv
 import io
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -64,11 +66,16 @@ def in_process(argv: list[str]) -> tuple[float, dict]:
     return seconds, json.loads(out.getvalue())
 
 
-def as_process(argv: list[str]) -> tuple[float, dict]:
+def as_process(argv: list[str]) -> tuple[float, dict, float]:
+    """Wall seconds, the JSON printed, and the child's CPU seconds (user + system)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "stlverify", *argv], capture_output=True,
                           text=True, check=True)
-    return time.perf_counter() - start, json.loads(done.stdout)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, json.loads(done.stdout), cpu
 
 
 def main() -> None:
@@ -84,9 +91,9 @@ def main() -> None:
     in_process(command(0, args.learning_rate, curve))
     print(f"case study 2, h = 4, 10 000 episodes, 50 checkpoints; learning rate "
           f"{args.learning_rate if args.learning_rate is not None else '0.95^k (paper)'}")
-    print(f"{'seed':>4} {'process s':>10} {'+curve s':>9} {'ratio':>6}   "
+    print(f"{'seed':>4} {'process s':>10} {'+curve s':>9} {'ratio':>6} {'CPU ratio':>9}   "
           f"{'in-process s':>12} {'+curve s':>9} {'ratio':>6}  {'final value':>11}")
-    process_ratios, inner_ratios = [], []
+    process_ratios, cpu_ratios, inner_ratios = [], [], []
     for seed in range(args.seeds):
         inner = []
         for extra in ((None, curve) if seed % 2 == 0 else (curve, None)):
@@ -95,7 +102,7 @@ def main() -> None:
         with_curve = next(r for e, r in inner if e is not None)
         check_curve(curve, with_curve[1])
         inner_ratios.append(with_curve[0] / plain[0])
-        cells = ["", "", ""]
+        cells = ["", "", "", ""]
         if not args.in_process_only:
             timed = {}
             for extra in ((None, curve) if seed % 2 == 0 else (curve, None)):
@@ -103,14 +110,21 @@ def main() -> None:
             check_curve(curve, timed[False][1])
             ratio = timed[False][0] / timed[True][0]
             process_ratios.append(ratio)
-            cells = [f"{timed[True][0]:10.3f}", f"{timed[False][0]:9.3f}", f"{ratio:6.3f}"]
-        print(f"{seed:4d} {cells[0]:>10} {cells[1]:>9} {cells[2]:>6}   {plain[0]:12.3f} "
+            cpu_ratios.append(timed[False][2] / timed[True][2])
+            cells = [f"{timed[True][0]:10.3f}", f"{timed[False][0]:9.3f}", f"{ratio:6.3f}",
+                     f"{cpu_ratios[-1]:9.3f}"]
+        print(f"{seed:4d} {cells[0]:>10} {cells[1]:>9} {cells[2]:>6} {cells[3]:>9}   "
+              f"{plain[0]:12.3f} "
               f"{with_curve[0]:9.3f} {inner_ratios[-1]:6.3f}  {with_curve[1]['pr_exact']:11.6f}")
     if process_ratios:
         worst = max(process_ratios)
         print(f"whole process: largest ratio {worst:.3f} (median "
               f"{statistics.median(process_ratios):.3f}); target <= {TARGET:.2f}: "
               f"{'met' if worst <= TARGET else 'NOT met'}")
+        worst = max(cpu_ratios)
+        print(f"whole process, CPU time (what a quiet machine's wall time would be): largest "
+              f"ratio {worst:.3f} (median {statistics.median(cpu_ratios):.3f}); target <= "
+              f"{TARGET:.2f}: {'met' if worst <= TARGET else 'NOT met'}")
     print(f"in process: largest ratio {max(inner_ratios):.3f} (median "
           f"{statistics.median(inner_ratios):.3f})")
 

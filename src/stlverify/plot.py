@@ -32,6 +32,7 @@ __all__ = [
     "centroids",
     "grid_figure",
     "learning_curve",
+    "learning_curve_figure",
     "robustness_profile_figure",
     "satisfaction_histogram",
     "save",
@@ -442,6 +443,131 @@ def learning_curve(
         ax.set_title(str(title))
     if label is not None or exact is not None:
         ax.legend()
+    return fig
+
+
+def learning_curve_figure(
+    curves: Sequence[Any] | np.ndarray,
+    episodes: Sequence[float] | np.ndarray | None = None,
+    pmax: float | None = None,
+    paper_value: float | None = None,
+    label: str | None = None,
+    ax: Axes | None = None,
+    *,
+    band: tuple[float, float] = (10.0, 90.0),
+    log_x: bool = False,
+    title: str | None = None,
+) -> Figure:
+    """Exact learning curves over seeds: the median, the 10–90 % band, Pmax, the paper's mark.
+
+    Parameters
+    ----------
+    curves : sequence of LearningCurve, or array of float, shape ``(runs, k)``
+        One curve per seed (:func:`stlverify.learn.curves.learning_curve`), all on the same
+        checkpoints; or their values as rows, with `episodes`.
+    episodes : array of float, shape ``(k,)``, optional
+        The checkpoints (taken from the curves when they are LearningCurves).
+    pmax : float, optional
+        The exact optimum, a horizontal dashed line; the curves' own by default.
+    paper_value : float, optional
+        The value the paper reports for its learned policy, a star at the last checkpoint.
+    label : str, optional
+        Legend entry of the median (e.g. ``"F-MDP, α = 0.1"``).
+    ax : matplotlib.axes.Axes, optional
+        Draw on these axes (several learners on one plot); a new figure otherwise.
+    band : (float, float)
+        The percentiles of the shaded band, 10 and 90 by default.
+    log_x : bool
+        A logarithmic episode axis (for log-spaced checkpoints).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The median has ``gid`` ``"median"``, the band ``"band"``, Pmax ``"pmax"``, the
+        paper's value ``"paper"``.
+
+    Raises
+    ------
+    PlotError
+        For curves on different checkpoints, values outside [0, 1], an empty set of curves,
+        or a band that is not two percentiles in increasing order.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> values = np.array([[0.1, 0.5, 0.8], [0.0, 0.7, 0.8], [0.2, 0.6, 0.7]])
+    >>> fig = learning_curve_figure(values, [100, 200, 300], pmax=0.8, paper_value=0.68,
+    ...                             label="F-MDP")
+    >>> ax = fig.axes[0]
+    >>> median = next(line for line in ax.lines if line.get_gid() == "median")
+    >>> median.get_ydata().tolist()
+    [0.1, 0.6, 0.8]
+    >>> sorted(artist.get_gid() for artist in ax.get_children() if artist.get_gid())
+    ['band', 'median', 'paper', 'pmax']
+    """
+    if isinstance(curves, np.ndarray) or (
+        isinstance(curves, Sequence) and curves and not hasattr(curves[0], "episodes")
+    ):
+        values = np.asarray(curves, dtype=np.float64)
+        if episodes is None:
+            raise PlotError("episodes: expected the checkpoints with an array of values")
+        x = _as_finite_vector(episodes, "episodes")
+    else:
+        curves = list(curves)
+        if not curves:
+            raise PlotError("curves: expected at least one curve, got none")
+        x = _as_finite_vector(curves[0].episodes if episodes is None else episodes, "episodes")
+        for i, curve in enumerate(curves):
+            if not np.array_equal(np.asarray(curve.episodes, np.float64), x):
+                raise PlotError(f"curves: curve {i} has other checkpoints than curve 0")
+        values = np.array([curve.value for curve in curves], np.float64)
+        if pmax is None:
+            pmax = float(curves[0].pmax)
+    if values.ndim != 2 or values.shape[0] == 0 or values.shape[1] != x.size or x.size == 0:
+        raise PlotError(f"curves: expected values of shape (runs, {x.size}), got "
+                        f"{_describe_array(values)}")
+    if not np.all(np.isfinite(values)) or values.min() < -1e-9 or values.max() > 1 + 1e-9:
+        raise PlotError("curves: expected probabilities in [0, 1]")
+    if np.any(np.diff(x) <= 0):
+        raise PlotError("episodes: expected increasing episode numbers")
+    low, high = band
+    if not 0 <= low < high <= 100:
+        raise PlotError(f"band: expected two percentiles 0 <= low < high <= 100, got {band!r}")
+    if ax is None:
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        if not hasattr(ax, "fill_between"):
+            raise PlotError(f"ax: expected matplotlib Axes, got {type(ax).__name__}")
+        fig = ax.figure
+    runs = values.shape[0]
+    (median,) = ax.plot(x, np.median(values, axis=0), gid="median",
+                        label=(f"{label}, median of {runs}" if label is not None
+                               else f"median of {runs}"))
+    ax.fill_between(x, np.percentile(values, low, axis=0), np.percentile(values, high, axis=0),
+                    color=median.get_color(), alpha=0.2, linewidth=0, gid="band",
+                    label=f"{low:g}–{high:g} %")
+    if pmax is not None:
+        pmax = _check_number(pmax, "pmax")
+        if not any(line.get_gid() == "pmax" for line in ax.lines):
+            ax.axhline(pmax, color="black", linestyle="--", linewidth=1.2, gid="pmax",
+                       label=f"exact Pmax = {pmax:.4f}")
+    if paper_value is not None:
+        paper_value = _check_number(paper_value, "paper_value")
+        if not any(line.get_gid() == "paper" for line in ax.lines):
+            ax.plot([x[-1]], [paper_value], marker="*", markersize=11, linestyle="none",
+                    color="black", gid="paper", label=f"paper's learned value {paper_value:g}")
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("exact Pr[Φ] of the greedy policy")
+    ax.set_ylim(-0.02, 1.02)
+    if title is not None:
+        ax.set_title(str(title))
+    ax.legend(fontsize="small")
     return fig
 
 

@@ -60,6 +60,7 @@ __all__ = [
     "curve_csv",
     "write_curve_csv",
     "episodes_to",
+    "tau_value_on_reached",
 ]
 
 #: The columns of a learning curve's CSV, in order (``stlverify learn --curve``).
@@ -343,6 +344,7 @@ class _SameValue:
         self.problem = problem
         self.last: tuple[np.ndarray, np.ndarray, float] | None = None
         on = on or ("fmdp" if problem.in_fragment else "automaton")
+        self.on = on
         self.keep = None
         try:
             if on == "automaton":
@@ -368,13 +370,82 @@ class _SameValue:
             reached, before, value = self.last
             if np.array_equal(actions[reached], before):
                 return value
-        value = self.problem.probability(policy)
+        if self.on == "tau" and self.tables is not None:
+            # the τ-MDP's engine sweeps every history (about 10^6 at h = 5, seconds each):
+            # the greedy policy is evaluated over the histories it reaches instead
+            value = tau_value_on_reached(self.problem.tau_mdp, self.tables, self.start, actions)
+        else:
+            value = self.problem.probability(policy)
         if self.tables is not None:
             from stlverify.learn.kernels import reached_under
 
             reached = reached_under(self.tables, self.start, actions, self.keep)
             self.last = reached, actions[reached], value
         return value
+
+
+def tau_value_on_reached(tau, tables, start: int, actions: np.ndarray) -> float:
+    """The exact ``Pr^π[Φ]`` of a stationary τ-MDP policy, over the histories it reaches.
+
+    Backward induction over the layers of histories reached from `start` under ``actions``
+    with Φ open (docs/semantics.md, "Implicit product"): a history decided at t has its
+    verdict, an open one the expectation over its moves of positive probability
+    (:attr:`QTables.positive <stlverify.learn.kernels.QTables>`, ``P_a`` read from the
+    model's matrices). Equal to :meth:`Problem.probability` on the same policy up to
+    rounding (the tests hold them within 1e-12), and far cheaper on a large τ-MDP, whose
+    exact engine sweeps every history.
+
+    Parameters
+    ----------
+    tau : TauMDP
+    tables : QTables
+        The Q-learning kernel's tables of `tau` (:func:`~stlverify.learn.kernels.build_tables`).
+    start : int
+        The initial history.
+    actions : ndarray of int, shape ``(n,)``
+        The action in each history.
+
+    Returns
+    -------
+    float
+    """
+    from stlverify.solve.objective import decide, undecided
+
+    decomposition = tau.decomposition
+    T = decomposition.T
+    A, D = tables.n_actions, tables.width
+    sat = np.asarray(tau.sat, bool)
+    last = np.asarray(tau.last, np.int64)
+    columns = np.arange(D)
+    transitions = tau.mdp.transitions
+    layers, steps = [np.array([start], np.int64)], []
+    for t in range(T):  # a loop over time layers: forward, under the policy
+        layer = layers[t]
+        open_ = undecided(decomposition, t, sat[layer])
+        source = layer[open_]
+        chosen = np.asarray(actions[source], np.int64)
+        moves = tables.positive[((last[source] * A + chosen) * D)[:, None] + columns].astype(bool)
+        following = tables.next_state[source[:, None] * D + columns].astype(np.int64)
+        layers.append(np.unique(following[moves]))
+        steps.append((open_, source, chosen, moves, following))
+    values = decide(decomposition, T, sat[layers[T]], np.zeros(len(layers[T])))
+    for t in range(T - 1, -1, -1):  # a loop over time layers: backward
+        open_, source, chosen, moves, following = steps[t]
+        probability = np.zeros(moves.shape)
+        rows, cols = np.nonzero(moves)
+        for action in np.unique(chosen):  # a loop over actions
+            pick = chosen[rows] == action
+            probability[rows[pick], cols[pick]] = np.asarray(
+                transitions[int(action)][last[source[rows[pick]]],
+                                         last[following[rows[pick], cols[pick]]]]).ravel()
+        position = np.searchsorted(layers[t + 1], following)
+        position[~moves] = 0
+        gathered = np.where(moves, values[np.minimum(position, len(values) - 1)]
+                            if len(values) else 0.0, 0.0)
+        continuation = np.zeros(len(layers[t]))
+        continuation[open_] = (probability * gathered).sum(axis=1)
+        values = decide(decomposition, t, sat[layers[t]], continuation)
+    return float(np.clip(values[0], 0.0, 1.0))
 
 
 def curve_csv(curves: Iterable[LearningCurve], columns: Sequence[str] = CURVE_COLUMNS,
