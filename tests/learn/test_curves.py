@@ -250,3 +250,23 @@ def test_constant_schedule_curves_on_case_study_2_reach_pmax(world):
                                    epsilon=Linear(1.0, 0.05), seed=0)
     assert curve.value.max() == pytest.approx(curve.pmax, abs=1e-9)
     assert curve.value[0] < curve.pmax - 0.05  # it had to learn
+
+
+@pytest.mark.parametrize("spec", [CASE_1, CASE_2_H2])
+def test_the_tau_curve_evaluator_equals_the_engine(world, spec):
+    from stlverify.learn.curves import tau_value_on_reached
+    from stlverify.learn.kernels import build_tables
+
+    problem = Problem(world, spec, world.cell_of(1.5, 1.5))
+    tau = problem.tau_mdp
+    tables = build_tables(tau, "count", 1.0)
+    start = tau.initial_state(problem.initial)
+    values = []
+    for seed in range(4):
+        learned = problem.q_learning(3000, beta=50, on="tau", learning_rate=0.1,
+                                     epsilon=Linear(1.0, 0.05), seed=seed)
+        actions = np.asarray(learned.policy.actions, np.int64)
+        fast = tau_value_on_reached(tau, tables, start, actions)
+        assert fast == pytest.approx(problem.probability(learned.policy), abs=1e-12)
+        values.append(fast)
+    assert any(0.01 < value < 0.999 for value in values)  # not only trivial policies
