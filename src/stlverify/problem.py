@@ -39,8 +39,9 @@ Problem(F[0,6] G[0,1] (x > 4 & y > 4) on GridWorld(6 x 6), initial=7, horizon=7,
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -66,6 +67,7 @@ from stlverify.stl.fragment import Decomposition
 if TYPE_CHECKING:  # the learner and the theorem are imported when first asked for
     from stlverify.product.automaton import AutomatonProduct
     from stlverify.solve.robustness import RobustnessDistribution, RobustnessProfile
+    from stlverify.learn.curves import LearningCurve
     from stlverify.learn.qlearning import QLearningResult
     from stlverify.learn.rollout import RolloutResult
     from stlverify.learn.schedules import Schedule
@@ -360,16 +362,34 @@ class Problem:
             self.exact_product, self.initial, maximise, every_state, self.memory_budget
         )
 
-    def probability(self, policy: Policy) -> float:
-        """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic policy.
+    def probability(
+        self,
+        policy: Policy | Callable[[Any], Any],
+        *,
+        observation: str | None = None,
+        time_in_observation: bool = False,
+    ) -> float:
+        """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic policy, or of a black-box agent.
 
         Evaluated on the product whose memory it reads: :attr:`exact_product` for an
         ``"exact"`` policy, :attr:`flag_mdp` judged on :attr:`judged` for ``"flags"``,
         :attr:`tau_mdp` for ``"tau"`` (:func:`~stlverify.solve.backward.evaluate_satisfaction`).
 
+        An agent — a callable from a batch of observations to a batch of actions, a deep-RL
+        library's ``predict`` — is run forward over the reached product states, called once
+        per time layer, and the policy it followed is evaluated exactly
+        (:func:`~stlverify.learn.agents.agent_policy`, whose docstring gives the observation
+        encoding).
+
         Parameters
         ----------
-        policy : Policy
+        policy : Policy or callable
+            A policy, or an agent ``agent(observations) -> actions``.
+        observation : {"fmdp", "tau", "automaton"}, optional
+            For an agent: the environment whose observations it reads (the F-MDP's by default
+            in the fragment, the compiled monitor's outside it).
+        time_in_observation : bool
+            For an agent: observations ``{"state": ..., "t": ...}``.
 
         Returns
         -------
@@ -394,6 +414,12 @@ class Problem:
         >>> Problem(world, spec, world.cell_of(1.5, 1.5)).probability(stay)   # far from it
         0.0
         """
+        if not isinstance(policy, Policy) and callable(policy):  # an agent
+            from stlverify.learn.agents import agent_policy
+
+            followed = agent_policy(self, policy, observation,
+                                    time_in_observation=time_in_observation)
+            return self.probability(followed.policy)
         if not isinstance(policy, Policy):
             raise StlVerifyError(
                 f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
@@ -527,12 +553,14 @@ class Problem:
         evaluate_every: int | None = None,
         progress: bool = False,
         compiled: bool = True,
+        checkpoints: Iterable[int] | None = None,
+        evaluate: Callable[[Policy], float] | None = None,
     ) -> QLearningResult:
         """Tabular Q-learning on :attr:`flag_mdp`, :attr:`tau_mdp` or :attr:`automaton_product`.
 
         Parameters
         ----------
-        episodes, beta, seed, reward, evaluate_every, progress, compiled
+        episodes, beta, seed, reward, evaluate_every, progress, compiled, checkpoints, evaluate
             As for :func:`~stlverify.learn.qlearning.q_learning`; every episode starts in
             :attr:`initial`, and the memory budget is the problem's. `beta` is required on
             the F-MDP and the τ-MDP, and refused on the automaton (its reward is 1 at
@@ -600,7 +628,8 @@ class Problem:
             return q_learning_automaton(
                 self.automaton_product, episodes, seed=seed, initial=self.initial,
                 evaluate_every=evaluate_every, progress=progress, compiled=compiled,
-                memory_budget=self.memory_budget, **chosen,
+                memory_budget=self.memory_budget, checkpoints=checkpoints, evaluate=evaluate,
+                **chosen,
             )
         if not self.in_fragment:
             raise LearningError(
@@ -617,8 +646,33 @@ class Problem:
         return q_learning(
             product, episodes, beta, seed=seed, initial=self.initial, reward=reward,
             evaluate_every=evaluate_every, progress=progress, compiled=compiled,
-            memory_budget=self.memory_budget, **chosen,
+            memory_budget=self.memory_budget, checkpoints=checkpoints, evaluate=evaluate,
+            **chosen,
         )
+
+    def learning_curve(self, episodes: int, **options: Any) -> LearningCurve:
+        """Q-learning with the greedy policy's exact value at checkpoints: a learning curve.
+
+        See :func:`~stlverify.learn.curves.learning_curve`, which it runs on this problem:
+        ``checkpoints=K`` (or the episodes, or ``every=n``, ``spacing="log"``), and the
+        learner's arguments of :meth:`q_learning` (``on``, ``beta``, ``gamma``,
+        ``learning_rate``, ``epsilon``, ``seed``, ``reward``). Each value is
+        :meth:`probability` of the greedy policy at that checkpoint; checkpoints change no
+        number of the training.
+
+        Examples
+        --------
+        >>> from stlverify import GridWorld, Problem
+        >>> world = GridWorld(6, 6)
+        >>> problem = Problem(world, "F[0,6] G[0,1] (x>4 & y>4)", world.cell_of(1.5, 1.5))
+        >>> curve = problem.learning_curve(2000, checkpoints=4, beta=50, learning_rate=0.1,
+        ...                                seed=1)
+        >>> curve.episodes.tolist(), round(curve.pmax, 6)
+        ([500, 1000, 1500, 2000], 0.999887)
+        """
+        from stlverify.learn.curves import learning_curve
+
+        return learning_curve(self, episodes, **options)
 
     def rollout(
         self,

@@ -75,7 +75,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         from stlverify.policy_io import export_induced_drn, save_policy
 
         # the optimum's policy, kept on the states the start reaches: those the file lists
-        best = problem.min_probability() if args.min or direction == "min" else problem.max_probability()
+        minimise = args.min or direction == "min"
+        best = problem.min_probability() if minimise else problem.max_probability()
         try:
             written = save_policy(problem, best.policy, args.policy)
             if args.out is not None:

@@ -16,6 +16,10 @@ product (:func:`build_tables`):
   that ends the scan inside the row whatever the rounding;
 - ``reward[x]``: the reward of product state x at a window time, ``reward_on[t]``: whether t
   is one.
+- ``live[x]``: 1 where a step from x is a step of the environment (every state of the F-MDP
+  and the τ-MDP, whose episodes run all ``T + 1`` steps; on MDP × compiled monitor the states
+  where Φ is still open, since that environment ends its episode at the decision), so that
+  the kernel counts each episode's environment steps (``lengths``) for the learning curves;
 - ``offered[offered_indptr[s] : offered_indptr[s + 1]]``: the actions MDP state s offers
   (:attr:`MDP.enabled`), ascending. Where an action is disabled its Q-value is −∞ from the
   start and never updated, so the greedy argmax and the bootstrap's max skip it with no test;
@@ -65,6 +69,7 @@ __all__ = [
     "q_learning_kernel",
     "q_learning_twin",
     "warm_up",
+    "reached_under",
     "UNIFORMS_PER_STEP",
 ]
 
@@ -88,6 +93,11 @@ class QTables:
     cumulative : ndarray of float64, shape ``(S · A · D,)``
     reward : ndarray of float64, shape ``(X,)``
     reward_on : ndarray of uint8, shape ``(T + 1,)``
+    live : ndarray of uint8, shape ``(X,)``
+        1 where a step counts as an environment step.
+    positive : ndarray of uint8, shape ``(S · A · D,)``, optional
+        1 where the move has a positive probability (``P_a(s, s') > 0``): what
+        :func:`reached_under` follows.
     offered_indptr : ndarray of int32, shape ``(S + 1,)``
     offered : ndarray of int32
         The enabled actions of each MDP state, as CSR.
@@ -106,6 +116,12 @@ class QTables:
     offered_indptr: np.ndarray
     offered: np.ndarray
     all_enabled: bool = True
+    live: np.ndarray | None = None
+    positive: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.live is None:  # every step an environment step
+            object.__setattr__(self, "live", np.ones(self.n_states, np.uint8))
 
     def initial_q(self) -> np.ndarray:
         """A fresh Q-table, ``(X · A,)``: 0, and −∞ where the action is disabled."""
@@ -135,8 +151,10 @@ def _moves(adjacency) -> tuple[np.ndarray, np.ndarray, int]:
     return degree, padded, width
 
 
-def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray, width: int) -> np.ndarray:
-    """Normalised running sums of ``P_a(s, ·)`` over the moves, last positive one set to 2."""
+def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray,
+                width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised running sums of ``P_a(s, ·)`` over the moves, last positive one set to 2;
+    and which moves have a positive probability (``P_a(s, s') > 0``, read from the rows)."""
     S, A = mdp.n_states, mdp.n_actions
     inside = np.arange(width)[None, :] < degree[:, None]
     rows = np.broadcast_to(np.arange(S)[:, None], padded.shape)[inside]
@@ -153,7 +171,12 @@ def _cumulative(mdp, degree: np.ndarray, padded: np.ndarray, width: int) -> np.n
     positive = probability > 0
     last_positive = width - 1 - np.argmax(positive[:, :, ::-1], axis=2)
     cumulative[np.arange(width)[None, None, :] >= last_positive[:, :, None]] = _BEYOND
-    return cumulative.ravel()
+    return cumulative.ravel(), np.ascontiguousarray(positive.ravel(), np.uint8)
+
+
+def _move_tables(mdp, degree, padded, width) -> dict:
+    cumulative, positive = _cumulative(mdp, degree, padded, width)
+    return {"cumulative": cumulative, "positive": positive}
 
 
 def tables_bytes(product: FlagMDP | TauMDP, width: int) -> int:
@@ -170,7 +193,7 @@ def tables_bytes(product: FlagMDP | TauMDP, width: int) -> int:
     # _cumulative: probability, cumsum, masks (S·A·D); rows, columns and one layer (S·D)
     cumulative = S * A * width * (8 + 8 + 1 + 1 + 8) + S * width * (1 + 8 + 8 + 8 + 24)
     # next states as int64 then int32, the monitor's or history's index arrays, reward
-    per_state = X * width * (8 + 4 + 8 + 1) + X * (8 + 4 + 8 + 8 + 1)
+    per_state = X * width * (8 + 4 + 8 + 1) + X * (8 + 4 + 8 + 8 + 1 + 2)
     return moves + cumulative + per_state
 
 
@@ -239,7 +262,7 @@ def build_tables(product: FlagMDP | TauMDP, reward: str, beta: float) -> QTables
         width=width,
         mdp_state=np.ascontiguousarray(mdp_state, np.int32),
         next_state=np.ascontiguousarray(next_state, np.int32).ravel(),
-        cumulative=_cumulative(mdp, degree, padded, width),
+        **_move_tables(mdp, degree, padded, width),
         reward=np.ascontiguousarray(values, np.float64),
         reward_on=reward_on,
         **offered_actions(mdp),
@@ -319,17 +342,21 @@ def build_automaton_tables(product: AutomatonProduct) -> QTables:
         width=width,
         mdp_state=np.ascontiguousarray(np.repeat(np.arange(S, dtype=np.int64), M), np.int32),
         next_state=np.ascontiguousarray(next_state, np.int32).ravel(),
-        cumulative=_cumulative(mdp, degree, padded, width),
+        **_move_tables(mdp, degree, padded, width),
         reward=np.ascontiguousarray(accepting.ravel(), np.float64),
         reward_on=np.ones(product.horizon + 1, np.uint8),
         **offered_actions(mdp),
+        # the environment's episode ends at the decision: a step from a decided x is none
+        live=np.ascontiguousarray(
+            np.broadcast_to(monitor.verdict[None, :] == Verdict.OPEN, (S, M)).ravel(), np.uint8
+        ),
     )
 
 
 @njit(cache=True)
 def _episodes(
     q, n_actions, width, mdp_state, next_state, cumulative, reward, reward_on, x0, gamma,
-    alphas, epsilons, uniforms, returns, offered_indptr, offered, all_enabled,
+    alphas, epsilons, uniforms, returns, offered_indptr, offered, all_enabled, live, lengths,
 ):  # pragma: no cover - compiled; held to q_learning_twin bit for bit by the tests
     """Run ``len(alphas)`` episodes of ε-greedy Q-learning from x0, updating `q` in place."""
     A = n_actions
@@ -350,7 +377,9 @@ def _episodes(
                 best = q[base + b]
                 greedy = b
         total = 0.0
+        length = 0
         for t in range(steps):
+            length += live[x]
             if uniforms[e, t, 0] < epsilon:
                 if all_enabled:
                     a = int(uniforms[e, t, 1] * A)
@@ -394,6 +423,7 @@ def _episodes(
             else:
                 q[k] = keep * q[k] + alpha * r  # t = T is terminal: no bootstrap
         returns[e] = total
+        lengths[e] = length
 
 
 def q_learning_kernel(
@@ -405,6 +435,7 @@ def q_learning_kernel(
     epsilons: np.ndarray,
     uniforms: np.ndarray,
     returns: np.ndarray,
+    lengths: np.ndarray | None = None,
 ) -> None:
     """Run episodes with the compiled kernel, updating `q` in place.
 
@@ -423,12 +454,16 @@ def q_learning_kernel(
         Uniforms in [0, 1): per step the ε-test, the random action, the next state.
     returns : ndarray of float64, shape ``(N,)``
         Written: each episode's undiscounted return.
+    lengths : ndarray of int64, shape ``(N,)``, optional
+        Written: each episode's environment steps (its steps from states with ``live``).
     """
+    if lengths is None:
+        lengths = np.empty(len(alphas), np.int64)
     _episodes(
         q, tables.n_actions, tables.width, tables.mdp_state, tables.next_state,
         tables.cumulative, tables.reward, tables.reward_on, int(initial), float(gamma),
         alphas, epsilons, uniforms, returns, tables.offered_indptr, tables.offered,
-        bool(tables.all_enabled),
+        bool(tables.all_enabled), tables.live, lengths,
     )
 
 
@@ -441,6 +476,7 @@ def q_learning_twin(
     epsilons: np.ndarray,
     uniforms: np.ndarray,
     returns: np.ndarray,
+    lengths: np.ndarray | None = None,
 ) -> None:
     """The kernel in plain Python, same arguments and same arithmetic (the tests' reference)."""
     A, D = tables.n_actions, tables.width
@@ -450,7 +486,9 @@ def q_learning_twin(
         alpha, epsilon = float(alphas[e]), float(epsilons[e])
         x = int(initial)
         total = 0.0
+        length = 0
         for t in range(T + 1):
+            length += int(tables.live[x])
             explore, pick, move = (float(u) for u in uniforms[e, t])
             if explore < epsilon:
                 s = int(tables.mdp_state[x])
@@ -474,6 +512,65 @@ def q_learning_twin(
             Q[x, a] = (1.0 - alpha) * float(Q[x, a]) + alpha * target
             x = y
         returns[e] = total
+        if lengths is not None:
+            lengths[e] = length
+
+
+def reached_under(
+    tables: QTables, start: int, actions: np.ndarray, keep=None
+) -> np.ndarray:
+    """The product states a stationary policy reaches at ``t = 0 … T − 1`` from `start`.
+
+    The forward search of the kernel's own tables under one action per product state: layer
+    t + 1 is the moves of positive probability (:attr:`QTables.positive`) out of layer t under
+    ``actions[x]``, from the states `keep` lets through.
+
+    Parameters
+    ----------
+    tables : QTables
+        Built with ``positive`` (as :func:`build_tables` and :func:`build_automaton_tables`
+        build them).
+    start : int
+        The product state at t = 0.
+    actions : ndarray of int, shape ``(X,)``
+        The action in each product state.
+    keep : callable, optional
+        ``keep(t, states)`` → a boolean mask of the states of layer t whose action matters
+        (say, those with Φ open); only they are searched on. All by default.
+
+    Returns
+    -------
+    ndarray of int64
+        The distinct states of the layers ``0 … T − 1`` that `keep` lets through, ascending:
+        two policies that agree there reach the same states with the same actions.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.model import MDP
+    >>> from stlverify.product import FlagMDP
+    >>> chain = MDP.from_dense([[[0, 1, 0], [0, 0, 1], [0, 0, 1]], [[1, 0, 0], [0, 1, 0],
+    ...                         [0, 0, 1]]], {"x": [0.0, 1.0, 2.0]}, initial=0)
+    >>> fmdp = FlagMDP(chain, "F[0,3] G[0,0] x > 1.5")
+    >>> tables = build_tables(fmdp, "count", 1.0)
+    >>> fmdp.shape                                # G[0,0] needs no flag: x = s
+    (3, 1)
+    >>> reached_under(tables, 0, np.zeros(3, int)).tolist()     # walk right: 0, 1, 2
+    [0, 1, 2]
+    >>> reached_under(tables, 0, np.ones(3, int)).tolist()      # stay put
+    [0]
+    """
+    A, D = tables.n_actions, tables.width
+    columns = np.arange(D)
+    layer = np.array([start], np.int64)
+    found = []
+    for t in range(tables.steps - 1):  # a loop over time layers
+        if keep is not None:
+            layer = layer[keep(t, layer)]
+        found.append(layer)
+        rows = (tables.mdp_state[layer].astype(np.int64) * A + actions[layer])[:, None] * D
+        moves = tables.positive[rows + columns].astype(bool)
+        layer = np.unique(tables.next_state[layer[:, None] * D + columns][moves])
+    return np.unique(np.concatenate(found)) if found else np.zeros(0, np.int64)
 
 
 _warm = False
