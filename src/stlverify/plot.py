@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "PlotError",
+    "abstraction_figure",
     "centroids",
     "grid_figure",
     "learning_curve",
@@ -542,6 +543,81 @@ def robustness_profile_figure(
 
 # ---------------------------------------------------------------------------------------------
 # Saving
+
+
+def abstraction_figure(result: Any, trajectories: np.ndarray | None = None,
+                       title: str | None = None) -> Figure:
+    """A 2-D system's partition coloured by the certified lower bound, the inputs at t = 0, runs.
+
+    Left: each cell coloured by its lower bound on ``Pr[Φ]`` from the monitor's initial state
+    (docs/semantics.md, "Continuous systems"); right: the controller's input index per cell
+    at t = 0. Trajectories, if given, are drawn on both.
+
+    Parameters
+    ----------
+    result : stlverify.systems.SystemCertificate
+        Of a system with two states.
+    trajectories : ndarray of float, shape ``(runs, T + 1, 2)``, optional
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    PlotError
+        For a system that is not 2-D or trajectories of the wrong shape.
+
+    Examples
+    --------
+    >>> from stlverify.systems import abstract, certify_system, system_from_dict
+    >>> from stlverify.systems import uniform_partition
+    >>> system = system_from_dict({"states": ["x", "y"], "domain": [[0, 4], [0, 4]],
+    ...     "dynamics": {"A": [[1, 0], [0, 1]], "B": [[1, 0], [0, 1]]},
+    ...     "inputs": [[0, 0], [0.5, 0], [0, 0.5]], "noise": {"std": [0.2, 0.2]}})
+    >>> result = certify_system(abstract(system, uniform_partition(system.domain, 8)),
+    ...                         "F[0,4] (x > 3 & y > 3)")
+    >>> len(abstraction_figure(result).axes)
+    3
+    """
+    from matplotlib.figure import Figure
+
+    model = getattr(result, "model", None)
+    if model is None or model.system.n_states != 2:
+        raise PlotError("abstraction_figure: expected the certificate of a 2-D system")
+    edges_x, edges_y = model.partition.edges
+    shape = model.partition.shape
+    lower = np.asarray(result.lower).reshape(shape)  # (nx, ny): x slow, y fast
+    inputs = np.asarray(result.table[0][int(np.searchsorted(result.monitor.layers[0],
+                                                             result.monitor.initial))]
+                        if result.horizon > 0 else np.zeros(model.partition.n_cells))
+    inputs = inputs.reshape(shape).astype(float)
+    inputs[inputs < 0] = np.nan
+    if trajectories is not None:
+        trajectories = np.asarray(trajectories, dtype=np.float64)
+        if trajectories.ndim != 3 or trajectories.shape[2] != 2:
+            raise PlotError(f"trajectories: expected shape (runs, T + 1, 2), got "
+                            f"{trajectories.shape}")
+    figure = Figure(figsize=(10, 4.2), layout="constrained")
+    left, right = figure.subplots(1, 2)
+    mesh = left.pcolormesh(edges_x, edges_y, lower.T, vmin=0, vmax=1, cmap="viridis")
+    figure.colorbar(mesh, ax=left, label="certified lower bound")
+    n_inputs = model.system.n_inputs
+    right.pcolormesh(edges_x, edges_y, inputs.T, cmap="tab10", vmin=-0.5, vmax=9.5)
+    for axes, name in ((left, "lower bound per initial cell"),
+                       (right, f"input index at t = 0 (of {n_inputs})")):
+        axes.set_xlabel(model.system.states[0])
+        axes.set_ylabel(model.system.states[1])
+        axes.set_title(name)
+        axes.set_xlim(edges_x[0], edges_x[-1])
+        axes.set_ylim(edges_y[0], edges_y[-1])
+        if trajectories is not None:
+            for run in trajectories:
+                axes.plot(run[:, 0], run[:, 1], color="white" if axes is left else "black",
+                          linewidth=1, marker=".", markersize=3)
+    figure.suptitle(title or str(result.formula))
+    return figure
 
 
 def save(fig: Figure, path: str | os.PathLike[str], dpi: int = 150) -> tuple[Path, Path]:

@@ -28,6 +28,7 @@ from collections.abc import Sequence
 
 from stlverify import __version__
 from stlverify.cli import (
+    abstract,
     bound,
     certify,
     evaluate,
@@ -35,6 +36,7 @@ from stlverify.cli import (
     learn,
     monitor,
     reproduce,
+    simulate,
     solve,
     sweep,
     test,
@@ -49,7 +51,8 @@ EXIT_INTERNAL = 1
 EXIT_USAGE = 2
 
 #: The subcommand modules, in the order ``stlverify --help`` lists them.
-SUBCOMMANDS = (reproduce, solve, learn, bound, sweep, monitor, export, evaluate, certify, test)
+SUBCOMMANDS = (reproduce, solve, learn, bound, sweep, monitor, export, evaluate, certify, test,
+               abstract, simulate)
 
 
 def build_parser() -> argparse.ArgumentParser:
