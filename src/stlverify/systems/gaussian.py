@@ -10,7 +10,8 @@ and its maximum is ``g`` at the midpoint clipped into the box — both exact.
 real one, so one step outward encloses it). The normal tails use ``scipy.special.erfc``
 (Cephes), whose documented peak relative error on IEEE doubles is ``5.7e-14``; each value is
 widened by the relative error :data:`ERFC_RELATIVE_ERROR` ``= 1e-12``, seventeen times that
-bound, then rounded outward. Masses are formed from whichever tails are small (``Q(a) − Q(b)``
+bound, and by the absolute :data:`ERFC_ABSOLUTE_ERROR` ``= 1e-300`` (for subnormal results and
+underflow), then rounded outward. Masses are formed from whichever tails are small (``Q(a) − Q(b)``
 right of the mean, ``Φ(b) − Φ(a)`` left of it) so that no bound is a difference of two
 numbers near 1. tests/systems/test_gaussian.py recomputes samples with mpmath at 50 digits.
 
@@ -29,10 +30,13 @@ import math
 import numpy as np
 from scipy.special import erfc
 
-__all__ = ["ERFC_RELATIVE_ERROR", "point_mass_bounds", "mass_bounds", "tail_quantile"]
+__all__ = ["ERFC_RELATIVE_ERROR", "ERFC_ABSOLUTE_ERROR", "point_mass_bounds", "mass_bounds", "tail_quantile"]
 
 #: Relative error assumed for ``scipy.special.erfc`` (documented peak: 5.7e-14).
 ERFC_RELATIVE_ERROR = 1e-12
+#: Absolute error added besides: subnormal results lose relative precision, and erfc
+#: underflows to 0 past w ≈ 26.5 where the true value is below 1e-300.
+ERFC_ABSOLUTE_ERROR = 1e-300
 
 
 def _down(x):
@@ -61,8 +65,8 @@ def _half_erfc(w: np.ndarray, upward: bool) -> np.ndarray:
     """An outer bound of ``erfc(w) / 2``: ``Q(w √2)``, decreasing in w."""
     value = erfc(w) * 0.5
     if upward:
-        return np.minimum(_up(value * (1.0 + ERFC_RELATIVE_ERROR)), 1.0)
-    return np.maximum(_down(value * (1.0 - ERFC_RELATIVE_ERROR)), 0.0)
+        return np.minimum(_up(value * (1.0 + ERFC_RELATIVE_ERROR) + ERFC_ABSOLUTE_ERROR), 1.0)
+    return np.maximum(_down(value * (1.0 - ERFC_RELATIVE_ERROR) - ERFC_ABSOLUTE_ERROR), 0.0)
 
 
 def point_mass_bounds(a: np.ndarray, b: np.ndarray, mu: np.ndarray, sigma: float):
