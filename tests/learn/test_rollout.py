@@ -204,8 +204,13 @@ MISALIGNED = "F[0,5] (F[1,3] x > 1 & G[0,2] y > 1)"
 
 
 def perturbed_case_2_flags(world, s0, share=0.15, seed=3):
-    """A stationary flag policy: one layer of the optimum, a share of its entries random."""
-    layer = max_satisfaction(world, case_2(2), s0, every_state=True).policy.actions[3]
+    """A stationary flag policy: one layer of the optimum, a share of its entries random.
+
+    Layer 1, before any window ends: every product state is undecided there, so every entry
+    is an optimal action (in a later layer, the states decided on entering keep their first
+    enabled action, which a stationary policy would use at other times).
+    """
+    layer = max_satisfaction(world, case_2(2), s0, every_state=True).policy.actions[1]
     rng = np.random.default_rng(seed)
     table = np.array(layer)
     changed = rng.random(table.shape) < share
