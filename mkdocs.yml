@@ -41,6 +41,7 @@ nav:
       - Figures: api/plot.md
       - Storm: api/storm.md
       - Certification: api/certify.md
+      - Continuous systems: api/systems.md
       - Hypothesis strategies: api/strategies.md
       - Errors, validation and files: api/errors.md
 

@@ -417,7 +417,8 @@ GOOD = {
     "learn": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--episodes", "5", "--beta", "2",
               "--seed", "0", "--on", "tau", "--gamma", "0.9", "--epsilon", "0.2",
               "--learning-rate", "0.5", "--rollouts", "3", "--reward", "count", "--json",
-              "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB"],
+              "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB",
+              "--curve", "{root}/c.csv", "--checkpoints", "2", "--curve-policies", "{root}/cp"],
     "bound": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--beta", "5", "--json",
               "--memory-budget", "1GiB", "--p-intended", "0.9", "--max-input-size", "1MiB"],
     "monitor": ["--spec", "x > 1", "--signal", "{root}/bom.csv", "--dt", "0.5", "--json",
@@ -439,10 +440,11 @@ GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold",
                 "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
 _PRISM = {"--prism", "--jani", "--constants", "--timeout"}  # they need --prism or --jani
-NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", "--policy", *_PRISM},
-               "bound": {"--model", "--counterexample", *_PRISM},
-               "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
-               "certify": {"--model", "--min-probability", *_PRISM}, "test": {"--model", *_PRISM}}
+_MODEL = {"--model", "--property", *_PRISM}  # --property is the alternative to --spec
+NOT_IN_GOOD = {"solve": {"--min", *_MODEL}, "learn": {"--policy", *_MODEL},
+               "bound": {"--counterexample", *_MODEL}, "export": {"--min", *_MODEL},
+               "evaluate": {"--agent", "--observation", "--time-in-observation", *_MODEL},
+               "certify": {"--min-probability", *_MODEL}, "test": _MODEL}
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)

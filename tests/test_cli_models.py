@@ -141,9 +141,8 @@ def test_bad_models_exit_2_with_one_line(tmp_path, capsys, change, message, comm
         (["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "99"], "out of range"),
         (["solve", "--spec", CASE_1, "--grid", "6x6", "--init", "a,b"], "two numbers"),
         (["solve", "--spec", CASE_1, "--grid", "6y6", "--init", "1"], "NXxNY"),
-        # any bounded formula solves, but the LP and Theorem 1 are posed on the fragment
-        (["solve", "--spec", "F[0,6] (x > 4)", "--grid", "6x6", "--init", "1", "--method",
-          "lp"], "posed on the paper's fragment"),
+        # any bounded formula solves, by value iteration and by the LP (on the unrolled
+        # automaton product); Theorem 1 stays posed on the fragment
         (["bound", "--spec", "F[0,6] (x > 4)", "--grid", "6x6", "--init", "1", "--beta", "5"],
          "layer phi"),
         (["solve", "--spec", "F[0,6] G[0,1] z > 4", "--grid", "6x6", "--init", "1"], "'z'"),

@@ -177,12 +177,14 @@ def test_certify_a_policy_file(capsys, tmp_path):
                            capsys)
     exact = json.loads(out)["probability"]
     status, out, err = run(["certify", *model, "--policy", tmp_path / "p.json", "--samples",
-                            "5000", "--delta", "0.05", "--seed", "1", "--json"], capsys)
+                            "5000", "--delta", "0.05", "--seed", "1", "--support", "declared",
+                            "--json"], capsys)
     assert status == 0, err
     result = json.loads(out)
     assert result["policy"].endswith("p.json")
     assert result["policy_exact"] == pytest.approx(exact, abs=1e-12)
-    # a certified lower bound, and an informative one: 0.99962 against 0.99989 measured
+    # a certified lower bound, and an informative one with the grid's successor sets
+    # declared: 0.99962 against 0.99989 measured
     assert result["policy_exact"] - 0.01 <= result["policy_lower"] <= result["policy_exact"]
     assert result["gap"] == pytest.approx(result["upper"] - result["policy_lower"], abs=1e-15)
     # the optimal policy is certified no higher than the optimum's certified lower bound
@@ -257,14 +259,16 @@ def test_certify_a_prism_policy_file(capsys, tmp_path):
     status, _, err = run(["export", *model, "--policy", tmp_path / "p.json"], capsys)
     assert status == 0, err
     status, out, err = run(["certify", *model, "--policy", tmp_path / "p.json", "--samples",
-                            "20000", "--delta", "0.05", "--seed", "0", "--json"], capsys)
+                            "20000", "--delta", "0.05", "--seed", "0", "--support", "declared",
+                            "--json"], capsys)
     assert status == 0, err
     result = json.loads(out)
     pmax = storm_value(DELIVERY, "N=3,p=0.7", 'Pmax=? [F<=8 "goal"]')
     assert abs(result["policy_exact"] - pmax) <= 1e-9  # the exported policy is optimal
     assert abs(result["pmax_exact"] - pmax) <= 1e-9
     assert result["policy_lower"] <= result["policy_exact"] <= result["upper"]
-    # and informative from below at 20,000 samples: 0.9043 against 0.9169 measured
+    # and informative from below at 20,000 samples with the model's successor sets declared:
+    # 0.9043 against 0.9169 measured (0.8787 under the default, --support all)
     assert result["policy_lower"] >= result["policy_exact"] - 0.03
 
 
@@ -281,13 +285,14 @@ def test_learn_writes_its_policy_for_evaluate_and_certify(capsys, tmp_path):
     assert json.loads(out)["probability"] == pytest.approx(learned["pr_exact"], abs=1e-12)
     assert json.loads(out)["memory"] == "flags"
     status, out, err = run(["certify", *model, "--policy", tmp_path / "learned.json",
-                            "--samples", "5000", "--delta", "0.05", "--seed", "0", "--json"],
-                           capsys)
+                            "--samples", "5000", "--delta", "0.05", "--seed", "0", "--support",
+                            "declared", "--json"], capsys)
     assert status == 0, err
     certified = json.loads(out)
     assert certified["policy_exact"] == pytest.approx(learned["pr_exact"], abs=1e-12)
     assert certified["policy_lower"] <= certified["policy_exact"] < certified["pmax_exact"]
-    # informative from below: 0.817 against 0.876 measured at 5000 samples
+    # informative from below with the successor sets declared: 0.817 against 0.876 measured
+    # at 5000 samples
     assert certified["policy_lower"] >= certified["policy_exact"] - 0.1
     refused(run(["learn", *model, "--episodes", "10", "--beta", "50", "--seed", "1",
                  "--on", "tau", "--policy", tmp_path / "tau.json"], capsys),

@@ -460,6 +460,8 @@ def curve_csv(curves: Iterable[LearningCurve], columns: Sequence[str] = CURVE_CO
         `extra`, one dict per curve.
     extra : sequence of dict, optional
 
+    Notes
+    -----
     Numbers are written with :func:`repr`, so a value read back with :func:`float` is the
     curve's to the bit.
 

@@ -59,6 +59,8 @@ class ChoiceMDP(MDP):
     valuations, actions, initial, state_names
         As for :class:`MDP`.
 
+    Notes
+    -----
     The arrays are taken as they are, not copied: the model's are read-only views of them.
 
     Raises
