@@ -133,6 +133,134 @@ MUTANTS = [
          "self.lower = 0.75 * math.log(self.beta)"),
     ),
     # -- one per module of the third phase -------------------------------------------------------
+    mutant(
+        "cli abstract: --intervals not passed to the induction",
+        ("tests/systems/test_cli_systems_power.py",),
+        ("src/stlverify/cli/abstract.py",
+         "result = certify_system(model, formula, intervals=args.intervals, memory_budget=limit)",
+         "result = certify_system(model, formula, memory_budget=limit)"),
+    ),
+    mutant(
+        "cli simulate: --seed not passed to the simulation",
+        ("tests/systems/test_cli_systems_power.py",),
+        ("src/stlverify/cli/simulate.py",
+         "runs=args.runs, seed=args.seed,", "runs=args.runs,"),
+    ),
+    mutant(
+        "comparison table: 'reached' counts every seed",
+        ("tests/learn/test_comparison_power.py",),
+        ("src/stlverify/experiments/curves.py",
+         '"reached": len(settled)}', '"reached": len(reached)}'),
+    ),
+    mutant(
+        "agent policy: the enabled-action check dropped",
+        ("tests/learn/test_agents.py",),
+        ("src/stlverify/learn/agents.py",
+         "offered = mdp.enabled[states, actions]", "offered = np.ones(len(states), bool)"),
+    ),
+    mutant(
+        "certified learner: delta not split over the rounds",
+        ("tests/learn/test_certified_power.py",),
+        ("src/stlverify/learn/certified.py",
+         "model = _round_model(counts, template, round_delta(delta, k),",
+         "model = _round_model(counts, template, delta,"),
+    ),
+    mutant(
+        "learning curve: episodes-to-epsilon from the first close checkpoint",
+        ("tests/learn/test_curves.py",),
+        ("src/stlverify/learn/curves.py",
+         "first = 0 if len(outside) == 0 else int(outside[-1]) + 1",
+         "first = 0 if len(outside) == 0 else int(outside[0]) + 1"),
+    ),
+    mutant(
+        "ChoiceMDP.rows: an action a state does not offer reads choice 0",
+        ("tests/mdp/test_prism.py", "tests/mdp/test_choices_power.py"),
+        ("src/stlverify/mdp/choices.py",
+         "degree = np.where(offered, self._branches[choice + 1].astype(np.int64) - start, 0)",
+         "degree = self._branches[choice + 1].astype(np.int64) - start"),
+    ),
+    mutant(
+        "UMB reader: an integer variable's offset forgotten",
+        ("tests/mdp/test_prism.py", "tests/test_doctests.py::test_docstring_examples[stlverify.mdp.umb]"),
+        ("src/stlverify/mdp/umb.py",
+         "return value + np.int64(offset)", "return value"),
+    ),
+    mutant(
+        "counter layers: the last layer's verdict one step early",
+        ("tests/solve/test_engine.py", "tests/solve/test_reachable.py"),
+        ("src/stlverify/product/layers.py",
+         "            last = t == self.horizon\n            if last not in kinds:\n"
+         "                kinds[last] = verdict(decomposition, t, product.sat_table)",
+         "            last = t == self.horizon - 1\n            if last not in kinds:\n"
+         "                kinds[last] = verdict(decomposition, t, product.sat_table)"),
+    ),
+    mutant(
+        "Storm property: F<k read as F<=k",
+        ("tests/stl/test_storm_property.py",),
+        ("src/stlverify/stl/storm_property.py",
+         "                k -= 1\n", ""),
+    ),
+    mutant(
+        "abstraction: the rest's upper bound from the wrong side",
+        ("tests/systems/test_gaussian.py",),
+        ("src/stlverify/systems/abstraction.py",
+         "np.clip(_up(1.0 - w_lo), 0.0, 1.0)", "np.clip(_up(1.0 - w_hi), 0.0, 1.0)"),
+    ),
+    mutant(
+        "controller file: a point on a lower edge goes to the cell below",
+        ("tests/systems/test_cells_power.py",),
+        ("src/stlverify/systems/controller.py",
+         '            k = np.searchsorted(e, x[:, i], side="right") - 1\n'
+         "            k[x[:, i] == e[-1]] = len(e) - 2\n",
+         '            k = np.searchsorted(e, x[:, i], side="left") - 1\n'
+         "            k[x[:, i] == e[-1]] = len(e) - 2\n"),
+    ),
+    mutant(
+        "Gaussian box bounds: max for min at the ends",
+        ("tests/systems/test_gaussian.py",),
+        ("src/stlverify/systems/gaussian.py",
+         "lo = np.minimum(low_at_lo, low_at_hi)", "lo = np.maximum(low_at_lo, low_at_hi)"),
+    ),
+    mutant(
+        "system induction: the next layer's column looked up in this layer",
+        ("tests/systems/test_soundness.py", "tests/systems/test_induction_power.py"),
+        ("src/stlverify/systems/induction.py",
+         "following_layer = monitor.layers[t + 1]", "following_layer = monitor.layers[t]"),
+    ),
+    mutant(
+        "system kernel: the rest worth 0 on the optimistic side",
+        ("tests/systems/test_soundness.py", "tests/systems/test_induction_power.py"),
+        ("src/stlverify/systems/kernels.py",
+         "                group[k] = sink\n", "                group[k] = 0.0\n"),
+    ),
+    mutant(
+        "partition: the domain's upper edge not closed",
+        ("tests/systems/test_cells_power.py",),
+        ("src/stlverify/systems/partition.py",
+         "            k[x[:, i] == e[-1]] = len(e) - 2  # closed at the upper end\n", ""),
+    ),
+    mutant(
+        "refinement: splits the slabs of least gap",
+        ("tests/systems/test_refine_power.py",),
+        ("src/stlverify/systems/refine.py",
+         'np.argsort(-score, kind="stable")', 'np.argsort(score, kind="stable")'),
+    ),
+    mutant(
+        "Monte Carlo interval: both tails at the full level",
+        ("tests/systems/test_soundness.py", "tests/systems/test_induction_power.py"),
+        ("src/stlverify/systems/simulate.py",
+         "float(beta_distribution.ppf(alpha / 2, successes,",
+         "float(beta_distribution.ppf(alpha, successes,"),
+        ("src/stlverify/systems/simulate.py",
+         "float(beta_distribution.ppf(1 - alpha / 2,", "float(beta_distribution.ppf(1 - alpha,"),
+    ),
+    mutant(
+        "affine image: the products' lower ends taken as the minimum",
+        ("tests/systems/test_gaussian.py", "tests/systems/test_system_power.py"),
+        ("src/stlverify/systems/system.py",
+         "low = np.minimum(products_lo, products_hi).sum(axis=2)",
+         "low = products_lo.sum(axis=2)"),
+    ),
 ]
 
 
@@ -158,6 +286,11 @@ def pytest_run(checkout, files, seed):
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", result.stdout, re.MULTILINE)
     lines = (result.stdout + result.stderr).strip().splitlines()
     return False, failed[0] if failed else (lines[-1] if lines else f"exit {result.returncode}")
+
+
+def _exists(checkout, test):
+    """Whether a test file (or the file of a node id ``file::test``) is in the checkout."""
+    return (checkout / test.split("::")[0]).exists()
 
 
 def apply(checkout, edits):
@@ -215,7 +348,7 @@ def main(argv=None):
     try:
         status = 0
         if not args.no_baseline:
-            files = sorted({f for m in chosen for f in m.tests if (checkout / f).exists()})
+            files = sorted({f for m in chosen for f in m.tests if _exists(checkout, f)})
             start = time.perf_counter()
             passed, why = pytest_run(checkout, files, args.seed)
             print(f"baseline ({len(files)} files, {time.perf_counter() - start:.0f} s): "
@@ -233,7 +366,7 @@ def main(argv=None):
                     # each file on its own, so that the table says which of them catch it
                     catchers = []
                     for f in m.tests:
-                        if (checkout / f).exists():
+                        if _exists(checkout, f):
                             passed, first = pytest_run(checkout, [f], args.seed)
                             if not passed:
                                 catchers.append(first.split("::")[-1][:50] if "::" in first
@@ -243,7 +376,7 @@ def main(argv=None):
                     by = "; ".join(catchers)
             finally:
                 restore(originals)
-            files = ", ".join(Path(f).name for f in m.tests if (checkout / f).exists())
+            files = ", ".join(Path(f).name for f in m.tests if _exists(checkout, f))
             rows.append((m.name, files, caught, by, f"{time.perf_counter() - start:.0f}"))
             print(f"  {m.name}: {caught} {by}", flush=True)
             status |= caught != "yes"
