@@ -76,8 +76,8 @@ MUTANTS = [
         "Clopper-Pearson level without its union bound",
         ("tests/certify/test_certify_intervals.py",),
         ("src/stlverify/certify/intervals.py",
-         "level = delta / n_entries  # both tails together, per entry",
-         "level = delta  # both tails together, per entry"),
+         "level = delta_intervals / n_entries  # both tails together, per entry",
+         "level = delta_intervals  # both tails together, per entry"),
     ),
     mutant(
         "exact monitor: counter window one longer",
