@@ -17,6 +17,7 @@ Run from the repository root (docs/testing.md)::
     python benchmarks/mutants.py --list          # names and files only
     python benchmarks/mutants.py --only sprt     # the mutants whose name contains "sprt"
     python benchmarks/mutants.py --ref main      # against another commit
+    python benchmarks/mutants.py --first         # stop at each mutant's first catching file
 
 The exit status is 0 when every mutant was caught, 1 otherwise (a surviving mutant, a stale
 one, or a baseline failure).
@@ -28,6 +29,7 @@ import argparse
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -333,6 +335,9 @@ def main(argv=None):
     parser.add_argument("--seed", type=int, default=0, help="hypothesis seed (default 0)")
     parser.add_argument("--no-baseline", action="store_true",
                         help="skip the unmutated run of the test files")
+    parser.add_argument("--first", action="store_true",
+                        help="stop at a mutant's first file that catches it (faster; the "
+                        "table then names one catcher)")
     args = parser.parse_args(argv)
     chosen = [m for m in MUTANTS if args.only.lower() in m.name.lower()]
     if args.list:
@@ -342,6 +347,8 @@ def main(argv=None):
     if not chosen:
         print(f"no mutant matches {args.only!r}", file=sys.stderr)
         return 1
+    # a background job ignores SIGINT: a TERM must still restore the files and the worktree
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     scratch = Path(tempfile.mkdtemp(prefix="stlverify-mutants-"))
     checkout = scratch / "checkout"
     git("worktree", "add", "--detach", str(checkout), args.ref)
@@ -372,6 +379,8 @@ def main(argv=None):
                                 catchers.append(first.split("::")[-1][:50] if "::" in first
                                                 else f"{Path(f).name}: {first[:50]}")
                                 catchers[-1] = f"{Path(f).name} ({catchers[-1]})"
+                                if args.first:
+                                    break
                     caught = "yes" if catchers else "no"
                     by = "; ".join(catchers)
             finally:

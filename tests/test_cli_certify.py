@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import extra
 from stlverify.cli import main
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.solve.lp import max_satisfaction_lp
@@ -50,6 +51,11 @@ def test_certify_brackets_the_exact_optimum(capsys, patrol_pmax):
     # than the optimum and no worse than its certificate
     assert result["lower"] <= patrol_pmax <= result["upper"]
     assert result["policy_lower"] <= result["policy_exact"] <= patrol_pmax + 1e-9
+    # and from below, with margins (measured: the robust policy is optimal, 0.8003, and its
+    # certificate 0.6568 is 0.144 under its exact value): a policy or a certificate that
+    # merely lies in the range fails
+    assert result["policy_exact"] >= patrol_pmax - 0.02
+    assert result["policy_lower"] >= result["policy_exact"] - 0.2
     assert result["gap"] == pytest.approx(result["upper"] - result["policy_lower"])
     assert 0 < result["upper"] - result["lower"] < 0.2  # informative at 20 000 samples
 
@@ -208,7 +214,7 @@ def test_certify_refuses_an_assumption_it_cannot_use(extra, message, capsys, rar
 
 
 def test_policy_prism_and_jani_certificates_name_their_assumptions(capsys, tmp_path):
-    pytest.importorskip("stormpy")
+    extra("stormpy")
     models = Path(__file__).resolve().parent / "models"
     for model in (["--grid", "6x6", "--init", "1.5,1.5", "--spec", CASE_1],
                   ["--prism", str(models / "delivery.prism"), "--constants", "N=3,p=0.7",
@@ -218,10 +224,10 @@ def test_policy_prism_and_jani_certificates_name_their_assumptions(capsys, tmp_p
         policy = tmp_path / "p.json"
         status, _, err = run(["export", *model, "--policy", str(policy)], capsys)
         assert status == 0, err
-        for extra in ([], ["--policy", str(policy)], ["--support", "declared"]):
+        for flags in ([], ["--policy", str(policy)], ["--support", "declared"]):
             result = certify_json([*model, "--samples", "500", "--delta", "0.1", "--seed",
-                                   "0", *extra], capsys)
-            support = "declared" if "--support" in extra else "all"
+                                   "0", *flags], capsys)
+            support = "declared" if "--support" in flags else "all"
             assert result["assumptions"][1].startswith(f"support {support}")
             assert any(line.startswith("intervals: Clopper-Pearson") for line in
                        result["assumptions"])

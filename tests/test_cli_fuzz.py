@@ -28,6 +28,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from conftest import REQUIRE_EXTRAS, extra
 from stlverify.cli import main
 from stlverify.errors import SignalError
 from stlverify.inputs import MAX_NUMBER_LENGTH
@@ -38,7 +39,8 @@ MODELS = Path(__file__).resolve().parent / "models"
 DELIVERY = MODELS / "delivery.prism"
 COUNTER = MODELS / "counter.jani"
 GATHER = MODELS.parent.parent / "benchmarks" / "models" / "gather.prism"
-HAVE_STORM = __import__("importlib").util.find_spec("stormpy") is not None
+# under CI a missing stormpy fails the PRISM and JANI cases instead of dropping them
+HAVE_STORM = __import__("importlib").util.find_spec("stormpy") is not None or REQUIRE_EXTRAS
 MEMORY_CEILING = 2**30  # bytes of peak RSS a refusal may take
 CASE_1 = "F[0,6] G[0,1] (x>4 & y>4)"
 GRID = ["--grid", "6x6", "--init", "1"]
@@ -754,10 +756,10 @@ constant_names = st.one_of(st.sampled_from(["N", "p", "TRIES", "q", "1x", "N x",
                            st.text(max_size=4))
 
 
-@pytest.mark.skipif(not HAVE_STORM, reason="needs stormpy")
 @QUICK
 @given(pairs=st.lists(st.tuples(constant_names, constant_values), min_size=1, max_size=3))
 def test_hostile_constants_end_in_a_result_or_one_line(pairs, capsys):
+    extra("stormpy")  # skips without it on a developer's machine, fails under CI
     text = ",".join(f"{name}={value}" for name, value in pairs)
     assume(not text.startswith("-"))  # argparse would read it as a flag
     status = main(["solve", "--prism", str(DELIVERY), "--constants", text, "--spec",

@@ -1,7 +1,7 @@
 """Every exception stlverify defines lives in ``stlverify.errors`` and is importable from the top.
 
 The walk imports every module of the package, so a class defined anywhere else is found;
-modules whose optional extra is not installed are skipped (their exceptions still live in
+modules whose optional extra is not installed are skipped, except under CI (their exceptions still live in
 ``stlverify.errors``, which imports nothing but the standard library).
 """
 
@@ -12,6 +12,8 @@ import subprocess
 import sys
 
 import pytest
+
+from conftest import REQUIRE_EXTRAS
 
 import stlverify
 from stlverify import errors
@@ -24,8 +26,8 @@ def _modules():
             modules.append(importlib.import_module(info.name))
         except ModuleNotFoundError as error:
             # an optional extra (gymnasium, matplotlib, dask ...) is missing; anything of our
-            # own that fails to import is a real failure
-            if error.name is None or error.name.split(".")[0] == "stlverify":
+            # own that fails to import is a real failure, and so is a missing extra under CI
+            if REQUIRE_EXTRAS or error.name is None or error.name.split(".")[0] == "stlverify":
                 raise
     return modules
 

@@ -273,7 +273,7 @@ def test_a_tau_policy_is_refused(tmp_path):
 def test_the_minimising_policy_goes_out_and_back_and_storm_checks_it(tmp_path, spec):
     # export --policy --min: the policy attaining Pmin, kept on the states it reaches; read
     # back, it has Pmin's value, and Storm's P=? on the DTMC it induces agrees
-    pytest.importorskip("stormpy")
+    extra("stormpy")
     from stlverify.cli import main
     from stlverify.solve.reachable import ReachablePolicy
     from stlverify.storm import check_drn
