@@ -2,7 +2,8 @@
 
 Each mutant is a list of textual edits (file, the exact old text, the new text). The script
 adds a scratch git worktree of a commit (HEAD by default) in a temporary folder, runs every
-mutant's test files once unmutated (they must pass, or "caught" would mean nothing), then for
+mutant's test files once unmutated, each on its own (one that fails is reported and not run
+against the mutants: "caught" by it would mean nothing), then for
 each mutant: applies its edits, runs each of its test files with pytest (stopping at the
 file's first failure), and restores the files. It prints a table: mutant, files run, caught,
 which files caught it (with their first failing test), seconds. An edit whose old text is
@@ -19,8 +20,8 @@ Run from the repository root (docs/testing.md)::
     python benchmarks/mutants.py --ref main      # against another commit
     python benchmarks/mutants.py --first         # stop at each mutant's first catching file
 
-The exit status is 0 when every mutant was caught, 1 otherwise (a surviving mutant, a stale
-one, or a baseline failure).
+The exit status is 0 when every mutant was caught and every test file passed unmutated, 1
+otherwise (a surviving mutant, a stale one, or a baseline failure).
 """
 
 from __future__ import annotations
@@ -354,14 +355,19 @@ def main(argv=None):
     git("worktree", "add", "--detach", str(checkout), args.ref)
     try:
         status = 0
+        broken = {}  # test file -> its first failure without any mutant
         if not args.no_baseline:
             files = sorted({f for m in chosen for f in m.tests if _exists(checkout, f)})
             start = time.perf_counter()
-            passed, why = pytest_run(checkout, files, args.seed)
+            for f in files:  # each on its own: one broken file must not hide the others
+                passed, why = pytest_run(checkout, [f], args.seed)
+                if not passed:
+                    broken[f] = why
+                    print(f"  baseline FAIL {f}: {why}", flush=True)
             print(f"baseline ({len(files)} files, {time.perf_counter() - start:.0f} s): "
-                  f"{'pass' if passed else 'FAIL ' + why}", flush=True)
-            if not passed:
-                return 1
+                  f"{len(files) - len(broken)} pass, {len(broken)} fail unmutated "
+                  "(not counted as catching)", flush=True)
+            status = int(bool(broken))
         rows = []
         for m in chosen:
             start = time.perf_counter()
@@ -373,7 +379,7 @@ def main(argv=None):
                     # each file on its own, so that the table says which of them catch it
                     catchers = []
                     for f in m.tests:
-                        if _exists(checkout, f):
+                        if _exists(checkout, f) and f not in broken:
                             passed, first = pytest_run(checkout, [f], args.seed)
                             if not passed:
                                 catchers.append(first.split("::")[-1][:50] if "::" in first
@@ -385,7 +391,8 @@ def main(argv=None):
                     by = "; ".join(catchers)
             finally:
                 restore(originals)
-            files = ", ".join(Path(f).name for f in m.tests if _exists(checkout, f))
+            files = ", ".join(Path(f).name + (" (fails unmutated)" if f in broken else "")
+                              for f in m.tests if _exists(checkout, f))
             rows.append((m.name, files, caught, by, f"{time.perf_counter() - start:.0f}"))
             print(f"  {m.name}: {caught} {by}", flush=True)
             status |= caught != "yes"
