@@ -184,7 +184,8 @@ MUTANTS = [
     ),
     mutant(
         "UMB reader: an integer variable's offset forgotten",
-        ("tests/mdp/test_prism.py", "tests/test_doctests.py::test_docstring_examples[stlverify.mdp.umb]"),
+        ("tests/mdp/test_prism.py",
+         "tests/test_doctests.py::test_docstring_examples[stlverify.mdp.umb]"),
         ("src/stlverify/mdp/umb.py",
          "return value + np.int64(offset)", "return value"),
     ),

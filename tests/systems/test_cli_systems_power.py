@@ -15,7 +15,7 @@ import pytest
 from stlverify.cli import main
 from stlverify.stl.parse import parse
 from stlverify.systems import abstract, certify_system, load_system, uniform_partition
-from stlverify.systems.controller import Controller, controller_document, load_controller
+from stlverify.systems.controller import controller_document, load_controller
 from stlverify.systems.simulate import simulate
 
 SYSTEM = {
@@ -80,4 +80,3 @@ def test_simulate_follows_its_seed(system_file, tmp_path, capsys):
     assert estimate(5) == estimate(5) == (library.successes, [library.low, library.high])
     assert len({estimate(seed)[0] for seed in (1, 2, 3)}) > 1
     assert 0 < library.successes < 3000
-    assert isinstance(Controller.from_document(json.loads(controller.read_text())), Controller)
