@@ -16,6 +16,13 @@ row sum (at least 1 for every pair). Interval constructions (``method``):
   certified Pmax interval is about 2.4 times narrower than with Hoeffding's and 2.2 times
   narrower than with the L1 balls (docs/certify.md has the figures).
 - ``"hoeffding"``: ``p̂ ± sqrt(ln(2m/δ) / (2n))``, the same union bound.
+- ``"confidence-sequence"``: per support entry, Robbins' beta-binomial mixture confidence
+  sequence (:class:`~stlverify.certify.sequential.ConfidenceSequence`) at level ``δ/m``,
+  rounded outward by 1e-12. It holds at *every* sample size at once, so it stays valid when
+  the sample sizes were chosen from the data (adaptive sampling: the certified learner,
+  :mod:`stlverify.learn.certified`), which a fixed-n interval such as Clopper–Pearson's does
+  not; 1.2 to 1.4 times wider than Clopper–Pearson's from 10² to 10⁵ samples (at level
+  0.05/984).
 - ``"l1"``: Weissman et al.'s L1 ball per (s, a), ``‖p̂ − p‖₁ ≤ r`` with
   ``r = sqrt(2/n · ln((2^k − 2) · K/δ))`` (k the support size of the row, K the number of
   (s, a) pairs, a union bound over the pairs), stored as its interval hull
@@ -95,7 +102,7 @@ __all__ = [
 ]
 
 #: The interval constructions of :func:`interval_mdp_from_counts`.
-INTERVAL_METHODS = ("clopper-pearson", "hoeffding", "l1")
+INTERVAL_METHODS = ("clopper-pearson", "hoeffding", "l1", "confidence-sequence")
 
 #: ``sample(state, action, n, rng)`` returns the counts of n sampled successors, shape ``(S,)``.
 TransitionSampler = Callable[[int, int, int, np.random.Generator], np.ndarray]
@@ -417,6 +424,7 @@ def interval_mdp_from_counts(
     method: str = "clopper-pearson",
     support: Any = "all",
     min_probability: float | None = None,
+    union_size: int | None = None,
 ) -> IntervalMDP:
     """An interval MDP at joint confidence ``1 − δ`` from logged transition counts.
 
@@ -432,7 +440,7 @@ def interval_mdp_from_counts(
         As for :class:`~stlverify.mdp.model.MDP`, when `like` is not given.
     delta : float
         In (0, 1): every interval holds at once with probability at least ``1 − δ``.
-    method : {"clopper-pearson", "hoeffding", "l1"}
+    method : {"clopper-pearson", "hoeffding", "l1", "confidence-sequence"}
         See the module docstring; Clopper–Pearson by default.
     support : {"all", "declared", "observed"} or a Boolean mask per action
         The possible successors (see the module docstring): every state (default, no
@@ -442,6 +450,10 @@ def interval_mdp_from_counts(
         P in (0, 1]: assume every true successor has probability ≥ P, exclude the unseen
         candidates and charge the chance of missing one to δ (the module docstring). Only
         with the ``"all"`` or a declared support.
+    union_size : int, optional
+        The number of entries the union bound is taken over (interval methods), at least the
+        support's; by default the support's. A caller whose support shrinks with the data
+        (the certified learner) fixes it to the support it started from.
 
     Returns
     -------
@@ -511,6 +523,12 @@ def interval_mdp_from_counts(
         supports = [sp.csr_matrix(matrix > 0) for matrix in matrices]
     delta_intervals = delta - delta_support
     n_entries = sum(mask.nnz for mask in supports)
+    if union_size is not None:
+        union_size = check_count(union_size, "union_size")
+        if union_size < n_entries:
+            raise ArgumentError(f"union_size: expected at least the support's {n_entries} "
+                                f"entries, got {union_size}")
+        n_entries = union_size
     lowers, uppers = [], []
     radii = np.zeros((A, S))
     for a, (matrix, mask) in enumerate(zip(matrices, supports)):
@@ -521,6 +539,11 @@ def interval_mdp_from_counts(
             level = delta_intervals / n_entries  # both tails together, per entry
             low = np.where(k > 0, beta_distribution.ppf(level / 2, k, n - k + 1), 0.0)
             high = np.where(k < n, beta_distribution.isf(level / 2, k + 1, n - k), 1.0)
+        elif method == "confidence-sequence":
+            from stlverify.certify.sequential import ConfidenceSequence
+
+            low, high = ConfidenceSequence(delta_intervals / n_entries).interval(k, n)
+            low, high = low - 1e-12, high + 1e-12  # outward: bisection and betaln's rounding
         elif method == "hoeffding":
             half = np.sqrt(math.log(2 * n_entries / delta_intervals) / (2 * n))
             low, high = k / n - half, k / n + half
@@ -873,6 +896,8 @@ def _assumptions(model: IntervalMDP) -> tuple[str, ...]:
     events = "(state, action) pairs" if model.method == "l1" else "entries"
     described = {"clopper-pearson": "Clopper-Pearson interval per entry",
                  "hoeffding": "Hoeffding interval per entry",
+                 "confidence-sequence": "beta-binomial confidence sequence per entry (valid "
+                                        "at every sample size at once)",
                  "l1": "Weissman L1 ball per (state, action)"}[model.method]
     lines.append(f"intervals: {described}, union bound over {model.union_size} {events}")
     intervals = model.delta - model.delta_support

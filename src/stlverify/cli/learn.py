@@ -30,7 +30,8 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "exact maximum.",
     )
     add_model_arguments(command)
-    command.add_argument("--episodes", type=int, required=True)
+    command.add_argument("--episodes", type=int, default=None,
+                         help="training episodes (required, except with --certified)")
     command.add_argument("--beta", type=float, default=None,
                          help="log-sum-exp constant (required with --on fmdp or tau)")
     command.add_argument("--seed", type=int, required=True)
@@ -75,11 +76,25 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="write each checkpoint's greedy policy as the policy file "
         "DIR/seed{S}-episode{E}.json (F-MDP and compiled monitor only)",
     )
+    from stlverify.cli import learn_certified
+
+    learn_certified.add_arguments(command)
     return command
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """``stlverify learn`` on the parsed `args`: the result, ready for JSON."""
+    if getattr(args, "certified", False):
+        from stlverify.cli import learn_certified
+
+        return learn_certified.run(args)
+    for flag, value in (("--gap", args.gap), ("--delta", args.delta),
+                        ("--max-samples", args.max_samples), ("--support", args.support),
+                        ("--min-probability", args.min_probability)):
+        if value is not None:
+            raise UsageError(f"{flag}: goes with --certified")
+    if args.episodes is None:
+        raise UsageError("--episodes: expected a positive number, got none")
     if args.beta is not None:
         check_range(args.beta, "--beta", 0, math.inf)
     if args.gamma is not None:
@@ -244,6 +259,10 @@ def _write_curve(args: argparse.Namespace, problem, curve) -> dict[str, Any]:
 
 def render(result: dict[str, Any]) -> str:
     """The text report of `result`, what ``stlverify learn`` prints without ``--json``."""
+    if "certified" in result:
+        from stlverify.cli import learn_certified
+
+        return learn_certified.render(result)
     low, high = result["rollout_interval"]
     return (
         f"Q-learning on the "

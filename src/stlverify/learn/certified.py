@@ -5,32 +5,45 @@ sampler (:data:`stlverify.certify.intervals.TransitionSampler`, e.g.
 :func:`~stlverify.certify.intervals.mdp_sampler` of a model the learner never reads), along
 episodes. It follows *model-based interval estimation* (MBIE, Strehl and Littman, *An analysis
 of model-based interval estimation for Markov decision processes*, JCSS 74(8), 2008) on the
-product MDP × exact monitor, for the finite horizon T of Φ, with interval MDPs in place of
-MBIE's L1 confidence sets. Round k:
+product MDP × exact monitor, for the finite horizon T of Φ, with per-entry interval MDPs in
+place of MBIE's L1 confidence sets. Round k:
 
-1. From the counts so far build the interval MDP at confidence ``1 − δ_k``,
-   ``δ_k = 6δ / (π² k²)`` (:func:`~stlverify.certify.intervals.interval_mdp_from_counts`,
-   with the support mode asked for); ``Σ_k δ_k = δ``, so by a union bound the intervals of
-   *every* round hold at once with probability at least ``1 − δ``.
+1. From the counts so far build the interval MDP
+   (:func:`~stlverify.certify.intervals.interval_mdp_from_counts`, the support mode asked
+   for) with ``method="confidence-sequence"``: per entry Robbins' beta-binomial confidence
+   sequence at level ``δ/m`` (m the entries of the support the learner started from), which
+   holds at every sample size at once. The sample sizes are chosen from the data (the
+   optimistic plan goes where earlier samples looked good), so a fixed-n interval would not
+   do; with the time-uniform one, the intervals of *every* round hold at once with
+   probability at least ``1 − δ``, with no split of δ over rounds (MBIE's union bound over
+   all sample counts, in its tight form).
 2. Robust backward induction (:func:`~stlverify.certify.robust.robust_satisfaction`) gives
    the optimistic value ``upper_k = max_π max_P Pr[Φ] ≥ Pmax`` with its policy π⁺, and the
    pessimistic ``lower_k = max_π min_P Pr[Φ]`` with the robust policy π⁻_k, whose true value
    is at least ``lower_k``.
 3. Keep ``lower = max_k lower_k`` (and that round's π⁻) and ``upper = min_k upper_k``: on
    the event that all rounds' intervals hold, both bounds hold. Stop, *certified*, when
-   ``lower ≥ upper − gap``: then ``Pr^π⁻ ≥ lower ≥ Pmax − gap``.
+   ``lower ≥ upper − gap``: then ``Pr^π⁻ ≥ lower ≥ upper − gap ≥ Pmax − gap``.
 4. Otherwise run a batch of episodes of π⁺ from the initial state, each drawing one
    transition per step until Φ is decided (optimism in the face of uncertainty: the samples
    go where the optimistic plan leads), add them to the counts, and go on. Batches grow
    geometrically (``growth``); the sample budget caps the last one. Every enabled pair is
    sampled once before round 1 (an interval needs a sample).
 
-The claim (docs/semantics.md, "Beyond the fragment", certified learner): with probability
-at least ``1 − δ`` over the samples, under the assumptions the result names, the returned
-policy's true value is at least `lower` and Pmax at most `upper`; `certified` means
-``lower ≥ upper − gap``. With `min_probability`, a round whose counts are too few for P
-(the chance of missing a successor not below ``δ_k``) is built without it, which assumes
-less.
+**Support.** As for ``certify`` (docs/certify.md): ``"all"`` (default, no assumption),
+``"declared"`` (the successor sets of `like`, their probabilities unknown), ``"observed"``
+(only on request). With ``min_probability=P`` (every true successor has probability ≥ P),
+``δ_support = δ/2`` goes to the chance of missing a successor: a fixed sample count
+``n_P = ⌈ln(C/δ_support) / −ln(1 − P)⌉`` is set in advance (C the sum over the pairs of
+``min(candidates, ⌊1/P⌋)``), and a pair's unseen successors are excluded once it has n_P
+samples. The event "some true successor is unseen in its pair's first n_P samples" has
+probability at most δ_support (a union bound, n_P being fixed), and off it a pair with n_P
+samples or more has seen all its successors at every later round. The intervals get
+``δ − δ_support``.
+
+The claim (docs/learning.md, "Certified learning"): with probability at least ``1 − δ`` over
+the samples, under the assumptions the result names, the returned policy's true value is at
+least `lower` and Pmax at most `upper`; `certified` means ``lower ≥ upper − gap``.
 
 Examples
 --------
@@ -56,6 +69,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget, model_bytes
 from stlverify.certify.intervals import TransitionSampler, interval_mdp_from_counts
 from stlverify.certify.robust import robust_satisfaction
 from stlverify.errors import ArgumentError
@@ -66,7 +80,7 @@ from stlverify.product import Product, as_decomposition
 from stlverify.solve.objective import verdict
 from stlverify.validation import as_generator, check_count, check_probability
 
-__all__ = ["CertifiedLearningResult", "certified_learning", "round_delta"]
+__all__ = ["CertifiedLearningResult", "certified_learning", "min_probability_samples"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,16 +105,18 @@ class CertifiedLearningResult:
     episodes : int
         Episodes run.
     rounds : int
-        Interval MDPs built (each at ``δ_k``, :func:`round_delta`).
+        Interval MDPs built.
     history : tuple of (int, float, float)
         Per round: samples so far, and that round's own lower and upper bound.
     assumptions : tuple of str
-        What the bounds rest on: those of the last round's interval MDP
-        (:attr:`~stlverify.certify.intervals.IntervalMDP.assumptions`) and the split of δ
-        over the rounds.
+        What the bounds rest on: the sampling, the support, P if given, the intervals and
+        δ's split.
     counts : tuple of scipy.sparse.csr_matrix
         The final transition counts per action, ``(S, S)``.
     initial : int
+    min_probability_samples : int or None
+        With `min_probability`, n_P: the samples after which a pair's unseen successors are
+        excluded.
     """
 
     lower: float
@@ -116,17 +132,35 @@ class CertifiedLearningResult:
     assumptions: tuple[str, ...]
     counts: tuple[sp.csr_matrix, ...]
     initial: int
+    min_probability_samples: int | None = None
 
 
-def round_delta(delta: float, k: int) -> float:
-    """``δ_k = 6δ / (π² k²)``, the confidence spent on round k ≥ 1; ``Σ_k δ_k = δ``.
+def min_probability_samples(candidates: Any, P: float, delta_support: float) -> int:
+    """n_P: the fewest samples per pair after which the unseen successors may be excluded.
+
+    The smallest n with ``Σ_pairs min(c, ⌊1/P⌋) (1 − P)^n ≤ δ_support`` (c a pair's
+    candidate successors, given per pair): a true successor, of probability at least P, is
+    unseen in a pair's first n samples with probability at most ``(1 − P)^n``, and a pair
+    has at most ``min(c, ⌊1/P⌋)`` of them.
 
     Examples
     --------
-    >>> round(sum(round_delta(0.05, k) for k in range(1, 100_000)), 6)
-    0.05
+    >>> min_probability_samples([3, 3], 0.1, 0.025)    # 6 · 0.9^n <= 0.025 from n = 53 on
+    53
+    >>> 6 * 0.9**52 > 0.025 >= 6 * 0.9**53
+    True
     """
-    return 6.0 * delta / (math.pi**2 * k * k)
+    P = check_probability(P, "min_probability", low_open=True)
+    c = np.minimum(np.asarray(candidates, np.int64), math.floor(1.0 / P + 1e-12))
+    total = float(c.sum())
+    if P == 1.0 or total <= delta_support:
+        return 1
+    n = max(1, math.ceil(math.log(total / delta_support) / -math.log1p(-P)))
+    while n > 1 and total * math.exp((n - 1) * math.log1p(-P)) <= delta_support:
+        n -= 1  # the rounding of the logarithms, never past the smallest
+    while total * math.exp(n * math.log1p(-P)) > delta_support:
+        n += 1
+    return n
 
 
 def certified_learning(
@@ -139,10 +173,10 @@ def certified_learning(
     max_samples: int,
     support: str = "all",
     min_probability: float | None = None,
-    method: str = "clopper-pearson",
     initial: int | None = None,
     first_episodes: int = 64,
     growth: float = 1.5,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
     seed: object = None,
 ) -> CertifiedLearningResult:
     """Learn a policy from samples until it is certified gap-optimal (see the module docstring).
@@ -167,15 +201,17 @@ def certified_learning(
         As for :func:`~stlverify.certify.intervals.interval_mdp_from_counts`; ``"all"`` (no
         assumption) by default.
     min_probability : float, optional
-        Assume every true successor has probability ≥ P (see the module docstring).
-    method : str
-        The interval construction, Clopper–Pearson by default.
+        Assume every true successor has probability ≥ P (see the module docstring); with
+        ``"all"`` or ``"declared"``.
     initial : int, optional
         Defaults to `like`'s initial state.
     first_episodes : int
         Episodes of the first batch.
     growth : float
         Each batch is `growth` times the one before (> 1).
+    memory_budget : int
+        Bytes the counts and one round's interval MDP may take (4 GiB); more is refused
+        before anything is sampled.
     seed : None, int, SeedSequence or Generator
 
     Returns
@@ -186,7 +222,9 @@ def certified_learning(
     ------
     ArgumentError
         For a gap, δ, budget or growth out of range, a budget below one sample per enabled
-        pair, or a bad support (as `interval_mdp_from_counts` refuses it).
+        pair, a bad support or `min_probability` with the observed support.
+    SizeError
+        For counts and intervals past `memory_budget`.
     """
     if not isinstance(like, MDP):
         raise ArgumentError(f"like: expected a stlverify MDP, got {type(like).__name__}")
@@ -200,12 +238,14 @@ def certified_learning(
         raise ArgumentError(
             f"support: expected 'all', 'declared' or 'observed', got {support!r}"
         )
+    if min_probability is not None:
+        min_probability = check_probability(min_probability, "min_probability", low_open=True)
+        if support == "observed":
+            raise ArgumentError("min_probability: expected the 'all' or 'declared' support, "
+                                "got 'observed' (which already assumes every successor was seen)")
     rng = as_generator(seed)
     decomposition = as_decomposition(formula)
     T = decomposition.T
-    template = _structure_free(like)
-    declared = ([matrix > 0 for matrix in like.transitions] if support == "declared"
-                else support)
     S, A = like.n_states, like.n_actions
     enabled = like.enabled  # (S, A)
     if max_samples < int(enabled.sum()):
@@ -213,6 +253,30 @@ def certified_learning(
             f"max_samples: expected at least one sample per enabled (state, action), "
             f"{int(enabled.sum())}, got {max_samples}"
         )
+    # the base support, which successors an interval may give mass to before any exclusion:
+    # every state after an enabled pair (all), the declared successor sets, or None (observed)
+    entries = (sum(int(like.transitions[a].nnz) for a in range(A)) if support == "declared"
+               else int(enabled.sum()) * S)
+    budget = MemoryBudget(memory_budget, used=model_bytes(like))
+    # the counts (A, S, S) int64, one action's dense temporaries of the interval construction
+    # (four (S, S) arrays of 8 bytes) and per entry the bounds, the bisection's arrays and the
+    # kept matrices (about 200 bytes)
+    budget.reserve(8 * A * S * S + 32 * S * S + 200 * entries,
+                   "the certified learner's counts and interval MDP")
+    if support == "declared":
+        base = [sp.csr_matrix(like.transitions[a] > 0) for a in range(A)]
+    elif support == "all":
+        base = [sp.csr_matrix(np.repeat(enabled[:, a][:, None], S, axis=1)) for a in range(A)]
+    else:
+        base = None
+    template = _structure_free(like)
+    n_P = None
+    delta_support = 0.0
+    if min_probability is not None:
+        delta_support = delta / 2
+        candidates = np.concatenate([np.diff(m.indptr)[enabled[:, a]]
+                                     for a, m in enumerate(base)])
+        n_P = min_probability_samples(candidates, min_probability, delta_support)
     counts = np.zeros((A, S, S), np.int64)
     for a in range(A):  # one sample per enabled pair: a loop over the sampler's calls
         for s in np.flatnonzero(enabled[:, a]):
@@ -229,8 +293,7 @@ def certified_learning(
     model = None
     while True:
         k += 1
-        model = _round_model(counts, template, round_delta(delta, k), method, declared,
-                             min_probability)
+        model = _round_model(counts, template, delta - delta_support, support, base, n_P)
         optimistic = robust_satisfaction(model, decomposition, s0, pessimistic=False)
         pessimistic = robust_satisfaction(model, decomposition, s0, pessimistic=True)
         history.append((samples, pessimistic.probability, optimistic.probability))
@@ -247,11 +310,6 @@ def certified_learning(
                                  n_episodes, counts, rng)
         episodes += n_episodes
         batch *= growth
-    assumptions = model.assumptions[:-1] + (
-        f"delta {delta!r}: split over the rounds, delta_k = 6 delta / (pi^2 k^2) to round k "
-        f"(a union bound: every round's intervals hold at once); {k} rounds, the last at "
-        f"{round_delta(delta, k):.3g}",
-    )
     return CertifiedLearningResult(
         lower=float(lower),
         upper=float(upper),
@@ -263,9 +321,11 @@ def certified_learning(
         episodes=episodes,
         rounds=k,
         history=tuple(history),
-        assumptions=assumptions,
+        assumptions=_assumptions(support, min_probability, n_P, delta, delta_support,
+                                 model.union_size, k),
         counts=tuple(sp.csr_matrix(counts[a]) for a in range(A)),
         initial=s0,
+        min_probability_samples=n_P,
     )
 
 
@@ -280,18 +340,57 @@ def _structure_free(like: MDP) -> MDP:
                state_names=like.state_names)
 
 
-def _round_model(counts, template, delta_k, method, support, min_probability):
-    """Round k's interval MDP; without P while the counts are too few for it."""
-    if min_probability is not None:
-        try:
-            return interval_mdp_from_counts(counts, like=template, delta=delta_k,
-                                            method=method, support=support,
-                                            min_probability=min_probability)
-        except ArgumentError as error:
-            if "samples per" not in str(error):  # the data contradict P: the user must know
-                raise
-    return interval_mdp_from_counts(counts, like=template, delta=delta_k, method=method,
-                                    support=support)
+def _round_model(counts, template, delta_intervals, support, base, n_P):
+    """A round's interval MDP: time-uniform intervals over the base support's entries.
+
+    With n_P (min_probability), the rows with at least n_P samples keep only their observed
+    successors; the union bound stays over the base support, fixed in advance.
+    """
+    if support == "observed":
+        return interval_mdp_from_counts(counts, like=template, delta=delta_intervals,
+                                        method="confidence-sequence", support="observed")
+    union = sum(m.nnz for m in base)
+    if n_P is None:
+        mask = base
+    else:
+        mask = []
+        for a, rows in enumerate(base):
+            seen = counts[a].sum(axis=1) >= n_P
+            keep = sp.diags((~seen).astype(np.float64)) @ rows
+            observed = sp.diags(seen.astype(np.float64)) @ sp.csr_matrix(counts[a] > 0)
+            mask.append(sp.csr_matrix((keep + observed) > 0))
+    return interval_mdp_from_counts(counts, like=template, delta=delta_intervals,
+                                    method="confidence-sequence", support=mask,
+                                    union_size=union)
+
+
+def _assumptions(support, P, n_P, delta, delta_support, union, rounds) -> tuple[str, ...]:
+    """What a certified-learning result rests on, one ASCII sentence each."""
+    lines = ["samples: each (state, action)'s successors are independent draws from its fixed "
+             "true distribution, wherever the learner chose to sample"]
+    lines.append({
+        "all": "support all: no assumption on unseen successors (every state may follow "
+               "every (state, action))",
+        "declared": "support declared: ASSUMED that every true successor lies in the "
+                    "declared successor sets; their probabilities unknown",
+        "observed": "support observed: ASSUMED that every true successor was observed; an "
+                    "unseen successor is taken as impossible",
+    }[support])
+    if P is not None:
+        lines.append(f"min-probability {P!r}: ASSUMED that every true successor has "
+                     f"probability >= {P!r}; a pair's unseen successors excluded once it has "
+                     f"{n_P} samples")
+    lines.append(f"intervals: beta-binomial confidence sequence per entry (valid at every "
+                 f"sample size at once, so under adaptive sampling), union bound over {union} "
+                 f"entries")
+    if P is None:
+        lines.append(f"delta {delta!r}: all of it to the intervals, which hold in all "
+                     f"{rounds} rounds at once")
+    else:
+        lines.append(f"delta {delta!r}: {delta_support!r} to a successor unseen after "
+                     f"{n_P} samples, {delta - delta_support!r} to the intervals, which hold "
+                     f"in all {rounds} rounds at once")
+    return tuple(lines)
 
 
 def _draw(sampler, s, a, n, rng, S) -> np.ndarray:
