@@ -28,8 +28,10 @@ and Clopper–Pearson's one-sided 95 % upper bound on it; how many seeds certifi
 the gap wide in each of K seeds, and prints the total samples (times the enabled pairs).
 ``--qlearning K`` runs the Q-learning of ``learn`` (F-MDP, β = 50, constant rate 0.1,
 ε = 0.1, 30 000 episodes, 300 checkpoints) for K seeds and prints the episodes and
-environment steps after which the greedy policy's exact value stays within the gap of Pmax
-(:meth:`stlverify.learn.curves.LearningCurve.episodes_to`).
+environment steps (the transitions it sampled) at the first checkpoint where the greedy
+policy's exact value is within the gap of Pmax, and at the one after which it stays within it
+(:meth:`stlverify.learn.curves.LearningCurve.episodes_to`). Q-learning certifies nothing: the
+gap is read off the exact engine, which needs the model.
 """
 
 from __future__ import annotations
@@ -159,21 +161,27 @@ def qlearning(args) -> None:
 
     mdp, formula, initial = problem(args.problem, 0)
     prob = Problem(mdp, formula, initial)
-    episodes, steps = [], []
+    first, stays = [], []
     for seed in range(args.qlearning):
         curve = prob.learning_curve(30_000, checkpoints=300, beta=50.0, learning_rate=0.1,
                                     seed=seed)
-        reached = curve.episodes_to(args.gap)
-        at = None if reached is None else int(
-            curve.steps[list(curve.episodes).index(reached)])
-        print(f"Q-learning seed {seed}: within {args.gap} of Pmax from episode {reached} on "
-              f"({at} steps)", flush=True)
+        within = np.flatnonzero(curve.pmax - np.asarray(curve.value) <= args.gap)
+        reached = None if not len(within) else (int(curve.episodes[within[0]]),
+                                                int(curve.steps[within[0]]))
+        kept = curve.episodes_to(args.gap)
+        kept = None if kept is None else (kept, int(
+            curve.steps[list(curve.episodes).index(kept)]))
+        print(f"Q-learning seed {seed}: first within {args.gap} of Pmax at (episode, steps) "
+              f"{reached}; within it from then to episode 30000: {kept}", flush=True)
         if reached is not None:
-            episodes.append(reached)
-            steps.append(at)
-    if episodes:
-        print(f"Q-learning: {len(episodes)} of {args.qlearning} seeds within the gap; median "
-              f"{statistics.median(episodes):.0f} episodes, {statistics.median(steps):.0f} steps")
+            first.append(reached)
+        if kept is not None:
+            stays.append(kept)
+    for what, pairs in (("first within the gap", first), ("within it to the end", stays)):
+        if pairs:
+            print(f"Q-learning, {what}: {len(pairs)} of {args.qlearning} seeds; median "
+                  f"{statistics.median(p[0] for p in pairs):.0f} episodes, "
+                  f"{statistics.median(p[1] for p in pairs):.0f} steps")
 
 
 def main() -> None:

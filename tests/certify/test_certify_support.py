@@ -204,3 +204,47 @@ def test_min_probability_excludes_the_unseen_raises_the_seen_and_refuses_too_few
 
 def test_non_trivial_draws():
     TALLY.assert_share(0.3, least=5)
+
+
+def test_the_interval_mdp_stays_within_its_estimate_and_a_larger_one_is_refused():
+    import tracemalloc
+
+    from stlverify.certify.intervals import interval_bytes, sample_counts
+    from stlverify.errors import SizeError
+    from stlverify.mdp.gridworld import GridWorld
+
+    world = GridWorld(10, 10)
+    counts = sample_counts(mdp_sampler(world), world.n_states, world.n_actions, 100, seed=0)
+    pairs = int(world.enabled.sum())
+    declared = sum(int(m.nnz) for m in world.transitions)
+    for support, entries in (("all", pairs * world.n_states), ("declared", declared),
+                             ("observed", pairs * world.n_states)):
+        for method in ("clopper-pearson", "confidence-sequence", "l1"):
+            tracemalloc.start()  # the allocations themselves, measured: a second way
+            interval_mdp_from_counts(counts, like=world, support=support, method=method)
+            peak = tracemalloc.get_traced_memory()[1]
+            tracemalloc.stop()
+            assert peak <= interval_bytes(world.n_states, entries), (support, method, peak)
+    # the default support on 40 000 states: S entries per pair, refused before sampling
+    calls = []
+
+    def sampler(s, a, n, rng):
+        calls.append((s, a))
+        return np.eye(40_000, dtype=np.int64)[s] * n
+
+    big = GridWorld(200, 200)
+    with pytest.raises(SizeError, match="sampled interval MDP of 40000 states"):
+        sample_interval_mdp(sampler, 10, like=big, memory_budget=2**30)
+    assert calls == []
+
+
+def test_certify_refuses_an_interval_mdp_past_the_memory_budget_in_one_line(capsys):
+    from stlverify.cli import main
+
+    status = main(["certify", "--grid", "300x300", "--init", "0.5,0.5", "--spec",
+                   "F[0,4] G[0,0] (x > 20)", "--samples", "10", "--delta", "0.05", "--seed",
+                   "0", "--memory-budget", "500MB"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1
+    assert "interval MDP of 90000 states x 9 actions would need" in err[0]
+    assert "--memory-budget" in err[0]

@@ -86,6 +86,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.stats import beta as beta_distribution
 
+from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.errors import ArgumentError, ModelError
 from stlverify.mdp.model import MDP
 from stlverify.validation import as_generator, check_count, check_probability
@@ -94,6 +95,7 @@ __all__ = [
     "INTERVAL_METHODS",
     "SUPPORT_MODES",
     "IntervalMDP",
+    "interval_bytes",
     "TransitionSampler",
     "interval_mdp_from_counts",
     "sample_counts",
@@ -425,6 +427,7 @@ def interval_mdp_from_counts(
     support: Any = "all",
     min_probability: float | None = None,
     union_size: int | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> IntervalMDP:
     """An interval MDP at joint confidence ``1 − δ`` from logged transition counts.
 
@@ -454,6 +457,9 @@ def interval_mdp_from_counts(
         The number of entries the union bound is taken over (interval methods), at least the
         support's; by default the support's. A caller whose support shrinks with the data
         (the certified learner) fixes it to the support it started from.
+    memory_budget : int
+        Bytes the construction may take (4 GiB; :func:`interval_bytes`); more is refused
+        before it is allocated. The default support has ``S`` entries per pair.
 
     Returns
     -------
@@ -469,6 +475,8 @@ def interval_mdp_from_counts(
         reaches δ), or counts that contradict it (more observed successors than 1/P fit).
     ModelError
         For counts of the wrong shape, or bad valuations.
+    SizeError
+        For a construction past `memory_budget`.
 
     Examples
     --------
@@ -493,6 +501,9 @@ def interval_mdp_from_counts(
         raise ArgumentError(f"method: expected one of {INTERVAL_METHODS}, got {method!r}")
     template = _template(counts, like, valuations, actions, initial, state_names)
     S, A = template.n_states, template.n_actions
+    MemoryBudget(memory_budget).reserve(
+        interval_bytes(S, _entry_bound(support, template, None)),
+        f"the interval MDP of {S} states x {A} actions")
     matrices = [_count_matrix(counts, a, A, S, template.actions[a]) for a in range(A)]
     totals = np.stack([np.asarray(m.sum(axis=1)).ravel() for m in matrices]).astype(np.int64)
     offered = template.enabled.T  # (A, S): the pairs `like` disables have no samples, no row
@@ -642,11 +653,14 @@ def sample_interval_mdp(
     support: Any = "all",
     min_probability: float | None = None,
     seed: object = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> IntervalMDP:
     """Sample `n` transitions per (state, action) and build the interval MDP.
 
     :func:`sample_counts` followed by :func:`interval_mdp_from_counts`; the number of
     actions is that of `like` or of `actions`, the number of states that of the valuations.
+    A construction past `memory_budget` (:func:`interval_bytes`) is refused before sampling,
+    with :class:`~stlverify.errors.SizeError`.
 
     Examples
     --------
@@ -659,10 +673,16 @@ def sample_interval_mdp(
     delta = check_probability(delta, "delta", low_open=True, high_open=True)
     template = _template(None, like, valuations, actions, initial, state_names, n_states)
     _support_mode(support, like, min_probability)  # refuse a bad support before sampling
-    counts = sample_counts(sampler, template.n_states, template.n_actions, n, seed,
-                           enabled=template.enabled)
+    S, A = template.n_states, template.n_actions
+    # the counts: one action's dense rows while sampling, then every action's sparse counts
+    MemoryBudget(memory_budget).reserve(
+        16 * S * S + 12 * int(template.enabled.sum()) * min(S, n)
+        + interval_bytes(S, _entry_bound(support, template, n)),
+        f"the sampled interval MDP of {S} states x {A} actions")
+    counts = sample_counts(sampler, S, A, n, seed, enabled=template.enabled)
     return interval_mdp_from_counts(counts, like=template, delta=delta, method=method,
-                                    support=support, min_probability=min_probability)
+                                    support=support, min_probability=min_probability,
+                                    memory_budget=memory_budget)
 
 
 def mdp_sampler(mdp: MDP) -> TransitionSampler:
@@ -688,6 +708,40 @@ def mdp_sampler(mdp: MDP) -> TransitionSampler:
         return counts
 
     return sample
+
+
+def interval_bytes(n_states: int, entries: int) -> int:
+    """Bytes :func:`interval_mdp_from_counts` may take for `entries` support entries.
+
+    One action at a time, its counts and support are read densely (about six ``(S, S)``
+    arrays of 8 bytes, with their comparisons); per entry, the bounds and the tightened,
+    nominal and support matrices kept (about 64 bytes) and one action's temporaries of the
+    interval arithmetic, a confidence sequence's bisection included (at most 160 bytes).
+
+    Examples
+    --------
+    >>> interval_bytes(36, 11_664)      # case study 2's grid, the default support: 2.6 MiB
+    2674944
+    """
+    S = int(n_states)
+    return 48 * S * S + 224 * int(entries)
+
+
+def _entry_bound(support: Any, template: MDP, n: int | None) -> int:
+    """At most how many support entries a construction will have (for the memory budget)."""
+    pairs = int(template.enabled.sum())
+    S = template.n_states
+    if isinstance(support, str) and support == "declared":
+        return sum(int(matrix.nnz) for matrix in template.transitions)
+    if isinstance(support, str) and support == "observed" and n is not None:
+        return pairs * min(S, n)
+    if not isinstance(support, str):  # a mask per action: its entries (checked later)
+        try:
+            return sum(int(m.nnz) if sp.issparse(m) else int(np.count_nonzero(m))
+                       for m in support)
+        except TypeError:
+            return pairs * S
+    return pairs * S  # "all", or observed counts: at most every state per pair
 
 
 # ---------------------------------------------------------------------------------------------

@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from stlverify.budget import DEFAULT_MEMORY_BUDGET
 from stlverify.certify.intervals import IntervalMDP, mdp_sampler, sample_interval_mdp
 from stlverify.certify.kernels import robust_q_values, robust_q_values_plain, stack_bounds
 from stlverify.errors import ArgumentError, PolicyError, SizeError
@@ -453,6 +454,7 @@ def certify_known(
     support: Any = "all",
     min_probability: float | None = None,
     seed: object = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> ValidatedCertificate:
     """Validation on a known model: sample it, certify, and solve it exactly beside.
 
@@ -463,6 +465,7 @@ def certify_known(
     `min_probability` are those of
     :func:`~stlverify.certify.intervals.interval_mdp_from_counts`: by default every state
     may follow every pair (no assumption); ``"declared"`` declares `mdp`'s successor sets.
+    `memory_budget` bounds the interval MDP's construction (refused before sampling).
 
     Examples
     --------
@@ -477,7 +480,8 @@ def certify_known(
 
     model = sample_interval_mdp(mdp_sampler(mdp), samples, like=mdp, delta=delta,
                                 method=method, support=support,
-                                min_probability=min_probability, seed=seed)
+                                min_probability=min_probability, seed=seed,
+                                memory_budget=memory_budget)
     certificate = certify(model, formula, policy, initial)
     pmax = max_satisfaction(mdp, formula, initial).probability
     policy_exact = (

@@ -96,6 +96,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         check = certify_known(
             mdp, formula, args.samples, given, initial, delta=args.delta, method=args.method,
             support=args.support, min_probability=args.min_probability, seed=args.seed,
+            **memory_budget(args),
         )
     except ArgumentError as error:
         if str(error).startswith("min_probability"):  # too few samples, or data against P

@@ -293,7 +293,8 @@ def certified_learning(
     model = None
     while True:
         k += 1
-        model = _round_model(counts, template, delta - delta_support, support, base, n_P)
+        model = _round_model(counts, template, delta - delta_support, support, base, n_P,
+                             memory_budget)
         optimistic = robust_satisfaction(model, decomposition, s0, pessimistic=False)
         pessimistic = robust_satisfaction(model, decomposition, s0, pessimistic=True)
         history.append((samples, pessimistic.probability, optimistic.probability))
@@ -340,7 +341,7 @@ def _structure_free(like: MDP) -> MDP:
                state_names=like.state_names)
 
 
-def _round_model(counts, template, delta_intervals, support, base, n_P):
+def _round_model(counts, template, delta_intervals, support, base, n_P, memory_budget):
     """A round's interval MDP: time-uniform intervals over the base support's entries.
 
     With n_P (min_probability), the rows with at least n_P samples keep only their observed
@@ -348,7 +349,8 @@ def _round_model(counts, template, delta_intervals, support, base, n_P):
     """
     if support == "observed":
         return interval_mdp_from_counts(counts, like=template, delta=delta_intervals,
-                                        method="confidence-sequence", support="observed")
+                                        method="confidence-sequence", support="observed",
+                                        memory_budget=memory_budget)
     union = sum(m.nnz for m in base)
     if n_P is None:
         mask = base
@@ -361,7 +363,7 @@ def _round_model(counts, template, delta_intervals, support, base, n_P):
             mask.append(sp.csr_matrix((keep + observed) > 0))
     return interval_mdp_from_counts(counts, like=template, delta=delta_intervals,
                                     method="confidence-sequence", support=mask,
-                                    union_size=union)
+                                    union_size=union, memory_budget=memory_budget)
 
 
 def _assumptions(support, P, n_P, delta, delta_support, union, rounds) -> tuple[str, ...]:
