@@ -27,7 +27,7 @@ def add_arguments(command: argparse.ArgumentParser) -> None:
         "--certified: model-based, from sampled episodes (MBIE, Strehl and Littman 2008, on "
         "MDP x exact monitor): optimistic interval-MDP planning chooses where to sample; the "
         "pessimistic robust policy is returned with its certified lower bound "
-        "(docs/learning.md, \"Certified learning\")",
+        "(docs/certify.md, \"Certified learning\")",
     )
     group.add_argument("--certified", action="store_true",
                        help="learn until lower(policy) >= upper(Pmax) - GAP, or the budget ends")

@@ -41,7 +41,7 @@ probability at most δ_support (a union bound, n_P being fixed), and off it a pa
 samples or more has seen all its successors at every later round. The intervals get
 ``δ − δ_support``.
 
-The claim (docs/learning.md, "Certified learning"): with probability at least ``1 − δ`` over
+The claim (docs/certify.md, "Certified learning"): with probability at least ``1 − δ`` over
 the samples, under the assumptions the result names, the returned policy's true value is at
 least `lower` and Pmax at most `upper`; `certified` means ``lower ≥ upper − gap``.
 
