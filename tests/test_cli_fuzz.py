@@ -443,6 +443,10 @@ NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", "--p
                "bound": {"--model", "--counterexample", *_PRISM},
                "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
                "certify": {"--model", "--min-probability", *_PRISM}, "test": {"--model", *_PRISM}}
+# learn --certified's flags go without Q-learning's --episodes and --beta (tests/learn/
+# test_certified_cli.py holds them)
+NOT_IN_GOOD["learn"] |= {"--certified", "--gap", "--delta", "--max-samples", "--support",
+                         "--min-probability"}
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)
