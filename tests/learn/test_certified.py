@@ -227,5 +227,5 @@ def test_bad_arguments_and_budgets_are_refused_before_sampling():
 
 
 def test_non_trivial_share(request):
-    TALLY.assert_ran(request, {"informative bounds": test_no_support_mode_is_wrong_more_often_than_delta},
-                     least=6)
+    tests = {"informative bounds": test_no_support_mode_is_wrong_more_often_than_delta}
+    TALLY.assert_ran(request, tests, least=6)

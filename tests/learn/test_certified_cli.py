@@ -1,4 +1,4 @@
-"""`stlverify learn --certified`: the JSON keys, its numbers against the library and the LP, bad input."""
+"""`stlverify learn --certified`: JSON keys, numbers against the library and the LP, bad input."""
 
 import json
 

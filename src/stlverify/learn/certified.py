@@ -70,7 +70,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget, model_bytes
-from stlverify.certify.intervals import TransitionSampler, interval_mdp_from_counts
+from stlverify.certify.intervals import (
+    TransitionSampler,
+    interval_bytes,
+    interval_mdp_from_counts,
+)
 from stlverify.certify.robust import robust_satisfaction
 from stlverify.errors import ArgumentError
 from stlverify.mdp.model import MDP
@@ -258,10 +262,8 @@ def certified_learning(
     entries = (sum(int(like.transitions[a].nnz) for a in range(A)) if support == "declared"
                else int(enabled.sum()) * S)
     budget = MemoryBudget(memory_budget, used=model_bytes(like))
-    # the counts (A, S, S) int64, one action's dense temporaries of the interval construction
-    # (four (S, S) arrays of 8 bytes) and per entry the bounds, the bisection's arrays and the
-    # kept matrices (about 200 bytes)
-    budget.reserve(8 * A * S * S + 32 * S * S + 200 * entries,
+    # the counts, (A, S, S) int64, and one round's interval MDP (its construction included)
+    budget.reserve(8 * A * S * S + interval_bytes(S, entries),
                    "the certified learner's counts and interval MDP")
     if support == "declared":
         base = [sp.csr_matrix(like.transitions[a] > 0) for a in range(A)]
