@@ -34,6 +34,8 @@ FORMULAS = ("F[0,2] G[0,1] (x > 0.5)", "G[0,2] G[0,0] (y < 0.5)", "F[0,1] G[0,0]
 TRAP = MDP([[[0, 0.999, 0.001], [0, 1, 0], [0, 0, 1]]], {"x": [0, 1, 0], "y": [0, 0, 1]},
            initial=0)
 TRAP_SPEC = "F[0,1] G[0,0] (x > 0.5)"
+#: a coin: state 0 stays or moves to the absorbing 1
+TRAP_COIN = MDP([[[0.7, 0.3], [0, 1]]], {"x": [0, 1]}, initial=0)
 
 
 @st.composite
@@ -117,6 +119,35 @@ def test_observed_without_its_assumption_breaks_and_the_default_does_not():
     # the trap is unseen in all 300 samples with probability 0.999^300 = 0.74
     assert wrong["observed"] >= binom.ppf(1e-6, 30, 0.999**300) > 0.05 * 30
     assert wrong["all"] == wrong["declared"] == 0
+
+
+def test_a_fixed_n_interval_breaks_when_the_data_choose_n_and_the_learners_does_not():
+    # why the learner's intervals are time-uniform: look after every sample, stop once the
+    # interval misses p. Clopper–Pearson's (valid at a fixed n) then misses p in far more
+    # than α of the streams; the confidence sequence the learner uses, in at most α.
+    from scipy.stats import beta
+
+    from stlverify.certify.sequential import ConfidenceSequence
+
+    rng = np.random.default_rng(0)
+    p, alpha, streams, looks = 0.3, 0.05, 1000, 500
+    successes = np.cumsum(rng.random((streams, looks)) < p, axis=1)
+    n = np.arange(1, looks + 1)[None, :]
+    low = np.where(successes > 0, beta.ppf(alpha / 2, successes, n - successes + 1), 0.0)
+    high = np.where(successes < n, beta.isf(alpha / 2, successes + 1, n - successes), 1.0)
+    fixed_n = int(((low > p) | (high < p)).any(axis=1).sum())
+    uniform = int((~ConfidenceSequence(alpha).contains(p, successes, n)).any(axis=1).sum())
+    assert fixed_n > 4 * alpha * streams  # about 0.3 of the streams
+    assert uniform <= binom.ppf(1 - 1e-6, streams, alpha)
+    # and the interval MDP's "confidence-sequence" entries are that sequence's, outward
+    from stlverify.certify import interval_mdp_from_counts
+
+    counts = [np.array([[70, 30], [0, 100]])]
+    model = interval_mdp_from_counts(counts, like=TRAP_COIN, method="confidence-sequence",
+                                     delta=0.05, support="declared")
+    ends = ConfidenceSequence(0.05 / 3).interval(np.array([70, 30, 100]), 100)
+    assert model.upper[0][0, 1] >= ends[1][1] and model.lower[0][0, 1] <= ends[0][1]
+    assert model.upper[0][0, 1] - ends[1][1] <= 1e-11
 
 
 def test_the_learner_reads_samples_only_never_the_probabilities():
