@@ -447,6 +447,10 @@ NOT_IN_GOOD = {"solve": {"--min", *_MODEL}, "learn": {"--policy", *_MODEL},
                "bound": {"--counterexample", *_MODEL}, "export": {"--min", *_MODEL},
                "evaluate": {"--agent", "--observation", "--time-in-observation", *_MODEL},
                "certify": {"--min-probability", *_MODEL}, "test": _MODEL}
+# learn --certified's flags go without Q-learning's --episodes and --beta (tests/learn/
+# test_certified_cli.py holds them)
+NOT_IN_GOOD["learn"] |= {"--certified", "--gap", "--delta", "--max-samples", "--support",
+                         "--min-probability"}
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)
