@@ -9,6 +9,7 @@ and "Problems 1 and 3"), using nothing from stlverify's monitors, products or so
   history-dependent policies, by expectimax over every history;
 - :func:`flag_policy_value`: a flag policy's ``Pr[Φ]``, by the sum over its trajectories;
 - :class:`Tally`: the share of property-test draws that are non-trivial, asserted per module;
+- :func:`storm_value`: Storm's own value of a property, as written, on a PRISM file;
 - :func:`extra`: the one way a test imports an optional dependency: skipped without it, except
   under CI (``CI`` or ``STLVERIFY_REQUIRE_EXTRAS=1`` set), where a missing extra fails;
   :func:`needs` likewise for a feature of an installed extra.
@@ -463,6 +464,40 @@ def steered_formulas(variables=("x", "y"), values=(0, 1, 2), **fragment):
 def is_strict(probability):
     """Strictly between 0 and 1 (beyond rounding)."""
     return 1e-12 < probability < 1 - 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
+# Storm, as its users pose a property
+
+
+def storm_value(path, prop, constants=None):
+    """Storm's value of the property text `prop` at the initial state of the PRISM file `path`.
+
+    Storm parses the program (PRISM compatibility mode) and the property itself, defines the
+    undefined `constants` (a mapping of name to int, bool or number), builds the model with the
+    property's state formulas kept, and model-checks it; nothing of stlverify is involved.
+    """
+    from fractions import Fraction
+
+    stormpy = extra("stormpy")
+    program = stormpy.parse_prism_program(str(path), prism_compatibility=True)
+    manager = program.expression_manager
+    definitions = {}
+    for name, value in (constants or {}).items():
+        if isinstance(value, bool):
+            expression = manager.boolean(value)
+        elif isinstance(value, int):
+            expression = manager.integer(value)
+        else:
+            expression = manager.rational(stormpy.Rational(Fraction(str(value))))
+        definitions[program.get_constant(name).expression_variable] = expression
+    if definitions:
+        program = program.define_undefined_constants(definitions)
+    properties = stormpy.parse_properties(prop, program)
+    model = stormpy.build_model(program, properties)
+    result = stormpy.model_checking(model, properties[0])
+    (initial,) = model.initial_states
+    return result.get_value(initial)
 
 
 # ---------------------------------------------------------------------------------------------

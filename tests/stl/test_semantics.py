@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import Tally
+from conftest import Tally, extra
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.ndimage import maximum_filter1d
@@ -602,7 +602,7 @@ def test_constants_are_the_neutral_elements():
     assert satisfaction_trace(Constant(False), signal).tolist() == [False] * 3
 
 
-# RTAMT (pip install rtamt) is the independent reference for robustness. Its language differs
+# RTAMT (the test extra installs it) is the independent reference for robustness. Its language differs
 # from ours in three places, which the translation below states: a Boolean atom b is our
 # `b > 0.5` (RTAMT reads a bare `b` as the signal's value, docs/stl.md, "Boolean atoms"), and
 # RTAMT has no `true`/`false` and spells inequality `!==`.
@@ -639,7 +639,7 @@ def rtamt_robustness(formula, signal):
     """RTAMT's discrete-time robustness of `formula` at every time of `signal`."""
     import warnings
 
-    rtamt = pytest.importorskip("rtamt")
+    rtamt = extra("rtamt")
     spec = rtamt.StlDiscreteTimeSpecification()
     names = sorted(signal)
     for name in names:
@@ -658,7 +658,7 @@ def rtamt_robustness(formula, signal):
 @given(st.data())
 def test_new_atoms_agree_with_rtamt_on_random_traces(data):
     # 100 formulas x 5 traces = 500 traces per run, every time step of each compared.
-    pytest.importorskip("rtamt")
+    extra("rtamt")
     formula = data.draw(formulas(("x", "y"), max_depth=2, max_bound=2, comparisons=COMPARISONS,
                                  booleans=("b",)))
     new_atoms = [node for node in formula.walk() if isinstance(node, Predicate)
@@ -684,12 +684,11 @@ def test_new_atoms_agree_with_rtamt_on_random_traces(data):
 def test_boolean_atom_differs_from_rtamts_bare_name_as_documented():
     # RTAMT reads a bare name as its value: b = 0 gives robustness 0 for both b and not b, so
     # under the strict rho > 0 reading `not b` would fail where it holds. Ours is b - 1/2.
-    pytest.importorskip("rtamt")
-    signal = {"b": [0.0, 1.0]}
-    b = Proposition("b")
     import warnings
 
-    rtamt = pytest.importorskip("rtamt")
+    rtamt = extra("rtamt")
+    signal = {"b": [0.0, 1.0]}
+    b = Proposition("b")
     for text, theirs in (("b", [0.0, 1.0]), ("not b", [0.0, -1.0])):
         spec = rtamt.StlDiscreteTimeSpecification()
         spec.declare_var("b", "float")

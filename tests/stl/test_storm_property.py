@@ -9,6 +9,8 @@ counts (docs/stl.md, "Storm's properties").
 from pathlib import Path
 
 import pytest
+from conftest import extra
+from conftest import storm_value as storm
 
 from stlverify.errors import ParseError
 from stlverify.stl.ast import Always, Eventually, Not, Predicate, Proposition, Until
@@ -41,6 +43,8 @@ ELECTION = MODELS / "election.prism"
         ('Pmax=? [F<=2 x!=1 => y=2]', "F[0,2] (x != 1 -> y == 2)", "max"),
         ('"best": Pmax=? [F<=3 "a"] // a comment', "F[0,3] a", "max"),
         ('Pmax=? [F<=K x=N]', "F[0,4] (x == 2)", "max"),
+        ('Pmax = ? [F<=2 crashed=true | b!=true]', "F[0,2] (crashed | !b)", "max"),
+        ('Pmin=?[F<=2 T>=1 & S]', "F[0,2] (T >= 1 & S)", "min"),
     ],
 )
 def test_translation(text, stl, direction):
@@ -72,6 +76,11 @@ def test_until_keeps_storms_time_index():
         ('R=? [F "goal"]', "reward properties"),
         ('Rmax=? [F "goal"]', "reward properties"),
         ('S=? ["a"]', "steady-state"),
+        ('Smax=? ["a"]', "steady-state"),
+        ('LRAmin=? ["a"]', "long-run average"),
+        ('Tmax=? [F "a"]', "expected-time"),
+        ('Pmax=? [F<=3 R{"r"}>=2 [F "a"]]', "nested R operator"),
+        ('Pmax=? [F<=2 x+1=true]', "compares only with a Boolean variable"),
         ('LRA=? ["a"]', "long-run average"),
         ('T=? [F "a"]', "expected-time"),
         ('Pmax=? [F<=3 P>0.5 [F<=2 "a"]]', "nested P operator"),
@@ -107,27 +116,22 @@ def test_refusals_name_the_reason_in_one_line(text, reason):
 
 @pytest.fixture(scope="module")
 def election():
-    stormpy = pytest.importorskip("stormpy")
+    """The model as stlverify reads it (stormpy, which the reference needs too, required)."""
+    extra("stormpy")
     from stlverify.mdp.prism import load_prism
 
-    program = stormpy.parse_prism_program(str(ELECTION))
-    return stormpy, program, load_prism(ELECTION)
+    return load_prism(ELECTION)
 
 
 def storm_value(election, text):
-    """Storm's value of the property `text` at the model's initial state."""
-    stormpy, program, _ = election
-    prop = stormpy.parse_properties(text, program)[0]
-    model = stormpy.build_model(program, [prop])  # with the property's state formulas as labels
-    result = stormpy.model_checking(model, prop)
-    (initial,) = model.initial_states
-    return result.get_value(initial)
+    """Storm's value of the property `text` at the initial state of election.prism."""
+    return storm(ELECTION, text)
 
 
 def ours(election, formula, direction):
     from stlverify.solve.general import satisfaction
 
-    mdp = election[2]
+    mdp = election
     formula = parse(formula) if isinstance(formula, str) else formula
     return satisfaction(mdp, formula, mdp.initial, maximise=direction == "max").probability
 

@@ -85,28 +85,26 @@ _TOKEN = re.compile(
   | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
   | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
   | (?P<label>"[^"\n]*")
-  | (?P<symbol><=>|=>|<=|>=|!=|==|=\?|[-+*/()\[\]{},:;<>!&|=?^%])
+  | (?P<query>=\s*\?)
+  | (?P<symbol><=>|=>|<=|>=|!=|==|[-+*/()\[\]{},:;<>!&|=?^%])
     """,
     re.VERBOSE,
 )
 _RELATIONS = {"=": "==", "==": "==", "!=": "!=", "<": "<", "<=": "<=", ">": ">", ">=": ">="}
 _TEMPORAL = {"F", "G", "X", "U", "W", "R"}
+#: Why each other kind of query is refused, by its operator without ``max``/``min``
+#: (:func:`_query_kind`: ``Rmax`` and ``LRAmin`` are ``R`` and ``LRA``).
 _OTHER_QUERIES = {
     "R": "reward properties (R) compute expected rewards, not the probability of an STL "
          "formula",
-    "Rmax": "reward properties (R) compute expected rewards, not the probability of an STL "
-            "formula",
-    "Rmin": "reward properties (R) compute expected rewards, not the probability of an STL "
-            "formula",
     "S": "steady-state properties (S) are long-run averages, unbounded in time",
     "LRA": "long-run average properties (LRA) are unbounded in time",
     "T": "expected-time properties (T) are unbounded in time",
-    "Tmax": "expected-time properties (T) are unbounded in time",
-    "Tmin": "expected-time properties (T) are unbounded in time",
     "E": "expected-value properties are not probabilities of STL formulas",
     "multi": "multi-objective queries are not supported: give one Pmax=? or Pmin=? property",
     "filter": "filter(...) is not supported: give the Pmax=? or Pmin=? property itself",
 }
+_OPTIMUM = re.compile(r"(max|min)$")
 _FUNCTIONS = {"min", "max", "floor", "ceil", "pow", "mod", "log", "abs", "round"}
 
 
@@ -148,7 +146,9 @@ def _tokenize(text: str) -> list[_Token]:
         if kind == "number" and match.end() - position > MAX_NUMBER_LENGTH:
             raise ParseError(f"a number of {match.end() - position} characters; expected at "
                              f"most {MAX_NUMBER_LENGTH}", text, position)
-        if kind != "space":
+        if kind == "query":  # "=?", which Storm also reads with spaces: "Pmax = ?"
+            tokens.append(_Token("symbol", "=?", position))
+        elif kind != "space":
             tokens.append(_Token(kind, match.group(), position))
         position = match.end()
     tokens.append(_Token("end", "", len(text)))
@@ -207,8 +207,9 @@ class _Parser:
         token = self.current
         if token.kind != "name":
             raise self.fail("a query such as Pmax=? [F<=10 \"goal\"]")
-        if token.text in _OTHER_QUERIES:
-            raise self.error(f"{token.text}: {_OTHER_QUERIES[token.text]}; stlverify takes "
+        kind = _query_kind(token.text)
+        if kind in _OTHER_QUERIES:
+            raise self.error(f"{token.text}: {_OTHER_QUERIES[kind]}; stlverify takes "
                              "Pmax=? or Pmin=? of a step-bounded path formula")
         if token.text not in ("P", "Pmax", "Pmin"):
             raise self.fail("Pmax=? or Pmin=?")
@@ -323,15 +324,33 @@ class _Parser:
                 # Storm: the operand reaches as far right as it can, up to a U or the bracket
                 operand = self.iff()
                 result = (Eventually if token.text == "F" else Always)(a, b, operand)
-        elif token.kind == "name" and token.text in ("P", "Pmax", "Pmin", *_OTHER_QUERIES):
+        elif self.nested_query():
             raise self.error(
                 f"nested {token.text} operator: the path formula of a property must be an STL "
-                "formula over the states, and a probability inside it is not one"
+                "formula over the states, and a probability (or an expectation) inside it is "
+                "not one"
             )
         else:
             result = self.atom()
         self.depth -= 1
         return result
+
+    def nested_query(self) -> bool:
+        """Whether a query starts here: ``P>0.5 [``, ``Pmax=? [``, ``R{"r"}...``, ``S=? [``.
+
+        A name alone is a Boolean variable (a variable may be called ``T``); it is a query
+        operator only when what follows is a query's ``=?``, braces or threshold.
+        """
+        token = self.current
+        if token.kind != "name" or not (token.text in ("P", "Pmax", "Pmin")
+                                        or _query_kind(token.text) in _OTHER_QUERIES):
+            return False
+        following = self.peek()
+        if following.text in ("=?", "{") or (following.text == "(" and token.text in
+                                             ("multi", "filter")):
+            return True
+        return (following.text in ("<", "<=", ">", ">=") and self.peek(2).kind == "number"
+                and self.peek(3).text == "[")
 
     def bound(self, operator: _Token) -> tuple[int, int]:
         """The step bound after F, G or U: ``<=k``, ``<k`` or ``[a,b]``."""
@@ -434,6 +453,8 @@ class _Parser:
                 return Proposition(start.text)  # a Boolean variable
             raise self.fail("a comparison =, !=, <, <=, >, >= after an expression")
         op = _RELATIONS[self.advance().text]
+        if self.at("true", "false"):
+            return self.boolean_comparison(start, left, op)
         right = self.affine()
         if self.current.kind == "symbol" and self.current.text in _RELATIONS:
             raise self.error("comparisons do not chain: write 1<x & x<3 for 1<x<3")
@@ -442,6 +463,18 @@ class _Parser:
             return Predicate(tuple(difference.coefficients.items()), op, -difference.constant)
         except FormulaError as error:
             raise self.error(str(error), start) from None
+
+    def boolean_comparison(self, start: _Token, left: _Affine, op: str) -> Formula:
+        """``b = true``, ``b != false`` and the like: the Boolean atom ``b`` or its negation."""
+        literal = self.advance()
+        single = (start.kind == "name" and left.constant == 0.0
+                  and list(left.coefficients.items()) == [(start.text, 1.0)])
+        if op not in ("==", "!=") or not single or self.tokens[self.index - 3] is not start:
+            raise self.error(f"{literal.text!r} compares only with a Boolean variable, by = or "
+                             f"!= (as in crashed = {literal.text}); a Boolean variable is also an "
+                             "atom on its own", literal)
+        atom = Proposition(start.text)
+        return atom if (literal.text == "true") == (op == "==") else Not(atom)
 
     def affine(self) -> _Affine:
         result = self.term()
@@ -508,6 +541,12 @@ class _Parser:
             self.expect(")", "')' or an arithmetic operator")
             return inner
         raise self.fail("a variable, a number or '('")
+
+
+def _query_kind(name: str) -> str:
+    """The operator of a query's name without its direction: ``Rmax`` is ``R``."""
+    base = _OPTIMUM.sub("", name)
+    return base if base in _OTHER_QUERIES else name
 
 
 def _until(a: int, b: int, left: Formula, right: Formula) -> Formula:
