@@ -12,7 +12,7 @@ import re
 from pathlib import Path
 
 import pytest
-from conftest import Tally, extra, storm_value
+from conftest import Tally, brute_force_optimum, extra, storm_value
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -156,6 +156,72 @@ def test_export_writes_the_propertys_direction(storm, capsys, tmp_path):
     assert status == 0, err
     result = json.loads(text)
     assert (result["spec"], result["property"]) == ("F[0,4] elected", 'Pmin=? [F "accept"]')
+
+
+# -- every command -------------------------------------------------------------------------------
+
+#: In the paper's fragment, so that certify, test and bound take it too.
+FRAGMENT = "F<=4 G<=1 votes=2 & !crashed"
+FRAGMENT_STL = "F[0,4] G[0,1] (votes == 2 & !crashed)"
+
+
+def test_every_command_takes_a_property_on_a_prism_model(storm, capsys, tmp_path):
+    # Storm has no G<=k (and no nested path formula): the reference is the expectimax over
+    # every history, judged by STL semantics (conftest.brute_force_optimum)
+    from stlverify.mdp.prism import load_prism
+
+    mdp = load_prism(ELECTION)
+    best = brute_force_optimum(mdp, FRAGMENT_STL)
+    worst = brute_force_optimum(mdp, FRAGMENT_STL, best=min)
+    assert 0 < worst < best < 1
+    model = ["--prism", ELECTION]
+    for direction, value in (("max", best), ("min", worst)):
+        prop = ["--property", f"P{direction}=? [{FRAGMENT}]"]
+        policy = tmp_path / f"{direction}.json"
+        status, out, err = run(["export", *model, *prop, "--policy", policy, "--json"], capsys)
+        assert status == 0, err
+        exported = json.loads(out)
+        assert (exported["spec"], exported["optimum"]) == (FRAGMENT_STL, direction)
+        assert exported["probability"] == pytest.approx(value, abs=1e-9)
+        status, out, err = run(["evaluate", *model, *prop, "--policy", policy, "--json"], capsys)
+        assert status == 0, err
+        assert json.loads(out)["probability"] == pytest.approx(value, abs=1e-9)
+    prop = ["--property", f"Pmax=? [{FRAGMENT}]"]
+    runs = {
+        "learn": ["--episodes", "500", "--seed", "0", "--beta", "5"],
+        "certify": ["--samples", "200", "--delta", "0.05", "--seed", "0"],
+        "test": ["--threshold", "0.5", "--seed", "0"],
+        "bound": ["--beta", "5"],
+    }
+    results = {}
+    for command, flags in runs.items():
+        status, out, err = run([command, *model, *prop, *flags, "--json"], capsys)
+        assert status == 0, (command, err)
+        results[command] = json.loads(out)
+        assert results[command]["spec"] == FRAGMENT_STL
+    assert results["learn"]["pmax"] == pytest.approx(best, abs=1e-9)
+    assert results["certify"]["lower"] <= best + 1e-9 <= results["certify"]["upper"] + 2e-9
+    assert results["certify"]["pmax_exact"] == pytest.approx(best, abs=1e-9)
+    assert results["test"]["policy_exact"] == pytest.approx(best, abs=1e-9)
+    assert results["bound"]["pr_optimal"] == pytest.approx(best, abs=1e-9)
+
+
+def test_monitor_reads_csv_columns_as_boolean_signals(capsys, tmp_path):
+    trace = tmp_path / "trace.csv"
+    trace.write_text("time,elected,votes\n0,0,0\n1,0,2\n2,1,2\n3,1,3\n", encoding="utf-8")
+    status, out, err = run(["monitor", "--signal", trace, "--spec",
+                            'F[0,2] "elected" & G[0,1] !elected & F[0,1] (votes = 2)', "--json"],
+                           capsys)
+    assert status == 0, err
+    result = json.loads(out)
+    # by hand: t = 0: F[0,2] elected 0.5, G[0,1] !elected 0.5, F[0,1] votes = 2: max(-2, 0) = 0
+    # t = 1: 0.5, min(0.5, -0.5) = -0.5, max(0, 0) = 0
+    assert result["robustness_trace"] == [0.0, -0.5]
+    assert result["satisfied_trace"] == [True, False]
+    trace.write_text("elected\n0\n2\n", encoding="utf-8")
+    refused(run(["monitor", "--signal", trace, "--spec", "F[0,1] elected"], capsys),
+            r"'elected' is read as a Boolean atom.*at sample \(or model state\) 1 it is 2; "
+            r"compare it explicitly instead, e\.g\. elected > 0\.5 or elected = 2")
 
 
 # -- refusals: Done-when 3 ----------------------------------------------------------------------

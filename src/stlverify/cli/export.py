@@ -65,6 +65,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     formula, direction = formula_of(args)
     if args.min and direction == "max":
         raise UsageError("--min contradicts the Pmax=? of --property; leave one out")
+    minimise = args.min or direction == "min"
     mdp, initial = load_world(args)
     from stlverify.mdp.io import export_drn, export_prism
     from stlverify.problem import Problem
@@ -75,7 +76,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         from stlverify.policy_io import export_induced_drn, save_policy
 
         # the optimum's policy, kept on the states the start reaches: those the file lists
-        minimise = args.min or direction == "min"
         best = problem.min_probability() if minimise else problem.max_probability()
         try:
             written = save_policy(problem, best.policy, args.policy)
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             "policy_entries": written.entries,
             "monitor_states": written.monitor_states,
             "probability": best.probability,
-            "optimum": "min" if args.min else "max",
+            "optimum": "min" if minimise else "max",
         })
         if args.out is not None:
             report.update({"path": args.out, "files": [args.out], "format": "drn",
@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "transitions": counts.transitions,
         "spec": str(formula),
         "initial": initial,
-        "property": f'P{direction or "max"}=? [F "accept"]',
+        "property": f'P{"min" if minimise else "max"}=? [F "accept"]',
     }
 
 
