@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import Tally
 from histories import optimum_over_histories, satisfied, signal_of, small_mdps
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stlverify.errors import PolicyError, SizeError, StlVerifyError
+from stlverify.errors import FormulaError, PolicyError, SizeError, StlVerifyError
 from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
@@ -24,8 +25,9 @@ from stlverify.solve.robustness import (
     robustness_distribution,
     robustness_profile,
 )
-from stlverify.stl.ast import Predicate, format_number, horizon
+from stlverify.stl.ast import Constant, Predicate, Proposition, format_number, horizon
 from stlverify.stl.parse import parse
+from stlverify.stl.transform import simplify_constants
 from stlverify.stl.semantics import robustness, satisfies
 from stlverify.strategies import bounded_formulas, formulas, signals_for
 
@@ -103,6 +105,45 @@ def test_profile_on_the_grid_is_pmax_of_the_tightened_formula(spec, tightened):
     assert 0 < pmax
 
 
+TALLY = Tally()
+
+#: POOL with the Boolean atom y (small_mdps' y is 0 or 1): robustness ±1/2, never 0; drawn
+#: as often as the rest together.
+BOOLEAN_POOL = (*POOL, *[Proposition("y")] * len(POOL))
+
+
+@settings(max_examples=40, deadline=None)
+@given(mdp=small_mdps(), formula=bounded_formulas(BOOLEAN_POOL, max_depth=3, max_horizon=4,
+                                                  constants=True),
+       keep_trivial=st.booleans())
+def test_profile_with_boolean_atoms_and_constants(mdp, formula, keep_trivial):
+    T, s0 = horizon(formula), mdp.initial
+    folded = simplify_constants(formula)
+    if isinstance(folded, Constant):  # robustness ±inf on every trajectory: no profile
+        with pytest.raises(FormulaError, match=r"is equivalent to (true|false)"):
+            robustness_profile(mdp, formula, s0)
+        return
+    profile = robustness_profile(mdp, formula, s0)
+    for level, at_least, greater in zip(profile.breakpoints, profile.values,
+                                        profile.greater_values):
+        assert greater == pytest.approx(optimum_over_histories(
+            mdp, T, robust(mdp, formula, lambda rho, level=level: rho > level), s0, max), abs=1e-9)
+        assert at_least == pytest.approx(optimum_over_histories(
+            mdp, T, robust(mdp, formula, lambda rho, level=level: rho >= level), s0, max),
+            abs=1e-9)
+    pmax = optimum_over_histories(mdp, T, satisfied(mdp, formula), s0, max)
+    atoms = [node for node in negation_normal_form(folded).walk() if isinstance(node, Predicate)]
+    strict = all(isinstance(a, Proposition) or a.op in ("<", ">", "!=") for a in atoms)
+    loose = all(isinstance(a, Proposition) or a.op in ("<=", ">=", "==") for a in atoms)
+    # docs/stl.md, "Equality and the robustness-based answers": which end is Pmax
+    if strict:
+        assert profile.greater_than(0.0) == pytest.approx(pmax, abs=1e-9)
+    if loose:
+        assert profile.at_least(0.0) == pytest.approx(pmax, abs=1e-9)
+    TALLY.steer("boolean atoms", any(isinstance(a, Proposition) for a in atoms)
+                and 1e-9 < pmax < 1 - 1e-9, keep_trivial)
+
+
 def test_strict_and_non_strict_atoms_at_the_ends():
     # a coin from x = 1 to x = 2 (absorbing); two steps: x = 2 is reached with probability 3/4
     coin = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [1.0, 2.0]}, initial=0)
@@ -168,3 +209,7 @@ def test_profile_refuses_a_budget_it_cannot_meet():
     world = GridWorld(6, 6)
     with pytest.raises(SizeError, match="budget"):
         robustness_profile(world, "G[0,10] (x > 1 -> F[0,3] y > 2)", 0, memory_budget=20_000)
+
+
+def test_property_draws_were_mostly_non_trivial(request):
+    TALLY.assert_ran(request, {"boolean atoms": test_profile_with_boolean_atoms_and_constants})

@@ -654,6 +654,10 @@ def rtamt_robustness(formula, signal):
         return [value for _, value in spec.evaluate(dataset)]
 
 
+#: The traces compared with RTAMT this session (Done-when: at least 500).
+RTAMT_TRACES = []
+
+
 @settings(max_examples=100, deadline=None)
 @given(st.data())
 def test_new_atoms_agree_with_rtamt_on_random_traces(data):
@@ -674,6 +678,7 @@ def test_new_atoms_agree_with_rtamt_on_random_traces(data):
         # RTAMT has no Boolean semantics: where its robustness is non-zero its sign decides
         rho = np.asarray(theirs)
         assert np.all(verdicts[rho > 1e-9]) and not np.any(verdicts[rho < -1e-9])
+        RTAMT_TRACES.append(len(ours))
         hits += any(satisfaction_trace(atom, signal).any() for atom in new_atoms
                     if not isinstance(atom, Proposition))
     TALLY.record("rtamt equality hit", hits > 0 or all(
@@ -712,3 +717,10 @@ def test_boolean_atom_differs_from_rtamts_bare_name_as_documented():
 def test_property_draws_were_mostly_non_trivial():
     if not TALLY.assert_share(0.3):
         pytest.skip("no property test of this file ran")
+
+
+def test_rtamt_saw_at_least_500_traces(request):
+    selected = {getattr(item, "function", None) for item in request.session.items}
+    if test_new_atoms_agree_with_rtamt_on_random_traces not in selected or not RTAMT_TRACES:
+        pytest.skip("the RTAMT comparison was not selected, or did not run")
+    assert len(RTAMT_TRACES) >= 500
