@@ -156,6 +156,14 @@ def test_bare_and_quoted_names_are_boolean_atoms():
     assert str(parse('"F" | "until"')) == '"F" | "until"'
 
 
+def test_a_boolean_atom_compared_with_true_or_false_is_itself_or_its_negation():
+    # PRISM's spelling of a Boolean variable's value
+    assert parse("crashed = true") == parse("crashed != false") == Proposition("crashed")
+    assert parse("crashed == false") == parse("crashed !== true") == Not(Proposition("crashed"))
+    assert parse("F[0,2] (crashed = false)") == Eventually(0, 2, Not(Proposition("crashed")))
+    assert parse("X") == Proposition("X")  # a label named X, not PRISM's next
+
+
 def test_true_and_false_are_atoms():
     assert parse("true") == Constant(True)
     assert parse("!false & (true)") == And(Not(Constant(False)), Constant(True))
@@ -214,21 +222,25 @@ def test_bad_dt():
         ("x * y > 1", 3, "product of two variables"),
         ("x / y > 1", 5, "constant divisor"),
         ("x / 0 > 1", 5, "division by zero"),
-            ("x <> 1", 3, "inequality is written !="),
-            ("a <=> b", 3, "no iff operator"),
-            ("F<=25 elected", 2, r"Storm's and PRISM's F<=25 is written F\[0,25\] in STL"),
-            ("G<3 x", 2, r"G<3 is written G\[0,2\]"),
-            ("F elected", 3, r"time bounds are required, as in F\[0,5\]"),
-            ('Pmax=? [F<=25 "elected"]', 1, "a Storm/PRISM property.*--property"),
-            ('"goal" > 0.5', 8, 'a quoted label is a Boolean atom.*write "goal" alone'),
-            ('x + "goal" > 1', 5, "a quoted label is a Boolean atom, not a number"),
-            ('"2x"', 1, "expected a label name inside the quotes"),
-            ("x + y", 6, "comparison <, <=, >, >=, =, != after an expression"),
+        ("x <> 1", 3, "inequality is written !="),
+        ("a <=> b", 3, "no iff operator"),
+        ("F<=25 elected", 2, r"Storm's and PRISM's F<=25 is written F\[0,25\] in STL"),
+        ("G<3 x", 2, r"G<3 is written G\[0,2\]"),
+        ("F elected", 3, r"time bounds are required, as in F\[0,5\]"),
+        ('Pmax=? [F<=25 "elected"]', 1, "a Storm/PRISM property.*--property"),
+        ('"goal" > 0.5', 8, 'a quoted label is a Boolean atom.*write "goal" alone'),
+        ('x + "goal" > 1', 5, "a quoted label is a Boolean atom, not a number"),
+        ('"2x"', 1, "expected a label name inside the quotes"),
+        ("x + y", 6, "comparison <, <=, >, >=, =, != after an expression"),
+        ("X elected", 1, r"X \(next\) is not an operator here.*written F\[1,1\] φ"),
+        ("x + 1 = true", 9, "'true' compares only with a Boolean atom"),
+        ("x < false", 5, "'false' compares only with a Boolean atom"),
+        ("1 < x < 3", 7, "comparisons do not chain"),
         ("x > 1 &", 8, "got end of input"),
         ("x > 1 y > 2", 7, "logical operator or end of input"),
         ("(x > 1", 7, "'\\)' or a logical operator"),
         ("x @ 1", 3, "unexpected character '@'"),
-            ("2*x", 4, "comparison"),
+        ("2*x", 4, "comparison"),
         ("", 1, "expected a formula"),
         ("F > 1", 3, "'\\[' after 'F'"),
         ("x > 1e999", 5, "out of range"),

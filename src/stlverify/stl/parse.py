@@ -18,7 +18,8 @@ Grammar, loosest binding first (every binary operator but ``->`` and ``U`` group
     affine    := sums and differences of number, variable, number*variable, variable/number, (affine)
 
 A bare name (``elected``) or a quoted one (``"elected"``, PRISM's and Storm's spelling of a
-label) is a Boolean atom (:class:`~stlverify.stl.ast.Proposition`): it reads a 0/1 signal.
+label) is a Boolean atom (:class:`~stlverify.stl.ast.Proposition`): it reads a 0/1 signal;
+PRISM's ``crashed = true`` and ``crashed = false`` are ``crashed`` and ``!crashed``.
 ``=`` and ``==`` are equality, ``!=``, ``!==`` and ``≠`` inequality (PRISM's, Python's and
 RTAMT's spellings).
 
@@ -347,7 +348,7 @@ class _Parser:
         return int(value)
 
     # -- predicates ----------------------------------------------------------------------------
-    def predicate(self) -> Predicate:
+    def predicate(self) -> Formula:
         start = self.current
         first = self.index
         left = self.affine()
@@ -364,6 +365,12 @@ class _Parser:
                     self.text, token.position,
                 )
             if self.index == first + 1 and start.kind == "name":
+                if start.text == "X" and (token.kind in ("name", "label", "number")
+                                          or token.text in ("(", "!", "~", "¬")):
+                    raise ParseError(
+                        "X (next) is not an operator here: Storm's and PRISM's X φ is written "
+                        "F[1,1] φ in STL", self.text, start.position,
+                    )
                 # a bare name: a Boolean atom, a label or Boolean variable read as 0/1
                 return Proposition(start.text)
             raise self.fail(
@@ -371,12 +378,29 @@ class _Parser:
                 "is a formula on its own: a Boolean atom)"
             )
         op = _COMPARISON[self.advance().text]
+        if self.current.kind == "name" and self.current.text in _CONSTANTS:
+            return self.boolean_comparison(start, first, op)
         right = self.affine()
+        if self.current.kind == "symbol" and self.current.text in _COMPARISON:
+            raise ParseError("comparisons do not chain: write 1 < x & x < 3 for 1 < x < 3",
+                             self.text, self.current.position)
         difference = left.plus(right, sign=-1.0)
         try:
             return Predicate(difference.coefficients, op, -difference.constant)
         except FormulaError as error:
             raise ParseError(str(error), self.text, start.position) from None
+
+    def boolean_comparison(self, start: _Token, first: int, op: str) -> Formula:
+        """``b = true``, ``b != false`` (PRISM's spelling): the Boolean atom ``b`` or ``!b``."""
+        literal = self.advance()
+        if op not in ("==", "!=") or start.kind != "name" or self.index != first + 3:
+            raise ParseError(
+                f"{literal.text!r} compares only with a Boolean atom, by = or != (as in "
+                f"crashed = {literal.text}); a Boolean atom is also a formula on its own",
+                self.text, literal.position,
+            )
+        atom = Proposition(start.text)
+        return atom if (literal.text == "true") == (op == "==") else Not(atom)
 
     def affine(self) -> _Affine:
         result = self.term()
