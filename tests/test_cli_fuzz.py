@@ -439,10 +439,12 @@ GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold",
                 "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
 _PRISM = {"--prism", "--jani", "--constants", "--timeout"}  # they need --prism or --jani
-NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", "--policy", *_PRISM},
-               "bound": {"--model", "--counterexample", *_PRISM},
-               "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
-               "certify": {"--model", "--min-probability", *_PRISM}, "test": {"--model", *_PRISM}}
+# --property is the alternative to --spec (tests/test_cli_property.py has its command lines)
+_MODEL = {"--model", "--property", *_PRISM}
+NOT_IN_GOOD = {"solve": {"--min", *_MODEL}, "learn": {"--policy", *_MODEL},
+               "bound": {"--counterexample", *_MODEL},
+               "export": {*_MODEL}, "evaluate": {*_MODEL},
+               "certify": {"--min-probability", *_MODEL}, "test": {*_MODEL}}
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)

@@ -32,11 +32,9 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 from fractions import Fraction
 
 from stlverify.errors import FormulaError, ParseError
-from stlverify.inputs import MAX_NUMBER_LENGTH
 from stlverify.stl.ast import (
     Always,
     And,
@@ -50,24 +48,27 @@ from stlverify.stl.ast import (
     Proposition,
     Until,
 )
+from stlverify.stl.reader import (
+    LABEL,
+    MAX_NESTING,
+    MAX_TIME_BOUND,
+    NAME,
+    NUMBER,
+    Reader,
+    Token,
+    tokenize,
+)
 
-__all__ = ["parse"]
+__all__ = ["parse", "MAX_NESTING", "MAX_TIME_BOUND"]
 
-# Deep enough for any hand-written formula, shallow enough that Python's own recursion limit is
-# never reached by the parser or by the recursive functions on the tree (printing, horizon,
-# semantics): past it the text is refused with a ParseError instead of a RecursionError. A
-# chain a & b & c counts one level per operator, since it nests to the left.
-MAX_NESTING = 200
-#: Time bounds beyond this many steps are refused: no product over such a horizon fits memory.
-MAX_TIME_BOUND = 10**9
 _TOO_DEEP = "formula nested more than"
 
 _TOKEN = re.compile(
-    r"""
+    rf"""
     (?P<space>\s+)
-  | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
-  | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
-  | (?P<label>"[^"\n]*")
+  | (?P<number>{NUMBER})
+  | (?P<name>{NAME})
+  | (?P<label>{LABEL})
   | (?P<symbol><=>|<->|!==|->|=>|<=|>=|==|!=|<>|&&|\|\||[-+*/()\[\],:<>!~&|=]|[∧∨¬→⇒≤≥≠])
     """,
     re.VERBOSE,
@@ -86,102 +87,20 @@ _CONSTANTS = {"true": True, "false": False}
 _KEYWORDS = _NOT | _AND | _OR | _IMPLIES | _UNTIL | _EVENTUALLY | _ALWAYS | set(_CONSTANTS)
 _ACCEPTED_COMPARISONS = "<, <=, >, >=, =, !="
 # A Storm or PRISM property, "Pmax=? [F<=5 \"goal\"]", possibly named: not a formula here.
-_PROPERTY = re.compile(r'\s*("[^"]*"\s*:\s*)?(P|Pmax|Pmin|R|Rmax|Rmin|S|LRA|T|E)\s*(\{[^}]*\})?'
+_PROPERTY = re.compile(r'\s*("[^"]*"\s*:\s*)?(P|R|S|LRA|T|E)(max|min)?\s*(\{[^}]*\})?'
                        r'\s*(=\s*\?|[<>]=?\s*[\d.eE+-]+\s*\[)')
 
 
-@dataclass(frozen=True, slots=True)
-class _Token:
-    kind: str  # "number", "name", "label", "symbol" or "end"
-    text: str
-    position: int
-
-    def describe(self) -> str:
-        return "end of input" if self.kind == "end" else repr(self.text)
-
-
-def _tokenize(text: str) -> list[_Token]:
-    tokens: list[_Token] = []
-    position = 0
-    while position < len(text):
-        match = _TOKEN.match(text, position)
-        if match is None:
-            raise ParseError(f"unexpected character {text[position]!r}", text, position)
-        kind = match.lastgroup
-        assert kind is not None
-        if kind == "number" and match.end() - position > MAX_NUMBER_LENGTH:
-            raise ParseError(
-                f"a number of {match.end() - position} characters; expected at most "
-                f"{MAX_NUMBER_LENGTH}", text, position,
-            )
-        if kind != "space":
-            tokens.append(_Token(kind, match.group(), position))
-        position = match.end()
-    tokens.append(_Token("end", "", len(text)))
-    return tokens
-
-
-@dataclass(frozen=True, slots=True)
-class _Affine:
-    """An affine expression: coefficients of variables plus a constant."""
-
-    coefficients: tuple[tuple[str, float], ...]
-    constant: float
-
-    def scaled(self, factor: float) -> _Affine:
-        return _Affine(tuple((n, c * factor) for n, c in self.coefficients), self.constant * factor)
-
-    def plus(self, other: _Affine, sign: float = 1.0) -> _Affine:
-        merged = dict(self.coefficients)
-        for name, coefficient in other.coefficients:
-            merged[name] = merged.get(name, 0.0) + sign * coefficient
-        return _Affine(tuple(merged.items()), self.constant + sign * other.constant)
-
-
-class _Parser:
+class _Parser(Reader):
     def __init__(self, text: str, dt: Fraction | None) -> None:
-        self.text = text
+        super().__init__(text, tokenize(text, _TOKEN), keywords=_KEYWORDS)
         self.dt = dt
-        self.tokens = _tokenize(text)
-        self.index = 0
-        self.depth = 0
-
-    # -- token helpers -------------------------------------------------------------------------
-    @property
-    def current(self) -> _Token:
-        return self.tokens[self.index]
-
-    def at(self, options: set[str]) -> bool:
-        token = self.current
-        return token.kind in ("name", "symbol") and token.text in options
-
-    def advance(self) -> _Token:
-        token = self.current
-        if token.kind != "end":
-            self.index += 1
-        return token
-
-    def fail(self, expected: str, token: _Token | None = None) -> ParseError:
-        token = token or self.current
-        return ParseError(f"expected {expected}, got {token.describe()}", self.text, token.position)
-
-    def expect(self, symbol: str, expected: str | None = None) -> _Token:
-        if self.current.kind == "symbol" and self.current.text == symbol:
-            return self.advance()
-        raise self.fail(expected or repr(symbol))
-
-    def nest(self) -> None:
-        self.depth += 1
-        if self.depth > MAX_NESTING:
-            raise ParseError(
-                f"{_TOO_DEEP} {MAX_NESTING} levels deep", self.text, self.current.position
-            )
 
     # -- formulas ------------------------------------------------------------------------------
     def formula(self) -> Formula:
         self.nest()
         left = self.or_expr()
-        if self.at(_IMPLIES):
+        if self.at(*_IMPLIES):
             self.advance()
             left = Implies(left, self.formula())
         self.depth -= 1
@@ -190,7 +109,7 @@ class _Parser:
     def or_expr(self) -> Formula:
         depth = self.depth
         left = self.and_expr()
-        while self.at(_OR):
+        while self.at(*_OR):
             self.advance()
             self.nest()  # a chain a | b | c nests to the left, one level per operator
             left = Or(left, self.and_expr())
@@ -200,7 +119,7 @@ class _Parser:
     def and_expr(self) -> Formula:
         depth = self.depth
         left = self.until()
-        while self.at(_AND):
+        while self.at(*_AND):
             self.advance()
             self.nest()
             left = And(left, self.until())
@@ -210,7 +129,7 @@ class _Parser:
     def until(self) -> Formula:
         self.nest()
         left = self.unary()
-        if self.at(_UNTIL):
+        if self.at(*_UNTIL):
             keyword = self.advance()
             a, b = self.interval(keyword)
             left = Until(a, b, left, self.until())
@@ -219,14 +138,14 @@ class _Parser:
 
     def unary(self) -> Formula:
         self.nest()
-        if self.at(_NOT):
+        if self.at(*_NOT):
             self.advance()
             result: Formula = Not(self.unary())
-        elif self.at(_EVENTUALLY):
+        elif self.at(*_EVENTUALLY):
             keyword = self.advance()
             a, b = self.interval(keyword)
             result = Eventually(a, b, self.unary())
-        elif self.at(_ALWAYS):
+        elif self.at(*_ALWAYS):
             keyword = self.advance()
             a, b = self.interval(keyword)
             result = Always(a, b, self.unary())
@@ -283,7 +202,7 @@ class _Parser:
             )
         return atom
 
-    def interval(self, keyword: _Token) -> tuple[int, int]:
+    def interval(self, keyword: Token) -> tuple[int, int]:
         if not (self.current.kind == "symbol" and self.current.text == "["):
             bound = self.storm_bound()
             if bound is not None:
@@ -316,7 +235,7 @@ class _Parser:
         token = self.current
         if token.kind != "symbol" or token.text not in ("<=", "<", "≤"):
             return None
-        following = self.tokens[self.index + 1]
+        following = self.peek()
         if following.kind != "number" or not following.text.isdigit():
             return None
         k = int(following.text) - (token.text == "<")
@@ -390,7 +309,7 @@ class _Parser:
         except FormulaError as error:
             raise ParseError(str(error), self.text, start.position) from None
 
-    def boolean_comparison(self, start: _Token, first: int, op: str) -> Formula:
+    def boolean_comparison(self, start: Token, first: int, op: str) -> Formula:
         """``b = true``, ``b != false`` (PRISM's spelling): the Boolean atom ``b`` or ``!b``."""
         literal = self.advance()
         if op not in ("==", "!=") or start.kind != "name" or self.index != first + 3:
@@ -401,74 +320,6 @@ class _Parser:
             )
         atom = Proposition(start.text)
         return atom if (literal.text == "true") == (op == "==") else Not(atom)
-
-    def affine(self) -> _Affine:
-        result = self.term()
-        while self.current.kind == "symbol" and self.current.text in ("+", "-"):
-            sign = 1.0 if self.advance().text == "+" else -1.0
-            result = result.plus(self.term(), sign)
-        return result
-
-    def term(self) -> _Affine:
-        if self.current.kind == "symbol" and self.current.text in ("+", "-"):
-            sign = 1.0 if self.advance().text == "+" else -1.0
-            self.nest()
-            result = self.term().scaled(sign)
-            self.depth -= 1
-            return result
-        result = self.factor()
-        while self.current.kind == "symbol" and self.current.text in ("*", "/"):
-            operator = self.advance()
-            factor_token = self.current
-            right = self.factor()
-            if operator.text == "*":
-                if result.coefficients and right.coefficients:
-                    raise ParseError(
-                        "expected an affine expression, got a product of two variables",
-                        self.text,
-                        operator.position,
-                    )
-                result = (
-                    right.scaled(result.constant) if not result.coefficients
-                    else result.scaled(right.constant)
-                )
-            else:
-                if right.coefficients:
-                    raise ParseError(
-                        "expected a constant divisor, got a variable", self.text, factor_token.position
-                    )
-                if right.constant == 0:
-                    raise ParseError("division by zero", self.text, factor_token.position)
-                result = result.scaled(1.0 / right.constant)
-        return result
-
-    def factor(self) -> _Affine:
-        token = self.current
-        if token.kind == "number":
-            self.advance()
-            value = float(token.text)
-            if not math.isfinite(value):
-                raise ParseError(f"number {token.text} is out of range", self.text, token.position)
-            return _Affine((), value)
-        if token.kind == "label":
-            raise ParseError(
-                f"a quoted label is a Boolean atom, not a number: write {token.text} alone "
-                f"(or {token.text[1:-1]} for its 0/1 signal in arithmetic)",
-                self.text, token.position,
-            )
-        if token.kind == "name":
-            if token.text in _KEYWORDS:
-                raise self.fail("a variable, a number or '('")
-            self.advance()
-            return _Affine(((token.text, 1.0),), 0.0)
-        if token.kind == "symbol" and token.text == "(":
-            self.advance()
-            self.nest()
-            inner = self.affine()
-            self.depth -= 1
-            self.expect(")", "')' or an arithmetic operator")
-            return inner
-        raise self.fail("a variable, a number or '('")
 
 
 def parse(text: str, dt: float | str | None = None) -> Formula:

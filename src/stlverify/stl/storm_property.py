@@ -51,14 +51,11 @@ stlverify.errors.ParseError: 1:9: unbounded 'F': STL here has bounded operators 
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
 from fractions import Fraction
 
 from stlverify.errors import FormulaError, ParseError
-from stlverify.inputs import MAX_NUMBER_LENGTH
 from stlverify.stl.ast import (
     Always,
     And,
@@ -72,7 +69,16 @@ from stlverify.stl.ast import (
     Proposition,
     Until,
 )
-from stlverify.stl.parse import MAX_NESTING, MAX_TIME_BOUND
+from stlverify.stl.reader import (
+    LABEL,
+    MAX_TIME_BOUND,
+    NAME,
+    NUMBER,
+    Affine,
+    Reader,
+    Token,
+    tokenize,
+)
 
 __all__ = ["parse_property", "DIRECTIONS"]
 
@@ -80,13 +86,13 @@ __all__ = ["parse_property", "DIRECTIONS"]
 DIRECTIONS = ("max", "min")
 
 _TOKEN = re.compile(
-    r"""
+    rf"""
     (?P<space>\s+|//[^\n]*)
-  | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
-  | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
-  | (?P<label>"[^"\n]*")
+  | (?P<number>{NUMBER})
+  | (?P<name>{NAME})
+  | (?P<label>{LABEL})
   | (?P<query>=\s*\?)
-  | (?P<symbol><=>|=>|<=|>=|!=|==|[-+*/()\[\]{},:;<>!&|=?^%])
+  | (?P<symbol><=>|=>|<=|>=|!=|==|[-+*/()\[\]{{}},:;<>!&|=?^%])
     """,
     re.VERBOSE,
 )
@@ -105,99 +111,15 @@ _OTHER_QUERIES = {
     "filter": "filter(...) is not supported: give the Pmax=? or Pmin=? property itself",
 }
 _OPTIMUM = re.compile(r"(max|min)$")
-_FUNCTIONS = {"min", "max", "floor", "ceil", "pow", "mod", "log", "abs", "round"}
 
 
-@dataclass(frozen=True, slots=True)
-class _Token:
-    kind: str  # "number", "name", "label", "symbol" or "end"
-    text: str
-    position: int
-
-    def describe(self) -> str:
-        return "end of input" if self.kind == "end" else repr(self.text)
-
-
-@dataclass(frozen=True, slots=True)
-class _Affine:
-    coefficients: dict[str, float]
-    constant: float
-
-    def scaled(self, factor: float) -> _Affine:
-        return _Affine({n: c * factor for n, c in self.coefficients.items()},
-                       self.constant * factor)
-
-    def plus(self, other: _Affine, sign: float = 1.0) -> _Affine:
-        merged = dict(self.coefficients)
-        for name, coefficient in other.coefficients.items():
-            merged[name] = merged.get(name, 0.0) + sign * coefficient
-        return _Affine(merged, self.constant + sign * other.constant)
-
-
-def _tokenize(text: str) -> list[_Token]:
-    tokens: list[_Token] = []
-    position = 0
-    while position < len(text):
-        match = _TOKEN.match(text, position)
-        if match is None:
-            raise ParseError(f"unexpected character {text[position]!r}", text, position)
-        kind = match.lastgroup
-        assert kind is not None
-        if kind == "number" and match.end() - position > MAX_NUMBER_LENGTH:
-            raise ParseError(f"a number of {match.end() - position} characters; expected at "
-                             f"most {MAX_NUMBER_LENGTH}", text, position)
-        if kind == "query":  # "=?", which Storm also reads with spaces: "Pmax = ?"
-            tokens.append(_Token("symbol", "=?", position))
-        elif kind != "space":
-            tokens.append(_Token(kind, match.group(), position))
-        position = match.end()
-    tokens.append(_Token("end", "", len(text)))
-    return tokens
-
-
-class _Parser:
+class _Parser(Reader):
     def __init__(self, text: str, constants: Mapping[str, float]) -> None:
-        self.text = text
-        self.constants = constants
-        self.tokens = _tokenize(text)
-        self.index = 0
-        self.depth = 0
-
-    # -- helpers ---------------------------------------------------------------------------
-    @property
-    def current(self) -> _Token:
-        return self.tokens[self.index]
-
-    def peek(self, offset: int = 1) -> _Token:
-        return self.tokens[min(self.index + offset, len(self.tokens) - 1)]
-
-    def at(self, *texts: str) -> bool:
-        token = self.current
-        return token.kind in ("symbol", "name") and token.text in texts
-
-    def advance(self) -> _Token:
-        token = self.current
-        if token.kind != "end":
-            self.index += 1
-        return token
-
-    def error(self, message: str, token: _Token | None = None) -> ParseError:
-        token = token or self.current
-        return ParseError(message, self.text, token.position)
-
-    def fail(self, expected: str, token: _Token | None = None) -> ParseError:
-        token = token or self.current
-        return self.error(f"expected {expected}, got {token.describe()}", token)
-
-    def expect(self, symbol: str, expected: str | None = None) -> _Token:
-        if self.current.kind == "symbol" and self.current.text == symbol:
-            return self.advance()
-        raise self.fail(expected or repr(symbol))
-
-    def nest(self) -> None:
-        self.depth += 1
-        if self.depth > MAX_NESTING:
-            raise self.error(f"property nested more than {MAX_NESTING} levels deep")
+        # "=?" is one symbol, which Storm also reads with spaces: "Pmax = ?"
+        tokens = [Token("symbol", "=?", t.position) if t.kind == "query" else t
+                  for t in tokenize(text, _TOKEN)]
+        super().__init__(text, tokens, keywords=_TEMPORAL | {"true", "false"},
+                         constants=constants, what="property")
 
     # -- the query -------------------------------------------------------------------------
     def query(self) -> tuple[Formula, str]:
@@ -352,7 +274,7 @@ class _Parser:
         return (following.text in ("<", "<=", ">", ">=") and self.peek(2).kind == "number"
                 and self.peek(3).text == "[")
 
-    def bound(self, operator: _Token) -> tuple[int, int]:
+    def bound(self, operator: Token) -> tuple[int, int]:
         """The step bound after F, G or U: ``<=k``, ``<k`` or ``[a,b]``."""
         name = operator.text
         token = self.current
@@ -460,87 +382,21 @@ class _Parser:
             raise self.error("comparisons do not chain: write 1<x & x<3 for 1<x<3")
         difference = left.plus(right, sign=-1.0)
         try:
-            return Predicate(tuple(difference.coefficients.items()), op, -difference.constant)
+            return Predicate(difference.coefficients, op, -difference.constant)
         except FormulaError as error:
             raise self.error(str(error), start) from None
 
-    def boolean_comparison(self, start: _Token, left: _Affine, op: str) -> Formula:
+    def boolean_comparison(self, start: Token, left: Affine, op: str) -> Formula:
         """``b = true``, ``b != false`` and the like: the Boolean atom ``b`` or its negation."""
         literal = self.advance()
         single = (start.kind == "name" and left.constant == 0.0
-                  and list(left.coefficients.items()) == [(start.text, 1.0)])
+                  and left.coefficients == ((start.text, 1.0),))
         if op not in ("==", "!=") or not single or self.tokens[self.index - 3] is not start:
             raise self.error(f"{literal.text!r} compares only with a Boolean variable, by = or "
                              f"!= (as in crashed = {literal.text}); a Boolean variable is also an "
                              "atom on its own", literal)
         atom = Proposition(start.text)
         return atom if (literal.text == "true") == (op == "==") else Not(atom)
-
-    def affine(self) -> _Affine:
-        result = self.term()
-        while self.at("+", "-"):
-            sign = 1.0 if self.advance().text == "+" else -1.0
-            result = result.plus(self.term(), sign)
-        return result
-
-    def term(self) -> _Affine:
-        if self.at("-"):
-            self.advance()
-            self.nest()
-            result = self.term().scaled(-1.0)
-            self.depth -= 1
-            return result
-        result = self.factor()
-        while self.at("*", "/", "^", "%"):
-            operator = self.advance()
-            if operator.text in ("^", "%"):
-                raise self.error(f"{operator.text!r}: STL predicates here are affine (sums of "
-                                 "numbers times variables)", operator)
-            factor_token = self.current
-            right = self.factor()
-            if operator.text == "*":
-                if result.coefficients and right.coefficients:
-                    raise self.error("a product of two variables: STL predicates here are "
-                                     "affine", operator)
-                result = (right.scaled(result.constant) if not result.coefficients
-                          else result.scaled(right.constant))
-            else:
-                if right.coefficients:
-                    raise self.error("expected a constant divisor, got a variable", factor_token)
-                if right.constant == 0:
-                    raise self.error("division by zero", factor_token)
-                result = result.scaled(1.0 / right.constant)
-        return result
-
-    def factor(self) -> _Affine:
-        token = self.current
-        if token.kind == "number":
-            self.advance()
-            value = float(token.text)
-            if not math.isfinite(value):
-                raise self.error(f"number {token.text} is out of range", token)
-            return _Affine({}, value)
-        if token.kind == "name":
-            if token.text in _FUNCTIONS and self.peek().text == "(":
-                raise self.error(f"{token.text}(...): functions are not supported; STL "
-                                 "predicates here are affine", token)
-            if token.text in _TEMPORAL or token.text in ("true", "false"):
-                raise self.fail("a variable, a number or '('")
-            self.advance()
-            if token.text in self.constants:
-                return _Affine({}, float(self.constants[token.text]))
-            return _Affine({token.text: 1.0}, 0.0)
-        if token.kind == "label":
-            raise self.error(f"label {token.text} in arithmetic: a label is a Boolean atom",
-                             token)
-        if self.at("("):
-            self.advance()
-            self.nest()
-            inner = self.affine()
-            self.depth -= 1
-            self.expect(")", "')' or an arithmetic operator")
-            return inner
-        raise self.fail("a variable, a number or '('")
 
 
 def _query_kind(name: str) -> str:
