@@ -85,7 +85,8 @@ def test_labels_and_equality_in_spec_equal_storm(storm, capsys, n, p, k, data):
     boolean = storm_value(DELIVERY, f"Pmax=? [F<={k} delivered & !carrying]", values)
     result = solved(capsys, *model, "--spec", f"F[0,{k}] (delivered & !carrying)")
     assert result["probability"] == pytest.approx(boolean, abs=1e-9)
-    TALLY.record("atoms", 0.01 < label < 0.99 and 0.01 < equal < 0.99)
+    TALLY.steer("atoms", 0.01 < label < 0.99 and 0.01 < equal < 0.99,
+                data.draw(st.booleans(), label="keep a trivial draw"))
 
 
 # -- --property: Done-when 1 --------------------------------------------------------------------
@@ -118,7 +119,8 @@ def test_property_equals_storm(capsys, election_with_k, template, direction, big
     assert result["optimum"] == direction
     # the printed spec is the STL solved: it reads back to the property's translation
     assert parse(result["spec"]) == parse_property(text, {"K": big_k})[0]
-    TALLY.record("property", 0.01 < expected < 0.99)
+    TALLY.steer("property", 0.01 < expected < 0.99,
+                data.draw(st.booleans(), label="keep a trivial draw"))
 
 
 @pytest.mark.parametrize(("phi", "negation"), [

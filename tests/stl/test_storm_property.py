@@ -80,7 +80,7 @@ def test_until_keeps_storms_time_index():
         ('LRAmin=? ["a"]', "long-run average"),
         ('Tmax=? [F "a"]', "expected-time"),
         ('Pmax=? [F<=3 R{"r"}>=2 [F "a"]]', "nested R operator"),
-        ('Pmax=? [F<=2 x+1=true]', "compares only with a Boolean variable"),
+        ('Pmax=? [F<=2 x+1=true]', "compares only with a Boolean atom"),
         ('LRA=? ["a"]', "long-run average"),
         ('T=? [F "a"]', "expected-time"),
         ('Pmax=? [F<=3 P>0.5 [F<=2 "a"]]', "nested P operator"),

@@ -34,17 +34,15 @@ import math
 import re
 from fractions import Fraction
 
-from stlverify.errors import FormulaError, ParseError
+from stlverify.errors import ParseError
 from stlverify.stl.ast import (
     Always,
     And,
-    Constant,
     Eventually,
     Formula,
     Implies,
     Not,
     Or,
-    Predicate,
     Proposition,
     Until,
 )
@@ -60,8 +58,6 @@ from stlverify.stl.reader import (
 )
 
 __all__ = ["parse", "MAX_NESTING", "MAX_TIME_BOUND"]
-
-_TOO_DEEP = "formula nested more than"
 
 _TOKEN = re.compile(
     rf"""
@@ -107,24 +103,10 @@ class _Parser(Reader):
         return left
 
     def or_expr(self) -> Formula:
-        depth = self.depth
-        left = self.and_expr()
-        while self.at(*_OR):
-            self.advance()
-            self.nest()  # a chain a | b | c nests to the left, one level per operator
-            left = Or(left, self.and_expr())
-        self.depth = depth
-        return left
+        return self.chain(_OR, self.and_expr, Or)
 
     def and_expr(self) -> Formula:
-        depth = self.depth
-        left = self.until()
-        while self.at(*_AND):
-            self.advance()
-            self.nest()
-            left = And(left, self.until())
-        self.depth = depth
-        return left
+        return self.chain(_AND, self.until, And)
 
     def until(self) -> Formula:
         self.nest()
@@ -157,50 +139,12 @@ class _Parser(Reader):
     def atom(self) -> Formula:
         token = self.current
         if token.kind == "label":
-            return self.label()
+            return self.label(_COMPARISON)
         if token.kind == "name" and token.text in _CONSTANTS:
-            self.advance()
-            return Constant(_CONSTANTS[token.text])
-        if not (token.kind == "symbol" and token.text == "("):
-            return self.predicate()
-        # "(" opens either an arithmetic group, as in "(x + 1) > 2", or a formula, as in
-        # "(x > 1 & y > 2)": try the predicate first, then the formula, and report whichever
-        # attempt got further into the text.
-        start, depth = self.index, self.depth
-        try:
-            return self.predicate()
-        except ParseError as as_predicate:
-            self.index, self.depth = start, depth
-            try:
-                self.advance()
-                inner = self.formula()
-                self.expect(")", "')' or a logical operator")
-                return inner
-            except ParseError as as_formula:
-                for attempt in (as_formula, as_predicate):  # too deep is the cause, if either
-                    if attempt.message.startswith(_TOO_DEEP):
-                        raise attempt from None
-                raise as_formula if as_formula.position >= as_predicate.position else as_predicate
-
-    def label(self) -> Proposition:
-        """A quoted label, ``"goal"``: the Boolean atom of that name."""
-        token = self.advance()
-        name = token.text[1:-1]
-        try:
-            atom = Proposition(name)
-        except FormulaError:
-            raise ParseError(
-                f"expected a label name inside the quotes (letters, digits, '_', not starting "
-                f"with a digit), got {token.text}", self.text, token.position,
-            ) from None
-        following = self.current
-        if following.kind == "symbol" and following.text in _COMPARISON:
-            raise ParseError(
-                f"a quoted label is a Boolean atom and compares with nothing: write {token.text} "
-                f"alone (or, on its 0/1 signal, {name} {following.text} ...)",
-                self.text, following.position,
-            )
-        return atom
+            return self.constant()
+        if self.at("("):
+            return self.group(self.predicate, self.formula, "')' or a logical operator")
+        return self.predicate()
 
     def interval(self, keyword: Token) -> tuple[int, int]:
         if not (self.current.kind == "symbol" and self.current.text == "["):
@@ -296,30 +240,7 @@ class _Parser(Reader):
                 f"a comparison {_ACCEPTED_COMPARISONS} after an expression (only a bare name "
                 "is a formula on its own: a Boolean atom)"
             )
-        op = _COMPARISON[self.advance().text]
-        if self.current.kind == "name" and self.current.text in _CONSTANTS:
-            return self.boolean_comparison(start, first, op)
-        right = self.affine()
-        if self.current.kind == "symbol" and self.current.text in _COMPARISON:
-            raise ParseError("comparisons do not chain: write 1 < x & x < 3 for 1 < x < 3",
-                             self.text, self.current.position)
-        difference = left.plus(right, sign=-1.0)
-        try:
-            return Predicate(difference.coefficients, op, -difference.constant)
-        except FormulaError as error:
-            raise ParseError(str(error), self.text, start.position) from None
-
-    def boolean_comparison(self, start: Token, first: int, op: str) -> Formula:
-        """``b = true``, ``b != false`` (PRISM's spelling): the Boolean atom ``b`` or ``!b``."""
-        literal = self.advance()
-        if op not in ("==", "!=") or start.kind != "name" or self.index != first + 3:
-            raise ParseError(
-                f"{literal.text!r} compares only with a Boolean atom, by = or != (as in "
-                f"crashed = {literal.text}); a Boolean atom is also a formula on its own",
-                self.text, literal.position,
-            )
-        atom = Proposition(start.text)
-        return atom if (literal.text == "true") == (op == "==") else Not(atom)
+        return self.comparison_rest(start, left, _COMPARISON)
 
 
 def parse(text: str, dt: float | str | None = None) -> Formula:

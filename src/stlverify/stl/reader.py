@@ -25,11 +25,12 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Collection, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass
 
-from stlverify.errors import ParseError
+from stlverify.errors import FormulaError, ParseError
 from stlverify.inputs import MAX_NUMBER_LENGTH
+from stlverify.stl.ast import Constant, Formula, Not, Predicate, Proposition
 
 __all__ = ["Token", "Affine", "Reader", "tokenize", "MAX_NESTING", "MAX_TIME_BOUND", "NUMBER",
            "NAME", "LABEL"]
@@ -182,6 +183,100 @@ class Reader:
         self.depth += 1
         if self.depth > MAX_NESTING:
             raise self.error(f"{self.what} nested more than {MAX_NESTING} levels deep")
+
+    # -- what both grammars read alike -----------------------------------------------------
+    def chain(self, operators: Collection[str], operand: Callable[[], Formula],
+              node: Callable[[Formula, Formula], Formula]) -> Formula:
+        """``operand {operator operand}``, grouped to the left, one nesting level per operator."""
+        depth = self.depth
+        left = operand()
+        while self.at(*operators):
+            self.advance()
+            self.nest()  # a chain a | b | c nests to the left, one level per operator
+            left = node(left, operand())
+        self.depth = depth
+        return left
+
+    def group(self, comparison: Callable[[], Formula], formula: Callable[[], Formula],
+              expected: str) -> Formula:
+        """At ``(``: a comparison that starts with an arithmetic group, or ``( formula )``.
+
+        ``(x + 1) > 2`` and ``(x > 1 & y > 2)`` both start with ``(``: the comparison is tried
+        first, then the formula, and the error is that of the attempt that got further into
+        the text (or the nesting error, which is the cause wherever it occurs).
+        """
+        start, depth = self.index, self.depth
+        try:
+            return comparison()
+        except ParseError as as_comparison:
+            self.index, self.depth = start, depth
+            try:
+                self.advance()
+                inner = formula()
+                self.expect(")", expected)
+                return inner
+            except ParseError as as_formula:
+                too_deep = f"{self.what} nested more than"
+                for attempt in (as_formula, as_comparison):
+                    if attempt.message.startswith(too_deep):
+                        raise attempt from None
+                if as_formula.position >= as_comparison.position:
+                    raise as_formula from None
+                raise as_comparison from None
+
+    def constant(self) -> Constant:
+        """``true`` or ``false`` at the cursor."""
+        return Constant(self.advance().text == "true")
+
+    def label(self, relations: Collection[str]) -> Proposition:
+        """A quoted label at the cursor, ``"goal"``: the Boolean atom of that name.
+
+        A label compared by one of `relations` (``"goal" > 0.5``) is refused, naming the
+        spellings that mean something.
+        """
+        token = self.advance()
+        name = token.text[1:-1]
+        try:
+            atom = Proposition(name)
+        except FormulaError:
+            raise self.error(
+                f"expected a label name inside the quotes (letters, digits, '_', not starting "
+                f"with a digit), got {token.text}", token,
+            ) from None
+        following = self.current
+        if following.kind == "symbol" and following.text in relations:
+            raise self.error(
+                f"a quoted label is a Boolean atom and compares with nothing: write {token.text} "
+                f"alone (or, on its 0/1 signal, {name} {following.text} ...)", following,
+            )
+        return atom
+
+    def comparison_rest(self, start: Token, left: Affine, relations: Mapping[str, str]) -> Formula:
+        """The rest of ``left relation right`` once `left` (from `start` on) is read.
+
+        The relation symbol is at the cursor. PRISM's ``b = true`` and ``b != false`` are the
+        Boolean atom ``b`` (``b = false``: ``!b``); comparisons do not chain.
+        """
+        bare_name = start.kind == "name" and self.tokens[self.index - 1] is start
+        op = relations[self.advance().text]
+        if self.at("true", "false"):
+            literal = self.advance()
+            if op not in ("==", "!=") or not bare_name:
+                raise self.error(
+                    f"{literal.text!r} compares only with a Boolean atom, by = or != (as in "
+                    f"crashed = {literal.text}); a Boolean atom is also a formula on its own",
+                    literal,
+                )
+            atom = Proposition(start.text)
+            return atom if (literal.text == "true") == (op == "==") else Not(atom)
+        right = self.affine()
+        if self.current.kind == "symbol" and self.current.text in relations:
+            raise self.error("comparisons do not chain: write 1 < x & x < 3 for 1 < x < 3")
+        difference = left.plus(right, sign=-1.0)
+        try:
+            return Predicate(difference.coefficients, op, -difference.constant)
+        except FormulaError as error:
+            raise self.error(str(error), start) from None
 
     # -- affine expressions ----------------------------------------------------------------
     def affine(self) -> Affine:

@@ -55,7 +55,7 @@ import re
 from collections.abc import Mapping
 from fractions import Fraction
 
-from stlverify.errors import FormulaError, ParseError
+from stlverify.errors import ParseError
 from stlverify.stl.ast import (
     Always,
     And,
@@ -65,7 +65,6 @@ from stlverify.stl.ast import (
     Implies,
     Not,
     Or,
-    Predicate,
     Proposition,
     Until,
 )
@@ -74,7 +73,6 @@ from stlverify.stl.reader import (
     MAX_TIME_BOUND,
     NAME,
     NUMBER,
-    Affine,
     Reader,
     Token,
     tokenize,
@@ -212,24 +210,10 @@ class _Parser(Reader):
         return left
 
     def or_formula(self) -> Formula:
-        depth = self.depth
-        left = self.and_formula()
-        while self.at("|"):
-            self.advance()
-            self.nest()
-            left = Or(left, self.and_formula())
-        self.depth = depth
-        return left
+        return self.chain(("|",), self.and_formula, Or)
 
     def and_formula(self) -> Formula:
-        depth = self.depth
-        left = self.unary()
-        while self.at("&"):
-            self.advance()
-            self.nest()
-            left = And(left, self.unary())
-        self.depth = depth
-        return left
+        return self.chain(("&",), self.unary, And)
 
     def unary(self) -> Formula:
         self.nest()
@@ -334,33 +318,11 @@ class _Parser(Reader):
     def atom(self) -> Formula:
         token = self.current
         if token.kind == "label":
-            self.advance()
-            name = token.text[1:-1]
-            try:
-                return Proposition(name)
-            except FormulaError:
-                raise self.error(f"label {token.text}: expected a label name (letters, digits, "
-                                 "'_', not starting with a digit)", token) from None
+            return self.label(_RELATIONS)
         if token.kind == "name" and token.text in ("true", "false"):
-            self.advance()
-            return Constant(token.text == "true")
+            return self.constant()
         if self.at("("):
-            # "(" opens a formula or an arithmetic group: as in stlverify.stl.parse, try the
-            # comparison first and report whichever attempt got further
-            start, depth = self.index, self.depth
-            try:
-                return self.comparison()
-            except ParseError as as_comparison:
-                self.index, self.depth = start, depth
-                try:
-                    self.advance()
-                    inner = self.path()
-                    self.expect(")", "')' or an operator")
-                    return inner
-                except ParseError as as_formula:
-                    if as_formula.position >= as_comparison.position:
-                        raise as_formula from None
-                    raise as_comparison from None
+            return self.group(self.comparison, self.path, "')' or an operator")
         return self.comparison()
 
     def comparison(self) -> Formula:
@@ -374,29 +336,7 @@ class _Parser(Reader):
                     raise self.fail("a state formula", start)
                 return Proposition(start.text)  # a Boolean variable
             raise self.fail("a comparison =, !=, <, <=, >, >= after an expression")
-        op = _RELATIONS[self.advance().text]
-        if self.at("true", "false"):
-            return self.boolean_comparison(start, left, op)
-        right = self.affine()
-        if self.current.kind == "symbol" and self.current.text in _RELATIONS:
-            raise self.error("comparisons do not chain: write 1<x & x<3 for 1<x<3")
-        difference = left.plus(right, sign=-1.0)
-        try:
-            return Predicate(difference.coefficients, op, -difference.constant)
-        except FormulaError as error:
-            raise self.error(str(error), start) from None
-
-    def boolean_comparison(self, start: Token, left: Affine, op: str) -> Formula:
-        """``b = true``, ``b != false`` and the like: the Boolean atom ``b`` or its negation."""
-        literal = self.advance()
-        single = (start.kind == "name" and left.constant == 0.0
-                  and left.coefficients == ((start.text, 1.0),))
-        if op not in ("==", "!=") or not single or self.tokens[self.index - 3] is not start:
-            raise self.error(f"{literal.text!r} compares only with a Boolean variable, by = or "
-                             f"!= (as in crashed = {literal.text}); a Boolean variable is also an "
-                             "atom on its own", literal)
-        atom = Proposition(start.text)
-        return atom if (literal.text == "true") == (op == "==") else Not(atom)
+        return self.comparison_rest(start, left, _RELATIONS)
 
 
 def _query_kind(name: str) -> str:
