@@ -710,6 +710,26 @@ def test_boolean_atom_differs_from_rtamts_bare_name_as_documented():
     assert rtamt_robustness(b, signal) == [-0.5, 0.5]
 
 
+def test_zero_of_equality_and_the_constants_differ_from_rtamt_as_documented():
+    # docs/stl.md, "How it differs from RTAMT": where e == c holds RTAMT gives -0.0 and we 0.0
+    # (equal numbers); RTAMT's language has no true or false, which are atoms here
+    import warnings
+
+    rtamt = extra("rtamt")
+    equal = Predicate.of({"x": 1}, "==", 1)
+    theirs = rtamt_robustness(equal, {"x": [1.0, 3.0]})
+    ours = robustness_trace(equal, {"x": [1.0, 3.0]}).tolist()
+    assert theirs == ours == [0.0, -2.0]
+    assert math.copysign(1, theirs[0]) == -1 and math.copysign(1, ours[0]) == 1
+    spec = rtamt.StlDiscreteTimeSpecification()
+    spec.declare_var("out", "float")
+    spec.spec = "out = true"
+    with warnings.catch_warnings(), pytest.raises(Exception, match="true"):
+        warnings.simplefilter("ignore")
+        spec.parse()
+    assert robustness_trace(Constant(True), {"x": [0.0]}).tolist() == [math.inf]
+
+
 # ---------------------------------------------------------------------------------------------
 # Last: the property tests above drew non-trivial cases
 
