@@ -7,11 +7,12 @@ from typing import Any
 
 _EXPORTS = {
     **dict.fromkeys(
-        ["Formula", "Predicate", "Not", "And", "Or", "Implies", "Eventually", "Always", "Until",
-         "horizon"],
+        ["Formula", "Predicate", "Proposition", "Constant", "Not", "And", "Or", "Implies",
+         "Eventually", "Always", "Until", "horizon"],
         "stlverify.stl.ast",
     ),
     "parse": "stlverify.stl.parse",
+    "parse_property": "stlverify.stl.storm_property",
     **dict.fromkeys(
         ["robustness", "robustness_trace", "satisfies", "satisfaction_trace",
          "evaluate_state_formula", "check_signal"],
