@@ -19,6 +19,7 @@ from conftest import (
     extra,
     is_strict,
     masked_instances,
+    masked_models,
     mixing_models,
     needs,
     steered_formulas,
@@ -127,7 +128,7 @@ def read_prism(prefix):
     """PRISM's explicit files, parsed as PRISM's importer does (fields split on one space)."""
     tra = Path(f"{prefix}.tra").read_text().splitlines()
     n_states, n_choices, n_transitions = map(int, tra[0].split(" "))
-    entries = [line.split(" ") for line in tra[1:]]
+    entries = [line.split(" ")[:4] for line in tra[1:]]  # an action name may follow
     assert len(entries) == n_transitions
     n_actions = n_choices // n_states
     matrices = [sp.lil_matrix((n_states, n_states)) for _ in range(n_actions)]
@@ -539,11 +540,63 @@ def test_a_disabled_action_writes_no_choice(tmp_path):
     matrices, _ = read_drn(tmp_path / "m.drn")
     assert MDP(list(matrices), mdp.valuations, actions=mdp.actions, initial=0) == mdp
     # PRISM numbers the choices of each state from 0: state 1's one choice is 0
+    # (each line names its action, so that the rank does not hide it)
     counts = export_prism(mdp, tmp_path / "m")
     assert counts.choices == 3
     assert counts.paths[0].read_text() == (
-        "2 3 4\n0 0 0 0.5\n0 0 1 0.5\n0 1 0 1.0\n1 0 1 1.0\n"
+        "2 3 4\n0 0 0 0.5 go\n0 0 1 0.5 go\n0 1 0 1.0 stay\n1 0 1 1.0 go\n"
     )
+
+
+def read_prism_by_action(path, actions):
+    """A ``.tra`` file's per-action matrices, each line's action read from its fifth field
+    (PRISM's action name; none for ``[]``) and never from its choice number; also checks
+    that each state numbers its choices 0, 1, ... in order, as PRISM does."""
+    tra = Path(path).read_text().splitlines()
+    n_states, n_choices, n_transitions = map(int, tra[0].split(" "))
+    assert len(tra) - 1 == n_transitions
+    matrices = [sp.lil_matrix((n_states, n_states)) for _ in actions]
+    choices: dict[int, dict[int, str]] = {}
+    for line in tra[1:]:
+        fields = line.split(" ")
+        assert len(fields) in (4, 5)
+        s, c, t, p = int(fields[0]), int(fields[1]), int(fields[2]), float(fields[3])
+        name = fields[4] if len(fields) == 5 else "[]"
+        assert choices.setdefault(s, {}).setdefault(c, name) == name, "one choice, two names"
+        matrices[actions.index(name)][s, t] = p
+    assert sum(len(numbers) for numbers in choices.values()) == n_choices
+    for numbers in choices.values():
+        assert sorted(numbers) == list(range(len(numbers)))
+    return [m.tocsr() for m in matrices]
+
+
+@settings(max_examples=40, deadline=None)
+@given(masked_models(n_states=(2, 4), n_actions=(2, 3)), st.booleans(), st.booleans())
+def test_prism_tra_keeps_each_choice_action_on_masked_models(model, unlabelled, keep):
+    # the choice numbers are ranks, so a reader that took them for actions would move a
+    # masked state's transitions to the wrong action; the names keep them where they are
+    P, valuations, s0, mask = model
+    actions = [f"act{a}" for a in range(P.shape[0])]
+    if unlabelled:
+        actions[-1] = "[]"  # PRISM's unlabelled commands: lines without a name
+    mdp = MDP.from_dense(P, valuations, actions=actions, initial=s0)
+    with tempfile.TemporaryDirectory() as directory:
+        counts = export_prism(mdp, Path(directory) / "m")
+        matrices = read_prism_by_action(counts.paths[0], actions)
+    assert counts.choices == int(mask.sum())
+    assert all(same_matrix(a, sp.csr_matrix(P[k])) for k, a in enumerate(matrices))
+    # a rank differs from the action's index somewhere whenever the mask disables an
+    # action before an enabled one: the case this test is about
+    TALLY.steer("tra ranks differ", bool((np.cumsum(mask, axis=1) - 1 != np.arange(
+        mask.shape[1]))[mask].any()), keep)
+
+
+def test_prism_tra_refuses_an_action_name_with_white_space(tmp_path):
+    mdp = MDP([[[1.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [0.0, 0.0]]], {"x": [0.0, 1.0]},
+              actions=["go", "two words"], initial=0)
+    with pytest.raises(ModelError, match="two words"):
+        export_prism(mdp, tmp_path / "m")
+    assert not (tmp_path / "m.tra").exists()
 
 
 # ---------------------------------------------------------------------------------------------

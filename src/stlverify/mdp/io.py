@@ -823,7 +823,10 @@ def export_prism(
     reads them: ``.tra`` starts with ``states choices transitions`` and has one line
     ``s a s' p`` per transition, ordered by state, choice and next state — the choice being
     the action's rank among those the state offers (its index when every action is enabled;
-    a disabled action has no choice);
+    a disabled action has no choice). When some state does not offer every action, each line
+    also names its action, PRISM's optional fifth field ``s a s' p name``, so that a choice's
+    action is known although its number is a rank (the unlabelled action ``[]`` of a PRISM
+    model is written without a name, as PRISM writes it);
     ``.sta`` starts with ``(v1,...,vn)`` and has one line ``i:(x1,...,xn)`` per state;
     ``.lab`` starts with the declarations ``0="init" 1="deadlock" 2="..." ...`` and has a line
     ``s: i j ...`` for each state with a label. Fields are separated by single spaces, as
@@ -852,7 +855,7 @@ def export_prism(
     ------
     ModelError
         For a malformed label, no initial state, an unknown variable, or one whose values are
-        not whole numbers.
+        not whole numbers; on a model with disabled actions, an action name with white space.
     SizeError
         Before writing anything, if the model and the export would exceed `memory_budget`.
 
@@ -879,6 +882,18 @@ def export_prism(
     0="init" 1="deadlock" 2="goal"
     0: 0
     1: 2
+
+    With ``stay`` disabled in state 1, state 1's one choice is number 0, and its name says
+    that it is ``go``:
+
+    >>> masked = MDP([[[0.5, 0.5], [0.0, 1.0]], [[1.0, 0.0], [0.0, 0.0]]], {"x": [0.0, 1.0]},
+    ...              actions=["go", "stay"], initial=0)
+    >>> print(export_prism(masked, prefix).paths[0].read_text(), end="")
+    2 3 4
+    0 0 0 0.5 go
+    0 0 1 0.5 go
+    0 1 0 1.0 stay
+    1 0 1 1.0 go
     """
     checked = _export_labels(mdp, labels)
     S = mdp.n_states
@@ -915,16 +930,25 @@ def export_prism(
     # a choice's index is the action's rank among those its state offers (PRISM numbers the
     # choices of each state from 0): the action index itself when every action is enabled
     rank = np.cumsum(mdp.enabled, axis=1) - 1
+    # where a rank is not the action's index, the line names the action (PRISM's fifth field)
+    suffix = [""] * mdp.n_actions
+    if not mdp.all_enabled:
+        for a, name in enumerate(mdp.actions):
+            if re.search(r"\s", name) or not name:
+                raise ModelError(
+                    f"action {name!r}: PRISM's .tra names actions without white space"
+                )
+            suffix[a] = "" if name == "[]" else f" {name}"
 
     def write_tra(stream: BinaryIO) -> None:
         stream.write(f"{S} {int(mdp.enabled.sum())} {mdp.n_transitions}\n".encode())
         for _, _, states, actions, next_states, probabilities in _transition_chunks(mdp):
-            actions = rank[states, actions]
+            choices = rank[states, actions]
             lines = [
-                f"{s} {a} {t} {p!r}\n"
-                for s, a, t, p in zip(
-                    states.tolist(), actions.tolist(), next_states.tolist(),
-                    probabilities.tolist(),
+                f"{s} {c} {t} {p!r}{suffix[a]}\n"
+                for s, c, t, p, a in zip(
+                    states.tolist(), choices.tolist(), next_states.tolist(),
+                    probabilities.tolist(), actions.tolist(),
                 )
             ]
             stream.write("".join(lines).encode("utf-8"))
