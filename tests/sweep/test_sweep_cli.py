@@ -144,7 +144,7 @@ def test_bad_numbers(flag, value, message, capsys, tmp_path):
 
 @pytest.mark.parametrize("argv, message", [
     (["--figure-2b", "--grid", "6x6"], "takes no --grid"),
-    (["--figure-2b", "--init", "3"], "takes no --grid, --model or --init"),
+    (["--figure-2b", "--init", "3"], "takes no --grid, --model, --prism, --jani or --init"),
     (["--spec", "F[0,6] G[0,1] (x>4 & y>4)", "--grid", "6x6", "--model", "m.json"],
      "not allowed with argument"),
     (["--spec", "F[0,6] G[0,1] (x>4 & y>4)", "--model", "/nonexistent/m.json"],
@@ -191,3 +191,29 @@ def test_a_model_that_is_not_a_regular_file_is_refused_unread(tmp_path):
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                             timeout=120, check=True, preexec_fn=limited_memory)
     assert result.stdout == "SweepError model: /dev/zero is not a regular file\n"
+
+
+def test_an_unreachable_scheduler_prints_no_progress_bar(tmp_path):
+    # the bar starts once the scheduler answers: here its one error line is all of stderr
+    extra("distributed")
+    address = f"tcp://127.0.0.1:{closed_port()}"
+    argv = [arg for arg in SMALL if arg != "--no-progress"]
+    result = subprocess.run(
+        [sys.executable, "-m", "stlverify.cli", *argv, "--scheduler", address],
+        capture_output=True, text=True, timeout=120, check=False,
+    )
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.splitlines() == [result.stderr.strip()]
+    assert result.stderr.startswith("stlverify: error: ") and address in result.stderr
+    assert "sweep:" not in result.stderr and "run/s" not in result.stderr
+
+
+def test_a_sweep_that_runs_shows_its_progress_bar(tmp_path):
+    # the same command on the serial executor: the bar is there, so the test above can fail
+    argv = [arg for arg in SMALL if arg != "--no-progress"]
+    result = subprocess.run(
+        [sys.executable, "-m", "stlverify.cli", *argv, "--executor", "serial"],
+        capture_output=True, text=True, timeout=300, check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "sweep:" in result.stderr and "2/2" in result.stderr

@@ -31,6 +31,13 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
     where = command.add_mutually_exclusive_group()
     where.add_argument("--grid", metavar="NXxNY", help="grid world (default 6x6)")
     where.add_argument("--model", metavar="FILE", help="a JSON model file instead of a grid")
+    where.add_argument("--prism", metavar="FILE",
+                       help="a PRISM program (mdp or dtmc), built by Storm in each worker")
+    where.add_argument("--jani", metavar="FILE", help="a JANI model, built by Storm")
+    command.add_argument(
+        "--constants", metavar="N=V,...",
+        help="PRISM/JANI only: values of the constants the file leaves undefined",
+    )
     command.add_argument("--init", default=None, metavar="I",
                          help="initial state: index, or x,y on a grid (default 1.5,1.5 on a "
                          "grid, the model's initial state for --model)")
@@ -81,18 +88,26 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     elif args.histogram or args.append:
         raise UsageError(f"{'--histogram' if args.histogram else '--append'} needs --out")
     if args.figure_2b:
-        if args.grid is not None or args.model is not None or args.init is not None:
+        if (args.grid is not None or args.model is not None or args.prism is not None
+                or args.jani is not None or args.init is not None):
             raise UsageError("--figure-2b is the paper's 6x6 grid from (1.5, 1.5); it takes no "
-                             "--grid, --model or --init")
+                             "--grid, --model, --prism, --jani or --init")
+        if args.constants is not None:
+            raise UsageError("--constants needs --prism or --jani")
         runs = figure_2b_runs(args.runs, args.episodes, args.first_seed)
     else:
         formula = parse_spec(args.spec)
-        if args.model is None:
+        flag, path, model_format = next(
+            ((flag, path, kind) for flag, path, kind in (
+                ("--model", args.model, "json"), ("--prism", args.prism, "prism"),
+                ("--jani", args.jani, "jani")) if path is not None),
+            (None, None, "json"))
+        if path is None:
             args.grid = args.grid or "6x6"
             args.init = args.init or "1.5,1.5"
-        elif os.path.exists(args.model) and not os.path.isfile(args.model):
+        elif os.path.exists(path) and not os.path.isfile(path):
             # a device or a FIFO would be read forever (or block) by the model reader
-            raise UsageError(f"--model: {args.model} is not a regular file")
+            raise UsageError(f"{flag}: {path} is not a regular file")
         args.p_intended = 0.93  # the grid of a Run has the paper's defaults
         mdp, initial = load_world(args)
         memories = [part.strip() for part in args.on.split(",") if part.strip()]
@@ -102,7 +117,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             episodes=args.episodes, memory=memories, beta=args.beta,
             learning_rate={"kind": "constant", "value": TUNED_LEARNING_RATE},
             epsilon={"kind": "linear", "start": TUNED_EPSILON[0], "end": TUNED_EPSILON[1]},
-            **({"grid": (mdp.nx, mdp.ny)} if args.model is None else {"model": args.model}),
+            **({"grid": (mdp.nx, mdp.ny)} if path is None else {
+                "model": path, "model_format": model_format, "constants": args.constants}),
         )
     executor = "dask" if args.scheduler else args.executor
     budget = memory_budget(args)
@@ -120,7 +136,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "runs": len(results),
         "executor": executor,
         "out": args.out,
-        "model": args.model,
+        "model": args.model or args.prism or args.jani,
         "summary": summary(results),
     }
 

@@ -24,7 +24,7 @@ import re
 import socket
 import sys
 import uuid
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 from stlverify.errors import SweepError
@@ -98,10 +98,13 @@ def _start_worker(lifeline: Any) -> None:
 
 
 # ---------------------------------------------------------------------------------------------
-# Executors: each yields results as they finish
+# Executors: each calls `ready` once it can take work (a Dask scheduler has answered), then
+# yields results as they finish
 
 
-def _serial(runs: list[Run], memory_budget: int) -> Iterator[RunResult]:
+def _serial(runs: list[Run], memory_budget: int, ready: Callable[[], None]
+            ) -> Iterator[RunResult]:
+    ready()
     for run in runs:
         yield run_one(run, memory_budget)
 
@@ -141,7 +144,8 @@ def _process_context():
     return context
 
 
-def _local(runs: list[Run], workers: int, memory_budget: int) -> Iterator[RunResult]:
+def _local(runs: list[Run], workers: int, memory_budget: int, ready: Callable[[], None]
+           ) -> Iterator[RunResult]:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
@@ -157,6 +161,7 @@ def _local(runs: list[Run], workers: int, memory_budget: int) -> Iterator[RunRes
             pending[pool.submit(_run_in_worker, run, memory_budget)] = run
 
     try:
+        ready()
         submit(_IN_FLIGHT_PER_SLOT * workers)
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -302,8 +307,8 @@ def _dask_client(scheduler: Any, workers: int | None):
     )
 
 
-def _dask(runs: list[Run], scheduler: Any, workers: int | None, memory_budget: int
-          ) -> Iterator[RunResult]:
+def _dask(runs: list[Run], scheduler: Any, workers: int | None, memory_budget: int,
+          ready: Callable[[], None]) -> Iterator[RunResult]:
     try:
         from distributed import as_completed
     except ImportError:
@@ -327,6 +332,7 @@ def _dask(runs: list[Run], scheduler: Any, workers: int | None, memory_budget: i
     try:
         client.run(_warm_worker)
         slots = max(sum(client.nthreads().values()), 1)
+        ready()  # the scheduler and its workers answered: only now the progress bar
         submit(max(_IN_FLIGHT_PER_SLOT * slots, 16))
         for future in futures:
             _, run = pending.pop(future.key)
@@ -513,19 +519,26 @@ def run_sweep(
                 )
         results = {key: result for key, result in finished.items() if key in by_key}
         todo = [by_key[key] for key in sorted(by_key) if key not in results]
-        if progress:
-            from tqdm import tqdm
 
-            bar = tqdm(total=len(by_key), initial=len(results), unit="run", desc="sweep",
-                       file=sys.stderr)
-        if todo:
+        def start_bar() -> None:
+            # once the executor takes work: an unreachable scheduler fails without a bar
+            nonlocal bar
+            if progress and bar is None:
+                from tqdm import tqdm
+
+                bar = tqdm(total=len(by_key), initial=len(results), unit="run", desc="sweep",
+                           file=sys.stderr)
+
+        if not todo:
+            start_bar()
+        else:
             if executor == "serial":
-                stream = _serial(todo, memory_budget)
+                stream = _serial(todo, memory_budget, start_bar)
             elif executor == "local":
                 stream = _local(todo, min(workers or os.cpu_count() or 1, len(todo)),
-                                memory_budget)
+                                memory_budget, start_bar)
             else:
-                stream = _dask(todo, scheduler, workers, memory_budget)
+                stream = _dask(todo, scheduler, workers, memory_budget, start_bar)
             with contextlib.closing(stream):
                 for result in stream:
                     if journal is not None:

@@ -74,15 +74,20 @@ MEMORIES = tuple(memory.product_name for memory in (Memory.FLAGS, Memory.TAU))
 #: Names of the memories in figures and summaries.
 MEMORY_LABELS = {memory.product_name: memory.label for memory in (Memory.FLAGS, Memory.TAU)}
 _REWARDS = ("paper", "count")
+#: The formats of a run's model file: JSON (:func:`stlverify.mdp.io.load_model`), or a PRISM
+#: program or JANI model built by Storm (:func:`stlverify.mdp.prism.load_prism`).
+MODEL_FORMATS = ("json", "prism", "jani")
 #: The defaults of :func:`~stlverify.learn.qlearning.q_learning`: the paper's α_k = 0.95^k,
 #: and ε = 0.1 (the paper gives none).
 DEFAULT_LEARNING_RATE = Exponential(0.95)
 DEFAULT_EPSILON = Constant(0.1)
 #: Columns of the table and fields of a journal record, in order. A run on a grid leaves
 #: ``model`` and ``model_digest`` out of its record (empty in the CSV); a run on a model file
-#: has no ``grid``.
+#: has no ``grid``; ``model_format`` and ``constants`` are there only for a PRISM or JANI
+#: model.
 RECORD_FIELDS = (
-    "key", "case", "spec", "grid", "model", "model_digest", "initial", "memory", "episodes",
+    "key", "case", "spec", "grid", "model", "model_digest", "model_format", "constants",
+    "initial", "memory", "episodes",
     "beta", "gamma", "learning_rate", "epsilon", "reward", "seed",
     "pr_exact", "pmax", "updates", "q_entries", "mean_return", "q_digest",
     "train_seconds", "seconds", "worker",
@@ -136,17 +141,22 @@ def _model_digest(path: str) -> str:
 
 
 @functools.lru_cache(maxsize=16)
-def _model(path: str, digest: str):
+def _model(path: str, digest: str, model_format: str = "json", constants: str | None = None):
     """The MDP of a model file, checked to be the file the run was planned on."""
-    from stlverify.mdp.io import load_model
-
     found = _model_digest(path)
     if found != digest:
         raise SweepError(
             f"model {path}: the file changed since the run was planned (content digest "
             f"{found}, the run's {digest}); plan the runs again"
         )
-    return load_model(path)
+    if model_format == "json":
+        from stlverify.mdp.io import load_model
+
+        return load_model(path)
+    from stlverify.mdp.prism import load_jani, load_prism
+
+    load = load_prism if model_format == "prism" else load_jani
+    return load(path, constants)
 
 
 @functools.lru_cache(maxsize=64)
@@ -197,6 +207,12 @@ class Run:
     model_digest : str, optional
         The model file's content digest (16 hex digits of its SHA-256); computed from the
         file when not given. A worker refuses to run on a file whose content no longer has it.
+    model_format : {"json", "prism", "jani"}
+        How `model` is read: a JSON model file, or a PRISM program or JANI model that Storm
+        builds (:func:`stlverify.mdp.prism.load_prism`, the ``storm`` extra) in each worker.
+    constants : str, optional
+        A PRISM or JANI model's undefined constants, ``"N=4,p=0.25"``; stored sorted by
+        name, so that one set of values makes one run key.
     reward : {"paper", "count"}
     case : str
         A label (e.g. ``"case study 2, h = 2"``); part of the run's identity like the rest.
@@ -246,6 +262,8 @@ class Run:
     grid: tuple[int, int] | None = None
     model: str | None = field(default=None, compare=False)
     model_digest: str | None = None
+    model_format: str = "json"
+    constants: str | None = None
     reward: str = "paper"
     case: str = ""
 
@@ -263,7 +281,17 @@ class Run:
         if self.reward not in _REWARDS:
             raise SweepError(f"reward: expected one of {_REWARDS}, got {self.reward!r}")
         put("initial", integer_argument(self.initial, "initial", 0))
+        if self.model_format not in MODEL_FORMATS:
+            raise SweepError(f"model_format: expected one of {MODEL_FORMATS}, got "
+                             f"{self.model_format!r}")
+        if self.constants is not None:
+            if self.model_format == "json":
+                raise SweepError(f"constants: only a PRISM or JANI model takes them, got "
+                                 f"{self.constants!r}")
+            self._check_constants(put)
         if self.model is None:
+            if self.model_format != "json":
+                raise SweepError(f"model_format {self.model_format!r} needs a model file")
             if self.model_digest is not None:
                 raise SweepError(f"model_digest: a run on a grid has none, got "
                                  f"{self.model_digest!r}")
@@ -293,6 +321,21 @@ class Run:
                 raise SweepError(str(error)) from None
         _check_rates(self.learning_rate, self.epsilon, self.episodes)
 
+    def _check_constants(self, put: Any) -> None:
+        """Constants as canonical text ``N=4,p=0.25``, so that one set of values is one key."""
+        from stlverify.errors import ModelError
+        from stlverify.mdp.prism import parse_constants
+
+        if not isinstance(self.constants, str):
+            raise SweepError(f"constants: expected NAME=VALUE,... text, got {self.constants!r}")
+        try:
+            parse_constants(self.constants)  # every name and value checked
+        except ModelError as error:
+            raise SweepError(str(error)) from None
+        pairs = sorted(tuple(part.strip() for part in pair.split("=", 1))
+                       for pair in self.constants.split(",") if pair.strip())
+        put("constants", ",".join(f"{name}={value}" for name, value in pairs) or None)
+
     def _check_model(self, put: Any) -> None:
         if self.grid is not None:
             raise SweepError(f"grid and model: a run learns on one of them, got grid "
@@ -302,7 +345,7 @@ class Run:
         put("model", os.path.abspath(os.fspath(self.model)))
         if self.model_digest is None:  # a run planned now: on the file as it is
             put("model_digest", _model_digest(self.model))
-            mdp = _model(self.model, self.model_digest)
+            mdp = _model(self.model, self.model_digest, self.model_format, self.constants)
             if self.initial >= mdp.n_states:
                 raise SweepError(f"initial state {self.initial} out of range "
                                  f"0..{mdp.n_states - 1} of the model {self.model}")
@@ -322,6 +365,8 @@ class Run:
             where = {"grid": f"{self.grid[0]}x{self.grid[1]}"}
         else:
             where = {"grid": None, "model": self.model, "model_digest": self.model_digest}
+            if self.model_format != "json":  # a JSON model's run keeps the key it always had
+                where.update(model_format=self.model_format, constants=self.constants)
         return {
             "case": self.case,
             "spec": self.spec,
@@ -341,7 +386,7 @@ class Run:
     def from_dict(cls, data: Mapping[str, Any]) -> Run:
         """The run of :meth:`as_dict` (or of a journal record; other keys are ignored)."""
         names = [f.name for f in dataclasses.fields(cls)]
-        optional = ("model", "model_digest")  # absent for a run on a grid
+        optional = ("model", "model_digest", "model_format", "constants")  # absent for a grid
         missing = [name for name in names if name not in data and name not in optional]
         if missing:
             raise SweepError(f"a run record needs {missing[0]!r}, got keys {sorted(data)}")
@@ -435,9 +480,11 @@ class RunResult:
         """
         try:
             data = dict(record)
-            for name in ("grid", "model", "model_digest"):
+            for name in ("grid", "model", "model_digest", "constants"):
                 if data.get(name) == "":  # a CSV cell of a column the run does not use
                     data[name] = None
+            if data.get("model_format") in ("", None):
+                data.pop("model_format", None)
             for name in ("learning_rate", "epsilon"):
                 if isinstance(data.get(name), str):
                     data[name] = json.loads(data[name])
@@ -475,7 +522,9 @@ class RunResult:
 
 def _source(run: Run) -> tuple:
     """What a run learns on, as a hashable cache key: a grid's size, or a file and its digest."""
-    return ("grid", run.grid) if run.model is None else ("model", run.model, run.model_digest)
+    if run.model is None:
+        return ("grid", run.grid)
+    return ("model", run.model, run.model_digest, run.model_format, run.constants)
 
 
 @functools.lru_cache(maxsize=16)
@@ -484,7 +533,7 @@ def _world(source: tuple):
         from stlverify.mdp.gridworld import GridWorld
 
         return GridWorld(*source[1])
-    return _model(source[1], source[2])
+    return _model(*source[1:])
 
 
 @functools.lru_cache(maxsize=16)
@@ -632,6 +681,8 @@ def plan(
     epsilon: Any = DEFAULT_EPSILON,
     grid: Any = None,
     model: Any = None,
+    model_format: str = "json",
+    constants: str | None = None,
     reward: str | Sequence[str] = "paper",
     case: str | Sequence[str] = "",
 ) -> list[Run]:
@@ -647,6 +698,8 @@ def plan(
     spec, initial, seed, episodes, memory, beta, gamma, learning_rate, epsilon, grid, model,
     reward, case
         As in :class:`Run`; `memory` is both by default.
+    model_format, constants : str
+        As in :class:`Run`: one value for every run.
 
     Returns
     -------
@@ -681,5 +734,7 @@ def plan(
         "seed": _values(seed, _is_number),
     }
     names = list(axes)
-    return [Run(**dict(zip(names, values, strict=True)))
+    fixed = {} if model_format == "json" and constants is None else {
+        "model_format": model_format, "constants": constants}
+    return [Run(**dict(zip(names, values, strict=True)), **fixed)
             for values in itertools.product(*axes.values())]
