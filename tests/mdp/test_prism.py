@@ -457,3 +457,42 @@ def test_hostile_constants_are_refused_before_storm():
         load_prism(DELIVERY, {"N x": 2})
     # a whole number written as a decimal is an int; a trailing comma is harmless
     assert load_prism(DELIVERY, "N=2.0,p=0.5,") == load_prism(DELIVERY, "N=2,p=0.5")
+
+
+def test_work_meanwhile_overlaps_the_build():
+    # `meanwhile` runs in this process while the child builds: once, and the model is the same
+    import time
+
+    calls = []
+    mdp = load_prism(GRID, meanwhile=lambda: calls.append(time.monotonic()))
+    assert len(calls) == 1
+    assert mdp == load_prism(GRID)
+
+
+def test_a_failure_meanwhile_ends_the_build_and_propagates():
+    import os
+
+    class Stop(Exception):
+        pass
+
+    def fail():
+        raise Stop("meanwhile")
+
+    with pytest.raises(Stop):
+        load_prism(HUGE, "N=10,B=100000", signals={"success"}, meanwhile=fail)
+    # the child was killed and reaped: none is left behind
+    with pytest.raises(ChildProcessError):
+        os.waitpid(-1, os.WNOHANG)
+
+
+def test_the_timeout_counts_from_the_fork_through_the_work_meanwhile():
+    import time
+
+    from stlverify.errors import BuildLimitError
+
+    started = time.monotonic()
+    with pytest.raises(BuildLimitError, match="the timeout"):
+        load_prism(HUGE, "N=10,B=100000", signals={"success"}, timeout=1.2,
+                   meanwhile=lambda: time.sleep(1.0))
+    # about 1.2 s: the timeout runs through the sleep; not 1.0 + 1.2 s
+    assert time.monotonic() - started < 1.9

@@ -248,7 +248,7 @@ def load_world(args: argparse.Namespace, signals=None):
             check_range(timeout, "--timeout", 0, math.inf)
         load, path = (load_prism, prism) if prism is not None else (load_jani, jani)
         mdp = load(path, constants, max_input_size=args.max_input_size, signals=signals,
-                   timeout=timeout, **memory_budget(args))
+                   timeout=timeout, meanwhile=_import_solver, **memory_budget(args))
     elif args.grid is not None:
         from stlverify.mdp.gridworld import GridWorld
 
@@ -263,6 +263,11 @@ def load_world(args: argparse.Namespace, signals=None):
 
         mdp = load_model(args.model, max_input_size=args.max_input_size)
     return mdp, initial_state(mdp, args.init, args.grid is not None, ModelError)
+
+
+def _import_solver() -> None:
+    """What every subcommand runs next, imported while Storm's builder runs in its child."""
+    import stlverify.problem  # noqa: F401
 
 
 def initial_state(mdp, text: str | None, on_grid: bool, error: type[Exception]) -> int:

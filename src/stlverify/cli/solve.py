@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 from typing import Any
 
 from stlverify.cli.common import add_model_arguments, formula_of, load_world, memory_budget
@@ -39,7 +40,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if args.min and direction == "max":
             raise UsageError("--min contradicts the Pmax=? of --property; leave one out")
         args.min = direction == "min"
+    started = time.perf_counter()
     mdp, initial = load_world(args, signals=formula.variables())
+    load_seconds = time.perf_counter() - started
     from stlverify.problem import Problem
 
     problem = Problem(mdp, formula, initial, **memory_budget(args))
@@ -59,6 +62,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "horizon": result.horizon,
         "method": result.method,
         "seconds": result.seconds,
+        "load_seconds": load_seconds,
     }
     reachable = getattr(result, "reachable_states", None)
     if reachable is not None:

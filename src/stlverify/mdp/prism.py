@@ -282,6 +282,7 @@ def load_prism(
     signals: Iterable[str] | None = None,
     memory_budget: int | None = None,
     timeout: float | None = None,
+    meanwhile: Callable[[], Any] | None = None,
 ) -> MDP:
     """Build a PRISM program with Storm and return it as an MDP (see the module docstring).
 
@@ -304,6 +305,9 @@ def load_prism(
         :data:`~stlverify.budget.DEFAULT_MEMORY_BUDGET`); see :func:`build_limits`.
     timeout : float, optional
         Seconds Storm's builder may take; None for no limit.
+    meanwhile : callable, optional
+        Called in this process while Storm's builder runs in its child (work that does not
+        need the model, such as importing the solver), so that the two overlap.
 
     Returns
     -------
@@ -350,7 +354,8 @@ def load_prism(
                 f"signal {clash[0]!r}; rename one of them"
             )
         source = _Source(where, labels, variables, frozenset(), program.model_type.name == "DTMC")
-        return _build(stormpy, program, source, Path(folder), signals, memory_budget, timeout)
+        return _build(stormpy, program, source, Path(folder), signals, memory_budget, timeout,
+                      meanwhile)
 
 
 def load_jani(
@@ -361,6 +366,7 @@ def load_jani(
     signals: Iterable[str] | None = None,
     memory_budget: int | None = None,
     timeout: float | None = None,
+    meanwhile: Callable[[], Any] | None = None,
 ) -> MDP:
     """Build a JANI model with Storm and return it as an MDP (see the module docstring).
 
@@ -385,7 +391,8 @@ def load_jani(
         variables = {variable.name for variable in every if not variable.is_transient}
         source = _Source(where, set(transient), variables, transient,
                          model.model_type.name == "DTMC")
-        return _build(stormpy, model, source, Path(folder), signals, memory_budget, timeout)
+        return _build(stormpy, model, source, Path(folder), signals, memory_budget, timeout,
+                      meanwhile)
 
 
 def _check_model_type(kind: str, where: str) -> None:
@@ -422,7 +429,7 @@ class _Source:
 
 
 def _build(stormpy, description, source: _Source, folder: Path, signals, memory_budget,
-           timeout) -> MDP:
+           timeout, meanwhile=None) -> MDP:
     """Build the explicit model (in a child process, under the limits), read it as an MDP."""
     wanted, valuations = source.wanted(signals)
     options = stormpy.BuilderOptions()
@@ -433,7 +440,7 @@ def _build(stormpy, description, source: _Source, folder: Path, signals, memory_
     options.set_build_all_labels()
     archive = build_limits(
         lambda: stormpy.build_model(description, options=options),
-        folder, source.where, memory_budget, timeout,
+        folder, source.where, memory_budget, timeout, meanwhile,
     )
     variables = None if wanted is None else wanted - source.labels
     aps = None if wanted is None else (wanted & source.labels) | (wanted & set(_STORM_LABELS))
@@ -530,6 +537,7 @@ def build_limits(
     where: str,
     memory_budget: int | None = None,
     timeout: float | None = None,
+    meanwhile: Callable[[], Any] | None = None,
 ) -> Path:
     """Run Storm's `build` in a child process under a memory limit and a timeout.
 
@@ -555,6 +563,9 @@ def build_limits(
         :data:`~stlverify.budget.DEFAULT_MEMORY_BUDGET`.
     timeout : float, optional
         Seconds; None for no limit.
+    meanwhile : callable, optional
+        Called here while the child builds (before the build, without ``fork``); the
+        timeout counts from the fork, so its time is the child's too.
 
     Returns
     -------
@@ -575,6 +586,8 @@ def build_limits(
     folder = Path(folder)
     archive, failure = folder / "model.umb", folder / "failure.txt"
     if not hasattr(os, "fork"):
+        if meanwhile is not None:
+            meanwhile()
         _build_and_write(build, archive, where)
         return archive
     started = time.monotonic()
@@ -596,8 +609,17 @@ def build_limits(
             os._exit(status)
     os.close(write_end)
     try:
+        if meanwhile is not None:
+            meanwhile()
+    except BaseException:  # the caller's work failed: the child goes too, reaped
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        os.close(read_end)
+        raise
+    try:
         # the pipe's write end closes when the child exits: readable (EOF) at its end
-        finished, _, _ = select.select([read_end], [], [], timeout)
+        left = None if timeout is None else max(0.0, timeout - (time.monotonic() - started))
+        finished, _, _ = select.select([read_end], [], [], left)
         if not finished:
             os.kill(pid, signal.SIGKILL)
     finally:
