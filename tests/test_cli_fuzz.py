@@ -439,9 +439,17 @@ GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold",
                 "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
 _PRISM = {"--prism", "--jani", "--constants", "--timeout"}  # they need --prism or --jani
-NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", "--policy", *_PRISM},
+# --property is the alternative to --spec (one of them): fuzzed below, on its own
+_PRISM |= {"--property"}
+# learn's curve flags write files: tests/learn/test_curve_cli.py tries them
+NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM},
+               "learn": {"--model", "--policy", "--curve", "--checkpoints", "--curve-policies",
+                         *_PRISM},
                "bound": {"--model", "--counterexample", *_PRISM},
-               "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
+               "export": {"--model", "--min", *_PRISM},
+               # evaluate's agent flags name an agent file: tests of the agent interface
+               "evaluate": {"--model", "--agent", "--observation", "--time-in-observation",
+                            *_PRISM},
                "certify": {"--model", "--min-probability", *_PRISM}, "test": {"--model", *_PRISM}}
 
 
@@ -769,3 +777,39 @@ def test_hostile_constants_end_in_a_result_or_one_line(pairs, capsys):
         assert out == "" and err.count("\n") == 1 and "internal error" not in err, err
     else:
         assert 0 <= json.loads(out)["probability"] <= 1
+
+
+# ---------------------------------------------------------------------------------------------
+# --property drawn as an attacker would: a result or one line, never a crash
+
+properties = st.one_of(
+    st.builds(lambda op, bound, label: f'{op}=? [F<={bound} "{label}"]',
+              st.sampled_from(["Pmax", "Pmin", "P", "Pmax ", "R", "Pmaxx", ""]),
+              st.sampled_from(["3", "0", "-1", "1e999", "99999999999", "2.5", "nan", "K", "",
+                               "\u0663", "3 & 4"]),
+              st.sampled_from(["goal", "nowhere", "", "goal\"]", "init", "x", "\u00e9"])),
+    st.sampled_from(['Pmax=? [!"goal" U<=3 "goal"]', 'Pmax=? [G<=3 "goal"]',
+                     'Pmax=? [F "goal"]', 'Pmax=? [X "goal"]', 'Pmax=? [F<=3 x>1]',
+                     'Pmax=? [F<=3 "goal"] ; Pmin=? [F<=3 "goal"]', "Pmax=? [F<=3", "[]",
+                     'filter(max, Pmax=? [F<=3 "goal"])', 'Pmax>=0.5 [F<=3 "goal"]']),
+    st.text(alphabet='PmaxinF<=[]"goalU!&| 0123456789?=', max_size=30),
+)
+
+
+@pytest.mark.skipif(not HAVE_STORM, reason="needs stormpy")
+@QUICK
+@given(prop=properties)
+def test_hostile_properties_end_in_a_result_or_one_line(prop, capsys):
+    assume(not prop.startswith("-"))  # argparse would read it as a flag
+    status = main(["solve", "--prism", str(DELIVERY), "--property", prop, "--json",
+                   "--timeout", "5", "--memory-budget", "256MiB"])
+    out, err = capsys.readouterr()
+    assert status in (0, 2), err
+    if status == 2:
+        assert out == "" and err.count("\n") == 1 and "internal error" not in err, err
+    else:
+        assert 0 <= json.loads(out)["probability"] <= 1 + 1e-12
+
+
+def test_a_property_on_a_grid_names_its_missing_label(capsys):
+    refused(run(["solve", "--property", 'Pmax=? [F<=3 "goal"]', *GRID], capsys), "goal")

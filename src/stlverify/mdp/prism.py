@@ -50,6 +50,7 @@ Examples
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import re
@@ -84,14 +85,18 @@ DTMC_ACTION = "step"
 _STORM_LABELS = ("init", "deadlock")
 
 
-def _stormpy():
+def _require_stormpy() -> None:
+    """Refuse now, naming the extra, if stormpy is missing (it is imported where Storm runs)."""
+    import importlib.util
+
     try:
-        import stormpy
-    except ImportError:
+        found = importlib.util.find_spec("stormpy") is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
         raise StlVerifyError(
             "reading PRISM and JANI models needs Storm: pip install 'stlverify[storm]' (stormpy)"
-        ) from None
-    return stormpy
+        )
 
 
 @contextlib.contextmanager
@@ -331,30 +336,35 @@ def load_prism(
     states; the build runs in a child process under the memory limit and the timeout
     (:func:`build_limits`).
     """
-    stormpy = _stormpy()
+    _require_stormpy()
     where = os.fspath(path)
     text = read_text(path, what="PRISM file", error=ModelError, max_input_size=max_input_size)
-    with _quiet(stormpy), tempfile.TemporaryDirectory() as folder:
+    values = parse_constants(constants)
+    with tempfile.TemporaryDirectory() as folder:
         copy = Path(folder) / "model.prism"
         copy.write_text(text, encoding="utf-8")
-        try:
-            program = stormpy.parse_prism_program(
-                str(copy), prism_compatibility=True, simplify=False
-            )
-        except RuntimeError as error:
-            raise ModelError(f"{where}: {_storm_message(error)}") from None
-        _check_model_type(program.model_type.name, where)
-        program = _define(program, stormpy, parse_constants(constants), where)
-        labels = {label.name for label in program.labels}
-        variables = {variable.name for variable in program.variables}
-        clash = sorted(labels & variables)
-        if clash:
-            raise ModelError(
-                f"{where}: label {clash[0]!r} has the name of a variable: both would be the "
-                f"signal {clash[0]!r}; rename one of them"
-            )
-        source = _Source(where, labels, variables, frozenset(), program.model_type.name == "DTMC")
-        return _build(stormpy, program, source, Path(folder), signals, memory_budget, timeout,
+
+        def describe(stormpy):  # in the builder's process
+            try:
+                program = stormpy.parse_prism_program(
+                    str(copy), prism_compatibility=True, simplify=False
+                )
+            except RuntimeError as error:
+                raise ModelError(f"{where}: {_storm_message(error)}") from None
+            _check_model_type(program.model_type.name, where)
+            program = _define(program, stormpy, values, where)
+            labels = {label.name for label in program.labels}
+            variables = {variable.name for variable in program.variables}
+            clash = sorted(labels & variables)
+            if clash:
+                raise ModelError(
+                    f"{where}: label {clash[0]!r} has the name of a variable: both would be "
+                    f"the signal {clash[0]!r}; rename one of them"
+                )
+            dtmc = program.model_type.name == "DTMC"
+            return program, _Source(where, labels, variables, frozenset(), dtmc)
+
+        return _build(describe, where, Path(folder), signals, memory_budget, timeout,
                       meanwhile)
 
 
@@ -374,24 +384,28 @@ def load_jani(
     those become 0/1 signals as PRISM labels do. Parameters, returns and errors are those of
     :func:`load_prism`.
     """
-    stormpy = _stormpy()
+    _require_stormpy()
     where = os.fspath(path)
     text = read_text(path, what="JANI file", error=ModelError, max_input_size=max_input_size)
-    with _quiet(stormpy), tempfile.TemporaryDirectory() as folder:
+    values = parse_constants(constants)
+
+    def describe(stormpy):  # in the builder's process
         try:
             model, _ = stormpy.parse_jani_model_from_string(text)
         except RuntimeError as error:
             raise ModelError(f"{where}: {_storm_message(error)}") from None
         _check_model_type(model.model_type.name, where)
-        model = _define(model, stormpy, parse_constants(constants), where)
+        model = _define(model, stormpy, values, where)
         every = list(model.global_variables)
         for automaton in model.automata:
             every.extend(automaton.variables)
         transient = frozenset(variable.name for variable in every if variable.is_transient)
         variables = {variable.name for variable in every if not variable.is_transient}
-        source = _Source(where, set(transient), variables, transient,
-                         model.model_type.name == "DTMC")
-        return _build(stormpy, model, source, Path(folder), signals, memory_budget, timeout,
+        return model, _Source(where, set(transient), variables, transient,
+                              model.model_type.name == "DTMC")
+
+    with tempfile.TemporaryDirectory() as folder:
+        return _build(describe, where, Path(folder), signals, memory_budget, timeout,
                       meanwhile)
 
 
@@ -414,6 +428,17 @@ class _Source:
         self.where, self.labels, self.variables = where, labels, variables
         self.transient, self.dtmc = transient, dtmc
 
+    def as_json(self) -> str:
+        return json.dumps({"where": self.where, "labels": sorted(self.labels),
+                           "variables": sorted(self.variables),
+                           "transient": sorted(self.transient), "dtmc": self.dtmc})
+
+    @classmethod
+    def from_json(cls, text: str) -> _Source:
+        data = json.loads(text)
+        return cls(data["where"], set(data["labels"]), set(data["variables"]),
+                   frozenset(data["transient"]), bool(data["dtmc"]))
+
     def wanted(self, signals: Iterable[str] | None) -> tuple[set[str] | None, bool]:
         """The signals to build (None: all) and whether Storm must build state valuations."""
         if signals is None:
@@ -428,20 +453,34 @@ class _Source:
         )
 
 
-def _build(stormpy, description, source: _Source, folder: Path, signals, memory_budget,
-           timeout, meanwhile=None) -> MDP:
-    """Build the explicit model (in a child process, under the limits), read it as an MDP."""
-    wanted, valuations = source.wanted(signals)
-    options = stormpy.BuilderOptions()
-    if valuations:
-        options.set_build_state_valuations()
-    if not source.dtmc:
-        options.set_build_choice_labels()
-    options.set_build_all_labels()
-    archive = build_limits(
-        lambda: stormpy.build_model(description, options=options),
-        folder, source.where, memory_budget, timeout, meanwhile,
-    )
+def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
+           meanwhile=None) -> MDP:
+    """Build the explicit model (in a child process, under the limits), read it as an MDP.
+
+    Storm is imported, and the file parsed and described (``describe(stormpy)``: the model
+    description and its :class:`_Source`) in the child too, so that this process need not
+    import stormpy at all, and its own work (`meanwhile`) overlaps all of Storm's."""
+    signals = None if signals is None else sorted({str(name) for name in signals})
+    info = folder / "source.json"
+
+    def build():
+        import stormpy
+
+        with _quiet(stormpy):
+            description, source = describe(stormpy)
+            info.write_text(source.as_json(), encoding="utf-8")
+            _, valuations = source.wanted(signals)
+            options = stormpy.BuilderOptions()
+            if valuations:
+                options.set_build_state_valuations()
+            if not source.dtmc:
+                options.set_build_choice_labels()
+            options.set_build_all_labels()
+            return stormpy.build_model(description, options=options)
+
+    archive = build_limits(build, folder, where, memory_budget, timeout, meanwhile)
+    source = _Source.from_json(info.read_text(encoding="utf-8"))
+    wanted, _ = source.wanted(signals)
     variables = None if wanted is None else wanted - source.labels
     aps = None if wanted is None else (wanted & source.labels) | (wanted & set(_STORM_LABELS))
     umb = read_umb(archive, aps=aps, variables=variables)
@@ -597,6 +636,8 @@ def build_limits(
         status = _CHILD_FAILED
         try:
             os.close(read_end)
+            with contextlib.suppress(ImportError):
+                import stormpy  # noqa: F401  (its libraries are not the build's allocations)
             _limit_address_space(budget)
             try:
                 _build_and_write(build, archive, where)
