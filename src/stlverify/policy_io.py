@@ -180,7 +180,7 @@ def _unrolled(problem: Problem, memory: Memory) -> tuple[UnrolledProduct, np.nda
     if memory == Memory.EXACT:
         return problem.unrolled, None
     if memory == Memory.AUTOMATON:
-        from stlverify.solve.general import unroll_automaton
+        from stlverify.solve.unrolled import unroll_automaton
 
         return unroll_automaton(problem.automaton_product, problem.initial), None
     if memory == Memory.FLAGS:

@@ -344,7 +344,7 @@ class Problem:
                 # on MDP × compiled monitor unrolled in time from the initial state
                 return satisfaction_lp(self.automaton_product, self.initial, maximise,
                                        solver=solver, memory_budget=self.memory_budget)
-            from stlverify.solve.general import solve_probability
+            from stlverify.solve.backward import solve_probability
 
             return solve_probability(
                 self.automaton_product, self.initial, maximise, self.memory_budget, every_state
@@ -425,7 +425,7 @@ class Problem:
                 f"policy: expected a stlverify.policy.Policy, got {type(policy).__name__}"
             )
         if policy.memory == "automaton":
-            from stlverify.solve.general import evaluate_probability
+            from stlverify.solve.backward import evaluate_probability
 
             return evaluate_probability(self.automaton_product, policy, self.initial)
         if policy.memory == "tau":

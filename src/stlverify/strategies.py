@@ -370,7 +370,7 @@ def bounded_formulas(
     ``!``, ``&``, ``|``, ``->``, ``<->`` (written ``(l -> r) & (r -> l)``: the AST has no node
     for it), ``F``, ``G`` and ``U`` with random ``[a,b]``. Temporal operators are drawn more
     often near the root, so that most formulas are not decided by their first state — what the
-    compiled monitor and the solvers of :mod:`stlverify.solve.general` need to be exercised.
+    compiled monitor and the solvers of :mod:`stlverify.solve.backward` need to be exercised.
     Unlike :func:`formulas`, the horizon (not each interval) is bounded, which keeps the
     trajectories a brute-force reference enumerates short.
 

@@ -36,7 +36,7 @@ from stlverify.policy import Policy
 from stlverify.problem import Problem
 from stlverify.product import FlagMDP
 from stlverify.product.automaton import AutomatonProduct
-from stlverify.solve.general import evaluate_probability, solve_probability
+from stlverify.solve.backward import evaluate_probability, solve_probability
 from stlverify.stl.ast import Predicate, horizon
 from stlverify.stl.parse import parse
 from stlverify.strategies import bounded_formulas

@@ -16,7 +16,7 @@ from stlverify.mdp.gridworld import GridWorld
 from stlverify.policy import Policy
 from stlverify.problem import Problem
 from stlverify.product.automaton import AutomatonProduct
-from stlverify.solve.general import evaluate_probability, solve_probability
+from stlverify.solve.backward import evaluate_probability, solve_probability
 from stlverify.stl.parse import parse
 from stlverify.stl.semantics import satisfies
 

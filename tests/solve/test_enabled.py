@@ -30,7 +30,7 @@ from stlverify.solve.backward import (
     solve_reward,
     solve_satisfaction,
 )
-from stlverify.solve.general import evaluate_probability, satisfaction
+from stlverify.solve.backward import evaluate_probability, satisfaction
 from stlverify.solve.lp import max_satisfaction_lp, reward_lp
 from stlverify.solve.qualitative import zero_one_sets
 from stlverify.solve.reachable import reachable_satisfaction
@@ -197,9 +197,11 @@ def test_a_policy_taking_a_disabled_action_is_refused_naming_it():
 
 
 def test_the_general_evaluation_refuses_a_disabled_action():
-    product = AutomatonProduct(CHAIN, "G[0,2] x < 1 | F[1,2] x > 0")
+    # state 1 is entered at t = 1 with Φ open (the window of F[2,2] is still ahead), and
+    # "go" is not enabled there
+    product = AutomatonProduct(CHAIN, "G[0,2] x < 1 | F[2,2] x > 0")
     table = np.zeros((product.horizon, *product.shape), np.int16)
-    with pytest.raises(PolicyError, match=r"in state 1 it takes action 'go'"):
+    with pytest.raises(PolicyError, match=r"at t = 1 in state 1 it takes action 'go'"):
         evaluate_probability(product, Policy("automaton", table), 0)
 
 

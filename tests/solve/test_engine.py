@@ -28,7 +28,7 @@ from stlverify.product.reachable import (
 )
 from stlverify.product.reachable_kernels import forward_step, layer_backup, layer_evaluate
 from stlverify.solve.backward import solve_satisfaction
-from stlverify.solve.general import evaluate_probability, solve_probability
+from stlverify.solve.backward import evaluate_probability, solve_probability
 from stlverify.solve.reachable import reachable_satisfaction
 from stlverify.stl.ast import Predicate
 from stlverify.strategies import bounded_formulas

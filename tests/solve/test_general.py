@@ -1,4 +1,4 @@
-"""Tests of stlverify.solve.general and stlverify.product.automaton: any bounded formula, exactly.
+"""Tests of stlverify.solve.backward's compiled-monitor solvers and stlverify.product.automaton: any bounded formula, exactly.
 
 Every number is checked a second way: expectimax over whole state histories whose leaves are
 judged by :func:`stlverify.stl.semantics.satisfies` (nothing of the monitors or products is used
@@ -29,17 +29,19 @@ from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
 from stlverify.product.automaton import AutomatonProduct
 from stlverify.solve.backward import max_satisfaction, min_satisfaction
-from stlverify.solve.general import (
+from stlverify.solve.backward import (
     evaluate_probability,
     max_probability,
     min_probability,
     probability_of_policy,
     satisfaction,
     solve_probability,
+)
+from stlverify.solve.unrolled import (
+    reachability_probability,
     unroll_automaton,
     unrolled_automaton_product,
 )
-from stlverify.solve.unrolled import reachability_probability
 from stlverify.stl.ast import Predicate, horizon
 from stlverify.stl.parse import parse
 from stlverify.strategies import bounded_formulas, instances

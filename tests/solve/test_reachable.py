@@ -145,11 +145,38 @@ def test_forward_layers_equal_explicit_search(spec):
         mdp = random_mdp(rng, 7, 2)
         product = exact_product(mdp, spec)
         start = product.initial_state(int(rng.integers(0, 7)))
-        expected = [e.tolist() for e in explicit_layers(product, start)]
+        layers = explicit_layers(product, start)
+        expected = [e.tolist() for e in layers]
+        viable = satisfiable_in_time(product)
+        kept = [[code for code in layer if viable[t][code // product.shape[1]]]
+                for t, layer in enumerate(expected)]
         for compiled in (False, True):
             result = reachable_satisfaction(product, start, compiled=compiled)
-            assert global_layers(result, product.shape[1]) == expected
+            assert global_layers(result, product.shape[1]) == kept
         assert [layer.tolist() for layer in reachable_undecided(product, start)] == expected
+
+
+def satisfiable_in_time(product):
+    """Per time t, the MDP states from which some path reaches, by the last time Φ accepts
+    anything, a state where Φ is accepted in some monitor state at some time: Storm's
+    step-bounded Prob0 criterion, by breadth-first search on the dense transition matrices."""
+    decomposition = product.decomposition
+    S, M = product.shape
+    T = decomposition.T
+    sat = product.sat
+    accepting, last = np.zeros(S, bool), -1
+    for t in range(T + 1):
+        positive = verdict(decomposition, t, sat) > 0
+        if positive.any():
+            accepting |= positive.any(axis=1)
+            last = t
+    graph = sum(matrix.toarray() for matrix in product.mdp.transitions) > 0
+    steps = np.where(accepting, 0, T + 10)
+    for k in range(1, T + 1):
+        for s in range(S):
+            if steps[s] > k and (graph[s] & (steps == k - 1)).any():
+                steps[s] = k
+    return [steps <= last - t for t in range(T + 1)]
 
 
 def local_layers(product, start, rng):

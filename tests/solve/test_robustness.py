@@ -18,7 +18,7 @@ from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
 from stlverify.product.automaton import AutomatonProduct
-from stlverify.solve.general import max_probability
+from stlverify.solve.backward import max_probability
 from stlverify.solve.robustness import (
     negation_normal_form,
     robustness_distribution,

@@ -125,7 +125,7 @@ def storm_value(election, text):
 
 
 def ours(election, formula, direction):
-    from stlverify.solve.general import satisfaction
+    from stlverify.solve.backward import satisfaction
 
     mdp = election[2]
     formula = parse(formula) if isinstance(formula, str) else formula

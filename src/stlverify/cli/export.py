@@ -98,7 +98,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if problem.in_fragment:
         unrolled = problem.unrolled
     else:  # any other bounded formula: unrolled on the monitor compiled from it
-        from stlverify.solve.general import unroll_automaton
+        from stlverify.solve.unrolled import unroll_automaton
 
         unrolled = unroll_automaton(problem.automaton_product, initial)
     try:

@@ -50,7 +50,7 @@ from stlverify.policy import Policy
 from stlverify.product import FlagMDP, TauMDP
 from stlverify.product.automaton import AutomatonProduct
 from stlverify.solve.backward import evaluate_satisfaction
-from stlverify.solve.general import evaluate_probability
+from stlverify.solve.backward import evaluate_probability
 from stlverify.solve.objective import check_reward_beta
 from stlverify.validation import as_generator, check_count
 
@@ -468,7 +468,7 @@ def greedy_automaton_policy(product: AutomatonProduct, q: np.ndarray) -> Policy:
     -------
     Policy
         Memory ``"automaton"``, shape ``(S, M)``: what
-        :func:`~stlverify.solve.general.evaluate_probability` evaluates exactly.
+        :func:`~stlverify.solve.backward.evaluate_probability` evaluates exactly.
 
     Examples
     --------
@@ -551,7 +551,7 @@ def q_learning_automaton(
         The initial MDP state; defaults to the model's.
     evaluate_every : int, optional
         Every so many episodes, evaluate the greedy policy exactly
-        (:func:`~stlverify.solve.general.evaluate_probability`) into ``evaluations``.
+        (:func:`~stlverify.solve.backward.evaluate_probability`) into ``evaluations``.
     checkpoints : iterable of int, optional
         The episodes after which to evaluate instead (strictly increasing, in
         ``1 … episodes``); not with `evaluate_every`. Neither changes a number of the run.
@@ -596,7 +596,7 @@ def q_learning_automaton(
     (5, 0): the learned policy is evaluated exactly and compared with the optimum.
 
     >>> from stlverify.mdp.gridworld import GridWorld
-    >>> from stlverify.solve.general import evaluate_probability, solve_probability
+    >>> from stlverify.solve.backward import evaluate_probability, solve_probability
     >>> world = GridWorld(6, 6)
     >>> product = AutomatonProduct(world, "G[0,10] (x > 1 -> F[0,3] y > 2)")
     >>> result = q_learning_automaton(product, 3000, seed=1, initial=5)

@@ -192,9 +192,9 @@ def rollout(
     True
 
     Any bounded formula, with an ``"automaton"`` policy (here the optimum of
-    :func:`~stlverify.solve.general.max_probability`):
+    :func:`~stlverify.solve.backward.max_probability`):
 
-    >>> from stlverify.solve.general import max_probability
+    >>> from stlverify.solve.backward import max_probability
     >>> until = "F[0,5] (x>1 U[0,2] y>2)"
     >>> best_until = max_probability(world, until, 0)
     >>> rollout(world, until, best_until.policy, n=500, seed=1, initial=0).contains(

@@ -29,15 +29,17 @@ from __future__ import annotations
 from functools import cached_property
 
 import numpy as np
-import scipy.sparse as sp
 
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget, model_bytes
 from stlverify.errors import ModelError, SizeError, StlVerifyError
+from stlverify.lazy import lazy_module
 from stlverify.mdp.model import MDP
 from stlverify.monitors.compiled import CompiledMonitor, Verdict, atom_truth, label_classes
 from stlverify.monitors.progression import atoms_of
 from stlverify.product.core import Labelling, check_initial_state
 from stlverify.stl.ast import Formula
+
+sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
 __all__ = ["AutomatonProduct"]
 

@@ -42,6 +42,7 @@ __all__ = [
     "LocalModel",
     "StepPlan",
     "distinct",
+    "steps_to",
     "forward_step_twin",
     "layer_backup_twin",
     "layer_evaluate_twin",
@@ -63,6 +64,72 @@ def distinct(values: np.ndarray) -> np.ndarray:
     keep[0] = True
     np.not_equal(ordered[1:], ordered[:-1], out=keep[1:])
     return ordered[keep]
+
+
+def _state_graph(mdp) -> tuple[np.ndarray, np.ndarray] | None:
+    """Every ``(state, successor)`` pair of some action, read in bulk from the model's own
+    arrays: a Storm-built model's choices, or the CSR matrices where they exist. None for a
+    model whose transitions are computed on demand (a grid world's geometry), whose whole
+    graph the reachable solve never reads."""
+    choice_of = getattr(mdp, "_choice_of", None)
+    if choice_of is not None:  # a ChoiceMDP: Storm's layout, states -> choices -> branches
+        branches = np.asarray(mdp._branches, np.int64)
+        n_choices = len(branches) - 1
+        state_of_choice = np.zeros(n_choices, np.int64)
+        actions, states = np.nonzero(choice_of >= 0)
+        state_of_choice[choice_of[actions, states]] = states
+        sources = np.repeat(state_of_choice, np.diff(branches))
+        return sources, np.asarray(mdp._targets, np.int64)
+    if not getattr(mdp, "transitions_built", True):
+        return None
+    sources, targets = [], []
+    for matrix in mdp.transitions:  # a loop over actions
+        sources.append(np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr)))
+        targets.append(matrix.indices.astype(np.int64))
+    return np.concatenate(sources), np.concatenate(targets)
+
+
+def steps_to(mdp, goal: np.ndarray, limit: int) -> np.ndarray | None:
+    """The fewest steps from each MDP state to a state of `goal` under some actions (0 in
+    `goal`), counted up to `limit`; ``limit + 1`` for a state farther (or never there).
+
+    A breadth-first search backwards over the model's graph, one vectorised pass per step,
+    O(transitions) in all. None where the model has no graph to read in bulk
+    (:func:`_state_graph`).
+
+    Examples
+    --------
+    >>> from stlverify.mdp.model import MDP
+    >>> chain = MDP([[[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]], {})
+    >>> steps_to(chain, np.array([False, False, True]), 5).tolist()
+    [2, 1, 0]
+    >>> steps_to(chain, np.array([True, False, False]), 5).tolist()
+    [0, 6, 6]
+    """
+    graph = _state_graph(mdp)
+    if graph is None:
+        return None
+    sources, targets = graph
+    S = len(goal)
+    order = np.argsort(targets, kind="stable")
+    predecessors = sources[order]
+    start = np.zeros(S + 1, np.int64)
+    np.cumsum(np.bincount(targets, minlength=S), out=start[1:])
+    steps = np.full(S, limit + 1, np.int64)
+    frontier = np.flatnonzero(goal)
+    steps[frontier] = 0
+    for k in range(1, limit + 1):  # a loop over steps; each handles the whole frontier
+        if not len(frontier):
+            break
+        begin, end = start[frontier], start[frontier + 1]
+        lengths = end - begin
+        taken = np.arange(int(lengths.sum())) + np.repeat(begin - np.cumsum(lengths) + lengths,
+                                                         lengths)
+        found = predecessors[taken]
+        found = distinct(found[steps[found] > limit])
+        steps[found] = k
+        frontier = found
+    return steps
 
 
 class LocalModel:
@@ -126,6 +193,11 @@ class LocalModel:
         self.probabilities = np.zeros((0, 1, self.n_actions))
         self.enabled = np.zeros((0, self.n_actions), bool)
         self.expanded = np.zeros(0, bool)
+        #: Read a Storm-built model's rows with the compiled kernel
+        #: (:func:`stlverify.product.reachable_kernels.choice_rows`) instead of
+        #: :meth:`~stlverify.mdp.MDP.rows`; the engine sets it once its kernels run.
+        self.compiled = False
+        self._widest: int | None = None
 
     @property
     def nbytes(self) -> int:
@@ -181,20 +253,37 @@ class LocalModel:
         todo = distinct(local[~self.expanded[local]])
         if not len(todo):
             return
-        rows = self.mdp.rows(self.states[todo])
+        global_successors, probabilities, enabled = self._read(self.states[todo])
+        n_bytes = global_successors.nbytes + probabilities.nbytes + enabled.nbytes
         if self.budget is not None:
-            self.budget.reserve(rows.nbytes * 2, f"the rows of {len(todo)} MDP states")
-        valid = rows.successors >= 0
-        successors = np.full(rows.successors.shape, -1, np.int64)
-        successors[valid] = self.add(rows.successors[valid])
-        if rows.width > self.width or self.n_local > self.capacity:
-            self._grow(self.n_local, rows.width)
-        self.successors[todo, : rows.width] = successors
-        self.probabilities[todo, : rows.width] = rows.probabilities.transpose(0, 2, 1)
-        self.enabled[todo] = rows.enabled
+            self.budget.reserve(n_bytes * 2, f"the rows of {len(todo)} MDP states")
+        width = global_successors.shape[1]
+        valid = global_successors >= 0
+        successors = np.full(global_successors.shape, -1, np.int64)
+        successors[valid] = self.add(global_successors[valid])
+        if width > self.width or self.n_local > self.capacity:
+            self._grow(self.n_local, width)
+        self.successors[todo, :width] = successors
+        self.probabilities[todo, :width] = probabilities.transpose(0, 2, 1)
+        self.enabled[todo] = enabled
         self.expanded[todo] = True
         if self.budget is not None:
-            self.budget.release(rows.nbytes * 2)
+            self.budget.release(n_bytes * 2)
+
+    def _read(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rows of MDP `states`: successors ``(n, D)``, probabilities ``(n, A, D)`` and
+        enabled actions ``(n, A)``, as :meth:`~stlverify.mdp.MDP.rows` gives them."""
+        choice_of = getattr(self.mdp, "_choice_of", None)
+        if self.compiled and choice_of is not None:
+            # a Storm-built model's choices, read by the kernel (its twin is ChoiceMDP.rows)
+            from stlverify.product.reachable_kernels import choice_rows
+
+            if self._widest is None:
+                self._widest = int(np.diff(self.mdp._branches).max(initial=0))
+            return choice_rows(choice_of, self.mdp._branches, self.mdp._targets,
+                               self.mdp._probabilities, states, self._widest)
+        rows = self.mdp.rows(states)
+        return rows.successors, rows.probabilities, rows.enabled
 
 
 
@@ -265,8 +354,9 @@ class StepPlan:
             positions[next_codes] = np.arange(1, len(next_codes) + 1)
             position = positions[targets].astype(np.int64) - 1
             positions[next_codes] = 0
-        # neither decided nor in the layer: NaN (no successor of a layer-t state is)
-        fixed = np.full(targets.shape, np.nan)
+        # neither decided nor in the layer: a successor from which Φ can no longer be
+        # satisfied in time, left out of its layer (steps_to_accept), value 0
+        fixed = np.zeros(targets.shape)
         judged = decision[local.local_class[succ], m_next[:, None]]
         decided = judged != 0
         fixed[decided] = judged[decided] > 0

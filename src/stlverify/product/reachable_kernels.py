@@ -19,7 +19,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["PARALLEL_FROM", "forward_step", "layer_backup", "layer_evaluate"]
+__all__ = ["PARALLEL_FROM", "choice_rows", "forward_step", "layer_backup", "layer_evaluate"]
 
 #: Layers of this many codes or more are backed up on all of numba's threads.
 PARALLEL_FROM = 20_000
@@ -90,7 +90,8 @@ def _values(successors, local_class, decision, n_monitor, ell, m_next, positions
             value[d] = 1.0 if judged > 0 else 0.0
             continue
         position = positions[target * n_monitor + m_next] - 1
-        value[d] = next_values[position] if position >= 0 else np.nan
+        # not in the layer: Φ can no longer be satisfied from there in time (value 0)
+        value[d] = next_values[position] if position >= 0 else 0.0
 
 
 @njit(cache=True)
@@ -218,3 +219,98 @@ def layer_evaluate(local, next_monitor, decision, codes, chosen, next_codes, nex
                     decision, codes, np.asarray(chosen, np.int64), next_codes, next_values,
                     positions, out)
     return out
+
+
+@njit(cache=True)
+def _choice_widths(choice_of, branches, targets, states, scratch):  # pragma: no cover
+    """The size of each state's union of successors over its actions."""
+    n_actions = choice_of.shape[0]
+    widths = np.zeros(len(states), np.int64)
+    for i in range(len(states)):
+        s = states[i]
+        count = 0
+        for a in range(n_actions):
+            c = choice_of[a, s]
+            if c < 0:
+                continue
+            for e in range(branches[c], branches[c + 1]):
+                target = targets[e]
+                # insert into the sorted distinct scratch[:count]
+                k = count
+                while k > 0 and scratch[k - 1] > target:
+                    k -= 1
+                if k > 0 and scratch[k - 1] == target:
+                    continue
+                for j in range(count, k, -1):
+                    scratch[j] = scratch[j - 1]
+                scratch[k] = target
+                count += 1
+        widths[i] = count
+    return widths
+
+
+@njit(cache=True)
+def _choice_fill(choice_of, branches, targets, probabilities, states, successors, weights,
+                 enabled):  # pragma: no cover - compiled; checked against ChoiceMDP.rows
+    n_actions = choice_of.shape[0]
+    width = successors.shape[1]
+    for i in range(len(states)):
+        s = states[i]
+        count = 0
+        for a in range(n_actions):
+            c = choice_of[a, s]
+            if c < 0:
+                continue
+            for e in range(branches[c], branches[c + 1]):
+                target = targets[e]
+                k = count
+                while k > 0 and successors[i, k - 1] > target:
+                    k -= 1
+                if k > 0 and successors[i, k - 1] == target:
+                    continue
+                for j in range(count, k, -1):
+                    successors[i, j] = successors[i, j - 1]
+                successors[i, k] = target
+                count += 1
+        for d in range(count, width):
+            successors[i, d] = -1
+        for a in range(n_actions):
+            c = choice_of[a, s]
+            if c < 0:
+                continue
+            enabled[i, a] = branches[c + 1] > branches[c]
+            for e in range(branches[c], branches[c + 1]):
+                target = targets[e]
+                lo, hi = 0, count  # binary search of the target's slot in the union
+                while lo < hi:
+                    mid = (lo + hi) // 2
+                    if successors[i, mid] < target:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                weights[i, a, lo] += probabilities[e]
+
+
+def choice_rows(choice_of, branches, targets, probabilities, states, widest: int):
+    """The padded rows of `states` from a model kept by choices, compiled.
+
+    As :meth:`stlverify.mdp.choices.ChoiceMDP.rows` (the tests hold the two equal): per state
+    the union of its actions' successors ascending, padded with -1, ``(n, A, D)``
+    probabilities and ``(n, A)`` enabled actions. `widest` is the most entries of any choice.
+
+    Returns
+    -------
+    tuple of ndarray
+        ``successors (n, D)``, ``probabilities (n, A, D)``, ``enabled (n, A)``.
+    """
+    states = np.asarray(states, np.int64)
+    A = choice_of.shape[0]
+    scratch = np.empty(max(1, widest * A), np.int64)
+    widths = _choice_widths(choice_of, branches, targets, states, scratch)
+    width = max(1, int(widths.max(initial=0)))
+    successors = np.full((len(states), width), -1, np.int64)
+    weights = np.zeros((len(states), A, width))
+    enabled = np.zeros((len(states), A), bool)
+    _choice_fill(choice_of, branches, targets, probabilities, states, successors, weights,
+                 enabled)
+    return successors, weights, enabled

@@ -15,6 +15,36 @@ value layer per time step, ``t = T, T − 1, …, 0``:
   is computed (no overflow for any β; optimal policies do not depend on β).
 - **Exact evaluation** of a given policy — stationary or time-indexed, reading the exact
   monitor, the flags (judged on MDP × flags × exact monitor) or the τ-MDP history.
+- **Any bounded formula** (docs/semantics.md, "Beyond the fragment"): ``max_π`` (or ``min_π``)
+  ``Pr^π[s_{0:T} ⊨ Φ]`` on MDP × compiled monitor
+  (:class:`~stlverify.product.automaton.AutomatonProduct`; :func:`satisfaction`,
+  :func:`max_probability`, :func:`min_probability`, :func:`solve_probability`), and the exact
+  value of an ``"automaton"`` policy (:func:`evaluate_probability`,
+  :func:`probability_of_policy`). The compiled monitor summarises a prefix exactly, so the
+  optimum is Markov in MDP state × monitor state × time:
+
+      ``V_t(s, m) = [verdict[next[m, ℓ(s)]] = ACCEPTED]`` where that verdict is decided,
+      ``V_t(s, m) = max_a Σ_s' P_a(s, s') · V_{t+1}(s', next[m, ℓ(s)])`` elsewhere.
+
+Every one of them is posed here and answered by the one backward engine,
+:mod:`stlverify.solve.reachable`, over the ``(t, s, m)`` the start reaches with Φ open (each
+layer of a compiled monitor holding only the monitor states open and reachable at its time,
+:class:`~stlverify.product.layers.AutomatonLayers`, so ``F[0,k] p`` costs O(k · reached
+states)), or over every product state with ``every_state=True``. Policies are kept on the
+states solved (:class:`~stlverify.solve.reachable.ReachablePolicy`): an ``"automaton"``
+policy, at time t in MDP state s with the compiled monitor in state m after reading
+``s_0 … s_{t−1}``, takes ``actions_at(t, s, m)``; a state not reached gets its first enabled
+action; the dense ``(T, S, M)`` table (``policy.actions``) is built only when asked for. On the
+paper's fragment the compiled monitor's values are those of the exact counter monitor; the
+tests hold them equal.
+
+Examples
+--------
+>>> from stlverify.mdp.gridworld import GridWorld
+>>> world = GridWorld(6, 6)
+>>> best = satisfaction(world, "G[0,10] (x > 1 -> F[0,3] y > 2)", world.cell_of(1.5, 1.5))
+>>> round(best.probability, 6), best.monitor_states, best.policy.memory
+(0.999987, 40, 'automaton')
 """
 
 from __future__ import annotations
@@ -29,6 +59,8 @@ from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET, ExactMonitor, JointMonitor
 from stlverify.policy import Memory, Policy, check_enabled, first_enabled_table
 from stlverify.product import FlagMDP, Product, TauMDP, exact_product
+from stlverify.product.automaton import AutomatonProduct
+from stlverify.product.layers import JointLayers
 from stlverify.solve.objective import (
     RewardResult,
     SatisfactionResult,
@@ -51,12 +83,18 @@ __all__ = [
     "SatisfactionResult",
     "check_beta",
     "decide",
+    "evaluate_probability",
     "evaluate_satisfaction",
     "max_expected_reward",
+    "max_probability",
     "max_satisfaction",
+    "min_probability",
     "min_satisfaction",
+    "probability_of_policy",
     "reward_of_count",
+    "satisfaction",
     "satisfaction_probability",
+    "solve_probability",
     "solve_reward",
     "solve_satisfaction",
 ]
@@ -536,3 +574,308 @@ def _evaluate_tau(tau: TauMDP, policy: Policy, initial: int | None) -> float:
     budget = MemoryBudget(tau.memory_budget, used=tau.memory_bytes)
     value = reachable_evaluation(_HistoryChain(tau), h0, table_of, budget).value
     return float(np.clip(value, 0.0, 1.0))
+
+
+def _check_product(product: object) -> AutomatonProduct:
+    if not isinstance(product, AutomatonProduct):
+        raise StlVerifyError(
+            f"product: expected an AutomatonProduct, got {type(product).__name__}"
+        )
+    return product
+
+
+def solve_probability(
+    product: AutomatonProduct,
+    initial: int | None = None,
+    maximise: bool = True,
+    memory_budget: int | None = None,
+    every_state: bool = False,
+    compiled: bool | None = None,
+) -> SatisfactionResult:
+    """``max_π`` (or ``min_π``) ``Pr^π[s_{0:T} ⊨ Φ]`` by the layer engine on a built product.
+
+    The one backward induction (:func:`stlverify.solve.reachable.reachable_satisfaction`) over
+    the ``(t, s, m)`` the start reaches with Φ open, layer t holding only the monitor states
+    open and reachable at t (:class:`~stlverify.product.layers.AutomatonLayers`).
+
+    Parameters
+    ----------
+    product : AutomatonProduct
+        MDP × compiled monitor of Φ.
+    initial : int, optional
+        The initial MDP state; defaults to ``product.mdp.initial``.
+    maximise : bool
+        ``max_π`` (default) or ``min_π``.
+    memory_budget : int, optional
+        Bytes the solve may take on top of the product; the product's budget by default.
+    every_state : bool
+        Solve every product state of every layer, and keep ``V_0`` of every MDP state in the
+        initial monitor state (``result.values``).
+    compiled : bool, optional
+        As for :func:`~stlverify.solve.reachable.reachable_satisfaction`.
+
+    Returns
+    -------
+    SatisfactionResult
+        ``policy`` is a :class:`~stlverify.solve.reachable.ReachablePolicy` with memory
+        ``"automaton"`` over ``(S, M)``, given on the reached states; ``values`` (with
+        `every_state`) holds ``V_0(s, initial)`` for every MDP state s in the monitor's
+        initial column and NaN elsewhere; ``monitor_states`` is M.
+
+    Raises
+    ------
+    ModelError
+        For a bad initial state.
+    SizeError
+        If the layers and their steps would pass the memory budget.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> product = AutomatonProduct(world, "!F[0,3] x>4")
+    >>> start = world.cell_of(3.5, 1.5)
+    >>> best = solve_probability(product, start)
+    >>> worst = solve_probability(product, start, maximise=False)
+    >>> best.probability, round(worst.probability, 6)
+    (1.0, 1.3e-05)
+    """
+    product = _check_product(product)
+    if memory_budget is None:
+        memory_budget = product.memory_budget
+    start = time.perf_counter()
+    s0 = product.initial_state(initial)
+    budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    reached = reachable_satisfaction(product, s0, maximise, budget, compiled, every_state)
+    policy = reached.policy(product.shape, Memory.AUTOMATON)
+    if every_state:
+        values = np.clip(reached.initial_values(product.shape), 0.0, 1.0)
+        return SatisfactionResult.of_values(
+            product, s0, values, maximise, policy, product.horizon, "backward",
+            time.perf_counter() - start, budget.peak,
+        )
+    return SatisfactionResult.of_probability(
+        product, s0, float(np.clip(reached.value, 0.0, 1.0)), maximise, policy,
+        product.horizon, "backward", time.perf_counter() - start, budget.peak,
+        reachable_states=reached.reachable_states,
+    )
+
+
+def max_probability(
+    mdp: MDP,
+    formula: Formula | str,
+    initial: int | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> SatisfactionResult:
+    """``max_π Pr^π[s_{0:T} ⊨ Φ]`` for any bounded formula Φ, exactly.
+
+    Builds :class:`AutomatonProduct` and runs :func:`solve_probability`.
+
+    Parameters
+    ----------
+    mdp : MDP
+    formula : Formula or str
+        Any bounded formula (``!``, ``->``, ``U`` and nesting allowed).
+    initial : int, optional
+        The initial MDP state; defaults to ``mdp.initial``.
+    memory_budget : int, optional
+        Bytes the model, the monitor, the product and the solve may take (default 4 GiB).
+
+    Returns
+    -------
+    SatisfactionResult
+
+    Raises
+    ------
+    ModelError
+        For a bad initial state or a formula reading variables the model lacks.
+    SizeError
+        If the monitor, the product or the policy table would pass the memory budget.
+
+    Examples
+    --------
+    Reaching the top-right 2 × 2 cells within 6 steps:
+
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> best = max_probability(world, "F[0,6] (x>4 & y>4)", world.cell_of(1.5, 1.5))
+    >>> round(best.probability, 6)
+    0.999887
+    """
+    product = AutomatonProduct(mdp, formula, memory_budget=memory_budget)
+    return solve_probability(product, initial, True)
+
+
+def min_probability(
+    mdp: MDP,
+    formula: Formula | str,
+    initial: int | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> SatisfactionResult:
+    """``min_π Pr^π[s_{0:T} ⊨ Φ]`` for any bounded formula Φ; see :func:`max_probability`.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> min_probability(world, "F[0,6] (x>4 & y>4)", world.cell_of(1.5, 1.5)).probability
+    0.0
+    """
+    product = AutomatonProduct(mdp, formula, memory_budget=memory_budget)
+    return solve_probability(product, initial, False)
+
+
+def satisfaction(
+    mdp: MDP,
+    formula: Formula | str,
+    initial: int | None = None,
+    maximise: bool = True,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> SatisfactionResult:
+    """Problem 1 for any bounded formula: :func:`max_probability` or :func:`min_probability`.
+
+    The one entry point for the exact side: every formula, fragment or not, is solved on the
+    compiled monitor, so every result's policy has the same memory (``"automaton"``). On the
+    paper's fragment the value is that of :func:`~stlverify.solve.backward.max_satisfaction`
+    (``min_satisfaction``) on the exact counter monitor.
+
+    Parameters
+    ----------
+    mdp : MDP
+    formula : Formula or str
+    initial : int, optional
+    maximise : bool
+        ``max_π`` (default) or ``min_π``.
+    memory_budget : int, optional
+
+    Returns
+    -------
+    SatisfactionResult
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> spec = "F[0,6] G[0,1] (x>4 & y>4)"             # case study 1, in the fragment
+    >>> round(satisfaction(world, spec, world.cell_of(1.5, 1.5)).probability, 6)
+    0.999887
+    """
+    product = AutomatonProduct(mdp, formula, memory_budget=memory_budget)
+    return solve_probability(product, initial, maximise)
+
+
+def evaluate_probability(
+    product: AutomatonProduct,
+    policy: Policy,
+    initial: int | None = None,
+    reads: AutomatonProduct | None = None,
+) -> float:
+    """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic ``"automaton"`` policy.
+
+    Parameters
+    ----------
+    product : AutomatonProduct
+        MDP × compiled monitor of the Φ to judge.
+    policy : Policy
+        Memory ``"automaton"``, stationary ``(S, M')`` or time-indexed ``(T', S, M')``, reading
+        the compiled monitor of `reads`.
+    initial : int, optional
+        Defaults to ``product.mdp.initial``.
+    reads : AutomatonProduct, optional
+        The product whose monitor `policy` reads, on the same MDP: by default `product`
+        itself; another one (say, the product of the formula the policy was solved for) to
+        judge the policy against a different Φ. Then the evaluation runs on MDP × both
+        monitors (:class:`~stlverify.product.layers.JointLayers`), over the states the start
+        reaches. A time-indexed policy needs at least ``T = product.horizon`` layers.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    StlVerifyError
+        If `policy` is no ``"automaton"`` Policy, or `reads` is on another MDP.
+    PolicyError
+        If its table does not fit (:meth:`Policy.check`).
+    SizeError
+        If the value layers (joint ones with `reads`) would pass ``product.memory_budget``.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> product = AutomatonProduct(world, "F[0,5] (x>1 U[0,2] y>2)")
+    >>> best = solve_probability(product, 0)
+    >>> abs(evaluate_probability(product, best.policy, 0) - best.probability) < 1e-12
+    True
+    """
+    product = _check_product(product)
+    reader = product if reads is None else _check_product(reads)
+    if not isinstance(policy, Policy) or policy.memory != "automaton":
+        raise StlVerifyError(
+            "policy: expected a stlverify.policy.Policy with memory 'automaton', got "
+            f"{policy.memory + ' policy' if isinstance(policy, Policy) else type(policy).__name__}"
+        )
+    if reader.mdp is not product.mdp:
+        raise StlVerifyError("reads: expected a product on the same MDP object as product")
+    T = product.horizon
+    policy.check(product.n_actions, reader.shape, T)
+    s0 = product.initial_state(initial)
+    budget = MemoryBudget(product.memory_budget, used=product.memory_bytes)
+    mdp = product.mdp
+    if reader is product:
+        def table_of(t, s, m):
+            chosen = policy.actions_at(t, s, m)
+            check_enabled(mdp, t, s, chosen, policy.memory)
+            return chosen
+
+        value = reachable_evaluation(product, s0, table_of, budget).value
+        return float(np.clip(value, 0.0, 1.0))
+    # on MDP × the reader's monitor × the judged one: the policy reads the first
+    joint = JointLayers(reader, product)
+    S0 = int(product.decode(s0)[0])
+    start = S0 * joint.n_monitor_states + reader.monitor.initial * product.shape[1] + (
+        product.monitor.initial)
+    pair = _Pair(product.mdp, joint, product.n_actions)
+
+    def joint_table_of(t, s, m):
+        chosen = policy.actions_at(t, s, joint.reader_state(m))
+        check_enabled(mdp, t, s, chosen, policy.memory)
+        return chosen
+
+    value = reachable_evaluation(pair, start, joint_table_of, budget).value
+    return float(np.clip(value, 0.0, 1.0))
+
+
+class _Pair:
+    """An MDP with joint monitor layers, as :func:`reachable_evaluation` reads a product."""
+
+    def __init__(self, mdp, layers: JointLayers, n_actions: int) -> None:
+        self.mdp, self.monitor_layers, self.n_actions = mdp, layers, n_actions
+        self.shape = (mdp.n_states, layers.n_monitor_states)
+
+
+def probability_of_policy(
+    mdp: MDP,
+    formula: Formula | str,
+    policy: Policy,
+    initial: int | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> float:
+    """The exact ``Pr^π[Φ]`` of an ``"automaton"`` policy solved for `formula` on `mdp`.
+
+    Rebuilds ``AutomatonProduct(mdp, formula)`` — the monitor the policy reads — and runs
+    :func:`evaluate_probability`.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> world = GridWorld(6, 6)
+    >>> spec = "G[0,5] F[0,2] G[0,1] x > 1"
+    >>> best = max_probability(world, spec, 0)
+    >>> probability_of_policy(world, spec, best.policy, 0) == best.probability
+    True
+    """
+    product = AutomatonProduct(mdp, formula, memory_budget=memory_budget)
+    return evaluate_probability(product, policy, initial)

@@ -237,7 +237,7 @@ def satisfaction_lp(
 
     What :func:`max_satisfaction_lp` runs after building the product. Any bounded formula:
     on MDP × compiled monitor (:class:`~stlverify.product.automaton.AutomatonProduct`) the
-    program is posed on :func:`~stlverify.solve.general.unroll_automaton`'s unrolled product.
+    program is posed on :func:`~stlverify.solve.unrolled.unroll_automaton`'s unrolled product.
 
     Parameters
     ----------
@@ -280,7 +280,7 @@ def satisfaction_lp(
     T = product.horizon if automaton else product.decomposition.T
     if unrolled is None:
         if automaton:
-            from stlverify.solve.general import unroll_automaton
+            from stlverify.solve.unrolled import unroll_automaton
 
             unrolled = unroll_automaton(product, initial, memory_budget)
         else:

@@ -43,6 +43,7 @@ from stlverify.product.reachable import (
     LocalModel,
     StepPlan,
     forward_step_twin,
+    steps_to,
     layer_backup_twin,
     layer_evaluate_twin,
 )
@@ -286,11 +287,12 @@ class _Passes:
         self.plan: StepPlan | None = None
         self.used_kernel = False
         self.work = 0
+        local.compiled = self.compiled
 
     def count(self, n_codes: int) -> None:
         self.work += n_codes
         if self.auto and not self.compiled and self.work >= COMPILED_FROM_CODES:
-            self.compiled = True
+            self.compiled = self.local.compiled = True
 
     def _marks(self) -> np.ndarray:
         """Zeroed int32 scratch over the local codes: each next code's position + 1, per step."""
@@ -354,13 +356,54 @@ def _start(product, monitor: MonitorLayers, start: int) -> tuple[int, int]:
     return s0, position
 
 
+def _latest_layers(mdp, monitor: MonitorLayers, budget) -> np.ndarray | None:
+    """For each MDP state, the last time from which Φ can still be satisfied there, or None.
+
+    Φ is satisfied only on entering, at some time t' with ``decision(t')`` positive, a state of
+    an *accepting* label class (one with a positive entry in some decision table). From MDP
+    state s at time t that takes at least ``steps_to(accepting)[s]`` steps, so where
+    ``t + steps > t_last`` (the last time anything is accepted) no policy satisfies Φ: the
+    value is 0, under max and min alike, and the state is left out of its layer — Storm's
+    step-bounded ``Prob0`` analysis. None where nothing can be left out: every class accepts,
+    or the model's graph is not held in bulk (a grid world computes its rows on demand).
+    """
+    L = int(monitor.class_of.max(initial=0)) + 1
+    accepting = np.zeros(L, bool)
+    last = -1
+    seen: dict[int, bool] = {}
+    for t in range(monitor.horizon + 1):  # a loop over time layers (their tables are shared)
+        decision = monitor.decision(t)
+        if id(decision) not in seen:
+            positive = decision > 0
+            seen[id(decision)] = bool(positive.any())
+            accepting[: len(positive)] |= positive.any(axis=1)[:L]
+        if seen[id(decision)]:
+            last = t
+    present = np.zeros(L, bool)
+    present[monitor.class_of] = True
+    if last < 0:
+        accepting[:] = False  # nothing is ever accepted: every value is 0
+    elif accepting[present].all():
+        return None
+    n_transitions = getattr(mdp, "n_transitions", 0)
+    if budget is not None:
+        budget.reserve(n_transitions * 40 + mdp.n_states * 40, "the states' steps to Φ's "
+                       "accepting labels")
+    steps = steps_to(mdp, accepting[monitor.class_of], max(last, 0))
+    if budget is not None:
+        budget.release(n_transitions * 40 + mdp.n_states * 32)
+    return None if steps is None else last - steps
+
+
 def _explore(product, start: int, budget, compiled, decisions: bool = True,
-             every_state: bool = False):
+             every_state: bool = False, prune: bool = False):
     """The forward layers over local codes, the passes object that ran them, and the monitor.
 
     With `decisions` false no state is a leaf: every state the start reaches is explored (what
     Problem 3's count of satisfied windows needs). With `every_state` each layer holds every
-    product state undecided at its time, reached or not.
+    product state undecided at its time, reached or not. With `prune` a state from which Φ
+    can no longer be satisfied in time is left out of its layer (:func:`_latest_layers`): its
+    value is 0, which is what the passes read for a successor not in the next layer.
     """
     monitor = (product if isinstance(product, MonitorLayers)
                else monitor_layers(product, decisions))
@@ -382,7 +425,10 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
             layers.append(_every_code(local, monitor, t))
             passes.count(len(layers[-1]))
         return layers, passes, monitor
+    latest = _latest_layers(mdp, monitor, budget) if prune and decisions else None
     open_at_0 = monitor.decision(0)[monitor.class_of[s0], i0] == 0
+    if latest is not None and latest[s0] < 0:
+        open_at_0 = False  # Φ cannot be satisfied from the start: nothing to explore
     layers = [np.array([ell0 * W + i0] if open_at_0 else [], np.int64)]
     for t in range(1, T + 1):  # a loop over time layers
         codes = layers[-1]
@@ -400,6 +446,8 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
             budget.reserve(len(codes) * local.width * 16,
                            f"layer {t} of the forward search ({len(codes)} product states)")
         entered = passes.forward(next_monitor, decision, codes)
+        if latest is not None:
+            entered = entered[latest[local.states[entered // W]] >= t]
         if budget is not None:
             budget.release(len(codes) * local.width * 16 - entered.nbytes)
         layers.append(entered)
@@ -474,7 +522,7 @@ def reachable_satisfaction(
     (0.999887, (1, 9, 16, 25, 40, 40, 40, 0))
     """
     layers, passes, monitor = _explore(product, initial_product_state, budget, compiled,
-                                       every_state=every_state)
+                                       every_state=every_state, prune=not every_state)
     T = monitor.horizon
     next_codes, next_values = layers[T], np.zeros(0)
     choices = [np.zeros(0, np.int16)] * T
@@ -690,7 +738,10 @@ def _answer(product, monitor, start, layers, values_0, passes, choices=()) -> Re
     judged = monitor.decision(0)[monitor.class_of[s0], i0]
     if judged == 0:
         ell0 = int(passes.local.local_of(np.array([s0]))[0])
-        value = float(values_0[np.searchsorted(layers[0], ell0 * monitor.width + i0)])
+        code = ell0 * monitor.width + i0
+        k = int(np.searchsorted(layers[0], code))
+        # not in layer 0: Φ cannot be satisfied from the start in time (value 0)
+        value = float(values_0[k]) if k < len(layers[0]) and layers[0][k] == code else 0.0
     else:  # decided on entering at t = 0: the verdict is the window's
         value = 1.0 if judged > 0 else 0.0
     return ReachableValue(value, sizes, passes.used_kernel, passes.local, tuple(layers),

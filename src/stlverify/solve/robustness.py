@@ -17,7 +17,7 @@ robustness is a max/min tree over the atoms' values. Thresholds commute with max
   ``v_1`` and 0 above ``v_K`` (left-continuous) — the same K numbers, shifted by one.
 
 Each is a non-increasing step function, computed exactly by K solves of Problem 1 on
-MDP × compiled monitor (:mod:`stlverify.solve.general`), the atoms' truth given as the
+MDP × compiled monitor (:mod:`stlverify.solve.backward`), the atoms' truth given as the
 thresholded values (so no bound ``c + r`` is ever rounded).
 
 **Convention for the comparison.** Robustness does not tell ``>`` from ``≥`` (both ``e − c``);
@@ -57,7 +57,7 @@ from stlverify.mdp.model import MDP
 from stlverify.monitors.progression import atoms_of
 from stlverify.policy import Policy
 from stlverify.product.automaton import AutomatonProduct
-from stlverify.solve.general import evaluate_probability, solve_probability
+from stlverify.solve.backward import evaluate_probability, solve_probability
 from stlverify.stl.ast import (
     Always,
     And,
@@ -341,7 +341,7 @@ def robustness_distribution(
     """The exact distribution of ρ(Φ) under a deterministic ``"automaton"`` policy.
 
     ``Pr^π[ρ(Φ) > v_k]`` for every breakpoint, each by exact evaluation
-    (:func:`~stlverify.solve.general.evaluate_probability`) on MDP × the policy's monitor ×
+    (:func:`~stlverify.solve.backward.evaluate_probability`) on MDP × the policy's monitor ×
     the compiled monitor of ``Φ_{v_k}``; their differences are the point masses.
 
     Parameters
@@ -351,7 +351,7 @@ def robustness_distribution(
         Φ.
     policy : Policy
         Memory ``"automaton"``, e.g. the policy of
-        :func:`~stlverify.solve.general.max_probability` ``(mdp, formula)``.
+        :func:`~stlverify.solve.backward.max_probability` ``(mdp, formula)``.
     initial : int, optional
         Defaults to ``mdp.initial``.
     reads : AutomatonProduct, optional
@@ -373,7 +373,7 @@ def robustness_distribution(
     Examples
     --------
     >>> from stlverify.mdp.model import MDP
-    >>> from stlverify.solve.general import max_probability
+    >>> from stlverify.solve.backward import max_probability
     >>> coin = MDP([[[0.5, 0.5], [0.0, 1.0]]], {"x": [0.0, 2.0]}, initial=0)
     >>> best = max_probability(coin, "F[0,2] x > 1")
     >>> robustness_distribution(coin, "F[0,2] x > 1", best.policy).probabilities.tolist()

@@ -53,9 +53,12 @@ import numpy as np
 
 from stlverify.lazy import lazy_module
 from stlverify.budget import MemoryBudget
+from stlverify.errors import StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
+from stlverify.monitors.compiled import Verdict
 from stlverify.product import Product, exact_product
+from stlverify.product.automaton import AutomatonProduct
 from stlverify.solve.objective import verdict
 from stlverify.solve.qualitative import reachable_undecided
 from stlverify.stl.ast import Formula
@@ -69,6 +72,8 @@ __all__ = [
     "UnrolledProduct",
     "reachability_probability",
     "unroll",
+    "unroll_automaton",
+    "unrolled_automaton_product",
     "unrolled_product",
 ]
 
@@ -94,6 +99,11 @@ _PER_STATE = 160
 _PER_STATE_AND_ACTION = 8
 # scipy's and numpy's fixed costs per call, whatever the size
 _FIXED = 64 * 2**10
+# unroll_automaton: bytes per transition entry and per state of the unrolled product, counted
+# generously (the per-layer triplets, the CSR matrices, the MDP's validated copy and scipy's
+# temporaries)
+_BYTES_PER_ENTRY = 96
+_BYTES_PER_STATE = 128
 
 
 @dataclass(frozen=True, eq=False)
@@ -419,3 +429,180 @@ def reachability_probability(unrolled: UnrolledProduct, maximise: bool = True) -
         expected[~unrolled.mdp.enabled[start:stop].T] = -np.inf if maximise else np.inf
         values[start:stop] = expected.max(axis=0) if maximise else expected.min(axis=0)
     return values
+
+
+def unroll_automaton(
+    product: AutomatonProduct,
+    initial: int | None = None,
+    memory_budget: int | None = None,
+) -> UnrolledProduct:
+    """MDP × compiled monitor × time, reachable part, with absorbing ``reject`` and ``accept``.
+
+    A state ``(t, s, m)`` — time, MDP state, monitor state before reading s — is kept when Φ
+    is still open after reading s (``verdict[next[m, ℓ(s)]] = OPEN``); a transition that would
+    enter a state where it is decided goes to ``accept`` or ``reject`` instead ("decided on
+    entering", as in :mod:`stlverify.solve.unrolled`). After ``T + 1`` states every verdict is
+    decided, so the layers are ``t = 0 … T − 1`` and ``Pr[F accept] = Pr[Φ]`` under every
+    policy: Problem 1's value is ``Pmax=? [F "accept"]`` from the ``init`` state. Numbering,
+    labels and valuations (``time``, ``state``, ``monitor``, ``verdict``) are those of
+    :class:`~stlverify.solve.unrolled.UnrolledProduct`; its ``outer`` is ``""`` (Φ need not have
+    an outer ``F`` or ``G``).
+
+    Parameters
+    ----------
+    product : AutomatonProduct
+    initial : int, optional
+        The MDP's initial state; defaults to ``product.mdp.initial``.
+    memory_budget : int, optional
+        Bytes the construction may take; defaults to the product's budget.
+
+    Returns
+    -------
+    UnrolledProduct
+
+    Raises
+    ------
+    ModelError
+        If there is no initial state, or it is out of range.
+    SizeError
+        Before allocating, if the next layer would pass the budget.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> from stlverify.solve.backward import solve_probability
+    >>> world = GridWorld(6, 6)
+    >>> product = AutomatonProduct(world, "F[0,5] (x>1 U[0,2] y>2)")
+    >>> unrolled = unroll_automaton(product, 0)
+    >>> value = reachability_probability(unrolled)[unrolled.initial]
+    >>> bool(abs(value - solve_probability(product, 0).probability) < 1e-12)
+    True
+    """
+    if not isinstance(product, AutomatonProduct):
+        raise StlVerifyError(
+            f"product: expected an AutomatonProduct, got {type(product).__name__}"
+        )
+    if memory_budget is None:
+        memory_budget = product.memory_budget
+    mdp = product.mdp
+    T = product.horizon
+    M = product.shape[1]
+    monitor = product.monitor
+    start = product.initial_state(initial)
+    n_actions = mdp.n_actions
+    budget = MemoryBudget(memory_budget, used=product.memory_bytes)
+    budget.reserve(2 * n_actions * _BYTES_PER_ENTRY + 2 * _BYTES_PER_STATE, "the unrolled product")
+
+    def verdict_after(codes: np.ndarray) -> np.ndarray:
+        s, m = np.divmod(codes, M)
+        return monitor.verdict[product.after_reading(s, m)]
+
+    def absorbing(judged: np.ndarray) -> np.ndarray:
+        return np.where(judged == Verdict.ACCEPTED, ACCEPT, REJECT).astype(np.int64)
+
+    start_verdict = int(verdict_after(np.array([start]))[0])
+    layers = [np.array([start], np.int64) if start_verdict == Verdict.OPEN else
+              np.zeros(0, np.int64)]
+    rows: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
+    cols: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
+    data: list[list[np.ndarray]] = [[] for _ in range(n_actions)]
+    offset = 2
+    for t in range(T):  # a loop over time layers; each handles a whole layer at once
+        codes = layers[t]
+        s = codes // M
+        counts = sum(
+            int((matrix.indptr[s + 1] - matrix.indptr[s]).sum()) for matrix in mdp.transitions
+        )
+        budget.reserve(
+            counts * (_BYTES_PER_ENTRY + _BYTES_PER_STATE),
+            f"layer {t + 1} of the unrolled product (up to {counts} transitions)",
+        )
+        moves = [product.transitions_from(codes, a) for a in range(n_actions)]
+        judged = [verdict_after(target) for _, target, _ in moves]
+        open_targets = [target[v == Verdict.OPEN] for (_, target, _), v in zip(moves, judged)]
+        following = np.unique(np.concatenate([np.zeros(0, np.int64), *open_targets]))
+        assert t + 1 < T or len(following) == 0, "open after T + 1 states"
+        next_offset = offset + len(codes)
+        for a, ((row, target, probability), v) in enumerate(zip(moves, judged)):
+            index = absorbing(v)
+            still = v == Verdict.OPEN
+            index[still] = next_offset + np.searchsorted(following, target[still])
+            rows[a].append(offset + row.astype(np.int64))
+            cols[a].append(index)
+            data[a].append(probability)
+        budget.release(counts * _BYTES_PER_STATE - len(following) * _BYTES_PER_STATE)
+        layers.append(following)
+        offset = next_offset
+
+    layer_sizes = np.array([len(codes) for codes in layers[:T]], np.int64)
+    layer_bounds = np.concatenate([[2], 2 + np.cumsum(layer_sizes)]).astype(np.int64)
+    n_states = int(layer_bounds[-1])
+    all_codes = np.concatenate([np.array([-1, -1], np.int64), *layers[:T]]).astype(np.int64)
+    times = np.concatenate([[-1, -1], np.repeat(np.arange(T, dtype=np.int64), layer_sizes)])
+    state = np.where(all_codes >= 0, all_codes // M, -1)
+    monitor_state = np.where(all_codes >= 0, all_codes % M, -1)
+    fixed = np.array([REJECT, ACCEPT], np.int64)
+    matrices = []
+    for a in range(n_actions):
+        matrix = sp.csr_matrix(
+            (
+                np.concatenate([np.ones(2), *data[a]]),
+                (np.concatenate([fixed, *rows[a]]), np.concatenate([fixed, *cols[a]])),
+            ),
+            shape=(n_states, n_states),
+        )
+        # entries meeting in one (row, column), e.g. two successors both accepted, are summed;
+        # a sum of probabilities can round to just above 1
+        np.minimum(matrix.data, 1.0, out=matrix.data)
+        matrices.append(matrix)
+    if start_verdict == Verdict.OPEN:
+        initial_index = 2
+    else:
+        initial_index = ACCEPT if start_verdict == Verdict.ACCEPTED else REJECT
+    verdict_value = np.zeros(n_states)
+    verdict_value[REJECT], verdict_value[ACCEPT] = -1.0, 1.0
+    valuations = {
+        "time": times.astype(np.float64),
+        "state": state.astype(np.float64),
+        "monitor": monitor_state.astype(np.float64),
+        "verdict": verdict_value,
+    }
+    unrolled_mdp = MDP(matrices, valuations, actions=mdp.actions, initial=initial_index)
+    index = np.arange(n_states)
+    labels = {"init": index == initial_index, "accept": index == ACCEPT,
+              "reject": index == REJECT}
+    for array in (*labels.values(), times, state, monitor_state, layer_bounds):
+        array.flags.writeable = False
+    return UnrolledProduct(
+        mdp=unrolled_mdp,
+        labels=MappingProxyType(labels),
+        time=times,
+        state=state,
+        monitor_state=monitor_state,
+        layer_bounds=layer_bounds,
+        initial=initial_index,
+        horizon=T,
+        outer="",
+    )
+
+
+def unrolled_automaton_product(
+    mdp: MDP,
+    formula: Formula | str,
+    initial: int | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
+) -> UnrolledProduct:
+    """Build :class:`AutomatonProduct` and :func:`unroll_automaton` it, for export to Storm.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> from stlverify.mdp.io import export_drn
+    >>> unrolled = unrolled_automaton_product(GridWorld(6, 6), "!F[0,3] x>4", 0)
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "automaton.drn"
+    >>> export_drn(unrolled.mdp, path, unrolled.labels).states == unrolled.n_states
+    True
+    """
+    product = AutomatonProduct(mdp, formula, memory_budget=memory_budget)
+    return unroll_automaton(product, initial, memory_budget)
