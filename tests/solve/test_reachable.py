@@ -393,3 +393,64 @@ def test_property_draws_were_mostly_non_trivial(request):
         "optimum": test_reachable_optimum_equals_every_state_and_its_policy_attains_it,
         "problem 3": test_problem_3_over_reachable_states_equals_every_state,
     }, share=0.3)  # measured: 52 % and 42 % of 60 (were 32 % unsteered)
+
+
+def random_choice_mdp(rng: np.random.Generator, S: int, A: int):
+    """A random model kept by choices (Storm's layout): some actions missing in some states."""
+    from stlverify.mdp.choices import ChoiceMDP
+
+    choice_of = np.full((A, S), -1, np.int64)
+    branches, targets, probabilities = [0], [], []
+    for s in range(S):
+        offered = rng.random(A) < 0.7
+        offered[rng.integers(0, A)] = True
+        for a in np.flatnonzero(offered):
+            choice_of[a, s] = len(branches) - 1
+            k = int(rng.integers(1, min(4, S) + 1))
+            chosen = np.sort(rng.choice(S, size=k, replace=False))
+            weights = rng.integers(1, 5, size=k).astype(float)
+            targets.extend(chosen.tolist())
+            probabilities.extend((weights / weights.sum()).tolist())
+            branches.append(len(targets))
+    valuations = {"x": rng.integers(0, 3, S).astype(float), "y": rng.integers(0, 3, S).astype(float)}
+    return ChoiceMDP(choice_of, np.array(branches), np.array(targets), np.array(probabilities),
+                     valuations, [f"a{a}" for a in range(A)], initial=0)
+
+
+def test_the_choice_rows_kernel_equals_the_models_rows_to_the_last_bit():
+    from stlverify.product.reachable_kernels import choice_rows
+
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        mdp = random_choice_mdp(rng, int(rng.integers(1, 12)), int(rng.integers(1, 4)))
+        states = rng.integers(0, mdp.n_states, int(rng.integers(1, 15)))
+        rows = mdp.rows(states)
+        widest = int(np.diff(mdp._branches).max())
+        successors, probabilities, enabled = choice_rows(
+            mdp._choice_of, mdp._branches, mdp._targets, mdp._probabilities, states, widest)
+        assert np.array_equal(successors, rows.successors)
+        assert np.array_equal(probabilities, rows.probabilities)
+        assert np.array_equal(enabled, rows.enabled)
+
+
+def test_states_that_cannot_satisfy_in_time_are_left_out_and_the_values_stand():
+    # on models kept by choices (their graph is read in bulk, so the engine prunes), the
+    # optimum from the start equals the every-state induction's (which prunes nothing), with
+    # the kernels and the twins, and some draws do leave states out
+    rng = np.random.default_rng(21)
+    pruned, interior = 0, 0
+    for i in range(30):
+        mdp = random_choice_mdp(rng, int(rng.integers(4, 12)), int(rng.integers(1, 3)))
+        product = exact_product(mdp, ["F[2,4] G[0,0] x > 1", "F[0,3] G[0,1] (x > 1 & y > 1)",
+                                      "F[1,3] G[0,1] y > 1"][i % 3])
+        start = product.initial_state(0)
+        S0, M0 = product.decode(start)
+        for maximise in (True, False):
+            everywhere = solve_satisfaction(product, 0, maximise, every_state=True)
+            for compiled in (False, True):
+                result = reachable_satisfaction(product, start, maximise, compiled=compiled)
+                assert result.value == pytest.approx(everywhere.values[S0, M0], abs=1e-12)
+            interior += 0 < everywhere.probability < 1
+        explicit = explicit_layers(product, start)
+        pruned += sum(len(layer) for layer in result.layers) < sum(map(len, explicit))
+    assert pruned >= 5 and interior >= 10, (pruned, interior)
