@@ -20,6 +20,7 @@ from stlverify.product import FlagMDP, exact_product
 from stlverify.product.layers import monitor_layers
 from stlverify.product.reachable import (
     LocalModel,
+    choice_rows_twin,
     forward_step_twin,
     layer_backup_twin,
     layer_evaluate_twin,
@@ -417,7 +418,7 @@ def random_choice_mdp(rng: np.random.Generator, S: int, A: int):
                      valuations, [f"a{a}" for a in range(A)], initial=0)
 
 
-def test_the_choice_rows_kernel_equals_the_models_rows_to_the_last_bit():
+def test_the_choice_rows_kernel_and_twin_equal_the_models_rows_to_the_last_bit():
     from stlverify.product.reachable_kernels import choice_rows
 
     rng = np.random.default_rng(8)
@@ -431,6 +432,10 @@ def test_the_choice_rows_kernel_equals_the_models_rows_to_the_last_bit():
         assert np.array_equal(successors, rows.successors)
         assert np.array_equal(probabilities, rows.probabilities)
         assert np.array_equal(enabled, rows.enabled)
+        twin = choice_rows_twin(mdp._choice_of, mdp._branches, mdp._targets,
+                                mdp._probabilities, states)
+        for mine, theirs in zip(twin, (rows.successors, rows.probabilities, rows.enabled)):
+            assert np.array_equal(mine, theirs)
 
 
 def test_states_that_cannot_satisfy_in_time_are_left_out_and_the_values_stand():

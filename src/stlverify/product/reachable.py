@@ -41,6 +41,7 @@ from stlverify.mdp.rows import rows_bytes
 __all__ = [
     "LocalModel",
     "StepPlan",
+    "choice_rows_twin",
     "distinct",
     "steps_to",
     "forward_step_twin",
@@ -274,17 +275,66 @@ class LocalModel:
         """The rows of MDP `states`: successors ``(n, D)``, probabilities ``(n, A, D)`` and
         enabled actions ``(n, A)``, as :meth:`~stlverify.mdp.MDP.rows` gives them."""
         choice_of = getattr(self.mdp, "_choice_of", None)
-        if self.compiled and choice_of is not None:
-            # a Storm-built model's choices, read by the kernel (its twin is ChoiceMDP.rows)
+        if choice_of is not None and self.compiled:
+            # a Storm-built model's choices, read by the kernel (its twin is choice_rows_twin)
             from stlverify.product.reachable_kernels import choice_rows
 
             if self._widest is None:
                 self._widest = int(np.diff(self.mdp._branches).max(initial=0))
             return choice_rows(choice_of, self.mdp._branches, self.mdp._targets,
                                self.mdp._probabilities, states, self._widest)
+        if choice_of is not None:
+            return choice_rows_twin(choice_of, self.mdp._branches, self.mdp._targets,
+                                    self.mdp._probabilities, states)
         rows = self.mdp.rows(states)
         return rows.successors, rows.probabilities, rows.enabled
 
+
+
+def choice_rows_twin(choice_of, branches, targets, probabilities,
+                     states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The padded rows of `states` from a model kept by choices (Storm's layout), in NumPy.
+
+    What :meth:`stlverify.mdp.choices.ChoiceMDP.rows` gives (the tests hold the two, and the
+    kernel :func:`stlverify.product.reachable_kernels.choice_rows`, equal): per state the union
+    of its actions' successors ascending, padded with -1 to the widest, the ``(n, A, D)``
+    probabilities and the ``(n, A)`` enabled actions; one pass over the entries of the
+    states' choices. Within a choice the targets are distinct, so each probability lands in
+    its own cell.
+
+    Examples
+    --------
+    >>> successors, probabilities, enabled = choice_rows_twin(
+    ...     np.array([[0, 2], [1, -1]]), np.array([0, 2, 3, 4]), np.array([0, 1, 1, 1]),
+    ...     np.array([0.5, 0.5, 1.0, 1.0]), np.array([1, 0]))
+    >>> successors.tolist(), probabilities.tolist(), enabled.tolist()
+    ([[1, -1], [0, 1]], [[[1.0, 0.0], [0.0, 0.0]], [[0.5, 0.5], [0.0, 1.0]]], [[True, False], [True, True]])
+    """
+    states = np.asarray(states, np.int64)
+    n, A = len(states), choice_of.shape[0]
+    chosen = choice_of[:, states]  # (A, n)
+    action, row = np.nonzero(chosen >= 0)
+    choice = chosen[action, row].astype(np.int64)
+    begin = np.asarray(branches[choice], np.int64)
+    length = np.asarray(branches[choice + 1], np.int64) - begin
+    owner = np.repeat(np.arange(len(choice)), length)
+    entry = np.arange(int(length.sum())) + np.repeat(begin - np.cumsum(length) + length, length)
+    target = np.asarray(targets[entry], np.int64)
+    span = int(target.max(initial=0)) + 1
+    key = row[owner] * span + target
+    union = distinct(key)
+    union_row = union // span
+    first = np.searchsorted(union_row, np.arange(n))
+    width = max(1, int(np.bincount(union_row, minlength=n).max(initial=0)))
+    slot_of_union = np.arange(len(union)) - first[union_row]
+    successors = np.full((n, width), -1, np.int64)
+    successors[union_row, slot_of_union] = union - union_row * span
+    weights = np.zeros((n, A, width))
+    weights[row[owner], action[owner], slot_of_union[np.searchsorted(union, key)]] = (
+        probabilities[entry])
+    enabled = np.zeros((n, A), bool)
+    enabled[row, action] = True
+    return successors, weights, enabled
 
 
 def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, decision: np.ndarray,

@@ -294,7 +294,8 @@ def _choice_fill(choice_of, branches, targets, probabilities, states, successors
 def choice_rows(choice_of, branches, targets, probabilities, states, widest: int):
     """The padded rows of `states` from a model kept by choices, compiled.
 
-    As :meth:`stlverify.mdp.choices.ChoiceMDP.rows` (the tests hold the two equal): per state
+    As :func:`stlverify.product.reachable.choice_rows_twin` and
+    :meth:`stlverify.mdp.choices.ChoiceMDP.rows` (the tests hold the three equal): per state
     the union of its actions' successors ascending, padded with -1, ``(n, A, D)``
     probabilities and ``(n, A)`` enabled actions. `widest` is the most entries of any choice.
 

@@ -59,8 +59,11 @@ __all__ = [
 ]
 
 #: The NumPy twins run until the layers explored so far hold this many product states, then
-#: the compiled kernels take over (at once if numba is loaded already).
-COMPILED_FROM_CODES = 1_500_000
+#: the compiled kernels take over (at once if numba is loaded already). Loading numba and the
+#: cached kernels costs a fresh process about 0.5 s of CPU and 120 MB of memory; the twins take
+#: about 0.4 µs a product state, the kernels 0.2 µs (a 30 000-state PRISM model, F[0,500]), so
+#: they break even near 3 million.
+COMPILED_FROM_CODES = 3_000_000
 
 
 @dataclass(frozen=True, eq=False)
