@@ -53,7 +53,6 @@ from stlverify.budget import MemoryBudget
 from stlverify.errors import LinearProgramError, LinearProgramSizeError, StlVerifyError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import DEFAULT_MEMORY_BUDGET
-from stlverify.policy import Policy, first_enabled_table
 from stlverify.product import FlagMDP, Product, exact_product
 from stlverify.solve.objective import (
     RewardResult,
@@ -457,14 +456,22 @@ def reward_lp(
     for matrix in _layer_matrices(product, layers, bounds):  # a loop over actions
         matrices.append(matrix[:, :n_variables])
         constants.append(reward[:n_variables] + matrix[:, n_variables:] @ reward[n_variables:])
-    actions = first_enabled_table(product.mdp, T, M)
+    choice = np.zeros(0, np.int16)
     if n_variables == 0:  # T = 0: the initial state is the last layer
         count = float(reward[0])
     else:
         x, choice = _solve_layered(matrices, constants, True, solver, solver_options,
                                    product.mdp.enabled[states[:n_variables]])
         count = max(0.0, float(x[0]))
-        actions[times[:n_variables], states[:n_variables], flags[:n_variables]] = choice
+    # kept on the unrolled F-MDP states only, as the backward engine keeps its policy
+    from stlverify.product.layers import CounterLayers
+    from stlverify.solve.reachable import ReachablePolicy
+
+    listed = np.arange(len(choice))
+    actions = ReachablePolicy.from_states(
+        "flags", product.shape, product.mdp, CounterLayers(product, decisions=False), T,
+        times[listed], states[listed], flags[listed], choice,
+    )
     values = np.full((S, M), np.nan)
     S0, M0 = product.decode(s0)
     values[S0, M0] = count
