@@ -118,7 +118,7 @@ def _rows() -> list[Row]:
     for k in (100, 200, 400):
         add(f"grid-317-U{k}", "grid.prism", "N=317", _until("hazard", "goal", k), "grid-317-U")
     add("grid-60-G100", "grid.prism", "N=60",
-        ("G[0,100] (edge > 0.5 -> F[0,10] edge < 0.5)", None))
+        ("F[0,100] goal > 0.5 & G[0,100] (hazard > 0.5 -> F[0,2] hazard < 0.5)", None))
     # CSMA-like: a few hundred to 101 521 states
     for d, w in ((1, 2), (2, 3), (4, 7), (6, 10)):
         add(f"csma-{d}-{w}-F100", "csma.prism", f"D={d},W={w}", _reach("delivered", 100))
@@ -127,7 +127,7 @@ def _rows() -> list[Row]:
         add(f"csma-6-10-U{k}", "csma.prism", "D=6,W=10", _until("backoff", "first", k),
             "csma-6-10-U")
     add("csma-2-3-G100", "csma.prism", "D=2,W=3",
-        ("G[0,100] (backoff > 0.5 -> F[0,10] ready > 0.5)", None))
+        ("G[0,100] (backoff > 0.5 -> F[0,10] backoff < 0.5)", None))
     # BRP-like (a DTMC): 161 to 106 497 states
     for n, retries in ((16, 2), (512, 3), (8192, 3)):
         add(f"brp-{n}-{retries}-F100", "brp.prism", f"N={n},MAX={retries}",
@@ -145,7 +145,7 @@ def _rows() -> list[Row]:
             (f"x < 4.5 U[0,{k}] success > 0.5", f'Pmax=? [x<=4 U<={k} "success"]'),
             "gather-100-5-U")
     add("gather-8-3-G100", "gather.prism", "N=8,B=3",
-        ("G[0,100] (carrying > 0.5 -> F[0,20] home > 0.5)", None))
+        ("F[0,100] success > 0.5 & G[0,100] (carrying > 0.5 -> F[0,8] home > 0.5)", None))
     return rows
 
 
