@@ -496,3 +496,13 @@ def test_the_timeout_counts_from_the_fork_through_the_work_meanwhile():
                    meanwhile=lambda: time.sleep(1.0))
     # about 1.2 s: the timeout runs through the sleep; not 1.0 + 1.2 s
     assert time.monotonic() - started < 1.9
+
+
+@pytest.mark.parametrize("content", [b"", b"not a tar archive" * 100, b"\0" * 1024])
+def test_a_file_that_is_not_a_umb_archive_is_a_model_error(tmp_path, content):
+    from stlverify.mdp.umb import read_umb
+
+    path = tmp_path / "bad.umb"
+    path.write_bytes(content)
+    with pytest.raises(ModelError, match="not a UMB archive"):
+        read_umb(path)

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import io
 import json
+import mmap
 import os
 import tarfile
 from dataclasses import dataclass, field
@@ -115,9 +116,18 @@ def read_umb(
     """
     path = Path(path)
     with open(path, "rb") as handle:
-        whole = handle.read()  # one sequential read; the arrays are views of it
-    with tarfile.open(fileobj=io.BytesIO(whole), mode="r:") as archive:
-        members = {member.name: member for member in archive.getmembers() if member.isfile()}
+        # the archive mapped, not read: the arrays are views of its pages, and the members a
+        # caller does not ask for (valuations, labels) are never touched
+        try:
+            whole = mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ)
+        except (ValueError, OSError):  # an empty file, or one that cannot be mapped
+            whole = handle.read()
+    try:
+        with tarfile.open(fileobj=_Reader(whole), mode="r:") as archive:
+            members = {member.name: member for member in archive.getmembers()
+                       if member.isfile()}
+    except tarfile.TarError as error:
+        raise ModelError(f"{path}: not a UMB archive ({error})") from None
     if "index.json" not in members:
         raise ModelError(f"{path}: not a UMB archive (no index.json)")
     info = members["index.json"]
@@ -131,6 +141,33 @@ def read_umb(
         return np.frombuffer(whole, dtype, count, member.offset_data)
 
     return _decode(path, index, array, aps, variables)
+
+
+class _Reader(io.RawIOBase):
+    """A read-only file over a buffer (a mapped archive), without copying it."""
+
+    def __init__(self, buffer) -> None:
+        self._view, self._at = memoryview(buffer), 0
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def tell(self) -> int:
+        return self._at
+
+    def seek(self, offset: int, whence: int = io.SEEK_SET) -> int:
+        base = {io.SEEK_SET: 0, io.SEEK_CUR: self._at, io.SEEK_END: len(self._view)}[whence]
+        self._at = max(0, base + offset)
+        return self._at
+
+    def readinto(self, target) -> int:
+        chunk = self._view[self._at:self._at + len(target)]
+        target[:len(chunk)] = chunk
+        self._at += len(chunk)
+        return len(chunk)
 
 
 def _decode(path, index, array, wanted_aps, wanted_variables) -> UmbModel:
