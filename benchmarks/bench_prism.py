@@ -7,6 +7,7 @@ Usage::
     python benchmarks/bench_prism.py --rows grid-317-F100,csma-6-10-U200 --repeat 3
     python benchmarks/bench_prism.py --list           # the rows and exit
     python benchmarks/bench_prism.py --json OUT.json  # also write every measurement
+    python benchmarks/bench_prism.py --report OUT.json  # print the tables of a saved run
 
 The models are PRISM programs written for this benchmark (``benchmarks/models/``), each
 scaled by its constants from hundreds to more than 100 000 states:
@@ -110,10 +111,11 @@ def _rows() -> list[Row]:
         spec, storm = posed
         rows.append(Row(name, model, constants, spec, storm, group))
 
-    # the grid: 289, 3 600, 22 500 and 100 489 states
+    # the grid: 289, 3 600, 22 500 and 100 489 states; the goal is 24 moves away
     for n in (17, 60, 150, 317):
-        add(f"grid-{n}-F100", "grid.prism", f"N={n}", _reach("goal", 100))
+        add(f"grid-{n}-F27", "grid.prism", f"N={n}", _reach("goal", 27))
     add("grid-17-F25", "grid.prism", "N=17", _reach("goal", 25))
+    add("grid-317-F100", "grid.prism", "N=317", _reach("goal", 100))
     add("grid-317-F400", "grid.prism", "N=317", _reach("goal", 400))
     for k in (100, 200, 400):
         add(f"grid-317-U{k}", "grid.prism", "N=317", _until("hazard", "goal", k), "grid-317-U")
@@ -134,11 +136,11 @@ def _rows() -> list[Row]:
             _reach("failed", 100, dtmc=True))
     for k in (200, 400):
         add(f"brp-8192-3-U{k}", "brp.prism", "N=8192,MAX=3",
-            _until("retrying", "failed", k, dtmc=True), "brp-8192-3-U")
+            _until("failed", "retrying", k, dtmc=True), "brp-8192-3-U")
     # gathering (planning): 448 to 120 000 states
-    for n, items in ((8, 3), (30, 10), (100, 5)):
-        add(f"gather-{n}-{items}-F100", "gather.prism", f"N={n},B={items}",
-            _reach("success", 100))
+    for n, items, k in ((8, 3, 50), (50, 4, 60), (100, 5, 100)):
+        add(f"gather-{n}-{items}-F{k}", "gather.prism", f"N={n},B={items}",
+            _reach("success", k))
     add("gather-100-5-F400", "gather.prism", "N=100,B=5", _reach("success", 400))
     for k in (200, 400):
         add(f"gather-100-5-U{k}", "gather.prism", "N=100,B=5",
@@ -150,7 +152,7 @@ def _rows() -> list[Row]:
 
 
 ROWS = _rows()
-QUICK = ["grid-17-F25", "grid-17-F100", "csma-1-2-F100", "brp-16-2-F100", "gather-8-3-F100",
+QUICK = ["grid-17-F25", "grid-17-F27", "csma-1-2-F100", "brp-16-2-F100", "gather-8-3-F50",
          "gather-8-3-G100"]
 #: The start-up row: about 300 states.
 STARTUP = "grid-17-F25"
@@ -511,6 +513,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-budget", action="store_true", help="skip the build-budget row")
     parser.add_argument("--json", metavar="OUT", help="write every measurement here")
     parser.add_argument("--list", action="store_true", help="print the rows and exit")
+    parser.add_argument("--report", metavar="SAVED", help="print the tables of a --json run")
     args = parser.parse_args(argv)
     if args.repeat < 1:
         parser.error(f"--repeat: expected a positive number, got {args.repeat}")
@@ -524,14 +527,14 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [name for name in names if name not in known]
     if unknown:
         parser.error(f"--rows: unknown {', '.join(unknown)} (see --list)")
+    if args.report:
+        return summarise(json.loads(Path(args.report).read_text()))
     byte_compile()
     report: dict = {"machine_start": machine(), "repeat": args.repeat, "rows": []}
     print(f"Machine: {report['machine_start']}; best of {args.repeat}.", file=sys.stderr)
-    failed = False
     with tempfile.TemporaryDirectory() as folder:
         for name in names:
             row = measure(known[name], args.repeat, Path(folder))
-            failed |= bool(row["errors"]) or row.get("agree") is False
             report["rows"].append(row)
             print(json.dumps(row), file=sys.stderr)
             if args.json:  # after every row, so that a crash keeps what was measured
@@ -539,8 +542,17 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_budget and not args.quick:
         report["budget"] = budget_row()
     report["machine_end"] = machine()
-    print(f"Machine: {report['machine_start']} at the start; {report['machine_end']} at the "
-          f"end. Best of {args.repeat}.\n")
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
+    return summarise(report)
+
+
+def summarise(report: dict) -> int:
+    """Print the tables of a run; 1 if a value disagrees, a tool failed or the budget row
+    missed its target."""
+    failed = any(row["errors"] or row.get("agree") is False for row in report["rows"])
+    print(f"Machine: {report['machine_start']} at the start; {report.get('machine_end')} at "
+          f"the end. Best of {report['repeat']}.\n")
     print(table(report["rows"]) + "\n")
     for line in doubling(report["rows"]):
         print(line)
@@ -559,8 +571,6 @@ def main(argv: list[str] | None = None) -> int:
     for row in report["rows"]:
         if row.get("agree") is False:
             print(f"VALUES DISAGREE on {row['row']['name']}: {row['values']}", file=sys.stderr)
-    if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
     return 1 if failed else 0
 
 
