@@ -459,3 +459,21 @@ def test_states_that_cannot_satisfy_in_time_are_left_out_and_the_values_stand():
         explicit = explicit_layers(product, start)
         pruned += sum(len(layer) for layer in result.layers) < sum(map(len, explicit))
     assert pruned >= 5 and interior >= 10, (pruned, interior)
+
+
+def test_reading_choices_stays_within_what_it_reserves():
+    # the peak of reading a batch of choices, traced, against the bytes reserved before it
+    import tracemalloc
+
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        mdp = random_choice_mdp(rng, int(rng.integers(200, 600)), int(rng.integers(1, 4)))
+        states = np.arange(mdp.n_states)
+        local = LocalModel(mdp, np.zeros(mdp.n_states, np.int64), 1)
+        reserved = local._read_bytes(len(states))
+        tracemalloc.start()
+        choice_rows_twin(mdp._choice_of, mdp._branches, mdp._targets, mdp._probabilities,
+                         states)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert 0 < peak <= reserved

@@ -84,35 +84,32 @@ def padded_rows(
     >>> rows.successors.tolist(), rows.probabilities.tolist(), rows.enabled.tolist()
     ([[0, 1]], [[[0.5, 0.5], [0.0, 1.0]]], [[True, True]])
     """
-    n, K = targets.shape
+    n = len(states)
     present = weights > 0
-    # the present candidates in row-major order, keyed (row, target): one flat sort gives each
-    # row's union of targets, ascending; a key's rank within its row is its slot
-    row = np.nonzero(present)[0]
-    target = targets[present].astype(np.int64)
-    span = int(target.max(initial=0)) + 1
-    key = row.astype(np.int64) * span + target
-    order = np.argsort(key, kind="stable")
-    ordered = key[order]
-    first = np.ones(len(ordered), bool)
-    first[1:] = ordered[1:] != ordered[:-1]
-    union = ordered[first]
-    union_row = union // span
-    starts = np.searchsorted(union_row, np.arange(n))
-    counts = np.bincount(union_row, minlength=n)
-    width = max(int(counts.max(initial=0)), 1)
-    slot_of_union = np.arange(len(union)) - starts[union_row]
+    # the union of each row's targets, ascending, padded with -1: sort with absent targets
+    # last, then drop repeats
+    big = np.iinfo(np.int64).max
+    keyed = np.where(present, targets, big)
+    ordered = np.sort(keyed, axis=1)
+    repeat = np.zeros_like(present)
+    repeat[:, 1:] = ordered[:, 1:] == ordered[:, :-1]
+    keep = (ordered != big) & ~repeat
+    width = max(int(keep.sum(axis=1).max(initial=0)), 1)
     successors = np.full((n, width), -1, np.int64)
-    successors[union_row, slot_of_union] = union - union_row * span
-    slot = np.empty(len(key), np.int64)
-    slot[order] = slot_of_union[np.cumsum(first) - 1]
-    action = np.broadcast_to(np.asarray(action_of, np.int64)[None, :], (n, K))[present]
-    flat = (row * n_actions + action) * width + slot
+    slot_of = np.cumsum(keep, axis=1) - 1
+    row_index = np.broadcast_to(np.arange(n)[:, None], keep.shape)
+    successors[row_index[keep], slot_of[keep]] = ordered[keep]
+    # the slot of each candidate in its row's union: how many union members are smaller
+    union = np.where(successors >= 0, successors, big)
+    slot = (union[:, None, :] < targets[:, :, None]).sum(axis=2)
+    action = np.broadcast_to(np.asarray(action_of, np.int64)[None, :], targets.shape)
+    row = np.broadcast_to(np.arange(n)[:, None], targets.shape)
+    flat = ((row * n_actions + action) * width + slot)[present]
     # bincount adds a cell's candidates in input order: row by row, candidates ascending
     probabilities = np.bincount(flat, weights=weights[present],
                                 minlength=n * n_actions * width).reshape(n, n_actions, width)
     enabled = np.zeros(n * n_actions, bool)
-    enabled[row * n_actions + action] = True
+    enabled[(row * n_actions + action)[present]] = True
     enabled = enabled.reshape(n, n_actions)
     return Rows(np.asarray(states, np.int64), successors, probabilities, enabled)
 

@@ -254,7 +254,12 @@ class LocalModel:
         todo = distinct(local[~self.expanded[local]])
         if not len(todo):
             return
+        scratch = self._read_bytes(len(todo))
+        if self.budget is not None and scratch:
+            self.budget.reserve(scratch, f"reading the choices of {len(todo)} MDP states")
         global_successors, probabilities, enabled = self._read(self.states[todo])
+        if self.budget is not None and scratch:
+            self.budget.release(scratch)
         n_bytes = global_successors.nbytes + probabilities.nbytes + enabled.nbytes
         if self.budget is not None:
             self.budget.reserve(n_bytes * 2, f"the rows of {len(todo)} MDP states")
@@ -271,6 +276,16 @@ class LocalModel:
         if self.budget is not None:
             self.budget.release(n_bytes * 2)
 
+    def _read_bytes(self, n: int) -> int:
+        """Bytes reading the choices of n states may take at its peak (its entry arrays and
+        the padded rows it returns); 0 for a model that reads its own rows (counted after)."""
+        if getattr(self.mdp, "_choice_of", None) is None:
+            return 0
+        if self._widest is None:
+            self._widest = int(np.diff(self.mdp._branches).max(initial=0))
+        entries = n * self.n_actions * max(self._widest, 1)
+        return entries * (96 + 8 * self.n_actions * max(self._widest, 1)) + n * 64
+
     def _read(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The rows of MDP `states`: successors ``(n, D)``, probabilities ``(n, A, D)`` and
         enabled actions ``(n, A)``, as :meth:`~stlverify.mdp.MDP.rows` gives them."""
@@ -279,8 +294,6 @@ class LocalModel:
             # a Storm-built model's choices, read by the kernel (its twin is choice_rows_twin)
             from stlverify.product.reachable_kernels import choice_rows
 
-            if self._widest is None:
-                self._widest = int(np.diff(self.mdp._branches).max(initial=0))
             return choice_rows(choice_of, self.mdp._branches, self.mdp._targets,
                                self.mdp._probabilities, states, self._widest)
         if choice_of is not None:
