@@ -199,6 +199,7 @@ class LocalModel:
         #: :meth:`~stlverify.mdp.MDP.rows`; the engine sets it once its kernels run.
         self.compiled = False
         self._widest: int | None = None
+        self._entering: tuple | None = None
 
     @property
     def nbytes(self) -> int:
@@ -275,6 +276,16 @@ class LocalModel:
         self.expanded[todo] = True
         if self.budget is not None:
             self.budget.release(n_bytes * 2)
+
+    def entering(self, decision: np.ndarray) -> np.ndarray:
+        """For layers of one monitor state (W = 1): ``decision[class(ℓ), 0]`` of every local
+        state ℓ met so far, the verdict on entering it; kept while the table and the states
+        met stay the same (a window's steps share one table)."""
+        key = (id(decision), self.n_local)
+        if self._entering is None or self._entering[0] != key or self._entering[1] is not decision:
+            verdicts = decision[self.local_class[: self.n_local], 0]
+            self._entering = (key, decision, verdicts)
+        return self._entering[2]
 
     def _read_bytes(self, n: int) -> int:
         """Bytes reading the choices of n states may take at its peak (its entry arrays and
@@ -368,12 +379,18 @@ def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, decision: np.
     [0, 1]
     """
     W = next_monitor.shape[1]
-    ell, m = np.divmod(codes, W)
-    m_next = next_monitor[local.local_class[ell], m]
-    succ = local.successors[ell]
-    keep = succ >= 0
-    keep &= decision[local.local_class[succ], m_next[:, None]] == 0
-    targets = (succ * W + m_next[:, None])[keep]
+    if W == 1:  # one monitor state per layer (F, U windows): codes are local states
+        succ = local.successors[codes]
+        keep = succ >= 0
+        keep &= local.entering(decision)[succ] == 0
+        targets = succ[keep]
+    else:
+        ell, m = np.divmod(codes, W)
+        m_next = next_monitor[local.local_class[ell], m]
+        succ = local.successors[ell]
+        keep = succ >= 0
+        keep &= decision[local.local_class[succ], m_next[:, None]] == 0
+        targets = (succ * W + m_next[:, None])[keep]
     if marks is None:
         return distinct(targets)
     marks[targets] = True
@@ -403,11 +420,17 @@ class StepPlan:
         self.codes, self.next_codes = codes, next_codes
         self.next_monitor, self.decision = next_monitor, decision
         W = next_monitor.shape[1]
-        ell, m = np.divmod(codes, W)
-        m_next = next_monitor[local.local_class[ell], m]
-        succ = local.successors[ell]
-        valid = succ >= 0
-        targets = np.where(valid, succ * W + m_next[:, None], 0)
+        if W == 1:  # one monitor state per layer: codes are local states, positions all 0
+            ell = codes
+            succ = local.successors[ell]
+            valid = succ >= 0
+            targets = np.where(valid, succ, 0)
+        else:
+            ell, m = np.divmod(codes, W)
+            m_next = next_monitor[local.local_class[ell], m]
+            succ = local.successors[ell]
+            valid = succ >= 0
+            targets = np.where(valid, succ * W + m_next[:, None], 0)
         if positions is None:
             position = np.searchsorted(next_codes, targets)
             found = position < len(next_codes)
@@ -420,7 +443,10 @@ class StepPlan:
         # neither decided nor in the layer: a successor from which Φ can no longer be
         # satisfied in time, left out of its layer (steps_to_accept), value 0
         fixed = np.zeros(targets.shape)
-        judged = decision[local.local_class[succ], m_next[:, None]]
+        if W == 1:
+            judged = local.entering(decision)[succ]
+        else:
+            judged = decision[local.local_class[succ], m_next[:, None]]
         decided = judged != 0
         fixed[decided] = judged[decided] > 0
         position[decided] = -1
