@@ -199,6 +199,7 @@ class LocalModel:
         #: :meth:`~stlverify.mdp.MDP.rows`; the engine sets it once its kernels run.
         self.compiled = False
         self._widest: int | None = None
+        self._entering: tuple | None = None
 
     @property
     def nbytes(self) -> int:
@@ -254,7 +255,12 @@ class LocalModel:
         todo = distinct(local[~self.expanded[local]])
         if not len(todo):
             return
+        scratch = self._read_bytes(len(todo))
+        if self.budget is not None and scratch:
+            self.budget.reserve(scratch, f"reading the choices of {len(todo)} MDP states")
         global_successors, probabilities, enabled = self._read(self.states[todo])
+        if self.budget is not None and scratch:
+            self.budget.release(scratch)
         n_bytes = global_successors.nbytes + probabilities.nbytes + enabled.nbytes
         if self.budget is not None:
             self.budget.reserve(n_bytes * 2, f"the rows of {len(todo)} MDP states")
@@ -271,6 +277,26 @@ class LocalModel:
         if self.budget is not None:
             self.budget.release(n_bytes * 2)
 
+    def entering(self, decision: np.ndarray) -> np.ndarray:
+        """For layers of one monitor state (W = 1): ``decision[class(ℓ), 0]`` of every local
+        state ℓ met so far, the verdict on entering it; kept while the table and the states
+        met stay the same (a window's steps share one table)."""
+        key = (id(decision), self.n_local)
+        if self._entering is None or self._entering[0] != key or self._entering[1] is not decision:
+            verdicts = decision[self.local_class[: self.n_local], 0]
+            self._entering = (key, decision, verdicts)
+        return self._entering[2]
+
+    def _read_bytes(self, n: int) -> int:
+        """Bytes reading the choices of n states may take at its peak (its entry arrays and
+        the padded rows it returns); 0 for a model that reads its own rows (counted after)."""
+        if getattr(self.mdp, "_choice_of", None) is None:
+            return 0
+        if self._widest is None:
+            self._widest = int(np.diff(self.mdp._branches).max(initial=0))
+        entries = n * self.n_actions * max(self._widest, 1)
+        return entries * (96 + 8 * self.n_actions * max(self._widest, 1)) + n * 64
+
     def _read(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The rows of MDP `states`: successors ``(n, D)``, probabilities ``(n, A, D)`` and
         enabled actions ``(n, A)``, as :meth:`~stlverify.mdp.MDP.rows` gives them."""
@@ -279,8 +305,6 @@ class LocalModel:
             # a Storm-built model's choices, read by the kernel (its twin is choice_rows_twin)
             from stlverify.product.reachable_kernels import choice_rows
 
-            if self._widest is None:
-                self._widest = int(np.diff(self.mdp._branches).max(initial=0))
             return choice_rows(choice_of, self.mdp._branches, self.mdp._targets,
                                self.mdp._probabilities, states, self._widest)
         if choice_of is not None:
@@ -355,12 +379,18 @@ def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, decision: np.
     [0, 1]
     """
     W = next_monitor.shape[1]
-    ell, m = np.divmod(codes, W)
-    m_next = next_monitor[local.local_class[ell], m]
-    succ = local.successors[ell]
-    keep = succ >= 0
-    keep &= decision[local.local_class[succ], m_next[:, None]] == 0
-    targets = (succ * W + m_next[:, None])[keep]
+    if W == 1:  # one monitor state per layer (F, U windows): codes are local states
+        succ = local.successors[codes]
+        keep = succ >= 0
+        keep &= local.entering(decision)[succ] == 0
+        targets = succ[keep]
+    else:
+        ell, m = np.divmod(codes, W)
+        m_next = next_monitor[local.local_class[ell], m]
+        succ = local.successors[ell]
+        keep = succ >= 0
+        keep &= decision[local.local_class[succ], m_next[:, None]] == 0
+        targets = (succ * W + m_next[:, None])[keep]
     if marks is None:
         return distinct(targets)
     marks[targets] = True
@@ -390,11 +420,17 @@ class StepPlan:
         self.codes, self.next_codes = codes, next_codes
         self.next_monitor, self.decision = next_monitor, decision
         W = next_monitor.shape[1]
-        ell, m = np.divmod(codes, W)
-        m_next = next_monitor[local.local_class[ell], m]
-        succ = local.successors[ell]
-        valid = succ >= 0
-        targets = np.where(valid, succ * W + m_next[:, None], 0)
+        if W == 1:  # one monitor state per layer: codes are local states, positions all 0
+            ell = codes
+            succ = local.successors[ell]
+            valid = succ >= 0
+            targets = np.where(valid, succ, 0)
+        else:
+            ell, m = np.divmod(codes, W)
+            m_next = next_monitor[local.local_class[ell], m]
+            succ = local.successors[ell]
+            valid = succ >= 0
+            targets = np.where(valid, succ * W + m_next[:, None], 0)
         if positions is None:
             position = np.searchsorted(next_codes, targets)
             found = position < len(next_codes)
@@ -407,7 +443,10 @@ class StepPlan:
         # neither decided nor in the layer: a successor from which Φ can no longer be
         # satisfied in time, left out of its layer (steps_to_accept), value 0
         fixed = np.zeros(targets.shape)
-        judged = decision[local.local_class[succ], m_next[:, None]]
+        if W == 1:
+            judged = local.entering(decision)[succ]
+        else:
+            judged = decision[local.local_class[succ], m_next[:, None]]
         decided = judged != 0
         fixed[decided] = judged[decided] > 0
         position[decided] = -1
