@@ -233,6 +233,49 @@ class Verdicts:
         return self.cache[trajectory]
 
 
+
+# ---------------------------------------------------------------------------------------------
+# Learning curves
+
+
+def value_over_trajectories(problem, policy, on):
+    """``Pr^π[Φ]`` by the sum over trajectories, the policy fed its memory as the learner's
+    product defines it, every trajectory judged by STL semantics (no solver)."""
+    mdp, T = problem.model, problem.horizon
+    P = mdp.to_dense()
+    verdict = Verdicts(problem.formula, {k: np.asarray(v, float) for k, v in mdp.signal.items()})
+    if on == "fmdp":
+        product = problem.flag_mdp
+        step = lambda s, m: int(product.next_monitor[product.labelling.class_of[s], m])  # noqa: E731
+        start = int(product.decode(product.initial_state(problem.initial))[1])
+    else:
+        product = problem.automaton_product
+        step = lambda s, m: int(product.after_reading(s, m))  # noqa: E731
+        start = int(product.monitor.initial)
+    total = 0.0
+
+    def walk(history, m, probability):
+        nonlocal total
+        if len(history) == T + 1:
+            total += probability * float(verdict(history))
+            return
+        s = history[-1]
+        action = policy.action(len(history) - 1, s, m)
+        for s2 in np.flatnonzero(P[action, s]):
+            walk((*history, int(s2)), step(s, m), probability * P[action, s, s2])
+
+    walk((problem.initial,), start, 1.0)
+    return total
+
+
+def first_settled(value, pmax, episodes, epsilon):
+    """The definition: the first i such that every j >= i is within epsilon."""
+    for i in range(len(value)):
+        if all(pmax - v <= epsilon for v in value[i:]):
+            return int(episodes[i])
+    return None
+
+
 def optimum_over_histories(P, spec, verdict, s0, best=max, enabled=None):
     """``best_π Pr^π[Φ]`` over deterministic history-dependent π: the best action per history.
 

@@ -15,7 +15,7 @@ import io
 
 import numpy as np
 import pytest
-from conftest import Verdicts
+from conftest import first_settled, value_over_trajectories
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -52,36 +52,6 @@ def three_state_model():
     P[1, 0] = [0.6, 0.4, 0.0]
     P[:, 1, 1] = P[:, 2, 2] = 1.0
     return MDP.from_dense(P, {"x": [0.0, 2.0, -1.0]}, initial=0)
-
-
-def value_over_trajectories(problem, policy, on):
-    """``Pr^π[Φ]`` by the sum over trajectories, the policy fed its memory as the learner's
-    product defines it, every trajectory judged by STL semantics (no solver)."""
-    mdp, T = problem.model, problem.horizon
-    P = mdp.to_dense()
-    verdict = Verdicts(problem.formula, {k: np.asarray(v, float) for k, v in mdp.signal.items()})
-    if on == "fmdp":
-        product = problem.flag_mdp
-        step = lambda s, m: int(product.next_monitor[product.labelling.class_of[s], m])  # noqa: E731
-        start = int(product.decode(product.initial_state(problem.initial))[1])
-    else:
-        product = problem.automaton_product
-        step = lambda s, m: int(product.after_reading(s, m))  # noqa: E731
-        start = int(product.monitor.initial)
-    total = 0.0
-
-    def walk(history, m, probability):
-        nonlocal total
-        if len(history) == T + 1:
-            total += probability * float(verdict(history))
-            return
-        s = history[-1]
-        action = policy.action(len(history) - 1, s, m)
-        for s2 in np.flatnonzero(P[action, s]):
-            walk((*history, int(s2)), step(s, m), probability * P[action, s, s2])
-
-    walk((problem.initial,), start, 1.0)
-    return total
 
 
 def same_training(first, second):
@@ -211,14 +181,6 @@ def test_learners_refuse_bad_checkpoints(world):
             problem.q_learning(100, beta=50, seed=0, checkpoints=bad)
     with pytest.raises(LearningError, match="not both"):
         problem.q_learning(100, beta=50, seed=0, checkpoints=[1], evaluate_every=10)
-
-
-def first_settled(value, pmax, episodes, epsilon):
-    """The definition: the first i such that every j >= i is within epsilon."""
-    for i in range(len(value)):
-        if all(pmax - v <= epsilon for v in value[i:]):
-            return int(episodes[i])
-    return None
 
 
 @settings(max_examples=200, deadline=None)

@@ -121,7 +121,7 @@ def figure_2b_runs(runs: int = 75, episodes: int = 10_000, first_seed: int = 0) 
     """
     from stlverify.learn.schedules import Constant, Linear
     from stlverify.mdp.gridworld import GridWorld
-    from stlverify.sweep.runs import MEMORIES, integer_argument, plan
+    from stlverify.sweep.runs import PAPER_MEMORIES, integer_argument, plan
 
     study = CASE_STUDIES[1]
     runs = integer_argument(runs, "runs", 1)
@@ -132,7 +132,7 @@ def figure_2b_runs(runs: int = 75, episodes: int = 10_000, first_seed: int = 0) 
         spec=study.spec,
         grid=grid,
         initial=int(GridWorld(*grid).cell_of(*study.initial_point)),
-        memory=MEMORIES,
+        memory=PAPER_MEMORIES,
         episodes=episodes,
         beta=BETA,
         gamma=GAMMA,

@@ -53,6 +53,7 @@ from stlverify.sweep.journal import Journal
 from stlverify.sweep.runs import (
     MEMORIES,
     MEMORY_LABELS,
+    PAPER_MEMORIES,
     RECORD_FIELDS,
     Run,
     RunResult,
@@ -64,6 +65,7 @@ from stlverify.sweep.tables import histogram_figure, load_results, summary
 __all__ = [
     "SweepError",
     "MEMORIES",
+    "PAPER_MEMORIES",
     "MEMORY_LABELS",
     "EXECUTORS",
     "RECORD_FIELDS",

@@ -59,6 +59,7 @@ from stlverify.policy import Memory
 
 __all__ = [
     "MEMORIES",
+    "PAPER_MEMORIES",
     "MEMORY_LABELS",
     "RECORD_FIELDS",
     "Run",
@@ -68,24 +69,31 @@ __all__ = [
     "integer_argument",
 ]
 
-#: What a run learns on: the paper's F-MDP, or the τ-MDP baseline, spelled as in run keys
+_LEARNED_ON = (Memory.FLAGS, Memory.TAU, Memory.AUTOMATON)
+#: What a run learns on: the paper's F-MDP, the τ-MDP baseline, or MDP × compiled monitor
+#: (any bounded formula, reward 1 at acceptance), spelled as in run keys
 #: (:attr:`Memory.product_name <stlverify.policy.Memory.product_name>`).
-MEMORIES = tuple(memory.product_name for memory in (Memory.FLAGS, Memory.TAU))
+MEMORIES = tuple(memory.product_name for memory in _LEARNED_ON)
+#: The paper's two memories, what :func:`plan` sweeps by default.
+PAPER_MEMORIES = MEMORIES[:2]
 #: Names of the memories in figures and summaries.
-MEMORY_LABELS = {memory.product_name: memory.label for memory in (Memory.FLAGS, Memory.TAU)}
+MEMORY_LABELS = {memory.product_name: memory.label for memory in _LEARNED_ON}
 _REWARDS = ("paper", "count")
+#: The reward of a run on the compiled monitor: 1 at acceptance (no β, no other form).
+AUTOMATON_REWARD = "accept"
 #: The defaults of :func:`~stlverify.learn.qlearning.q_learning`: the paper's α_k = 0.95^k,
 #: and ε = 0.1 (the paper gives none).
 DEFAULT_LEARNING_RATE = Exponential(0.95)
 DEFAULT_EPSILON = Constant(0.1)
 #: Columns of the table and fields of a journal record, in order. A run on a grid leaves
 #: ``model`` and ``model_digest`` out of its record (empty in the CSV); a run on a model file
-#: has no ``grid``.
+#: has no ``grid``; a run without a learning curve leaves out ``checkpoints`` and ``curve``
+#: (the curve is JSON in the CSV, as the schedules are).
 RECORD_FIELDS = (
     "key", "case", "spec", "grid", "model", "model_digest", "initial", "memory", "episodes",
     "beta", "gamma", "learning_rate", "epsilon", "reward", "seed",
-    "pr_exact", "pmax", "updates", "q_entries", "mean_return", "q_digest",
-    "train_seconds", "seconds", "worker",
+    "checkpoints", "pr_exact", "pmax", "updates", "q_entries", "mean_return", "q_digest",
+    "train_seconds", "seconds", "worker", "curve",
 )
 
 
@@ -156,6 +164,13 @@ def _decomposition(spec: str):
     return as_decomposition(spec)
 
 
+@functools.lru_cache(maxsize=64)
+def _formula(spec: str):
+    from stlverify.stl.parse import parse
+
+    return parse(spec)
+
+
 @functools.lru_cache(maxsize=256)
 def _check_rates(learning_rate: Schedule, epsilon: Schedule, episodes: int) -> None:
     # here, not in a worker: a bad schedule is refused before the sweep starts
@@ -172,16 +187,21 @@ class Run:
     Parameters
     ----------
     spec : str
-        Φ, a formula of the paper's fragment (text).
+        Φ (text): a formula of the paper's fragment on the F-MDP and the τ-MDP, any bounded
+        formula on the compiled monitor.
     initial : int
         The initial state's index: on a grid, the cell's ``row · nx + col``.
-    memory : {"fmdp", "tau"}
-        Learn on the F-MDP or on the τ-MDP.
+    memory : {"fmdp", "tau", "automaton"}
+        Learn on the F-MDP, on the τ-MDP, or on MDP × compiled monitor with reward 1 at
+        acceptance (:func:`~stlverify.learn.qlearning.q_learning_automaton`).
     episodes : int
     seed : int
         Non-negative; the run's only source of randomness.
-    beta, gamma : float
-        The paper's 50 and 0.9999 by default.
+    beta : float, optional
+        The log-sum-exp constant: the paper's 50 by default on the F-MDP and the τ-MDP; none
+        (and refused) on the compiled monitor.
+    gamma : float, optional
+        The discount: the paper's 0.9999 by default, 1 on the compiled monitor.
     learning_rate, epsilon : Schedule, float or mapping
         α_k and ε_k (see :func:`~stlverify.learn.schedules.schedule_from_spec`); stored as
         schedules. The defaults are those of :func:`~stlverify.learn.qlearning.q_learning`,
@@ -197,9 +217,16 @@ class Run:
     model_digest : str, optional
         The model file's content digest (16 hex digits of its SHA-256); computed from the
         file when not given. A worker refuses to run on a file whose content no longer has it.
-    reward : {"paper", "count"}
+    reward : {"paper", "count", "accept"}, optional
+        ``"paper"`` by default on the F-MDP and the τ-MDP; the compiled monitor's is
+        ``"accept"`` (1 at acceptance), its only one.
     case : str
         A label (e.g. ``"case study 2, h = 2"``); part of the run's identity like the rest.
+    checkpoints : int
+        K > 0: also record the exact learning curve at K checkpoints, episodes ``⌊i · N / K⌋``
+        (:func:`~stlverify.learn.curves.learning_curve`; it changes no number of the run);
+        0, the default, records none. Part of the run's identity only when positive, so the
+        keys of runs without a curve are those they always had.
 
     Raises
     ------
@@ -232,6 +259,18 @@ class Run:
     ...             episodes=50, seed=0)
     >>> chain.grid, len(chain.model_digest), round(run_one(chain).pmax, 12)
     (None, 16, 0.9)
+
+    Any bounded formula on the compiled monitor, with a learning curve of four checkpoints:
+
+    >>> general = Run(spec="G[0,10] (x > 1 -> F[0,3] y > 2)", initial=5, memory="automaton",
+    ...               episodes=2000, seed=1, learning_rate=0.1, checkpoints=4)
+    >>> general.beta, general.gamma, general.reward
+    (None, 1.0, 'accept')
+    >>> result = run_one(general)
+    >>> [episode for episode, _, _ in result.curve]
+    [500, 1000, 1500, 2000]
+    >>> result.curve[-1][2] == result.pr_exact
+    True
     """
 
     spec: str
@@ -239,15 +278,16 @@ class Run:
     memory: str
     episodes: int
     seed: int
-    beta: float = 50.0
-    gamma: float = 0.9999
+    beta: float | None = None
+    gamma: float | None = None
     learning_rate: Schedule = DEFAULT_LEARNING_RATE
     epsilon: Schedule = DEFAULT_EPSILON
     grid: tuple[int, int] | None = None
     model: str | None = field(default=None, compare=False)
     model_digest: str | None = None
-    reward: str = "paper"
+    reward: str | None = None
     case: str = ""
+    checkpoints: int = 0
 
     def __post_init__(self) -> None:
         def put(name: str, value: object) -> None:
@@ -255,13 +295,28 @@ class Run:
 
         if not isinstance(self.spec, str) or not self.spec.strip():
             raise SweepError(f"spec: expected the text of a formula, got {self.spec!r}")
-        _decomposition(self.spec)
         if not isinstance(self.case, str):
             raise SweepError(f"case: expected a label, got {self.case!r}")
         if self.memory not in MEMORIES:
             raise SweepError(f"memory: expected one of {MEMORIES}, got {self.memory!r}")
-        if self.reward not in _REWARDS:
-            raise SweepError(f"reward: expected one of {_REWARDS}, got {self.reward!r}")
+        if self.memory == "automaton":
+            _formula(self.spec)  # any bounded formula
+            if self.beta is not None:
+                raise SweepError(f"beta: a run on the compiled monitor is rewarded 1 at "
+                                 f"acceptance and takes no β, got {self.beta!r}")
+            if self.reward not in (None, AUTOMATON_REWARD):
+                raise SweepError(f"reward: a run on the compiled monitor is rewarded 1 at "
+                                 f"acceptance ({AUTOMATON_REWARD!r}), got {self.reward!r}")
+            put("reward", AUTOMATON_REWARD)
+            put("gamma", 1.0 if self.gamma is None else self.gamma)
+        else:
+            _decomposition(self.spec)  # the paper's fragment
+            if self.reward is None:
+                put("reward", "paper")
+            if self.reward not in _REWARDS:
+                raise SweepError(f"reward: expected one of {_REWARDS}, got {self.reward!r}")
+            put("beta", 50.0 if self.beta is None else self.beta)
+            put("gamma", 0.9999 if self.gamma is None else self.gamma)
         put("initial", integer_argument(self.initial, "initial", 0))
         if self.model is None:
             if self.model_digest is not None:
@@ -272,17 +327,23 @@ class Run:
             if self.initial >= nx * ny:
                 raise SweepError(f"initial state {self.initial} out of range "
                                  f"0..{nx * ny - 1} of the {nx}x{ny} grid")
-            _check_variables(self.spec, _source(self))
+            _check_variables(self.spec, _source(self), self.memory)
         else:
             self._check_model(put)
         put("episodes", integer_argument(self.episodes, "episodes", 1))
         put("seed", integer_argument(self.seed, "seed", 0))
+        put("checkpoints", integer_argument(self.checkpoints, "checkpoints", 0))
+        if self.checkpoints > self.episodes:
+            raise SweepError(f"checkpoints: expected at most one per episode "
+                             f"({self.episodes}), got {self.checkpoints}")
         for name in ("beta", "gamma"):
             value = getattr(self, name)
+            if value is None:  # the compiled monitor's β
+                continue
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise SweepError(f"{name}: expected a real number, got {value!r}")
             put(name, float(value))
-        if not (self.beta > 0 and math.isfinite(self.beta)):
+        if self.beta is not None and not (self.beta > 0 and math.isfinite(self.beta)):
             raise SweepError(f"beta: expected a positive finite number, got {self.beta!r}")
         if not 0 < self.gamma <= 1:
             raise SweepError(f"gamma: expected a number in (0, 1], got {self.gamma!r}")
@@ -306,7 +367,7 @@ class Run:
             if self.initial >= mdp.n_states:
                 raise SweepError(f"initial state {self.initial} out of range "
                                  f"0..{mdp.n_states - 1} of the model {self.model}")
-            _check_variables(self.spec, _source(self))
+            _check_variables(self.spec, _source(self), self.memory)
         elif not (isinstance(self.model_digest, str) and len(self.model_digest) == 16
                   and all(c in "0123456789abcdef" for c in self.model_digest)):
             raise SweepError(f"model_digest: expected 16 hex digits, got {self.model_digest!r}")
@@ -315,7 +376,8 @@ class Run:
         """The run as JSON-ready data: schedules as specs, the grid as ``"NXxNY"``.
 
         A run on a model file has ``"grid": None`` and ``model`` and ``model_digest``; a run
-        on a grid has neither of those two keys, so that its key is the one it always had.
+        on a grid has neither of those two keys, and a run without a curve no
+        ``checkpoints``, so that its key is the one it always had.
         """
         where: dict[str, Any]
         if self.model is None:
@@ -335,13 +397,15 @@ class Run:
             "epsilon": schedule_spec(self.epsilon),
             "reward": self.reward,
             "seed": self.seed,
+            **({"checkpoints": self.checkpoints} if self.checkpoints else {}),
         }
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> Run:
         """The run of :meth:`as_dict` (or of a journal record; other keys are ignored)."""
         names = [f.name for f in dataclasses.fields(cls)]
-        optional = ("model", "model_digest")  # absent for a run on a grid
+        # absent for a run on a grid, for one without a curve; None on the compiled monitor
+        optional = ("model", "model_digest", "checkpoints", "beta")
         missing = [name for name in names if name not in data and name not in optional]
         if missing:
             raise SweepError(f"a run record needs {missing[0]!r}, got keys {sorted(data)}")
@@ -390,6 +454,11 @@ class RunResult:
         Wall-clock time of the whole run in its worker (setup, learning, evaluation).
     worker : str
         ``host:pid`` of the process that ran it.
+    curve : tuple of (int, int, float), or None
+        With ``run.checkpoints``: at each checkpoint, the episodes and environment steps so
+        far and the greedy policy's exact ``Pr[Φ]`` then (:class:`LearningCurve
+        <stlverify.learn.curves.LearningCurve>`), the last one `pr_exact`'s policy; None
+        without.
     """
 
     run: Run
@@ -402,6 +471,24 @@ class RunResult:
     train_seconds: float = field(compare=False)
     seconds: float = field(compare=False)
     worker: str = field(compare=False)
+    curve: tuple[tuple[int, int, float], ...] | None = None
+
+    def episodes_to(self, epsilon: float) -> int | None:
+        """The first checkpoint after which the curve stays within ε of Pmax, or None.
+
+        :func:`stlverify.learn.curves.episodes_to` on :attr:`curve`.
+
+        Raises
+        ------
+        SweepError
+            For a run without a curve.
+        """
+        from stlverify.learn.curves import episodes_to
+
+        if self.curve is None:
+            raise SweepError(f"run {self.key} has no learning curve (checkpoints=0)")
+        episodes, _, values = (np.array(column) for column in zip(*self.curve, strict=True))
+        return episodes_to(values, self.pmax, episodes, epsilon)
 
     @property
     def key(self) -> str:
@@ -422,6 +509,9 @@ class RunResult:
             "train_seconds": self.train_seconds,
             "seconds": self.seconds,
             "worker": self.worker,
+            **({} if self.curve is None else {"curve": {
+                "episode": [e for e, _, _ in self.curve], "steps": [n for _, n, _ in self.curve],
+                "value": [v for _, _, v in self.curve]}}),
         }
 
     @classmethod
@@ -435,19 +525,26 @@ class RunResult:
         """
         try:
             data = dict(record)
-            for name in ("grid", "model", "model_digest"):
+            for name in ("grid", "model", "model_digest", "beta", "curve"):
                 if data.get(name) == "":  # a CSV cell of a column the run does not use
                     data[name] = None
-            for name in ("learning_rate", "epsilon"):
+            if data.get("checkpoints") == "":
+                del data["checkpoints"]
+            for name in ("learning_rate", "epsilon", "curve"):
                 if isinstance(data.get(name), str):
                     data[name] = json.loads(data[name])
-            for name in ("initial", "episodes", "seed"):
+            for name in ("initial", "episodes", "seed", "checkpoints"):
                 if isinstance(data.get(name), str):
                     data[name] = int(data[name])
             for name in ("beta", "gamma"):
                 if isinstance(data.get(name), str):
                     data[name] = float(data[name])
             run = Run.from_dict(data)
+            curve = data.get("curve")
+            if curve is not None:
+                curve = tuple(zip((int(e) for e in curve["episode"]),
+                                  (int(n) for n in curve["steps"]),
+                                  (float(v) for v in curve["value"]), strict=True))
             result = cls(
                 run=run,
                 pr_exact=float(data["pr_exact"]),
@@ -459,6 +556,7 @@ class RunResult:
                 train_seconds=float(data["train_seconds"]),
                 seconds=float(data["seconds"]),
                 worker=str(data["worker"]),
+                curve=curve,
             )
         except SweepError:
             raise
@@ -505,11 +603,30 @@ def _pmax(spec: str, source: tuple, initial: int, memory_budget: int) -> float:
 
 
 @functools.lru_cache(maxsize=64)
-def _check_variables(spec: str, source: tuple) -> None:
+def _check_variables(spec: str, source: tuple, memory: str) -> None:
     # here, not in a worker: a formula over variables the states lack is refused at planning
+    if memory == "automaton":
+        from stlverify.errors import ModelError
+
+        world = _world(source)
+        missing = sorted(_formula(spec).variables() - set(world.variables))
+        if missing:
+            raise ModelError(
+                f"the formula reads variable {missing[0]!r}, which the model's states do not "
+                f"have (they have {', '.join(map(repr, world.variables)) or 'none'})")
+        return
     from stlverify.product import label_states
 
     label_states(_world(source), _decomposition(spec))
+
+
+@functools.lru_cache(maxsize=8)
+def _problem(spec: str, source: tuple, initial: int, memory_budget: int):
+    # the runs on the compiled monitor and the runs with a curve learn through a Problem,
+    # which builds each product once and caches it (per worker process, for all its runs)
+    from stlverify.problem import Problem
+
+    return Problem(_world(source), spec, initial, memory_budget=memory_budget)
 
 
 def _worker_name() -> str:
@@ -558,14 +675,34 @@ def run_one(run: Run, memory_budget: int = DEFAULT_MEMORY_BUDGET) -> RunResult:
     start = time.perf_counter()
     source = _source(run)
     world = _world(source)
-    product = _product(run.spec, source, run.memory, memory_budget)
-    learned = q_learning(
-        product, run.episodes, run.beta, run.gamma, run.learning_rate, run.epsilon, run.seed,
-        initial=run.initial, reward=run.reward, progress=False,
-    )
-    pr_exact = satisfaction_probability(world, product.decomposition, learned.policy,
-                                        run.initial, memory_budget=memory_budget)
-    pmax = _pmax(run.spec, source, run.initial, memory_budget)
+    curve = None
+    if run.memory == "automaton" or run.checkpoints:
+        problem = _problem(run.spec, source, run.initial, memory_budget)
+        learner = {"on": run.memory, "gamma": run.gamma, "learning_rate": run.learning_rate,
+                   "epsilon": run.epsilon, "seed": run.seed}
+        if run.memory != "automaton":
+            learner.update(beta=run.beta, reward=run.reward)
+        if run.checkpoints:  # the same training, its greedy policy judged at each checkpoint
+            learned_curve = problem.learning_curve(run.episodes, checkpoints=run.checkpoints,
+                                                   **learner)
+            learned = learned_curve.result
+            curve = tuple(zip(learned_curve.episodes.tolist(), learned_curve.steps.tolist(),
+                              learned_curve.value.tolist(), strict=True))
+        else:
+            learned = problem.q_learning(run.episodes, **learner)
+    else:
+        product = _product(run.spec, source, run.memory, memory_budget)
+        learned = q_learning(
+            product, run.episodes, run.beta, run.gamma, run.learning_rate, run.epsilon,
+            run.seed, initial=run.initial, reward=run.reward, progress=False,
+        )
+    if run.memory == "automaton":
+        pr_exact = problem.probability(learned.policy)
+        pmax = problem.max_probability().probability
+    else:
+        pr_exact = satisfaction_probability(world, _decomposition(run.spec), learned.policy,
+                                            run.initial, memory_budget=memory_budget)
+        pmax = _pmax(run.spec, source, run.initial, memory_budget)
     q = np.ascontiguousarray(learned.q, dtype=np.float64)
     return RunResult(
         run=run,
@@ -578,6 +715,7 @@ def run_one(run: Run, memory_budget: int = DEFAULT_MEMORY_BUDGET) -> RunResult:
         train_seconds=float(learned.train_seconds),
         seconds=time.perf_counter() - start,
         worker=_worker_name(),
+        curve=curve,
     )
 
 
@@ -600,8 +738,16 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, numbers.Real)
 
 
+def _is_number_or_none(value: Any) -> bool:
+    return value is None or _is_number(value)
+
+
 def _is_text(value: Any) -> bool:
     return isinstance(value, str)
+
+
+def _is_text_or_none(value: Any) -> bool:
+    return value is None or _is_text(value)
 
 
 def _is_schedule(value: Any) -> bool:
@@ -625,15 +771,16 @@ def plan(
     initial: int | Sequence[int],
     seed: int | Iterable[int],
     episodes: int | Sequence[int],
-    memory: str | Sequence[str] = MEMORIES,
-    beta: float | Sequence[float] = 50.0,
-    gamma: float | Sequence[float] = 0.9999,
+    memory: str | Sequence[str] = PAPER_MEMORIES,
+    beta: float | None | Sequence[float | None] = None,
+    gamma: float | None | Sequence[float | None] = None,
     learning_rate: Any = DEFAULT_LEARNING_RATE,
     epsilon: Any = DEFAULT_EPSILON,
     grid: Any = None,
     model: Any = None,
-    reward: str | Sequence[str] = "paper",
+    reward: str | None | Sequence[str | None] = None,
     case: str | Sequence[str] = "",
+    checkpoints: int | Sequence[int] = 0,
 ) -> list[Run]:
     """The runs of a sweep: every combination of the given values (seeds × parameters).
 
@@ -645,8 +792,8 @@ def plan(
     Parameters
     ----------
     spec, initial, seed, episodes, memory, beta, gamma, learning_rate, epsilon, grid, model,
-    reward, case
-        As in :class:`Run`; `memory` is both by default.
+    reward, case, checkpoints
+        As in :class:`Run`; `memory` is the paper's two, ``("fmdp", "tau")``, by default.
 
     Returns
     -------
@@ -673,11 +820,12 @@ def plan(
         "initial": _values(initial, _is_number),
         "memory": _values(memory, _is_text),
         "episodes": _values(episodes, _is_number),
-        "beta": _values(beta, _is_number),
-        "gamma": _values(gamma, _is_number),
+        "beta": _values(beta, _is_number_or_none),
+        "gamma": _values(gamma, _is_number_or_none),
         "learning_rate": _values(learning_rate, _is_schedule),
         "epsilon": _values(epsilon, _is_schedule),
-        "reward": _values(reward, _is_text),
+        "reward": _values(reward, _is_text_or_none),
+        "checkpoints": _values(checkpoints, _is_number),
         "seed": _values(seed, _is_number),
     }
     names = list(axes)

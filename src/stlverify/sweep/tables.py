@@ -35,7 +35,16 @@ __all__ = [
     "histogram_groups",
     "csv_text",
     "write_tables",
+    "SWEEP_CURVE_COLUMNS",
+    "curve_rows",
+    "write_sweep_curves",
+    "episodes_to_rows",
 ]
+
+#: The columns of a sweep's learning curves (``stlverify sweep --curve``): those of
+#: ``stlverify learn --curve`` (:data:`~stlverify.learn.curves.CURVE_COLUMNS`), then the run's
+#: memory and key, which tell the runs of different configurations apart.
+SWEEP_CURVE_COLUMNS = ("seed", "episode", "steps", "value", "pmax", "regret", "memory", "key")
 
 
 def csv_text(records: list[dict[str, Any]]) -> str:
@@ -221,3 +230,57 @@ def write_tables(paths: OutputPaths, results: Sequence[RunResult]) -> None:
     records = [result.as_record() for result in results]
     write_atomically(paths.csv, csv_text(records))
     write_atomically(paths.json, json.dumps(records, indent=1, ensure_ascii=False) + "\n")
+
+
+def curve_rows(results: Iterable[RunResult]) -> list[dict[str, Any]]:
+    """One dict per checkpoint of each result's curve, keys :data:`SWEEP_CURVE_COLUMNS`.
+
+    Results without a curve are skipped; ``regret`` is ``pmax − value``.
+
+    Examples
+    --------
+    >>> from stlverify.sweep.runs import plan, run_one
+    >>> runs = plan(spec="F[0,6] G[0,1] (x>4 & y>4)", initial=7, seed=range(2), episodes=400,
+    ...             memory="fmdp", learning_rate=0.1, checkpoints=2)
+    >>> rows = curve_rows(run_one(run) for run in runs)
+    >>> [(row["seed"], row["episode"]) for row in rows]
+    [(0, 200), (0, 400), (1, 200), (1, 400)]
+    >>> all(row["regret"] == row["pmax"] - row["value"] for row in rows)
+    True
+    """
+    rows = []
+    for result in results:
+        for episode, steps, value in result.curve or ():
+            rows.append({"seed": result.run.seed, "episode": episode, "steps": steps,
+                         "value": value, "pmax": result.pmax, "regret": result.pmax - value,
+                         "memory": result.run.memory, "key": result.key})
+    return rows
+
+
+def write_sweep_curves(path: str | os.PathLike[str], results: Iterable[RunResult]) -> int:
+    """Write the results' learning curves to one CSV atomically; the number of rows written.
+
+    Floats are written with :func:`repr`, so a value read back with :func:`float` is the
+    run's to the bit.
+    """
+    rows = curve_rows(results)
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(SWEEP_CURVE_COLUMNS)
+    for row in rows:
+        writer.writerow([repr(row[name]) if isinstance(row[name], float) else row[name]
+                         for name in SWEEP_CURVE_COLUMNS])
+    write_atomically(path, buffer.getvalue())
+    return len(rows)
+
+
+def episodes_to_rows(results: Iterable[RunResult], epsilon: float) -> list[dict[str, Any]]:
+    """Per run with a curve: its key, memory, seed, final exact value and episodes to ε.
+
+    ``episodes_to`` is :meth:`RunResult.episodes_to <stlverify.sweep.runs.RunResult.episodes_to>`:
+    the first checkpoint after which the greedy policy stays within `epsilon` of Pmax, None
+    if the run is not within it at the end.
+    """
+    return [{"key": result.key, "memory": result.run.memory, "seed": result.run.seed,
+             "final": result.curve[-1][2], "episodes_to": result.episodes_to(epsilon)}
+            for result in results if result.curve]
