@@ -208,7 +208,7 @@ def test_sweep_curve_on_the_command_line(model_file, tmp_path, capsys):
     (["--spec", SPECS["fmdp"], "--curve", "{tmp}/c.csv", "--checkpoints", "31"],
      "--checkpoints: expected 1..30"),
     (["--spec", SPECS["automaton"], "--on", "fmdp"], "--on fmdp: the paper's construction"),
-    (["--spec", SPECS["fmdp"], "--on", "fmdp,bogus"], "--on: expected a comma-separated"),
+    (["--spec", SPECS["fmdp"], "--on", "fmdp,bogus"], "--on: memory: expected one of"),
     (["--spec", SPECS["fmdp"], "--on", "fmdp,fmdp"], "--on: expected distinct"),
     (["--spec", SPECS["fmdp"], "--curve", "{tmp}/missing/c.csv", "--checkpoints", "3"],
      "--curve"),

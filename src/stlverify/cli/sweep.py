@@ -196,8 +196,8 @@ def _memories(on: str | None, formula) -> list[str]:
     memories = [part.strip() for part in on.split(",") if part.strip()]
     for memory in memories:
         if memory not in MEMORIES:
-            raise UsageError(f"--on: expected a comma-separated list of {', '.join(MEMORIES)}, "
-                             f"got {on!r}")
+            raise UsageError(f"--on: memory: expected one of {MEMORIES} (comma-separated), "
+                             f"got {memory!r}")
         if memory != "automaton" and not inside:
             raise UsageError(f"--on {memory}: the paper's construction for its fragment, and "
                              f"{formula} is outside it ({reason}); use --on automaton")
