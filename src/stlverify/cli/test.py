@@ -26,8 +26,8 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Run Wald's SPRT of Pr >= THRESHOLD against Pr <= THRESHOLD - EPSILON "
         "with error probabilities ALPHA and BETA on roll-outs of a policy (the exact optimum "
         "of Problem 1, or with --learn N the greedy policy of N episodes of Q-learning on "
-        "the F-MDP), stopping as soon as it can decide; the policy's exact probability is "
-        "printed beside.",
+        "the F-MDP or, for any bounded formula, on the compiled monitor), stopping as soon "
+        "as it can decide; the policy's exact probability is printed beside.",
     )
     add_model_arguments(command)
     command.add_argument("--threshold", type=float, required=True, help="θ in [0, 1]")
@@ -42,6 +42,11 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
                          help="roll-outs at most before giving up undecided (1000000)")
     command.add_argument("--learn", type=int, default=None, metavar="EPISODES",
                          help="test a Q-learned policy instead of the optimum")
+    command.add_argument(
+        "--on", choices=("fmdp", "automaton"), default=None,
+        help="with --learn: learn on the F-MDP (the default in the paper's fragment) or on "
+        "the compiled monitor, reward 1 at acceptance (the default, and the only choice, "
+        "outside it)")
     return command
 
 
@@ -62,11 +67,23 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise UsageError(f"--max-samples: expected a positive integer, got {args.max_samples}")
     if args.learn is not None and args.learn < 1:
         raise UsageError(f"--learn: expected a positive number of episodes, got {args.learn}")
+    if args.on is not None and args.learn is None:
+        raise UsageError("--on: it chooses what --learn learns on; give --learn")
     formula, _ = formula_of(args)
     mdp, initial = load_world(args)
     from stlverify.certify import policy_sampler, sprt
+    from stlverify.problem import Problem
     from stlverify.solve import max_satisfaction, satisfaction_probability
 
+    problem = Problem(mdp, formula, initial, **memory_budget(args))
+    on = args.on or ("fmdp" if problem.in_fragment else "automaton")
+    if on == "fmdp" and not problem.in_fragment:
+        raise UsageError(
+            f"--on fmdp: the F-MDP is the paper's construction for its fragment, and "
+            f"{problem.formula} is outside it; use --on automaton (the default outside the "
+            "fragment)")
+    if on == "automaton":  # any bounded formula, on MDP x compiled monitor
+        return _run_any_formula(args, problem)
     if args.learn is None:
         policy = max_satisfaction(mdp, formula, initial, **memory_budget(args)).policy
         which = "optimal"
@@ -99,6 +116,46 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "successes": result.successes,
         "estimate": result.successes / result.samples if result.samples else 0.0,
         "policy_exact": satisfaction_probability(mdp, formula, policy, initial),
+    }
+
+
+def _run_any_formula(args: argparse.Namespace, problem) -> dict[str, Any]:
+    """The test of a policy on the compiled monitor: the optimum or, with --learn, Q-learned
+    with reward 1 at acceptance; roll-outs judged by STL semantics, the value exact."""
+    import numpy as np
+
+    from stlverify.certify import sprt
+
+    if args.learn is None:
+        policy, which = problem.max_probability().policy, "optimal"
+    else:
+        from stlverify.experiments.case_studies import TUNED_EPSILON, TUNED_LEARNING_RATE
+        from stlverify.learn import Constant, Linear
+
+        policy = problem.q_learning(
+            args.learn, on="automaton", learning_rate=Constant(TUNED_LEARNING_RATE),
+            epsilon=Linear(*TUNED_EPSILON), seed=args.seed).policy
+        which = "learned"
+
+    def sampler(n: int, rng: np.random.Generator) -> np.ndarray:
+        return np.array(problem.rollout(policy, n, seed=rng).satisfied)
+
+    result = sprt(sampler, args.threshold, args.epsilon, args.alpha, args.beta,
+                  seed=args.seed, max_samples=args.max_samples)
+    return {
+        "spec": str(problem.formula),
+        "initial": problem.initial,
+        "policy": which,
+        "on": "automaton",
+        "threshold": args.threshold,
+        "epsilon": args.epsilon,
+        "alpha": args.alpha,
+        "beta": args.beta,
+        "decision": {True: "accept", False: "reject", None: "undecided"}[result.accepted],
+        "samples": result.samples,
+        "successes": result.successes,
+        "estimate": result.successes / result.samples if result.samples else 0.0,
+        "policy_exact": problem.probability(policy),
     }
 
 
