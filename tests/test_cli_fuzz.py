@@ -417,7 +417,8 @@ GOOD = {
     "learn": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--episodes", "5", "--beta", "2",
               "--seed", "0", "--on", "tau", "--gamma", "0.9", "--epsilon", "0.2",
               "--learning-rate", "0.5", "--rollouts", "3", "--reward", "count", "--json",
-              "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB"],
+              "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB",
+              "--curve", "{root}/c.csv", "--checkpoints", "5"],
     "bound": ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--beta", "5", "--json",
               "--memory-budget", "1GiB", "--p-intended", "0.9", "--max-input-size", "1MiB"],
     "monitor": ["--spec", "x > 1", "--signal", "{root}/bom.csv", "--dt", "0.5", "--json",
@@ -435,13 +436,16 @@ GOOD["certify"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--samples"
                    "--max-input-size", "1MiB", "--policy", "{root}/e.json"]
 GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold", "0.5",
                 "--epsilon", "0.1", "--alpha", "0.1", "--beta", "0.1", "--seed", "0",
-                "--max-samples", "50", "--learn", "5", "--json", "--p-intended", "0.9",
-                "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
+                "--max-samples", "50", "--learn", "5", "--on", "fmdp", "--json",
+                "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
 _PRISM = {"--prism", "--jani", "--constants", "--timeout"}  # they need --prism or --jani
-NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM}, "learn": {"--model", "--policy", *_PRISM},
+NOT_IN_GOOD = {"solve": {"--model", "--min", *_PRISM},
+               "learn": {"--model", "--policy", "--curve-policies", *_PRISM},
                "bound": {"--model", "--counterexample", *_PRISM},
-               "export": {"--model", *_PRISM}, "evaluate": {"--model", *_PRISM},
+               "export": {"--model", *_PRISM},
+               "evaluate": {"--model", "--agent", "--observation", "--time-in-observation",
+                            *_PRISM},
                "certify": {"--model", "--min-probability", *_PRISM}, "test": {"--model", *_PRISM}}
 
 
