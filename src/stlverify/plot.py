@@ -548,9 +548,11 @@ def learning_curve_figure(
     (median,) = ax.plot(x, np.median(values, axis=0), gid="median",
                         label=(f"{label}, median of {runs}" if label is not None
                                else f"median of {runs}"))
+    banded = any(artist.get_gid() == "band" for artist in ax.collections)
     ax.fill_between(x, np.percentile(values, low, axis=0), np.percentile(values, high, axis=0),
                     color=median.get_color(), alpha=0.2, linewidth=0, gid="band",
-                    label=f"{low:g}–{high:g} %")
+                    # one legend entry for the bands of several learners on these axes
+                    label="_nolegend_" if banded else f"{low:g}–{high:g} % of seeds")
     if pmax is not None:
         pmax = _check_number(pmax, "pmax")
         if not any(line.get_gid() == "pmax" for line in ax.lines):

@@ -65,12 +65,14 @@ SCHEDULE_LABELS = {"paper": "α_k = 0.95^k, ε = 0.1 (paper)",
 LEARNER_LABELS = {"fmdp": "F-MDP", "tau": "τ-MDP"}
 
 
-def _problem(h: int):
+def _problem(h: int, memory_budget: int | None = None):
+    from stlverify.budget import DEFAULT_MEMORY_BUDGET
     from stlverify.mdp.gridworld import GridWorld
     from stlverify.problem import Problem
 
-    world = GridWorld(6, 6)
-    return Problem(world, patrol_spec(h), world.cell_of(1.5, 1.5))
+    budget = DEFAULT_MEMORY_BUDGET if memory_budget is None else memory_budget
+    world = GridWorld(6, 6, memory_budget=budget)
+    return Problem(world, patrol_spec(h), world.cell_of(1.5, 1.5), memory_budget=budget)
 
 
 def comparison_curves(problem, learner: str, schedule: str, seeds: Sequence[int],
@@ -103,7 +105,9 @@ def summarise(curves: list, epsilon: float = EPSILON_TO) -> dict[str, Any]:
     # (nearest ranks: no interpolation with infinity)
     every = np.array([np.inf if e is None else e for e in reached], float)
     for name, q in (("median", 50), ("p10", 10), ("p90", 90)):
-        row[f"episodes_to_{name}"] = float(np.percentile(every, q, method="nearest"))
+        value = float(np.percentile(every, q, method="nearest"))
+        row[f"episodes_to_{name}"] = int(value) if np.isfinite(value) else None  # None: never
+    row["episodes_to"] = reached  # per seed, None for never
     return row
 
 
@@ -115,24 +119,32 @@ def comparison(
     episodes: int = 10_000,
     checkpoints: int = 25,
     keep_curves: bool = False,
+    first_seed: int = 0,
+    memory_budget: int | None = None,
 ) -> list[dict[str, Any]]:
     """The comparison table: one row per (h, learner, schedule), over `seeds` seeds.
+
+    The seeds are ``first_seed … first_seed + seeds − 1``, the same for every row;
+    `memory_budget` bounds each product and learning run (4 GiB by default).
 
     Returns
     -------
     list of dict
         ``h``, ``learner``, ``schedule``, ``seeds``, ``pmax``, the final value's median,
         10th and 90th percentiles, ``reached`` (seeds within 0.05 of Pmax at the end), the
-        episodes-to-0.05's median and percentiles (``inf`` for never), ``seconds``; with
+        episodes-to-0.05's median and percentiles (None for never: a seed never within 0.05
+        counts as infinitely many episodes), ``episodes_to`` (each seed's, None for never),
+        ``seconds``; with
         `keep_curves` the curves too (key ``"_curves"``).
     """
     rows = []
     for h in hs:
-        problem = _problem(h)
+        problem = _problem(h, memory_budget)
         for learner in learners:
             for schedule in schedules:
                 start = time.perf_counter()
-                curves = comparison_curves(problem, learner, schedule, range(seeds), episodes,
+                curves = comparison_curves(problem, learner, schedule,
+                                           range(first_seed, first_seed + seeds), episodes,
                                            checkpoints)
                 row = {"h": h, "learner": learner, "schedule": schedule, **summarise(curves),
                        "episodes": episodes, "checkpoints": checkpoints,
@@ -143,8 +155,8 @@ def comparison(
     return rows
 
 
-def _episodes(value: float) -> str:
-    return "never" if not np.isfinite(value) else f"{value:,.0f}"
+def _episodes(value: int | None) -> str:
+    return "never" if value is None else f"{value:,}"
 
 
 def comparison_markdown(rows: list[dict[str, Any]]) -> str:
@@ -185,6 +197,12 @@ def comparison_figure(rows: list[dict[str, Any]], schedules: Sequence[str] = ("p
                 row["_curves"], paper_value=paper.get(h), ax=ax,
                 label=f"{LEARNER_LABELS[row['learner']]}, {row['schedule']}")
         ax.set_title(f"case study 2, h = {h}")
+    for ax in axes[1:]:  # the learners are the same in every panel: one legend
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+    for ax in axes[:1]:
+        if ax.get_legend() is not None:
+            ax.legend(fontsize="x-small", loc="center left")
     return fig
 
 

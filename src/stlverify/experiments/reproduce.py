@@ -5,13 +5,16 @@ F-MDP with the paper's parameters, the learned policy's exact satisfaction proba
 500-roll-out estimate with a confidence interval, the paper's reported value, the F-MDP's and
 τ-MDP's sizes, and Q-learning on the τ-MDP too (τ = 6 included, which the paper's MATLAB could
 not allocate). Then the paper's Fig. 2b: the distribution of the learned policy's satisfaction
-probability over independent runs, F-MDP against τ-MDP, for τ = 3.
+probability over independent runs, F-MDP against τ-MDP, for τ = 3. Last, exact learning
+curves on case study 2 (h = 2, 4, 5): the F-MDP's greedy policy judged exactly at
+checkpoints, the paper's α_k = 0.95^k against the tuned schedule, over a few seeds
+(:mod:`stlverify.experiments.curves`, which also gives docs/learning.md's full comparison).
 
 The paper's parameters are in :mod:`stlverify.experiments.case_studies`; the one it leaves
 open is the exploration rate:
 
->>> EPSILON, HISTOGRAM_RUNS
-(0.1, 75)
+>>> EPSILON, HISTOGRAM_RUNS, CURVE_SEEDS
+(0.1, 75, 10)
 >>> report = reproduce(quick=True)          # doctest: +SKIP
 >>> print(markdown_table(report))           # doctest: +SKIP
 """
@@ -38,12 +41,16 @@ from stlverify.experiments.case_studies import (
 from stlverify.budget import DEFAULT_MEMORY_BUDGET
 from stlverify.files import write_atomically
 
-__all__ = ["reproduce", "Report", "EPSILON", "HISTOGRAM_RUNS"]
+__all__ = ["reproduce", "Report", "EPSILON", "HISTOGRAM_RUNS", "CURVE_SEEDS"]
 
 #: Exploration rate: the paper does not print one.
 EPSILON = 0.1
 #: Independent runs per memory in the histogram of Fig. 2b (paper: 75).
 HISTOGRAM_RUNS = 75
+#: Seeds per schedule of the learning curves (3 with ``quick``); 20 in docs/learning.md.
+CURVE_SEEDS = 10
+#: Checkpoints of each learning curve.
+CURVE_CHECKPOINTS = 20
 
 
 @dataclass(frozen=True)
@@ -55,14 +62,18 @@ class Report:
     parameters: dict
     seconds: float
     files: list[str] = field(default_factory=list)
+    #: Rows of :func:`stlverify.experiments.curves.comparison`: per h and schedule, the final
+    #: exact value and the episodes to 0.05 of Pmax over the seeds.
+    curves: list[dict] = field(default_factory=list)
 
     def as_json(self) -> dict:
         """A JSON-ready dictionary (sample trajectories left out)."""
         data = asdict(self)
-        data["case_studies"] = [
-            {key: value for key, value in row.items() if not key.startswith("_")}
-            for row in data["case_studies"]
-        ]
+        for name in ("case_studies", "curves"):
+            data[name] = [
+                {key: value for key, value in row.items() if not key.startswith("_")}
+                for row in data[name]
+            ]
         return data
 
 
@@ -199,6 +210,19 @@ def markdown_table(report: Report) -> str:
         f"mean {means['F-MDP']:.4f} on the F-MDP, {means['tau-MDP']:.4f} on the τ-MDP; "
         f"exact Pmax {histogram['pmax']:.4f}.",
     ]
+    if report.curves:
+        from stlverify.experiments.curves import comparison_markdown
+
+        first = report.curves[0]
+        lines += [
+            "",
+            f"Exact learning curves (case study 2, F-MDP, {first['seeds']} seeds, "
+            f"{first['episodes']} episodes, {first['checkpoints']} checkpoints): the greedy "
+            "policy's exact Pr at each checkpoint; episodes to 0.05 of Pmax is the first "
+            "checkpoint after which it stays within 0.05.",
+            "",
+            comparison_markdown(report.curves).rstrip("\n"),
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -221,7 +245,25 @@ def _figures(world, report: Report, out: Path) -> list[str]:
         title=f"{histogram['name']}: Pr over {histogram['runs']} runs (τ = 3, tuned)",
     )
     files += [str(path) for path in save(figure, out / "fig2b_histogram")]
+    if report.curves and "_curves" in report.curves[0]:
+        from stlverify.experiments.curves import comparison_figure
+
+        figure = comparison_figure(report.curves)
+        files += [str(path) for path in save(figure, out / "learning_curves")]
     return files
+
+
+def _curves(quick: bool, seed: int, budget: int) -> list[dict]:
+    from stlverify.experiments.curves import comparison
+
+    study = CASE_STUDIES[1]
+    return comparison(
+        hs=(2, 4, 5), learners=("fmdp",), schedules=("paper", "constant"),
+        seeds=3 if quick else CURVE_SEEDS,
+        episodes=max(study.episodes // 10, 200) if quick else study.episodes,
+        checkpoints=CURVE_CHECKPOINTS, keep_curves=True, first_seed=seed + 20_000,
+        memory_budget=budget,
+    )
 
 
 def reproduce(
@@ -233,7 +275,7 @@ def reproduce(
     Parameters
     ----------
     quick : bool
-        Fewer episodes and runs (about a tenth): a smoke run in seconds.
+        Fewer episodes and runs (about a tenth; 3 seeds of curves): a smoke run in seconds.
     out : path, optional
         Folder for ``results.md``, ``results.json`` and the figures (PNG and SVG).
     seed : int
@@ -254,13 +296,14 @@ def reproduce(
         for index, study in enumerate(CASE_STUDIES)
     ]
     histogram = _histogram(world, quick, seed, memory_budget)
+    curves = _curves(quick, seed, memory_budget)
     parameters = {
         "beta": BETA, "gamma": GAMMA, "learning_rate": f"{LEARNING_RATE_BASE}^k",
         "epsilon": EPSILON, "seed": seed, "quick": quick, "grid": "6x6, p_intended 0.93",
         "tuned_learning_rate": TUNED_LEARNING_RATE,
         "tuned_epsilon": f"linear {TUNED_EPSILON[0]} -> {TUNED_EPSILON[1]}",
     }
-    report = Report(rows, histogram, parameters, time.perf_counter() - start)
+    report = Report(rows, histogram, parameters, time.perf_counter() - start, curves=curves)
     files: list[str] = []
     if out is not None:
         folder = Path(out)
@@ -271,6 +314,6 @@ def reproduce(
         files.append(str(table))
         data = folder / "results.json"
         files.append(str(data))
-        report = Report(rows, histogram, parameters, time.perf_counter() - start, files)
+        report = Report(rows, histogram, parameters, time.perf_counter() - start, files, curves)
         write_atomically(data, json.dumps(report.as_json(), indent=2))
     return report
