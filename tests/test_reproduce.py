@@ -283,6 +283,33 @@ def test_reproduce_the_papers_learning_rate_learns_nothing_on_case_study_2(rows)
         assert row["pr_learned_rollout"] == 0.0
 
 
+def test_reproduce_curves_end_where_learning_again_ends(quick_report):
+    # the curves' final values, learned again without checkpoints and judged by backward
+    # induction; Pmax by the dense induction; the table's rows one per h and schedule
+    report = json.loads((quick_report / "results.json").read_text())
+    curves = report["curves"]
+    assert [(row["h"], row["schedule"]) for row in curves] == [
+        (h, schedule) for h in (2, 4, 5) for schedule in ("paper", "constant")]
+    assert "learning_curves.png" in {path.name for path in quick_report.iterdir()}
+    world, start = GridWorld(6, 6), 7
+    schedules = {"paper": (Exponential(0.95), Constant(0.1)),
+                 "constant": (Constant(0.1), Linear(1.0, 0.05))}
+    for row in curves:
+        spec = f"G[0,12] (F[0,{row['h']}] {A_REGION} & F[0,{row['h']}] {B_REGION})"
+        assert row["pmax"] == pytest.approx(grid_pmax(world, spec, start), abs=1e-12)
+        rate, epsilon = schedules[row["schedule"]]
+        finals = []
+        for seed in range(20_000, 20_000 + row["seeds"]):  # reproduce's seeds, from --seed 0
+            learned = q_learning(FlagMDP(world, spec), row["episodes"], 50, 0.9999, rate,
+                                 epsilon, seed=seed, initial=start, progress=False)
+            finals.append(satisfaction_probability(world, spec, learned.policy, start))
+        assert row["final_median"] == pytest.approx(float(np.median(finals)), abs=1e-12)
+        assert row["reached"] == sum(row["pmax"] - value <= 0.05 for value in finals)
+        assert len(row["episodes_to"]) == row["seeds"]
+    table = (quick_report / "results.md").read_text()
+    assert table.count("| F-MDP |") == len(curves)
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_learning_rate_finding_by_learning_again(seed):
     # The finding, independently of reproduce's own runs: the paper's parameters with the
