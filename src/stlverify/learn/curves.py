@@ -324,16 +324,21 @@ def learning_curve(
     )
 
 
+#: How many evaluated policies :class:`_SameValue` remembers.
+_REMEMBERED = 8
+
+
 class _SameValue:
     """:meth:`Problem.probability` of each checkpoint's greedy policy, run again only when the
     policy changed where it matters.
 
     A policy's exact value depends only on its actions in the states it reaches (at t < T,
     with Φ open): each state's value is computed from its own action and its successors'
-    values. So a greedy policy that agrees with the last evaluated one on every state that
-    one reached (:func:`~stlverify.learn.kernels.reached_under` on the learner's tables)
-    reaches the same states with the same actions, and has the same value to the bit; the
-    engine is not run for it.
+    values. So a greedy policy that agrees with an evaluated one on every state that one
+    reached (:func:`~stlverify.learn.kernels.reached_under` on the learner's tables) reaches
+    the same states with the same actions, and has the same value to the bit; the engine is
+    not run for it. The last :data:`_REMEMBERED` evaluated policies are kept (a slowly
+    learning table flips back and forth between a few greedy policies), the latest first.
     """
 
     def __init__(self, problem: Problem, on: str | None, reward: str) -> None:
@@ -342,7 +347,7 @@ class _SameValue:
         from stlverify.solve.objective import undecided
 
         self.problem = problem
-        self.last: tuple[np.ndarray, np.ndarray, float] | None = None
+        self.seen: list[tuple[np.ndarray, np.ndarray, float]] = []
         on = on or ("fmdp" if problem.in_fragment else "automaton")
         self.on = on
         self.keep = None
@@ -366,9 +371,9 @@ class _SameValue:
 
     def value(self, policy: Policy) -> float:
         actions = np.asarray(policy.actions, np.int64).ravel()
-        if self.last is not None:
-            reached, before, value = self.last
+        for position, (reached, before, value) in enumerate(self.seen):
             if np.array_equal(actions[reached], before):
+                self.seen.insert(0, self.seen.pop(position))
                 return value
         if self.on == "tau" and self.tables is not None:
             # the τ-MDP's engine sweeps every history (about 10^6 at h = 5, seconds each):
@@ -380,7 +385,8 @@ class _SameValue:
             from stlverify.learn.kernels import reached_under
 
             reached = reached_under(self.tables, self.start, actions, self.keep)
-            self.last = reached, actions[reached], value
+            self.seen.insert(0, (reached, actions[reached], value))
+            del self.seen[_REMEMBERED:]
         return value
 
 
