@@ -1,13 +1,15 @@
 """One learning run as plain data (:class:`Run`), doing it (:func:`run_one`), and planning many.
 
 A :class:`Run` is everything one learning run depends on — the formula, the grid, the initial
-state, the memory (F-MDP or τ-MDP), episodes, β, γ, the learning-rate and exploration
-schedules, the reward form and the seed — and nothing else: its Q-table comes from
-``numpy.random.default_rng(seed)`` alone, so a run gives the same numbers in any process,
-under any executor, in any order. :func:`run_one` does one run in this process and judges its
-greedy policy exactly: a :class:`RunResult` holds the policy's exact ``Pr[Φ]``
-(:func:`~stlverify.solve.backward.satisfaction_probability`), the exact optimum ``pmax``
-(:func:`~stlverify.solve.backward.max_satisfaction`), a digest of the Q-table, and timings.
+state, the memory (F-MDP, τ-MDP or compiled monitor), episodes, β, γ, the learning-rate and
+exploration schedules, the reward form, the seed and the checkpoints of its learning curve —
+and nothing else: its Q-table comes from ``numpy.random.default_rng(seed)`` alone, so a run
+gives the same numbers in any process, under any executor, in any order. :func:`run_one` does
+one run in this process and judges its greedy policy exactly: a :class:`RunResult` holds the
+policy's exact ``Pr[Φ]`` (:func:`~stlverify.solve.backward.satisfaction_probability`; the
+exact engine's :meth:`Problem.probability <stlverify.problem.Problem.probability>` on the
+compiled monitor), the exact optimum ``pmax``, a digest of the Q-table, timings, and with
+checkpoints the exact learning curve (:mod:`stlverify.learn.curves`).
 What a run builds (the grid, the product, Pmax) is cached per process, so that a worker builds
 it once for all the runs it is given. :func:`plan` lists the runs of a sweep: every combination
 of the given values.
