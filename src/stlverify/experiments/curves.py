@@ -187,7 +187,7 @@ def comparison_figure(rows: list[dict[str, Any]], schedules: Sequence[str] = ("p
 
     paper = {study.h: study.paper_value for study in CASE_STUDIES if study.h is not None}
     hs = sorted({row["h"] for row in rows})
-    fig = Figure(figsize=(4.2 * len(hs), 3.6), layout="constrained")
+    fig = Figure(figsize=(4.2 * len(hs), 4.4), layout="constrained")
     axes = fig.subplots(1, len(hs), squeeze=False)[0]
     for ax, h in zip(axes, hs, strict=True):
         for row in rows:
@@ -197,12 +197,16 @@ def comparison_figure(rows: list[dict[str, Any]], schedules: Sequence[str] = ("p
                 row["_curves"], paper_value=paper.get(h), ax=ax,
                 label=f"{LEARNER_LABELS[row['learner']]}, {row['schedule']}")
         ax.set_title(f"case study 2, h = {h}")
-    for ax in axes[1:]:  # the learners are the same in every panel: one legend
+    # the learners are the same in every panel: one legend for the figure, below the panels;
+    # Pmax and the paper's value differ by panel, so their entries are named without numbers
+    handles, labels = axes[0].get_legend_handles_labels()
+    generic = {"pmax": "exact Pmax", "paper": "paper's learned value"}
+    labels = [generic.get(handle.get_gid(), label) for handle, label in zip(handles, labels,
+                                                                           strict=True)]
+    for ax in axes:
         if ax.get_legend() is not None:
             ax.get_legend().remove()
-    for ax in axes[:1]:
-        if ax.get_legend() is not None:
-            ax.legend(fontsize="x-small", loc="center left")
+    fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize="small")
     return fig
 
 
