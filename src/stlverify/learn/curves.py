@@ -458,6 +458,9 @@ def curve_csv(curves: Iterable[LearningCurve], columns: Sequence[str] = CURVE_CO
               extra: Sequence[dict[str, Any]] | None = None) -> str:
     """The curves as CSV text, one row per checkpoint, the header `columns` first.
 
+    Numbers are written with :func:`repr`, so a value read back with :func:`float` is the
+    curve's to the bit.
+
     Parameters
     ----------
     curves : iterable of LearningCurve
@@ -466,8 +469,9 @@ def curve_csv(curves: Iterable[LearningCurve], columns: Sequence[str] = CURVE_CO
         `extra`, one dict per curve.
     extra : sequence of dict, optional
 
-    Numbers are written with :func:`repr`, so a value read back with :func:`float` is the
-    curve's to the bit.
+    Returns
+    -------
+    str
 
     Examples
     --------
