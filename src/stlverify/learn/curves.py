@@ -458,9 +458,6 @@ def curve_csv(curves: Iterable[LearningCurve], columns: Sequence[str] = CURVE_CO
               extra: Sequence[dict[str, Any]] | None = None) -> str:
     """The curves as CSV text, one row per checkpoint, the header `columns` first.
 
-    Numbers are written with :func:`repr`, so a value read back with :func:`float` is the
-    curve's to the bit.
-
     Parameters
     ----------
     curves : iterable of LearningCurve
@@ -472,6 +469,11 @@ def curve_csv(curves: Iterable[LearningCurve], columns: Sequence[str] = CURVE_CO
     Returns
     -------
     str
+
+    Notes
+    -----
+    Numbers are written with :func:`repr`, so a value read back with :func:`float` is the
+    curve's to the bit.
 
     Examples
     --------
