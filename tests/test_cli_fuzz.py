@@ -438,8 +438,8 @@ GOOD["certify"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--samples"
                    "--max-input-size", "1MiB", "--policy", "{root}/e.json"]
 GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold", "0.5",
                 "--epsilon", "0.1", "--alpha", "0.1", "--beta", "0.1", "--seed", "0",
-                "--max-samples", "50", "--learn", "5", "--json", "--p-intended", "0.9",
-                "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
+                "--max-samples", "50", "--learn", "5", "--on", "fmdp", "--json",
+                "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
 _PRISM = {"--prism", "--jani", "--constants", "--timeout"}  # they need --prism or --jani
 _MODEL = {"--model", "--property", *_PRISM}  # --property is the alternative to --spec
