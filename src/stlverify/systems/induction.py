@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
-from stlverify.errors import ArgumentError, SizeError
+from stlverify.errors import ArgumentError, ModelError, SizeError
 from stlverify.monitors.compiled import CompiledMonitor, Verdict, atom_truth
 from stlverify.stl.ast import Formula
 from stlverify.stl.parse import parse
@@ -229,7 +229,14 @@ def certify_system(
         raise ArgumentError(f"intervals: expected 'decoupled' or 'joint', got {intervals!r}")
     if isinstance(formula, str):
         formula = parse(formula)
-    axis_thresholds(formula, model.system.states)  # refuses a predicate that is not aligned
+    # refuses a predicate that is not axis-aligned, and a threshold that is not an edge
+    for axis, found in enumerate(axis_thresholds(formula, model.system.states)):
+        edges = model.partition.edges[axis]
+        for threshold in found:
+            if edges[0] < threshold < edges[-1] and threshold not in edges:
+                raise ModelError(f"partition: threshold {threshold} of "
+                                 f"{model.system.states[axis]} is not an edge, so a cell's "
+                                 "label would not be constant (uniform_partition adds it)")
     budget = (memory_budget if isinstance(memory_budget, MemoryBudget)
               else MemoryBudget(memory_budget))
     truth = cell_labels(model, formula)

@@ -42,7 +42,16 @@ _TINY = 1e-300
 
 @register_jitable
 def _sort_order(values, k, pessimistic, order):
-    """Stable order of ``values[:k]``: ascending (pessimistic) or descending, into `order`."""
+    """Stable order of ``values[:k]``: ascending (pessimistic) or descending, into `order`.
+
+    A stable order is unique (ties by index), so the two methods below agree exactly.
+    """
+    if k > 32:  # long rows: merge sort
+        if pessimistic:
+            order[:k] = np.argsort(values[:k], kind="mergesort")
+        else:
+            order[:k] = np.argsort(-values[:k], kind="mergesort")
+        return
     for j in range(k):
         order[j] = j
     for j in range(1, k):  # insertion sort: rows are short, and it allocates nothing

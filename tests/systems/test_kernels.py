@@ -1,0 +1,74 @@
+"""The backup kernel: compiled and plain twins bit-identical, each row against a linear program."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+from stlverify.stl.parse import parse
+from stlverify.systems import abstract, certify_system, system_from_dict, uniform_partition
+from stlverify.systems.kernels import bound_row, q_values, q_values_plain
+
+
+def _system(n, seed):
+    rng = np.random.default_rng(seed)
+    A = np.eye(n) * rng.uniform(0.7, 1.0, n) + rng.uniform(-0.1, 0.1, (n, n)) * (1 - np.eye(n))
+    return system_from_dict({
+        "states": ["x", "y", "z"][:n], "domain": [[0, 4]] * n,
+        "dynamics": {"A": A.tolist(), "B": np.eye(n).tolist()},
+        "inputs": [[0.0] * n, [0.4] * n, [-0.3] * n],
+        "noise": {"std": rng.uniform(0.1, 0.5, n).tolist()}})
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("intervals", ["decoupled", "joint"])
+def test_compiled_and_plain_agree_bit_for_bit(n, intervals):
+    system = _system(n, n)
+    model = abstract(system, uniform_partition(system.domain, {1: 30, 2: 9, 3: 5}[n]))
+    rng = np.random.default_rng(0)
+    V = rng.random(model.partition.n_cells)
+    cells = rng.choice(model.partition.n_cells, min(40, model.partition.n_cells), replace=False)
+    for pessimistic in (True, False):
+        fast = q_values(model, V, cells, pessimistic=pessimistic, intervals=intervals)
+        slow = q_values_plain(model, V, cells, pessimistic=pessimistic, intervals=intervals)
+        assert np.array_equal(fast, slow)
+
+
+def _linear_program(values, lo, hi, pessimistic):
+    sign = 1.0 if pessimistic else -1.0
+    result = linprog(sign * values, A_eq=np.ones((1, len(values))), b_eq=[1.0],
+                     bounds=list(zip(lo, hi)), method="highs")
+    assert result.status == 0
+    return sign * result.fun
+
+
+@settings(max_examples=60, database=None)
+@given(st.integers(2, 12), st.integers(0, 2**31), st.booleans())
+def test_a_row_bounds_its_linear_program_tightly(k, seed, pessimistic):
+    rng = np.random.default_rng(seed)
+    p = rng.dirichlet(np.ones(k))
+    lo = np.clip(p - rng.uniform(0, 0.2, k), 0, 1)
+    hi = np.clip(p + rng.uniform(0, 0.2, k), 0, 1)
+    values = rng.random(k)
+    values[rng.random(k) < 0.3] = values[0]  # ties
+    exact = _linear_program(values, lo, hi, pessimistic)
+    bound = bound_row(values, lo, hi, pessimistic)
+    if pessimistic:
+        assert exact - 1e-9 <= bound <= exact + 1e-15
+    else:
+        assert exact - 1e-15 <= bound <= exact + 1e-9
+
+
+def test_decoupled_is_never_looser_than_joint():
+    """Every nested per-axis choice is a joint distribution: decoupled bounds are inside."""
+    system = _system(2, 5)
+    spec = "F[0,4] (x > 3 & y > 3) & G[0,4] (x > 0.5)"
+    model = abstract(system, uniform_partition(system.domain, 12, parse(spec), system.states))
+    decoupled = certify_system(model, spec, intervals="decoupled")
+    joint = certify_system(model, spec, intervals="joint")
+    assert (decoupled.lower >= joint.lower - 1e-12).all()
+    assert (decoupled.upper <= joint.upper + 1e-12).all()
+    assert (decoupled.lower > joint.lower + 1e-3).any()  # and strictly tighter somewhere
