@@ -44,10 +44,20 @@ def quadrature_value(x0: float, step: float = 0.001) -> float:
     return float(np.interp(x0, middles, W))
 
 
-def test_fine_partitions_bracket_the_quadrature_and_the_gap_shrinks():
-    system = system_from_dict({
+def tightness_system():
+    """The system of the module docstring, on the domain [-1, 10] (leaving it: the sink)."""
+    return system_from_dict({
         "states": ["x"], "domain": [[-1.0, 10.0]], "dynamics": {"A": [[1.0]], "B": [[1.0]]},
         "inputs": [[u] for u in INPUTS], "noise": {"std": [SIGMA]}})
+
+
+def test_the_quadrature_has_converged():
+    """Halving the step moves the reference by less than the tolerance the test allows."""
+    assert abs(quadrature_value(X0, 0.001) - quadrature_value(X0, 0.0005)) < 2e-6
+
+
+def test_fine_partitions_bracket_the_quadrature_and_the_gap_shrinks():
+    system = tightness_system()
     reference = quadrature_value(X0)
     assert 0.2 < reference < 0.95  # a value the bounds must work for
     gaps = []

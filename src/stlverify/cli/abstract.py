@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     limit = memory_budget(args).get("memory_budget", DEFAULT_MEMORY_BUDGET)
     tolerance = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
     partition = uniform_partition(system.domain, tuple(cells), formula, system.states)
-    MemoryBudget(limit).reserve(estimate_bytes(system, partition),
+    MemoryBudget(limit).reserve(estimate_bytes(system, partition, tolerance=tolerance),
                                 f"the abstraction of {partition.n_cells} cells x "
                                 f"{system.n_inputs} inputs")
     rounds = 0

@@ -54,17 +54,22 @@ from stlverify.systems.gaussian import mass_bounds, tail_quantile
 from stlverify.systems.partition import Partition
 from stlverify.systems.system import System
 
-__all__ = ["Abstraction", "abstract", "estimate_bytes", "DEFAULT_TOLERANCE", "CHUNK_CELLS"]
+__all__ = ["Abstraction", "abstract", "estimate_bytes", "chunk_cells", "DEFAULT_TOLERANCE",
+           "CHUNK_CELLS", "CHUNK_BYTES"]
 
 #: Mass a row may leave outside its windows per step, at most (it goes to the sink).
 DEFAULT_TOLERANCE = 1e-9
-#: Cells per chunk of the construction (bounds the temporaries).
+#: Cells per chunk of the construction, at most.
 CHUNK_CELLS = 20_000
+#: Bytes of temporaries a chunk may take: fewer cells per chunk where rows are wide.
+CHUNK_BYTES = 128 * 2**20
 # bytes per row and axis while building (image box, window ends) and kept (start, length, rest)
 _BUILD_BYTES_PER_ROW_AXIS = 64
 _KEPT_BYTES_PER_ROW_AXIS = 4 + 2 + 16
 # temporaries per bound entry of a chunk (a, b, two mass bounds, masks)
-_TEMP_BYTES_PER_ENTRY = 200
+_TEMP_BYTES_PER_ENTRY = 400
+# (N, n, n) temporaries of the affine image of a chunk of N cells
+_PRODUCT_ARRAYS = 8
 
 
 def _down(x):
@@ -160,29 +165,65 @@ def _residual(system: System, tolerance: float) -> tuple[np.ndarray, float]:
     return _up(system.residual_std * z), float(eta)
 
 
-def estimate_bytes(system: System, partition: Partition) -> int:
-    """Bytes :func:`abstract` needs, estimated from the sizes alone (an upper bound for affine).
+def estimate_bytes(system: System, partition: Partition, *,
+                   tolerance: float = DEFAULT_TOLERANCE) -> int:
+    """Bytes :func:`abstract` needs at its peak, from the sizes alone (an upper bound).
 
-    For affine dynamics the widest window per axis is bounded by the image of the widest cell
-    plus the noise's reach; for the others by the slabs of the axis.
+    Kept: per row ``(c, u)`` and axis i, the window's start, length and rest bounds
+    (22 bytes) and two float64 bounds per slab of the widest window ``K_i`` — sparse rows,
+    ``Σ_i K_i`` numbers instead of the ``∏_i K_i`` targets of a joint row. Building: one chunk
+    of cells at a time (at most :data:`CHUNK_CELLS`, fewer if its temporaries would pass
+    :data:`CHUNK_BYTES`: its image boxes, the ``n × n`` products of the
+    affine image, the Gaussian bounds' temporaries). ``K_i`` is bounded, for affine dynamics,
+    by the image of the widest cell plus the noise's reach in slabs of the narrowest width,
+    and for the others by the axis's slab count.
+
+    Examples
+    --------
+    >>> from stlverify.systems.system import system_from_dict
+    >>> from stlverify.systems.partition import uniform_partition
+    >>> system = system_from_dict({"states": ["x", "y"], "domain": [[0, 10], [0, 10]],
+    ...     "dynamics": {"A": [[0.9, 0.05], [0.0, 0.9]], "B": [[1, 0], [0, 1]]},
+    ...     "inputs": [[a / 10, b / 10] for a in range(-2, 3) for b in (-1, 1)],
+    ...     "noise": {"std": [0.004, 0.004]}})
+    >>> part = uniform_partition(system.domain, (1000, 1000))
+    >>> part.n_cells * system.n_inputs                  # 10^6 cells x 10 inputs
+    10000000
+    >>> estimate_bytes(system, part) < 4 * 2**30         # the default budget
+    True
     """
+    windows, chunk, per_cell = _plan(system, partition, tolerance)
     rows = partition.n_cells * system.n_inputs
+    kept = rows * (system.n_states * _KEPT_BYTES_PER_ROW_AXIS + 16 * sum(windows))
+    return int(kept + chunk * per_cell)
+
+
+def chunk_cells(system: System, partition: Partition, *,
+                tolerance: float = DEFAULT_TOLERANCE) -> int:
+    """Cells per chunk (a Dask task) of :func:`abstract` on `partition`."""
+    return _plan(system, partition, tolerance)[1]
+
+
+def _plan(system: System, partition: Partition, tolerance: float):
+    """``(K_i bounds, cells per chunk, building bytes per cell of a chunk)``."""
     n = system.n_states
-    z = tail_quantile(DEFAULT_TOLERANCE / (2 * n))
+    z = tail_quantile(_check_tolerance(tolerance) / (2 * n))
+    z_residual = 0.0 if system.diagonal_noise else tail_quantile(tolerance / (2 * n))
     widths = [np.diff(e) for e in partition.edges]
     windows = []
     for i in range(n):
         slabs = partition.shape[i]
         if system.kind == "affine":
             reach = float(np.abs(system.A[i]) @ np.array([w.max() for w in widths]))
-            reach += 2 * z * (system.noise_std[i] + system.residual_std[i] * 8)
-            windows.append(min(slabs, int(math.ceil(reach / widths[i].min())) + 2))
+            reach += 2 * z * system.noise_std[i] + 2 * z_residual * system.residual_std[i]
+            windows.append(min(slabs, int(math.ceil(reach * (1 + 1e-9) / widths[i].min())) + 2))
         else:
             windows.append(slabs)
-    kept = rows * (n * _KEPT_BYTES_PER_ROW_AXIS + 16 * sum(windows))
-    building = min(CHUNK_CELLS, partition.n_cells) * system.n_inputs * (
-        n * _BUILD_BYTES_PER_ROW_AXIS + _TEMP_BYTES_PER_ENTRY * max(windows))
-    return int(kept + building + rows * n * _BUILD_BYTES_PER_ROW_AXIS)
+    per_cell = system.n_inputs * (n * _BUILD_BYTES_PER_ROW_AXIS + 16 * sum(windows)
+                                  + _TEMP_BYTES_PER_ENTRY * max(windows))
+    per_cell += n * n * 8 * _PRODUCT_ARRAYS
+    chunk = max(1, min(CHUNK_CELLS, CHUNK_BYTES // per_cell, partition.n_cells))
+    return windows, chunk, per_cell
 
 
 def _windows(system, partition, cells, z, widen):
@@ -236,7 +277,7 @@ def _chunk(system, partition, cells, z, widen, offsets):
         empty = lengths[i] == 0
         rest[i, :, 0] = np.where(empty, 1.0, np.clip(_down(1.0 - w_hi), 0.0, 1.0))
         rest[i, :, 1] = np.where(empty, 1.0, np.clip(_up(1.0 - w_lo), 0.0, 1.0))
-    return starts, lengths, bounds, rest
+    return starts.astype(np.int32), lengths.astype(np.int16), bounds, rest
 
 
 def abstract(
@@ -262,7 +303,10 @@ def abstract(
     executor : {"serial", "dask"}
         Where the chunks are computed; the result is the same.
     scheduler : optional
-        A Dask scheduler address (default: a local cluster of 2 workers).
+        For ``"dask"``: what the sweeps take (:func:`stlverify.sweep.run_sweep`), a scheduler
+        address, a ``dask.distributed`` Client or cluster; default a local cluster of 2
+        workers. The chunks of cells are the tasks; each is written into the
+        result as it arrives, so the result is the serial one, bit for bit.
 
     Returns
     -------
@@ -291,47 +335,54 @@ def abstract(
     if executor not in ("serial", "dask"):
         raise ArgumentError(f"executor: expected 'serial' or 'dask', got {executor!r}")
     U, C = system.n_inputs, partition.n_cells
-    budget.reserve(estimate_bytes(system, partition), f"the abstraction of {C} cells x {U} "
-                   "inputs")
+    budget.reserve(estimate_bytes(system, partition, tolerance=tolerance),
+                   f"the abstraction of {C} cells x {U} inputs")
     z = tail_quantile(tolerance / (2 * n))
     widen, escape = _residual(system, tolerance)
-    chunks = [np.arange(s, min(s + CHUNK_CELLS, C)) for s in range(0, C, CHUNK_CELLS)]
+    _, size, _ = _plan(system, partition, tolerance)
+    chunks = [np.arange(s, min(s + size, C)) for s in range(0, C, size)]
     # pass 1: the windows' sizes (cheap), so that the bounds are allocated once
     K = np.zeros(n, np.int64)
     for cells in chunks:
         _, _, _, lengths = _windows(system, partition, cells, z, widen)
         K = np.maximum(K, lengths.reshape(n, -1).max(axis=1))
     offsets = np.concatenate([[0], np.cumsum(K)]).astype(np.int64)
+    # the result's arrays, allocated once; each chunk is written into them and dropped
+    R = C * U
+    starts = np.empty((n, R), np.int32)
+    lengths = np.empty((n, R), np.int16)
+    bounds = np.empty((R, 2, int(offsets[-1])))
+    rest = np.empty((n, R, 2))
+
+    def store(cells, part):
+        rows = slice(int(cells[0]) * U, (int(cells[-1]) + 1) * U)
+        starts[:, rows], lengths[:, rows], bounds[rows], rest[:, rows] = part
+
     if executor == "dask":
-        parts = _dask_chunks(system, partition, chunks, z, widen, offsets, scheduler)
+        _dask_chunks(system, partition, chunks, z, widen, offsets, scheduler, store)
     else:
-        parts = [_chunk(system, partition, cells, z, widen, offsets) for cells in chunks]
-    starts = np.concatenate([p[0] for p in parts], axis=1).astype(np.int32)
-    lengths = np.concatenate([p[1] for p in parts], axis=1).astype(np.int16)
-    bounds = np.concatenate([p[2] for p in parts], axis=0)
-    rest = np.concatenate([p[3] for p in parts], axis=1)
+        for cells in chunks:  # a loop over chunks of cells
+            store(cells, _chunk(system, partition, cells, z, widen, offsets))
     return Abstraction(system, partition, starts, lengths, bounds, offsets, rest, escape,
                        tolerance, time.perf_counter() - start_time)
 
 
-def _dask_chunks(system, partition, chunks, z, widen, offsets, scheduler):
-    """The chunks computed on a Dask cluster, in order."""
+def _dask_chunks(system, partition, chunks, z, widen, offsets, scheduler, store):
+    """The chunks computed on a Dask cluster, each passed to `store` as it arrives."""
     try:
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import as_completed
     except ImportError:  # pragma: no cover - dask is an extra
         raise ArgumentError("executor 'dask' needs dask[distributed] (pip install "
                             "stlverify[dask])") from None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
-        client = Client(cluster)
-    else:
-        cluster, client = None, Client(scheduler, timeout=10)
+    from stlverify.sweep.executors import _dask_client  # the sweeps' executor
+
+    client, owned = _dask_client(scheduler, 2 if scheduler is None else None)
     try:
-        futures = [client.submit(_chunk, system, partition, cells, z, widen, offsets, pure=False)
-                   for cells in chunks]
-        return client.gather(futures)
+        futures = {client.submit(_chunk, system, partition, cells, z, widen, offsets,
+                                 pure=False): k for k, cells in enumerate(chunks)}
+        for future in as_completed(futures):
+            store(chunks[futures[future]], future.result())
+            future.release()
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        for thing in owned:
+            thing.close()
