@@ -46,7 +46,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from stlverify.systems.system import load_system
 
     system = load_system(args.system, max_input_size=args.max_input_size)
-    controller = load_controller(args.controller, max_input_size=args.max_input_size)
+    controller = load_controller(args.controller, max_input_size=args.max_input_size,
+                                 **memory_budget(args))
     if len(x0) != system.n_states:
         raise UsageError(f"--init: expected {system.n_states} coordinates, got {len(x0)}")
     result = simulate(system, controller, formula, x0, runs=args.runs, seed=args.seed,

@@ -47,7 +47,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stlverify.errors import PolicyError
+from stlverify.budget import DEFAULT_MEMORY_BUDGET
+from stlverify.errors import PolicyError, SizeError
 from stlverify.files import write_atomically
 from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
 from stlverify.monitors.compiled import Verdict
@@ -139,13 +140,16 @@ class Controller:
         return len(self.table)
 
     @classmethod
-    def from_document(cls, data: object, source: str = "controller") -> Controller:
+    def from_document(cls, data: object, source: str = "controller", *,
+                      memory_budget: int = DEFAULT_MEMORY_BUDGET) -> Controller:
         """Validate a decoded controller file.
 
         Raises
         ------
         PolicyError
             Naming the first bad field.
+        SizeError
+            If its monitor table (states × letters) would pass `memory_budget`.
         """
         if not isinstance(data, dict):
             raise _fail(source, f"expected a JSON object, got {type(data).__name__}")
@@ -208,6 +212,10 @@ class Controller:
         if not isinstance(raw_next, list) or len(raw_next) != M:
             raise _fail(source, f"monitor.next: expected {M} objects, one per monitor state")
         P = len(predicates)
+        needed = M * 2**P * 8
+        if needed > memory_budget:
+            raise SizeError(f"the monitor table of {source} ({M} states x 2^{P} letters)",
+                            needed, memory_budget)
         next_state = np.full((M, 2**P), -1, dtype=np.int64)
         for m, row in enumerate(raw_next):
             if not isinstance(row, dict):
@@ -232,12 +240,13 @@ class Controller:
                 if not isinstance(row, list) or len(row) != n_cells:
                     raise _fail(source, f"table[{t}][{m}]: expected null or {n_cells} input "
                                 "indices")
+                if not all(type(v) is int for v in row):  # not bool, not 1.5
+                    raise _fail(source, f"table[{t}][{m}]: expected integers")
                 try:
                     array = np.array(row, dtype=np.int64)
                 except (TypeError, ValueError, OverflowError):
                     raise _fail(source, f"table[{t}][{m}]: expected integers") from None
-                if array.ndim != 1 or (array < 0).any() or (array >= len(inputs)).any() or \
-                        any(isinstance(v, bool) or not isinstance(v, int) for v in row[:1]):
+                if array.ndim != 1 or (array < 0).any() or (array >= len(inputs)).any():
                     raise _fail(source, f"table[{t}][{m}]: expected input indices in "
                                 f"[0, {len(inputs)})")
                 parsed.append(array)
@@ -291,7 +300,8 @@ class Controller:
 
 
 def load_controller(path: str | os.PathLike[str], *,
-                    max_input_size: int = DEFAULT_MAX_INPUT_SIZE) -> Controller:
+                    max_input_size: int = DEFAULT_MAX_INPUT_SIZE,
+                    memory_budget: int = DEFAULT_MEMORY_BUDGET) -> Controller:
     """Read and validate a controller file.
 
     Raises
@@ -308,4 +318,4 @@ def load_controller(path: str | os.PathLike[str], *,
                           f"{failure.lineno} column {failure.colno}") from None
     except RecursionError:
         raise PolicyError(f"{os.fspath(path)}: nested too deeply") from None
-    return Controller.from_document(data, os.fspath(path))
+    return Controller.from_document(data, os.fspath(path), memory_budget=memory_budget)

@@ -430,6 +430,8 @@ def load_system(path: str | os.PathLike[str], *,
                          f"column {failure.colno}") from None
     except ValueError as failure:
         raise ModelError(f"{os.fspath(path)}: {failure}") from None
+    except RecursionError:
+        raise ModelError(f"{os.fspath(path)}: nested too deeply") from None
     return system_from_dict(data, source=os.fspath(path), folder=Path(path).resolve().parent)
 
 
