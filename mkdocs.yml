@@ -22,6 +22,7 @@ nav:
   - Learning and the case studies: learning.md
   - Theorem 1: theorem.md
   - Certified answers without the model: certify.md
+  - Continuous stochastic systems: continuous.md
   - The command line: cli.md
   - Benchmarks: benchmarks.md
   - Testing: testing.md
@@ -41,6 +42,7 @@ nav:
       - Figures: api/plot.md
       - Storm: api/storm.md
       - Certification: api/certify.md
+      - Continuous systems: api/systems.md
       - Hypothesis strategies: api/strategies.md
       - Errors, validation and files: api/errors.md
 
