@@ -22,7 +22,8 @@ from stlverify.mdp.gridworld import GridWorld
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = ROOT / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
-EXPECTED = {"case_study_1.ipynb", "case_study_2.ipynb", "certify.ipynb", "general_stl.ipynb",
+EXPECTED = {"case_study_1.ipynb", "case_study_2.ipynb", "certify.ipynb", "continuous.ipynb",
+            "general_stl.ipynb",
             "theorem.ipynb"}
 # A hang guard per cell, not a speed requirement: only so that CI cannot block.
 CELL_HANG_GUARD = 900
