@@ -23,8 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = ROOT / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
 EXPECTED = {"case_study_1.ipynb", "case_study_2.ipynb", "certify.ipynb", "continuous.ipynb",
-            "general_stl.ipynb",
-            "theorem.ipynb"}
+            "general_stl.ipynb", "theorem.ipynb"}
 # A hang guard per cell, not a speed requirement: only so that CI cannot block.
 CELL_HANG_GUARD = 900
 PATROL = "G[0,12] (F[0,{h}] (x>1 & x<2 & y>3 & y<4) & F[0,{h}] (x>2 & x<3 & y>2 & y<3))"
