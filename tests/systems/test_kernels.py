@@ -72,3 +72,43 @@ def test_decoupled_is_never_looser_than_joint():
     assert (decoupled.lower >= joint.lower - 1e-12).all()
     assert (decoupled.upper <= joint.upper + 1e-12).all()
     assert (decoupled.lower > joint.lower + 1e-3).any()  # and strictly tighter somewhere
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_the_per_slab_bounds_compiled_and_plain_agree_bit_for_bit(n):
+    """The abstraction's compiled kernel and its plain twin build the same arrays."""
+    system = _system(n, 10 + n)
+    partition = uniform_partition(system.domain, {1: 40, 2: 9, 3: 4}[n])
+    fast = abstract(system, partition)
+    slow = abstract(system, partition, compiled=False)
+    for name in ("starts", "lengths", "bounds", "offsets", "rest"):
+        assert np.array_equal(getattr(fast, name), getattr(slow, name)), name
+
+
+def test_the_per_slab_bounds_are_the_masses_of_the_window_slabs():
+    """A row's bounds, from the compiled kernel, against mass_bounds slab by slab and sums."""
+    from stlverify.systems.gaussian import mass_bounds
+
+    system = _system(2, 4)
+    model = abstract(system, uniform_partition(system.domain, 10))
+    lo_corner, hi_corner = model.partition.corners(np.arange(model.partition.n_cells))
+    rng = np.random.default_rng(1)
+    checked = 0
+    for r in rng.choice(model.n_rows, 40, replace=False):
+        c, u = divmod(int(r), system.n_inputs)
+        mu_lo, mu_hi = system.image(lo_corner[c:c + 1], hi_corner[c:c + 1], u)
+        # abstract widens the image by the correlated noise's reach (0 here), rounding outward
+        mu_lo, mu_hi = np.nextafter(mu_lo - 0.0, -np.inf), np.nextafter(mu_hi + 0.0, np.inf)
+        for axis, e in enumerate(model.partition.edges):
+            lo, hi = model.axis_bounds(axis, int(r))
+            start, length = int(model.starts[axis, r]), int(model.lengths[axis, r])
+            slabs = np.arange(start, start + length)
+            want_lo, want_hi = mass_bounds(e[slabs], e[slabs + 1], mu_lo[0, axis],
+                                           mu_hi[0, axis], float(system.noise_std[axis]))
+            assert np.array_equal(lo[slabs], want_lo) and np.array_equal(hi[slabs], want_hi)
+            assert not lo[:start].any() and not lo[start + length:].any()
+            # the window and its rest hold all the mass: sum of lows + rest low <= 1 <= ...
+            assert lo[slabs].sum() + model.rest[axis, r, 0] <= 1 + 1e-12
+            assert hi[slabs].sum() + model.rest[axis, r, 1] >= 1 - 1e-12
+            checked += length
+    assert checked > 100

@@ -47,10 +47,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.errors import ArgumentError, ModelError
-from stlverify.systems.gaussian import mass_bounds, tail_quantile
+from stlverify.systems.gaussian import box_mass, tail_quantile
 from stlverify.systems.partition import Partition
 from stlverify.systems.system import System
 
@@ -64,10 +65,10 @@ CHUNK_CELLS = 20_000
 #: Bytes of temporaries a chunk may take: fewer cells per chunk where rows are wide.
 CHUNK_BYTES = 128 * 2**20
 # bytes per row and axis while building (image box, window ends) and kept (start, length, rest)
-_BUILD_BYTES_PER_ROW_AXIS = 64
+_BUILD_BYTES_PER_ROW_AXIS = 160
 _KEPT_BYTES_PER_ROW_AXIS = 4 + 2 + 16
-# temporaries per bound entry of a chunk (a, b, two mass bounds, masks)
-_TEMP_BYTES_PER_ENTRY = 400
+# temporaries per bound entry of a chunk (a margin: the compiled kernel writes in place)
+_TEMP_BYTES_PER_ENTRY = 16
 # (N, n, n) temporaries of the affine image of a chunk of N cells
 _PRODUCT_ARRAYS = 8
 
@@ -249,34 +250,52 @@ def _windows(system, partition, cells, z, widen):
     return image_lo, image_hi, starts, lengths
 
 
-def _chunk(system, partition, cells, z, widen, offsets):
+def _axis_bounds_py(e, starts, lengths, mu_lo, mu_hi, sigma, bounds, offset, rest):
+    """One axis of a chunk's rows: per-slab mass bounds of each window, and the rest's.
+
+    ``bounds[r, 0 / 1, offset + j]`` for the window's slab ``starts[r] + j`` (zeros past its
+    length); ``rest[r]`` bounds the mass outside the window. Compiled as
+    :func:`_axis_bounds`; this plain twin is tested bit-identical.
+    """
+    width = bounds.shape[2]
+    for r in range(starts.shape[0]):  # a loop over rows
+        start, length = starts[r], lengths[r]
+        for j in range(length):
+            lo, hi = box_mass(e[start + j], e[start + j + 1], mu_lo[r], mu_hi[r], sigma)
+            bounds[r, 0, offset + j] = lo
+            bounds[r, 1, offset + j] = hi
+        for j in range(offset + length, width):  # past the window: nothing
+            bounds[r, 0, j] = 0.0
+            bounds[r, 1, j] = 0.0
+        if length == 0:  # everything is rest
+            rest[r, 0] = 1.0
+            rest[r, 1] = 1.0
+        else:
+            w_lo, w_hi = box_mass(e[start], e[start + length], mu_lo[r], mu_hi[r], sigma)
+            rest[r, 0] = min(max(np.nextafter(1.0 - w_hi, -np.inf), 0.0), 1.0)
+            rest[r, 1] = min(max(np.nextafter(1.0 - w_lo, np.inf), 0.0), 1.0)
+
+
+_axis_bounds = njit(cache=True)(_axis_bounds_py)
+
+
+def _chunk(system, partition, cells, z, widen, offsets, compiled=True):
     """The bounds of one chunk of cells: starts, lengths ``(n, U·N)``, bounds, rest."""
     image_lo, image_hi, starts, lengths = _windows(system, partition, cells, z, widen)
     n, U, N = system.n_states, system.n_inputs, len(cells)
     # rows of the chunk in the order r = c · U + u
     starts = starts.transpose(0, 2, 1).reshape(n, N * U)
     lengths = lengths.transpose(0, 2, 1).reshape(n, N * U)
-    mu_lo = image_lo.transpose(1, 0, 2).reshape(N * U, n)
-    mu_hi = image_hi.transpose(1, 0, 2).reshape(N * U, n)
-    bounds = np.zeros((N * U, 2, offsets[-1]))
+    mu_lo = np.ascontiguousarray(image_lo.transpose(1, 0, 2).reshape(N * U, n).T)
+    mu_hi = np.ascontiguousarray(image_hi.transpose(1, 0, 2).reshape(N * U, n).T)
+    bounds = np.empty((N * U, 2, offsets[-1]))
     rest = np.empty((n, N * U, 2))
-    for i, e in enumerate(partition.edges):
-        K = offsets[i + 1] - offsets[i]
-        sigma = float(system.noise_std[i])
-        j = np.arange(K)
-        slab = starts[i][:, None] + j[None, :]
-        valid = j[None, :] < lengths[i][:, None]
-        slab = np.where(valid, slab, 0)
-        lo, hi = mass_bounds(e[slab], e[slab + 1], mu_lo[:, i][:, None], mu_hi[:, i][:, None],
-                             sigma)
-        bounds[:, 0, offsets[i]:offsets[i + 1]] = np.where(valid, lo, 0.0)
-        bounds[:, 1, offsets[i]:offsets[i + 1]] = np.where(valid, hi, 0.0)
-        end = starts[i] + lengths[i]
-        w_lo, w_hi = mass_bounds(e[starts[i]], e[np.minimum(end, len(e) - 1)], mu_lo[:, i],
-                                 mu_hi[:, i], sigma)
-        empty = lengths[i] == 0
-        rest[i, :, 0] = np.where(empty, 1.0, np.clip(_down(1.0 - w_hi), 0.0, 1.0))
-        rest[i, :, 1] = np.where(empty, 1.0, np.clip(_up(1.0 - w_lo), 0.0, 1.0))
+    kernel = _axis_bounds if compiled else _axis_bounds_py
+    for i, e in enumerate(partition.edges):  # a loop over axes
+        # the window's slabs [offsets[i], offsets[i + 1]) of this axis
+        kernel(e, np.ascontiguousarray(starts[i]), np.ascontiguousarray(lengths[i]),
+               mu_lo[i], mu_hi[i], float(system.noise_std[i]),
+               bounds[:, :, : offsets[i + 1]], int(offsets[i]), rest[i])
     return starts.astype(np.int32), lengths.astype(np.int16), bounds, rest
 
 
@@ -288,6 +307,7 @@ def abstract(
     memory_budget: int | MemoryBudget = DEFAULT_MEMORY_BUDGET,
     executor: str = "serial",
     scheduler: object = None,
+    compiled: bool = True,
 ) -> Abstraction:
     """Build the per-axis interval bounds of every (cell, input) row.
 
@@ -307,6 +327,8 @@ def abstract(
         address, a ``dask.distributed`` Client or cluster; default a local cluster of 2
         workers. The chunks of cells are the tasks; each is written into the
         result as it arrives, so the result is the serial one, bit for bit.
+    compiled : bool
+        The numba kernel of the per-slab bounds (default) or its plain twin (tests).
 
     Returns
     -------
@@ -362,7 +384,7 @@ def abstract(
         _dask_chunks(system, partition, chunks, z, widen, offsets, scheduler, store)
     else:
         for cells in chunks:  # a loop over chunks of cells
-            store(cells, _chunk(system, partition, cells, z, widen, offsets))
+            store(cells, _chunk(system, partition, cells, z, widen, offsets, compiled))
     return Abstraction(system, partition, starts, lengths, bounds, offsets, rest, escape,
                        tolerance, time.perf_counter() - start_time)
 

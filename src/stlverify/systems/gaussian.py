@@ -7,13 +7,18 @@ and its maximum is ``g`` at the midpoint clipped into the box — both exact.
 
 **Rounding.** Every bound is rounded outward. Differences and quotients are enclosed by
 ``np.nextafter`` after each operation (a result rounded to nearest is within one ulp of the
-real one, so one step outward encloses it). The normal tails use ``scipy.special.erfc``
-(Cephes), whose documented peak relative error on IEEE doubles is ``5.7e-14``; each value is
-widened by the relative error :data:`ERFC_RELATIVE_ERROR` ``= 1e-12``, seventeen times that
-bound, and by the absolute :data:`ERFC_ABSOLUTE_ERROR` ``= 1e-300`` (for subnormal results and
-underflow), then rounded outward. Masses are formed from whichever tails are small (``Q(a) − Q(b)``
-right of the mean, ``Φ(b) − Φ(a)`` left of it) so that no bound is a difference of two
-numbers near 1. tests/systems/test_gaussian.py recomputes samples with mpmath at 50 digits.
+real one, so one step outward encloses it). The normal tails use ``math.erfc``, the C
+library's ``erfc`` (the same function compiled and plain: numba calls it too); glibc's table of
+known maximum errors lists at most 5 ulp for it on x86-64. Each value is widened by the
+relative error :data:`ERFC_RELATIVE_ERROR` ``= 1e-12`` (about 4 500 ulp) and by the absolute
+:data:`ERFC_ABSOLUTE_ERROR` ``= 1e-300`` (for subnormal results and underflow), then rounded
+outward. Masses are formed from whichever tails are small (``Q(a) − Q(b)`` right of the mean,
+``Φ(b) − Φ(a)`` left of it) so that no bound is a difference of two numbers near 1.
+tests/systems/test_gaussian.py recomputes samples with mpmath at 50 digits.
+
+The scalar functions (``point_mass``, ``box_mass``) are numba-jitable: the abstraction's
+compiled kernel calls them per slab, and the vectorised :func:`point_mass_bounds` and
+:func:`mass_bounds` loop over them in compiled code.
 
 Examples
 --------
@@ -28,45 +33,122 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import erfc
+from numba import njit
+from numba.extending import register_jitable
 
-__all__ = ["ERFC_RELATIVE_ERROR", "ERFC_ABSOLUTE_ERROR", "point_mass_bounds", "mass_bounds", "tail_quantile"]
+__all__ = ["ERFC_RELATIVE_ERROR", "ERFC_ABSOLUTE_ERROR", "point_mass_bounds", "mass_bounds",
+           "point_mass", "box_mass", "tail_quantile"]
 
-#: Relative error assumed for ``scipy.special.erfc`` (documented peak: 5.7e-14).
+#: Relative error assumed for ``math.erfc`` (glibc: at most 5 ulp known).
 ERFC_RELATIVE_ERROR = 1e-12
 #: Absolute error added besides: subnormal results lose relative precision, and erfc
 #: underflows to 0 past w ≈ 26.5 where the true value is below 1e-300.
 ERFC_ABSOLUTE_ERROR = 1e-300
 
 
+@register_jitable
 def _down(x):
     return np.nextafter(x, -np.inf)
 
 
+@register_jitable
 def _up(x):
     return np.nextafter(x, np.inf)
 
 
-def _scale(sigma: float) -> tuple[float, float]:
+@register_jitable
+def _scale(sigma):
     """An enclosure of ``σ √2``."""
     root = math.sqrt(2.0)
-    return float(_down(sigma * float(_down(root)))), float(_up(sigma * float(_up(root))))
+    return _down(sigma * _down(root)), _up(sigma * _up(root))
 
 
-def _quotient(low: np.ndarray, high: np.ndarray, s_lo: float, s_hi: float):
+@register_jitable
+def _quotient(low, high, s_lo, s_hi):
     """An enclosure of ``d / s`` for ``d ∈ [low, high]``, ``s ∈ [s_lo, s_hi]``, ``s > 0``."""
-    with np.errstate(invalid="ignore"):
-        w_lo = _down(low / np.where(low < 0, s_lo, s_hi))
-        w_hi = _up(high / np.where(high < 0, s_hi, s_lo))
-    return w_lo, w_hi
+    return (_down(low / (s_lo if low < 0 else s_hi)),
+            _up(high / (s_hi if high < 0 else s_lo)))
 
 
-def _half_erfc(w: np.ndarray, upward: bool) -> np.ndarray:
+@register_jitable
+def _half_erfc(w, upward):
     """An outer bound of ``erfc(w) / 2``: ``Q(w √2)``, decreasing in w."""
-    value = erfc(w) * 0.5
+    value = math.erfc(w) * 0.5
     if upward:
-        return np.minimum(_up(value * (1.0 + ERFC_RELATIVE_ERROR) + ERFC_ABSOLUTE_ERROR), 1.0)
-    return np.maximum(_down(value * (1.0 - ERFC_RELATIVE_ERROR) - ERFC_ABSOLUTE_ERROR), 0.0)
+        return min(_up(value * (1.0 + ERFC_RELATIVE_ERROR) + ERFC_ABSOLUTE_ERROR), 1.0)
+    return max(_down(value * (1.0 - ERFC_RELATIVE_ERROR) - ERFC_ABSOLUTE_ERROR), 0.0)
+
+
+@register_jitable
+def _clip(x):
+    return min(max(x, 0.0), 1.0)
+
+
+@register_jitable
+def point_mass(a, b, mu, sigma):
+    """Enclosure ``(lo, hi)`` of ``Pr[a ≤ X ≤ b]``, ``X ~ N(mu, sigma²)``, for scalars.
+
+    ``a < b`` (``-inf`` and ``+inf`` allowed), ``sigma > 0``. Numba-jitable.
+    """
+    s_lo, s_hi = _scale(sigma)
+    if a == -np.inf:
+        da_lo, da_hi = -np.inf, -np.inf
+    else:
+        da_lo, da_hi = _down(a - mu), _up(a - mu)
+    if b == np.inf:
+        db_lo, db_hi = np.inf, np.inf
+    else:
+        db_lo, db_hi = _down(b - mu), _up(b - mu)
+    wa_lo, wa_hi = _quotient(da_lo, da_hi, s_lo, s_hi)
+    wb_lo, wb_hi = _quotient(db_lo, db_hi, s_lo, s_hi)
+    # Q(z) = erfc(w)/2 and Φ(z) = erfc(−w)/2 with w = z / √2
+    if da_lo >= 0:  # the interval right of the mean: Q(a) − Q(b)
+        lo = _down(_half_erfc(wa_hi, False) - _half_erfc(wb_lo, True))
+        hi = _up(_half_erfc(wa_lo, True) - _half_erfc(wb_hi, False))
+    elif db_hi <= 0:  # left of it: Φ(b) − Φ(a)
+        lo = _down(_half_erfc(-wb_lo, False) - _half_erfc(-wa_hi, True))
+        hi = _up(_half_erfc(-wb_hi, True) - _half_erfc(-wa_lo, False))
+    else:  # around it: 1 − Φ(a) − Q(b)
+        lo = _down(_down(1.0 - _half_erfc(-wa_hi, True)) - _half_erfc(wb_lo, True))
+        hi = _up(_up(1.0 - _half_erfc(-wa_lo, False)) - _half_erfc(wb_hi, False))
+    return _clip(lo), _clip(hi)
+
+
+@register_jitable
+def box_mass(a, b, mu_lo, mu_hi, sigma):
+    """``(lo, hi)`` with ``lo ≤ min`` and ``hi ≥ max`` of ``Pr[a ≤ X ≤ b]`` over ``μ ∈ [mu_lo, mu_hi]``.
+
+    Scalars; numba-jitable. The mass is unimodal in μ: the minimum is at an end, the maximum
+    at the midpoint ``(a + b)/2`` clipped into the box.
+    """
+    low_at_lo, high_at_lo = point_mass(a, b, mu_lo, sigma)
+    low_at_hi, high_at_hi = point_mass(a, b, mu_hi, sigma)
+    lo = min(low_at_lo, low_at_hi)
+    middle_lo = _down(_down(a + b) / 2.0)
+    middle_hi = _up(_up(a + b) / 2.0)
+    if math.isfinite(a) and math.isfinite(b) and middle_hi >= mu_lo and middle_lo <= mu_hi:
+        # the global maximum, at the midpoint: 1 − 2 Q(h / σ), h = (b − a) / 2
+        half = _up(_up(b - a) / 2.0)
+        s_lo, s_hi = _scale(sigma)
+        return lo, _clip(_up(1.0 - 2.0 * _half_erfc(_up(half / s_lo), False)))
+    return lo, (high_at_lo if middle_hi < mu_lo else high_at_hi)
+
+
+@njit(cache=True)
+def _point_loop(a, b, mu, sigma, lo, hi):  # pragma: no cover - compiled
+    for k in range(a.shape[0]):
+        lo[k], hi[k] = point_mass(a[k], b[k], mu[k], sigma)
+
+
+@njit(cache=True)
+def _box_loop(a, b, mu_lo, mu_hi, sigma, lo, hi):  # pragma: no cover - compiled
+    for k in range(a.shape[0]):
+        lo[k], hi[k] = box_mass(a[k], b[k], mu_lo[k], mu_hi[k], sigma)
+
+
+def _flat(*arrays):
+    shaped = np.broadcast_arrays(*[np.asarray(x, dtype=np.float64) for x in arrays])
+    return shaped[0].shape, [np.ascontiguousarray(x).ravel() for x in shaped]
 
 
 def point_mass_bounds(a: np.ndarray, b: np.ndarray, mu: np.ndarray, sigma: float):
@@ -86,28 +168,10 @@ def point_mass_bounds(a: np.ndarray, b: np.ndarray, mu: np.ndarray, sigma: float
     lo, hi : ndarray of float64
         ``0 ≤ lo ≤ Pr ≤ hi ≤ 1``.
     """
-    s_lo, s_hi = _scale(sigma)
-    with np.errstate(invalid="ignore"):
-        da_lo, da_hi = _down(a - mu), _up(a - mu)
-        db_lo, db_hi = _down(b - mu), _up(b - mu)
-    da_lo = np.where(np.isneginf(a), -np.inf, da_lo)
-    da_hi = np.where(np.isneginf(a), -np.inf, da_hi)
-    db_lo = np.where(np.isposinf(b), np.inf, db_lo)
-    db_hi = np.where(np.isposinf(b), np.inf, db_hi)
-    wa_lo, wa_hi = _quotient(da_lo, da_hi, s_lo, s_hi)
-    wb_lo, wb_hi = _quotient(db_lo, db_hi, s_lo, s_hi)
-    # Q(z) = erfc(w)/2 and Φ(z) = erfc(−w)/2 with w = z / √2
-    qa_lo, qa_hi = _half_erfc(wa_hi, False), _half_erfc(wa_lo, True)
-    qb_lo, qb_hi = _half_erfc(wb_hi, False), _half_erfc(wb_lo, True)
-    pa_lo, pa_hi = _half_erfc(-wa_lo, False), _half_erfc(-wa_hi, True)
-    pb_lo, pb_hi = _half_erfc(-wb_lo, False), _half_erfc(-wb_hi, True)
-    right = da_lo >= 0  # the interval right of the mean: Q(a) − Q(b)
-    left = db_hi <= 0  # left of it: Φ(b) − Φ(a)
-    lo = np.where(right, _down(qa_lo - qb_hi),
-                  np.where(left, _down(pb_lo - pa_hi), _down(_down(1.0 - pa_hi) - qb_hi)))
-    hi = np.where(right, _up(qa_hi - qb_lo),
-                  np.where(left, _up(pb_hi - pa_lo), _up(_up(1.0 - pa_lo) - qb_lo)))
-    return np.clip(lo, 0.0, 1.0), np.clip(hi, 0.0, 1.0)
+    shape, (a, b, mu) = _flat(a, b, mu)
+    lo, hi = np.empty(a.shape), np.empty(a.shape)
+    _point_loop(a, b, mu, float(sigma), lo, hi)
+    return lo.reshape(shape), hi.reshape(shape)
 
 
 def mass_bounds(a: np.ndarray, b: np.ndarray, mu_lo: np.ndarray, mu_hi: np.ndarray,
@@ -127,22 +191,10 @@ def mass_bounds(a: np.ndarray, b: np.ndarray, mu_lo: np.ndarray, mu_hi: np.ndarr
     lo, hi : ndarray of float64
         ``lo ≤ min_μ Pr`` and ``hi ≥ max_μ Pr``.
     """
-    low_at_lo, high_at_lo = point_mass_bounds(a, b, mu_lo, sigma)
-    low_at_hi, high_at_hi = point_mass_bounds(a, b, mu_hi, sigma)
-    lo = np.minimum(low_at_lo, low_at_hi)  # unimodal: the minimum is at an end
-    with np.errstate(invalid="ignore"):
-        middle_lo = _down(_down(a + b) / 2.0)
-        middle_hi = _up(_up(a + b) / 2.0)
-    finite = np.isfinite(a) & np.isfinite(b)
-    inside = finite & (middle_hi >= mu_lo) & (middle_lo <= mu_hi)
-    # the global maximum, at the midpoint: 1 − 2 Q(h / σ), h = (b − a) / 2
-    half = np.where(finite, _up(_up(b - a) / 2.0), 1.0)
-    s_lo, s_hi = _scale(sigma)
-    w_hi = _up(half / s_lo)
-    peak = np.clip(_up(1.0 - 2.0 * _half_erfc(w_hi, False)), 0.0, 1.0)
-    nearest = np.where(middle_hi < mu_lo, high_at_lo, high_at_hi)
-    hi = np.where(inside, peak, nearest)
-    return lo, hi
+    shape, (a, b, mu_lo, mu_hi) = _flat(a, b, mu_lo, mu_hi)
+    lo, hi = np.empty(a.shape), np.empty(a.shape)
+    _box_loop(a, b, mu_lo, mu_hi, float(sigma), lo, hi)
+    return lo.reshape(shape), hi.reshape(shape)
 
 
 def tail_quantile(probability: float) -> float:
