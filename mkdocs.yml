@@ -22,6 +22,7 @@ nav:
   - Learning and the case studies: learning.md
   - Theorem 1: theorem.md
   - Certified answers without the model: certify.md
+  - Continuous stochastic systems: continuous.md
   - The command line: cli.md
   - Benchmarks: benchmarks.md
   - Testing: testing.md

@@ -438,8 +438,8 @@ GOOD["certify"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--samples"
                    "--max-input-size", "1MiB", "--policy", "{root}/e.json"]
 GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold", "0.5",
                 "--epsilon", "0.1", "--alpha", "0.1", "--beta", "0.1", "--seed", "0",
-                "--max-samples", "50", "--learn", "5", "--json", "--p-intended", "0.9",
-                "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
+                "--max-samples", "50", "--learn", "5", "--on", "fmdp", "--json",
+                "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
 _PRISM = {"--prism", "--jani", "--constants", "--timeout"}  # they need --prism or --jani
 _MODEL = {"--model", "--property", *_PRISM}  # --property is the alternative to --spec
@@ -447,6 +447,10 @@ NOT_IN_GOOD = {"solve": {"--min", *_MODEL}, "learn": {"--policy", *_MODEL},
                "bound": {"--counterexample", *_MODEL}, "export": {"--min", *_MODEL},
                "evaluate": {"--agent", "--observation", "--time-in-observation", *_MODEL},
                "certify": {"--min-probability", *_MODEL}, "test": _MODEL}
+# learn --certified's flags go without Q-learning's --episodes and --beta (tests/learn/
+# test_certified_cli.py holds them)
+NOT_IN_GOOD["learn"] |= {"--certified", "--gap", "--delta", "--max-samples", "--support",
+                         "--min-probability"}
 
 
 @pytest.mark.parametrize("command", SUBCOMMANDS)
@@ -773,3 +777,39 @@ def test_hostile_constants_end_in_a_result_or_one_line(pairs, capsys):
         assert out == "" and err.count("\n") == 1 and "internal error" not in err, err
     else:
         assert 0 <= json.loads(out)["probability"] <= 1
+
+
+# ---------------------------------------------------------------------------------------------
+# --property drawn as an attacker would: a result or one line, never a crash
+
+properties = st.one_of(
+    st.builds(lambda op, bound, label: f'{op}=? [F<={bound} "{label}"]',
+              st.sampled_from(["Pmax", "Pmin", "P", "Pmax ", "R", "Pmaxx", ""]),
+              st.sampled_from(["3", "0", "-1", "1e999", "99999999999", "2.5", "nan", "K", "",
+                               "\u0663", "3 & 4"]),
+              st.sampled_from(["goal", "nowhere", "", "goal\"]", "init", "x", "\u00e9"])),
+    st.sampled_from(['Pmax=? [!"goal" U<=3 "goal"]', 'Pmax=? [G<=3 "goal"]',
+                     'Pmax=? [F "goal"]', 'Pmax=? [X "goal"]', 'Pmax=? [F<=3 x>1]',
+                     'Pmax=? [F<=3 "goal"] ; Pmin=? [F<=3 "goal"]', "Pmax=? [F<=3", "[]",
+                     'filter(max, Pmax=? [F<=3 "goal"])', 'Pmax>=0.5 [F<=3 "goal"]']),
+    st.text(alphabet='PmaxinF<=[]"goalU!&| 0123456789?=', max_size=30),
+)
+
+
+@pytest.mark.skipif(not HAVE_STORM, reason="needs stormpy")
+@QUICK
+@given(prop=properties)
+def test_hostile_properties_end_in_a_result_or_one_line(prop, capsys):
+    assume(not prop.startswith("-"))  # argparse would read it as a flag
+    status = main(["solve", "--prism", str(DELIVERY), "--property", prop, "--json",
+                   "--timeout", "5", "--memory-budget", "256MiB"])
+    out, err = capsys.readouterr()
+    assert status in (0, 2), err
+    if status == 2:
+        assert out == "" and err.count("\n") == 1 and "internal error" not in err, err
+    else:
+        assert 0 <= json.loads(out)["probability"] <= 1 + 1e-12
+
+
+def test_a_property_on_a_grid_names_its_missing_label(capsys):
+    refused(run(["solve", "--property", 'Pmax=? [F<=3 "goal"]', *GRID], capsys), "goal")

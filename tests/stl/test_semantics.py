@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import Tally
+from conftest import Tally, extra
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.ndimage import maximum_filter1d
@@ -602,7 +602,7 @@ def test_constants_are_the_neutral_elements():
     assert satisfaction_trace(Constant(False), signal).tolist() == [False] * 3
 
 
-# RTAMT (pip install rtamt) is the independent reference for robustness. Its language differs
+# RTAMT (the test extra installs it) is the independent reference for robustness. Its language differs
 # from ours in three places, which the translation below states: a Boolean atom b is our
 # `b > 0.5` (RTAMT reads a bare `b` as the signal's value, docs/stl.md, "Boolean atoms"), and
 # RTAMT has no `true`/`false` and spells inequality `!==`.
@@ -639,7 +639,7 @@ def rtamt_robustness(formula, signal):
     """RTAMT's discrete-time robustness of `formula` at every time of `signal`."""
     import warnings
 
-    rtamt = pytest.importorskip("rtamt")
+    rtamt = extra("rtamt")
     spec = rtamt.StlDiscreteTimeSpecification()
     names = sorted(signal)
     for name in names:
@@ -654,11 +654,15 @@ def rtamt_robustness(formula, signal):
         return [value for _, value in spec.evaluate(dataset)]
 
 
+#: The traces compared with RTAMT this session (Done-when: at least 500).
+RTAMT_TRACES = []
+
+
 @settings(max_examples=100, deadline=None)
 @given(st.data())
 def test_new_atoms_agree_with_rtamt_on_random_traces(data):
     # 100 formulas x 5 traces = 500 traces per run, every time step of each compared.
-    pytest.importorskip("rtamt")
+    extra("rtamt")
     formula = data.draw(formulas(("x", "y"), max_depth=2, max_bound=2, comparisons=COMPARISONS,
                                  booleans=("b",)))
     new_atoms = [node for node in formula.walk() if isinstance(node, Predicate)
@@ -674,6 +678,7 @@ def test_new_atoms_agree_with_rtamt_on_random_traces(data):
         # RTAMT has no Boolean semantics: where its robustness is non-zero its sign decides
         rho = np.asarray(theirs)
         assert np.all(verdicts[rho > 1e-9]) and not np.any(verdicts[rho < -1e-9])
+        RTAMT_TRACES.append(len(ours))
         hits += any(satisfaction_trace(atom, signal).any() for atom in new_atoms
                     if not isinstance(atom, Proposition))
     TALLY.record("rtamt equality hit", hits > 0 or all(
@@ -684,12 +689,11 @@ def test_new_atoms_agree_with_rtamt_on_random_traces(data):
 def test_boolean_atom_differs_from_rtamts_bare_name_as_documented():
     # RTAMT reads a bare name as its value: b = 0 gives robustness 0 for both b and not b, so
     # under the strict rho > 0 reading `not b` would fail where it holds. Ours is b - 1/2.
-    pytest.importorskip("rtamt")
-    signal = {"b": [0.0, 1.0]}
-    b = Proposition("b")
     import warnings
 
-    rtamt = pytest.importorskip("rtamt")
+    rtamt = extra("rtamt")
+    signal = {"b": [0.0, 1.0]}
+    b = Proposition("b")
     for text, theirs in (("b", [0.0, 1.0]), ("not b", [0.0, -1.0])):
         spec = rtamt.StlDiscreteTimeSpecification()
         spec.declare_var("b", "float")
@@ -706,6 +710,26 @@ def test_boolean_atom_differs_from_rtamts_bare_name_as_documented():
     assert rtamt_robustness(b, signal) == [-0.5, 0.5]
 
 
+def test_zero_of_equality_and_the_constants_differ_from_rtamt_as_documented():
+    # docs/stl.md, "How it differs from RTAMT": where e == c holds RTAMT gives -0.0 and we 0.0
+    # (equal numbers); RTAMT's language has no true or false, which are atoms here
+    import warnings
+
+    rtamt = extra("rtamt")
+    equal = Predicate.of({"x": 1}, "==", 1)
+    theirs = rtamt_robustness(equal, {"x": [1.0, 3.0]})
+    ours = robustness_trace(equal, {"x": [1.0, 3.0]}).tolist()
+    assert theirs == ours == [0.0, -2.0]
+    assert math.copysign(1, theirs[0]) == -1 and math.copysign(1, ours[0]) == 1
+    spec = rtamt.StlDiscreteTimeSpecification()
+    spec.declare_var("out", "float")
+    spec.spec = "out = true"
+    with warnings.catch_warnings(), pytest.raises(Exception, match="true"):
+        warnings.simplefilter("ignore")
+        spec.parse()
+    assert robustness_trace(Constant(True), {"x": [0.0]}).tolist() == [math.inf]
+
+
 # ---------------------------------------------------------------------------------------------
 # Last: the property tests above drew non-trivial cases
 
@@ -713,3 +737,10 @@ def test_boolean_atom_differs_from_rtamts_bare_name_as_documented():
 def test_property_draws_were_mostly_non_trivial():
     if not TALLY.assert_share(0.3):
         pytest.skip("no property test of this file ran")
+
+
+def test_rtamt_saw_at_least_500_traces(request):
+    selected = {getattr(item, "function", None) for item in request.session.items}
+    if test_new_atoms_agree_with_rtamt_on_random_traces not in selected or not RTAMT_TRACES:
+        pytest.skip("the RTAMT comparison was not selected, or did not run")
+    assert len(RTAMT_TRACES) >= 500
