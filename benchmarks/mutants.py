@@ -162,11 +162,11 @@ MUTANTS = [
          "offered = mdp.enabled[states, actions]", "offered = np.ones(len(states), bool)"),
     ),
     mutant(
-        "certified learner: delta not split over the rounds",
-        ("tests/learn/test_certified_power.py",),
+        "certified learner: fixed-n Clopper-Pearson intervals for the confidence sequence",
+        ("tests/learn/test_certified_power.py", "tests/learn/test_certified.py"),
         ("src/stlverify/learn/certified.py",
-         "model = _round_model(counts, template, round_delta(delta, k),",
-         "model = _round_model(counts, template, delta,"),
+         'method="confidence-sequence", support=mask,',
+         'method="clopper-pearson", support=mask,'),
     ),
     mutant(
         "learning curve: episodes-to-epsilon from the first close checkpoint",
@@ -208,7 +208,8 @@ MUTANTS = [
         "abstraction: the rest's upper bound from the wrong side",
         ("tests/systems/test_gaussian.py",),
         ("src/stlverify/systems/abstraction.py",
-         "np.clip(_up(1.0 - w_lo), 0.0, 1.0)", "np.clip(_up(1.0 - w_hi), 0.0, 1.0)"),
+         "rest[r, 1] = min(max(np.nextafter(1.0 - w_lo, np.inf), 0.0), 1.0)",
+         "rest[r, 1] = min(max(np.nextafter(1.0 - w_hi, np.inf), 0.0), 1.0)"),
     ),
     mutant(
         "controller file: a point on a lower edge goes to the cell below",
@@ -223,7 +224,7 @@ MUTANTS = [
         "Gaussian box bounds: max for min at the ends",
         ("tests/systems/test_gaussian.py",),
         ("src/stlverify/systems/gaussian.py",
-         "lo = np.minimum(low_at_lo, low_at_hi)", "lo = np.maximum(low_at_lo, low_at_hi)"),
+         "    lo = min(low_at_lo, low_at_hi)", "    lo = max(low_at_lo, low_at_hi)"),
     ),
     mutant(
         "system induction: the next layer's column looked up in this layer",

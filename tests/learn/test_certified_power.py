@@ -1,8 +1,10 @@
 """The certified learner's bounds, recomputed from its counts, and checked against the truth.
 
-- The last round's bounds are those of the interval MDP of the final counts at that round's
-  confidence ``δ_k = 6δ / (π² k²)``, rebuilt here with ``interval_mdp_from_counts`` (so a
-  learner that spent all of δ on every round, without the union bound, fails).
+- The last round's bounds are those of the interval MDP of the final counts, rebuilt here
+  with ``interval_mdp_from_counts``: time-uniform confidence sequences at level ``δ/m``, m the
+  entries of the support the learner started from (all successors of an enabled pair, or the
+  declared ones). A learner that used fixed-n intervals, or a union bound over fewer
+  entries, fails.
 - ``lower`` is the best round's lower bound and ``upper`` the least upper bound of the
   history; the counts add up to the samples reported.
 - Over seeds, the returned policy's exact value is at least ``lower`` and the exact Pmax at
@@ -14,10 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from stlverify.certify.intervals import interval_mdp_from_counts, mdp_sampler
 from stlverify.certify.robust import robust_satisfaction
-from stlverify.learn.certified import certified_learning, round_delta
+from stlverify.learn.certified import certified_learning
 from stlverify.mdp.model import MDP
 from stlverify.solve import max_satisfaction, satisfaction_probability
 
@@ -34,9 +37,15 @@ LINE_SPEC = "F[0,3] G[0,0] x > 1.5"
 
 def rebuilt_last_round(result, like, formula, support):
     counts = np.stack([c.toarray() for c in result.counts])
-    model = interval_mdp_from_counts(counts, like=like, delta=round_delta(result.delta,
-                                                                            result.rounds),
-                                     support=support)
+    S, A = like.n_states, like.n_actions
+    if support == "declared":
+        mask = [sp.csr_matrix(like.transitions[a] > 0) for a in range(A)]
+    else:
+        mask = [sp.csr_matrix(np.repeat(like.enabled[:, a][:, None], S, axis=1))
+                for a in range(A)]
+    model = interval_mdp_from_counts(counts, like=like, delta=result.delta,
+                                     method="confidence-sequence", support=mask,
+                                     union_size=sum(m.nnz for m in mask))
     lower = robust_satisfaction(model, formula, result.initial, pessimistic=True).probability
     upper = robust_satisfaction(model, formula, result.initial, pessimistic=False).probability
     return lower, upper
