@@ -1,8 +1,9 @@
 """The comparison table's row (experiments/curves.summarise) on curves whose answer is known.
 
 Five seeds with hand-written values: two never settle within ε = 0.05 of Pmax, so `reached`
-is 3 and the episodes-to-ε percentiles count them as infinitely many; with five seeds the
-10th, 50th and 90th nearest-rank percentiles are the 1st, 3rd and 5th of the sorted values.
+is 3 and the episodes-to-ε percentiles rank them above every count; with five seeds the
+10th, 50th and 90th nearest-rank percentiles are the 1st, 3rd and 5th of the sorted values
+(None where that is a seed that never settles).
 """
 
 from __future__ import annotations
@@ -45,9 +46,12 @@ def test_the_row_of_known_curves():
     # the final value's 10th and 90th percentiles, linear interpolation between ranks
     assert row["final_p10"] == pytest.approx(finals[0] + 0.4 * (finals[1] - finals[0]))
     assert row["final_p90"] == pytest.approx(finals[3] + 0.6 * (finals[4] - finals[3]))
+    assert row["episodes_to"] == [e for _, e in VALUES]
     to = sorted(math.inf if e is None else e for _, e in VALUES)  # 100, 400, 500, inf, inf
+    assert (to[0], to[2], to[4]) == (100, 500, math.inf)
+    # a never-settling seed ranks above every count, and "never" is None in the row
     assert (row["episodes_to_p10"], row["episodes_to_median"], row["episodes_to_p90"]) == \
-        (to[0], to[2], to[4]) == (100, 500, math.inf)
+        (100, 500, None)
     table = comparison_markdown([{"h": 2, "learner": "fmdp", "schedule": "paper",
                                   "episodes": 500, "checkpoints": 5, "seconds": 1.0, **row}])
     assert "3 / 5" in table and "0.7600" in table and "never" in table
