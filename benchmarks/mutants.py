@@ -228,13 +228,13 @@ MUTANTS = [
     ),
     mutant(
         "system induction: the next layer's column looked up in this layer",
-        ("tests/systems/test_soundness.py", "tests/systems/test_induction_power.py"),
+        ("tests/systems/test_induction_power.py", "tests/systems/test_soundness.py"),
         ("src/stlverify/systems/induction.py",
          "following_layer = monitor.layers[t + 1]", "following_layer = monitor.layers[t]"),
     ),
     mutant(
         "system kernel: the rest worth 0 on the optimistic side",
-        ("tests/systems/test_soundness.py", "tests/systems/test_induction_power.py"),
+        ("tests/systems/test_induction_power.py", "tests/systems/test_soundness.py"),
         ("src/stlverify/systems/kernels.py",
          "                group[k] = sink\n", "                group[k] = 0.0\n"),
     ),
@@ -252,7 +252,7 @@ MUTANTS = [
     ),
     mutant(
         "Monte Carlo interval: both tails at the full level",
-        ("tests/systems/test_soundness.py", "tests/systems/test_induction_power.py"),
+        ("tests/systems/test_induction_power.py", "tests/systems/test_soundness.py"),
         ("src/stlverify/systems/simulate.py",
          "float(beta_distribution.ppf(alpha / 2, successes,",
          "float(beta_distribution.ppf(alpha, successes,"),
@@ -341,8 +341,12 @@ def main(argv=None):
     parser.add_argument("--first", action="store_true",
                         help="stop at a mutant's first file that catches it (faster; the "
                         "table then names one catcher)")
+    parser.add_argument("--reverse", action="store_true",
+                        help="the mutants in reverse order (to split a run over two processes)")
     args = parser.parse_args(argv)
     chosen = [m for m in MUTANTS if args.only.lower() in m.name.lower()]
+    if args.reverse:
+        chosen.reverse()
     if args.list:
         for m in chosen:
             print(f"{m.name}: {', '.join(m.tests)}")
