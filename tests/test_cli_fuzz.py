@@ -28,6 +28,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from conftest import REQUIRE_EXTRAS, extra
 from stlverify.cli import main
 from stlverify.errors import SignalError
 from stlverify.inputs import MAX_NUMBER_LENGTH
@@ -38,7 +39,8 @@ MODELS = Path(__file__).resolve().parent / "models"
 DELIVERY = MODELS / "delivery.prism"
 COUNTER = MODELS / "counter.jani"
 GATHER = MODELS.parent.parent / "benchmarks" / "models" / "gather.prism"
-HAVE_STORM = __import__("importlib").util.find_spec("stormpy") is not None
+# under CI a missing stormpy fails the PRISM and JANI cases instead of dropping them
+HAVE_STORM = __import__("importlib").util.find_spec("stormpy") is not None or REQUIRE_EXTRAS
 MEMORY_CEILING = 2**30  # bytes of peak RSS a refusal may take
 CASE_1 = "F[0,6] G[0,1] (x>4 & y>4)"
 GRID = ["--grid", "6x6", "--init", "1"]
@@ -436,8 +438,8 @@ GOOD["certify"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--samples"
                    "--max-input-size", "1MiB", "--policy", "{root}/e.json"]
 GOOD["test"] = ["--spec", CASE_1, "--grid", "6x6", "--init", "1", "--threshold", "0.5",
                 "--epsilon", "0.1", "--alpha", "0.1", "--beta", "0.1", "--seed", "0",
-                "--max-samples", "50", "--learn", "5", "--json", "--p-intended", "0.9",
-                "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
+                "--max-samples", "50", "--learn", "5", "--on", "fmdp", "--json",
+                "--p-intended", "0.9", "--memory-budget", "1GiB", "--max-input-size", "1MiB"]
 #: Flags the valid command lines above cannot hold (they exclude one that is there).
 _PRISM = {"--prism", "--jani", "--constants", "--timeout"}  # they need --prism or --jani
 _MODEL = {"--model", "--property", *_PRISM}  # --property is the alternative to --spec
@@ -760,10 +762,10 @@ constant_names = st.one_of(st.sampled_from(["N", "p", "TRIES", "q", "1x", "N x",
                            st.text(max_size=4))
 
 
-@pytest.mark.skipif(not HAVE_STORM, reason="needs stormpy")
 @QUICK
 @given(pairs=st.lists(st.tuples(constant_names, constant_values), min_size=1, max_size=3))
 def test_hostile_constants_end_in_a_result_or_one_line(pairs, capsys):
+    extra("stormpy")  # skips without it on a developer's machine, fails under CI
     text = ",".join(f"{name}={value}" for name, value in pairs)
     assume(not text.startswith("-"))  # argparse would read it as a flag
     status = main(["solve", "--prism", str(DELIVERY), "--constants", text, "--spec",
@@ -775,3 +777,39 @@ def test_hostile_constants_end_in_a_result_or_one_line(pairs, capsys):
         assert out == "" and err.count("\n") == 1 and "internal error" not in err, err
     else:
         assert 0 <= json.loads(out)["probability"] <= 1
+
+
+# ---------------------------------------------------------------------------------------------
+# --property drawn as an attacker would: a result or one line, never a crash
+
+properties = st.one_of(
+    st.builds(lambda op, bound, label: f'{op}=? [F<={bound} "{label}"]',
+              st.sampled_from(["Pmax", "Pmin", "P", "Pmax ", "R", "Pmaxx", ""]),
+              st.sampled_from(["3", "0", "-1", "1e999", "99999999999", "2.5", "nan", "K", "",
+                               "\u0663", "3 & 4"]),
+              st.sampled_from(["goal", "nowhere", "", "goal\"]", "init", "x", "\u00e9"])),
+    st.sampled_from(['Pmax=? [!"goal" U<=3 "goal"]', 'Pmax=? [G<=3 "goal"]',
+                     'Pmax=? [F "goal"]', 'Pmax=? [X "goal"]', 'Pmax=? [F<=3 x>1]',
+                     'Pmax=? [F<=3 "goal"] ; Pmin=? [F<=3 "goal"]', "Pmax=? [F<=3", "[]",
+                     'filter(max, Pmax=? [F<=3 "goal"])', 'Pmax>=0.5 [F<=3 "goal"]']),
+    st.text(alphabet='PmaxinF<=[]"goalU!&| 0123456789?=', max_size=30),
+)
+
+
+@pytest.mark.skipif(not HAVE_STORM, reason="needs stormpy")
+@QUICK
+@given(prop=properties)
+def test_hostile_properties_end_in_a_result_or_one_line(prop, capsys):
+    assume(not prop.startswith("-"))  # argparse would read it as a flag
+    status = main(["solve", "--prism", str(DELIVERY), "--property", prop, "--json",
+                   "--timeout", "5", "--memory-budget", "256MiB"])
+    out, err = capsys.readouterr()
+    assert status in (0, 2), err
+    if status == 2:
+        assert out == "" and err.count("\n") == 1 and "internal error" not in err, err
+    else:
+        assert 0 <= json.loads(out)["probability"] <= 1 + 1e-12
+
+
+def test_a_property_on_a_grid_names_its_missing_label(capsys):
+    refused(run(["solve", "--property", 'Pmax=? [F<=3 "goal"]', *GRID], capsys), "goal")

@@ -50,6 +50,7 @@ Examples
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import re
@@ -84,14 +85,18 @@ DTMC_ACTION = "step"
 _STORM_LABELS = ("init", "deadlock")
 
 
-def _stormpy():
+def _require_stormpy() -> None:
+    """Refuse now, naming the extra, if stormpy is missing (it is imported where Storm runs)."""
+    import importlib.util
+
     try:
-        import stormpy
-    except ImportError:
+        found = importlib.util.find_spec("stormpy") is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
         raise StlVerifyError(
             "reading PRISM and JANI models needs Storm: pip install 'stlverify[storm]' (stormpy)"
-        ) from None
-    return stormpy
+        )
 
 
 @contextlib.contextmanager
@@ -282,6 +287,7 @@ def load_prism(
     signals: Iterable[str] | None = None,
     memory_budget: int | None = None,
     timeout: float | None = None,
+    meanwhile: Callable[[], Any] | None = None,
 ) -> MDP:
     """Build a PRISM program with Storm and return it as an MDP (see the module docstring).
 
@@ -304,6 +310,9 @@ def load_prism(
         :data:`~stlverify.budget.DEFAULT_MEMORY_BUDGET`); see :func:`build_limits`.
     timeout : float, optional
         Seconds Storm's builder may take; None for no limit.
+    meanwhile : callable, optional
+        Called in this process while Storm's builder runs in its child (work that does not
+        need the model, such as importing the solver), so that the two overlap.
 
     Returns
     -------
@@ -327,30 +336,36 @@ def load_prism(
     states; the build runs in a child process under the memory limit and the timeout
     (:func:`build_limits`).
     """
-    stormpy = _stormpy()
+    _require_stormpy()
     where = os.fspath(path)
     text = read_text(path, what="PRISM file", error=ModelError, max_input_size=max_input_size)
-    with _quiet(stormpy), tempfile.TemporaryDirectory() as folder:
+    values = parse_constants(constants)
+    with tempfile.TemporaryDirectory() as folder:
         copy = Path(folder) / "model.prism"
         copy.write_text(text, encoding="utf-8")
-        try:
-            program = stormpy.parse_prism_program(
-                str(copy), prism_compatibility=True, simplify=False
-            )
-        except RuntimeError as error:
-            raise ModelError(f"{where}: {_storm_message(error)}") from None
-        _check_model_type(program.model_type.name, where)
-        program = _define(program, stormpy, parse_constants(constants), where)
-        labels = {label.name for label in program.labels}
-        variables = {variable.name for variable in program.variables}
-        clash = sorted(labels & variables)
-        if clash:
-            raise ModelError(
-                f"{where}: label {clash[0]!r} has the name of a variable: both would be the "
-                f"signal {clash[0]!r}; rename one of them"
-            )
-        source = _Source(where, labels, variables, frozenset(), program.model_type.name == "DTMC")
-        return _build(stormpy, program, source, Path(folder), signals, memory_budget, timeout)
+
+        def describe(stormpy):  # in the builder's process
+            try:
+                program = stormpy.parse_prism_program(
+                    str(copy), prism_compatibility=True, simplify=False
+                )
+            except RuntimeError as error:
+                raise ModelError(f"{where}: {_storm_message(error)}") from None
+            _check_model_type(program.model_type.name, where)
+            program = _define(program, stormpy, values, where)
+            labels = {label.name for label in program.labels}
+            variables = {variable.name for variable in program.variables}
+            clash = sorted(labels & variables)
+            if clash:
+                raise ModelError(
+                    f"{where}: label {clash[0]!r} has the name of a variable: both would be "
+                    f"the signal {clash[0]!r}; rename one of them"
+                )
+            dtmc = program.model_type.name == "DTMC"
+            return program, _Source(where, labels, variables, frozenset(), dtmc)
+
+        return _build(describe, where, Path(folder), signals, memory_budget, timeout,
+                      meanwhile)
 
 
 def load_jani(
@@ -361,6 +376,7 @@ def load_jani(
     signals: Iterable[str] | None = None,
     memory_budget: int | None = None,
     timeout: float | None = None,
+    meanwhile: Callable[[], Any] | None = None,
 ) -> MDP:
     """Build a JANI model with Storm and return it as an MDP (see the module docstring).
 
@@ -368,24 +384,29 @@ def load_jani(
     those become 0/1 signals as PRISM labels do. Parameters, returns and errors are those of
     :func:`load_prism`.
     """
-    stormpy = _stormpy()
+    _require_stormpy()
     where = os.fspath(path)
     text = read_text(path, what="JANI file", error=ModelError, max_input_size=max_input_size)
-    with _quiet(stormpy), tempfile.TemporaryDirectory() as folder:
+    values = parse_constants(constants)
+
+    def describe(stormpy):  # in the builder's process
         try:
             model, _ = stormpy.parse_jani_model_from_string(text)
         except RuntimeError as error:
             raise ModelError(f"{where}: {_storm_message(error)}") from None
         _check_model_type(model.model_type.name, where)
-        model = _define(model, stormpy, parse_constants(constants), where)
+        model = _define(model, stormpy, values, where)
         every = list(model.global_variables)
         for automaton in model.automata:
             every.extend(automaton.variables)
         transient = frozenset(variable.name for variable in every if variable.is_transient)
         variables = {variable.name for variable in every if not variable.is_transient}
-        source = _Source(where, set(transient), variables, transient,
-                         model.model_type.name == "DTMC")
-        return _build(stormpy, model, source, Path(folder), signals, memory_budget, timeout)
+        return model, _Source(where, set(transient), variables, transient,
+                              model.model_type.name == "DTMC")
+
+    with tempfile.TemporaryDirectory() as folder:
+        return _build(describe, where, Path(folder), signals, memory_budget, timeout,
+                      meanwhile)
 
 
 def _check_model_type(kind: str, where: str) -> None:
@@ -407,6 +428,17 @@ class _Source:
         self.where, self.labels, self.variables = where, labels, variables
         self.transient, self.dtmc = transient, dtmc
 
+    def as_json(self) -> str:
+        return json.dumps({"where": self.where, "labels": sorted(self.labels),
+                           "variables": sorted(self.variables),
+                           "transient": sorted(self.transient), "dtmc": self.dtmc})
+
+    @classmethod
+    def from_json(cls, text: str) -> _Source:
+        data = json.loads(text)
+        return cls(data["where"], set(data["labels"]), set(data["variables"]),
+                   frozenset(data["transient"]), bool(data["dtmc"]))
+
     def wanted(self, signals: Iterable[str] | None) -> tuple[set[str] | None, bool]:
         """The signals to build (None: all) and whether Storm must build state valuations."""
         if signals is None:
@@ -421,20 +453,34 @@ class _Source:
         )
 
 
-def _build(stormpy, description, source: _Source, folder: Path, signals, memory_budget,
-           timeout) -> MDP:
-    """Build the explicit model (in a child process, under the limits), read it as an MDP."""
-    wanted, valuations = source.wanted(signals)
-    options = stormpy.BuilderOptions()
-    if valuations:
-        options.set_build_state_valuations()
-    if not source.dtmc:
-        options.set_build_choice_labels()
-    options.set_build_all_labels()
-    archive = build_limits(
-        lambda: stormpy.build_model(description, options=options),
-        folder, source.where, memory_budget, timeout,
-    )
+def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
+           meanwhile=None) -> MDP:
+    """Build the explicit model (in a child process, under the limits), read it as an MDP.
+
+    Storm is imported, and the file parsed and described (``describe(stormpy)``: the model
+    description and its :class:`_Source`) in the child too, so that this process need not
+    import stormpy at all, and its own work (`meanwhile`) overlaps all of Storm's."""
+    signals = None if signals is None else sorted({str(name) for name in signals})
+    info = folder / "source.json"
+
+    def build():
+        import stormpy
+
+        with _quiet(stormpy):
+            description, source = describe(stormpy)
+            info.write_text(source.as_json(), encoding="utf-8")
+            _, valuations = source.wanted(signals)
+            options = stormpy.BuilderOptions()
+            if valuations:
+                options.set_build_state_valuations()
+            if not source.dtmc:
+                options.set_build_choice_labels()
+            options.set_build_all_labels()
+            return stormpy.build_model(description, options=options)
+
+    archive = build_limits(build, folder, where, memory_budget, timeout, meanwhile)
+    source = _Source.from_json(info.read_text(encoding="utf-8"))
+    wanted, _ = source.wanted(signals)
     variables = None if wanted is None else wanted - source.labels
     aps = None if wanted is None else (wanted & source.labels) | (wanted & set(_STORM_LABELS))
     umb = read_umb(archive, aps=aps, variables=variables)
@@ -530,6 +576,7 @@ def build_limits(
     where: str,
     memory_budget: int | None = None,
     timeout: float | None = None,
+    meanwhile: Callable[[], Any] | None = None,
 ) -> Path:
     """Run Storm's `build` in a child process under a memory limit and a timeout.
 
@@ -555,6 +602,9 @@ def build_limits(
         :data:`~stlverify.budget.DEFAULT_MEMORY_BUDGET`.
     timeout : float, optional
         Seconds; None for no limit.
+    meanwhile : callable, optional
+        Called here while the child builds (before the build, without ``fork``); the
+        timeout counts from the fork, so its time is the child's too.
 
     Returns
     -------
@@ -575,6 +625,8 @@ def build_limits(
     folder = Path(folder)
     archive, failure = folder / "model.umb", folder / "failure.txt"
     if not hasattr(os, "fork"):
+        if meanwhile is not None:
+            meanwhile()
         _build_and_write(build, archive, where)
         return archive
     started = time.monotonic()
@@ -584,6 +636,8 @@ def build_limits(
         status = _CHILD_FAILED
         try:
             os.close(read_end)
+            with contextlib.suppress(ImportError):
+                import stormpy  # noqa: F401  (its libraries are not the build's allocations)
             _limit_address_space(budget)
             try:
                 _build_and_write(build, archive, where)
@@ -596,8 +650,17 @@ def build_limits(
             os._exit(status)
     os.close(write_end)
     try:
+        if meanwhile is not None:
+            meanwhile()
+    except BaseException:  # the caller's work failed: the child goes too, reaped
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        os.close(read_end)
+        raise
+    try:
         # the pipe's write end closes when the child exits: readable (EOF) at its end
-        finished, _, _ = select.select([read_end], [], [], timeout)
+        left = None if timeout is None else max(0.0, timeout - (time.monotonic() - started))
+        finished, _, _ = select.select([read_end], [], [], left)
         if not finished:
             os.kill(pid, signal.SIGKILL)
     finally:

@@ -41,7 +41,9 @@ from stlverify.mdp.rows import rows_bytes
 __all__ = [
     "LocalModel",
     "StepPlan",
+    "choice_rows_twin",
     "distinct",
+    "steps_to",
     "forward_step_twin",
     "layer_backup_twin",
     "layer_evaluate_twin",
@@ -63,6 +65,72 @@ def distinct(values: np.ndarray) -> np.ndarray:
     keep[0] = True
     np.not_equal(ordered[1:], ordered[:-1], out=keep[1:])
     return ordered[keep]
+
+
+def _state_graph(mdp) -> tuple[np.ndarray, np.ndarray] | None:
+    """Every ``(state, successor)`` pair of some action, read in bulk from the model's own
+    arrays: a Storm-built model's choices, or the CSR matrices where they exist. None for a
+    model whose transitions are computed on demand (a grid world's geometry), whose whole
+    graph the reachable solve never reads."""
+    choice_of = getattr(mdp, "_choice_of", None)
+    if choice_of is not None:  # a ChoiceMDP: Storm's layout, states -> choices -> branches
+        branches = np.asarray(mdp._branches, np.int64)
+        n_choices = len(branches) - 1
+        state_of_choice = np.zeros(n_choices, np.int64)
+        actions, states = np.nonzero(choice_of >= 0)
+        state_of_choice[choice_of[actions, states]] = states
+        sources = np.repeat(state_of_choice, np.diff(branches))
+        return sources, np.asarray(mdp._targets, np.int64)
+    if not getattr(mdp, "transitions_built", True):
+        return None
+    sources, targets = [], []
+    for matrix in mdp.transitions:  # a loop over actions
+        sources.append(np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr)))
+        targets.append(matrix.indices.astype(np.int64))
+    return np.concatenate(sources), np.concatenate(targets)
+
+
+def steps_to(mdp, goal: np.ndarray, limit: int) -> np.ndarray | None:
+    """The fewest steps from each MDP state to a state of `goal` under some actions (0 in
+    `goal`), counted up to `limit`; ``limit + 1`` for a state farther (or never there).
+
+    A breadth-first search backwards over the model's graph, one vectorised pass per step,
+    O(transitions) in all. None where the model has no graph to read in bulk
+    (:func:`_state_graph`).
+
+    Examples
+    --------
+    >>> from stlverify.mdp.model import MDP
+    >>> chain = MDP([[[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]], {})
+    >>> steps_to(chain, np.array([False, False, True]), 5).tolist()
+    [2, 1, 0]
+    >>> steps_to(chain, np.array([True, False, False]), 5).tolist()
+    [0, 6, 6]
+    """
+    graph = _state_graph(mdp)
+    if graph is None:
+        return None
+    sources, targets = graph
+    S = len(goal)
+    order = np.argsort(targets, kind="stable")
+    predecessors = sources[order]
+    start = np.zeros(S + 1, np.int64)
+    np.cumsum(np.bincount(targets, minlength=S), out=start[1:])
+    steps = np.full(S, limit + 1, np.int64)
+    frontier = np.flatnonzero(goal)
+    steps[frontier] = 0
+    for k in range(1, limit + 1):  # a loop over steps; each handles the whole frontier
+        if not len(frontier):
+            break
+        begin, end = start[frontier], start[frontier + 1]
+        lengths = end - begin
+        taken = np.arange(int(lengths.sum())) + np.repeat(begin - np.cumsum(lengths) + lengths,
+                                                         lengths)
+        found = predecessors[taken]
+        found = distinct(found[steps[found] > limit])
+        steps[found] = k
+        frontier = found
+    return steps
 
 
 class LocalModel:
@@ -126,6 +194,12 @@ class LocalModel:
         self.probabilities = np.zeros((0, 1, self.n_actions))
         self.enabled = np.zeros((0, self.n_actions), bool)
         self.expanded = np.zeros(0, bool)
+        #: Read a Storm-built model's rows with the compiled kernel
+        #: (:func:`stlverify.product.reachable_kernels.choice_rows`) instead of
+        #: :meth:`~stlverify.mdp.MDP.rows`; the engine sets it once its kernels run.
+        self.compiled = False
+        self._widest: int | None = None
+        self._entering: tuple | None = None
 
     @property
     def nbytes(self) -> int:
@@ -181,21 +255,110 @@ class LocalModel:
         todo = distinct(local[~self.expanded[local]])
         if not len(todo):
             return
-        rows = self.mdp.rows(self.states[todo])
+        scratch = self._read_bytes(len(todo))
+        if self.budget is not None and scratch:
+            self.budget.reserve(scratch, f"reading the choices of {len(todo)} MDP states")
+        global_successors, probabilities, enabled = self._read(self.states[todo])
+        if self.budget is not None and scratch:
+            self.budget.release(scratch)
+        n_bytes = global_successors.nbytes + probabilities.nbytes + enabled.nbytes
         if self.budget is not None:
-            self.budget.reserve(rows.nbytes * 2, f"the rows of {len(todo)} MDP states")
-        valid = rows.successors >= 0
-        successors = np.full(rows.successors.shape, -1, np.int64)
-        successors[valid] = self.add(rows.successors[valid])
-        if rows.width > self.width or self.n_local > self.capacity:
-            self._grow(self.n_local, rows.width)
-        self.successors[todo, : rows.width] = successors
-        self.probabilities[todo, : rows.width] = rows.probabilities.transpose(0, 2, 1)
-        self.enabled[todo] = rows.enabled
+            self.budget.reserve(n_bytes * 2, f"the rows of {len(todo)} MDP states")
+        width = global_successors.shape[1]
+        valid = global_successors >= 0
+        successors = np.full(global_successors.shape, -1, np.int64)
+        successors[valid] = self.add(global_successors[valid])
+        if width > self.width or self.n_local > self.capacity:
+            self._grow(self.n_local, width)
+        self.successors[todo, :width] = successors
+        self.probabilities[todo, :width] = probabilities.transpose(0, 2, 1)
+        self.enabled[todo] = enabled
         self.expanded[todo] = True
         if self.budget is not None:
-            self.budget.release(rows.nbytes * 2)
+            self.budget.release(n_bytes * 2)
 
+    def entering(self, decision: np.ndarray) -> np.ndarray:
+        """For layers of one monitor state (W = 1): ``decision[class(ℓ), 0]`` of every local
+        state ℓ met so far, the verdict on entering it; kept while the table and the states
+        met stay the same (a window's steps share one table)."""
+        key = (id(decision), self.n_local)
+        if self._entering is None or self._entering[0] != key or self._entering[1] is not decision:
+            verdicts = decision[self.local_class[: self.n_local], 0]
+            self._entering = (key, decision, verdicts)
+        return self._entering[2]
+
+    def _read_bytes(self, n: int) -> int:
+        """Bytes reading the choices of n states may take at its peak (its entry arrays and
+        the padded rows it returns); 0 for a model that reads its own rows (counted after)."""
+        if getattr(self.mdp, "_choice_of", None) is None:
+            return 0
+        if self._widest is None:
+            self._widest = int(np.diff(self.mdp._branches).max(initial=0))
+        entries = n * self.n_actions * max(self._widest, 1)
+        return entries * (96 + 8 * self.n_actions * max(self._widest, 1)) + n * 64
+
+    def _read(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rows of MDP `states`: successors ``(n, D)``, probabilities ``(n, A, D)`` and
+        enabled actions ``(n, A)``, as :meth:`~stlverify.mdp.MDP.rows` gives them."""
+        choice_of = getattr(self.mdp, "_choice_of", None)
+        if choice_of is not None and self.compiled:
+            # a Storm-built model's choices, read by the kernel (its twin is choice_rows_twin)
+            from stlverify.product.reachable_kernels import choice_rows
+
+            return choice_rows(choice_of, self.mdp._branches, self.mdp._targets,
+                               self.mdp._probabilities, states, self._widest)
+        if choice_of is not None:
+            return choice_rows_twin(choice_of, self.mdp._branches, self.mdp._targets,
+                                    self.mdp._probabilities, states)
+        rows = self.mdp.rows(states)
+        return rows.successors, rows.probabilities, rows.enabled
+
+
+
+def choice_rows_twin(choice_of, branches, targets, probabilities,
+                     states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The padded rows of `states` from a model kept by choices (Storm's layout), in NumPy.
+
+    What :meth:`stlverify.mdp.choices.ChoiceMDP.rows` gives (the tests hold the two, and the
+    kernel :func:`stlverify.product.reachable_kernels.choice_rows`, equal): per state the union
+    of its actions' successors ascending, padded with -1 to the widest, the ``(n, A, D)``
+    probabilities and the ``(n, A)`` enabled actions; one pass over the entries of the
+    states' choices. Within a choice the targets are distinct, so each probability lands in
+    its own cell.
+
+    Examples
+    --------
+    >>> successors, probabilities, enabled = choice_rows_twin(
+    ...     np.array([[0, 2], [1, -1]]), np.array([0, 2, 3, 4]), np.array([0, 1, 1, 1]),
+    ...     np.array([0.5, 0.5, 1.0, 1.0]), np.array([1, 0]))
+    >>> successors.tolist(), probabilities.tolist(), enabled.tolist()
+    ([[1, -1], [0, 1]], [[[1.0, 0.0], [0.0, 0.0]], [[0.5, 0.5], [0.0, 1.0]]], [[True, False], [True, True]])
+    """
+    states = np.asarray(states, np.int64)
+    n, A = len(states), choice_of.shape[0]
+    chosen = choice_of[:, states]  # (A, n)
+    action, row = np.nonzero(chosen >= 0)
+    choice = chosen[action, row].astype(np.int64)
+    begin = np.asarray(branches[choice], np.int64)
+    length = np.asarray(branches[choice + 1], np.int64) - begin
+    owner = np.repeat(np.arange(len(choice)), length)
+    entry = np.arange(int(length.sum())) + np.repeat(begin - np.cumsum(length) + length, length)
+    target = np.asarray(targets[entry], np.int64)
+    span = int(target.max(initial=0)) + 1
+    key = row[owner] * span + target
+    union = distinct(key)
+    union_row = union // span
+    first = np.searchsorted(union_row, np.arange(n))
+    width = max(1, int(np.bincount(union_row, minlength=n).max(initial=0)))
+    slot_of_union = np.arange(len(union)) - first[union_row]
+    successors = np.full((n, width), -1, np.int64)
+    successors[union_row, slot_of_union] = union - union_row * span
+    weights = np.zeros((n, A, width))
+    weights[row[owner], action[owner], slot_of_union[np.searchsorted(union, key)]] = (
+        probabilities[entry])
+    enabled = np.zeros((n, A), bool)
+    enabled[row, action] = True
+    return successors, weights, enabled
 
 
 def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, decision: np.ndarray,
@@ -216,12 +379,18 @@ def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, decision: np.
     [0, 1]
     """
     W = next_monitor.shape[1]
-    ell, m = np.divmod(codes, W)
-    m_next = next_monitor[local.local_class[ell], m]
-    succ = local.successors[ell]
-    keep = succ >= 0
-    keep &= decision[local.local_class[succ], m_next[:, None]] == 0
-    targets = (succ * W + m_next[:, None])[keep]
+    if W == 1:  # one monitor state per layer (F, U windows): codes are local states
+        succ = local.successors[codes]
+        keep = succ >= 0
+        keep &= local.entering(decision)[succ] == 0
+        targets = succ[keep]
+    else:
+        ell, m = np.divmod(codes, W)
+        m_next = next_monitor[local.local_class[ell], m]
+        succ = local.successors[ell]
+        keep = succ >= 0
+        keep &= decision[local.local_class[succ], m_next[:, None]] == 0
+        targets = (succ * W + m_next[:, None])[keep]
     if marks is None:
         return distinct(targets)
     marks[targets] = True
@@ -251,11 +420,17 @@ class StepPlan:
         self.codes, self.next_codes = codes, next_codes
         self.next_monitor, self.decision = next_monitor, decision
         W = next_monitor.shape[1]
-        ell, m = np.divmod(codes, W)
-        m_next = next_monitor[local.local_class[ell], m]
-        succ = local.successors[ell]
-        valid = succ >= 0
-        targets = np.where(valid, succ * W + m_next[:, None], 0)
+        if W == 1:  # one monitor state per layer: codes are local states, positions all 0
+            ell = codes
+            succ = local.successors[ell]
+            valid = succ >= 0
+            targets = np.where(valid, succ, 0)
+        else:
+            ell, m = np.divmod(codes, W)
+            m_next = next_monitor[local.local_class[ell], m]
+            succ = local.successors[ell]
+            valid = succ >= 0
+            targets = np.where(valid, succ * W + m_next[:, None], 0)
         if positions is None:
             position = np.searchsorted(next_codes, targets)
             found = position < len(next_codes)
@@ -265,9 +440,13 @@ class StepPlan:
             positions[next_codes] = np.arange(1, len(next_codes) + 1)
             position = positions[targets].astype(np.int64) - 1
             positions[next_codes] = 0
-        # neither decided nor in the layer: NaN (no successor of a layer-t state is)
-        fixed = np.full(targets.shape, np.nan)
-        judged = decision[local.local_class[succ], m_next[:, None]]
+        # neither decided nor in the layer: a successor from which Φ can no longer be
+        # satisfied in time, left out of its layer (steps_to_accept), value 0
+        fixed = np.zeros(targets.shape)
+        if W == 1:
+            judged = local.entering(decision)[succ]
+        else:
+            judged = decision[local.local_class[succ], m_next[:, None]]
         decided = judged != 0
         fixed[decided] = judged[decided] > 0
         position[decided] = -1
