@@ -1,8 +1,9 @@
 """The certified learner's bounds, recomputed from its counts, and checked against the truth.
 
-- The last round's bounds are those of the interval MDP of the final counts at that round's
-  confidence ``δ_k = 6δ / (π² k²)``, rebuilt here with ``interval_mdp_from_counts`` (so a
-  learner that spent all of δ on every round, without the union bound, fails).
+- The last round's bounds are those of the interval MDP of the final counts, rebuilt here with
+  ``interval_mdp_from_counts``: time-uniform intervals (``method="confidence-sequence"``,
+  valid at every sample size, so under adaptive sampling) at the whole δ, union bound over
+  the support's entries (so a learner with fixed-n intervals, or a looser level, fails).
 - ``lower`` is the best round's lower bound and ``upper`` the least upper bound of the
   history; the counts add up to the samples reported.
 - Over seeds, the returned policy's exact value is at least ``lower`` and the exact Pmax at
@@ -17,7 +18,7 @@ import pytest
 
 from stlverify.certify.intervals import interval_mdp_from_counts, mdp_sampler
 from stlverify.certify.robust import robust_satisfaction
-from stlverify.learn.certified import certified_learning, round_delta
+from stlverify.learn.certified import certified_learning
 from stlverify.mdp.model import MDP
 from stlverify.solve import max_satisfaction, satisfaction_probability
 
@@ -34,9 +35,8 @@ LINE_SPEC = "F[0,3] G[0,0] x > 1.5"
 
 def rebuilt_last_round(result, like, formula, support):
     counts = np.stack([c.toarray() for c in result.counts])
-    model = interval_mdp_from_counts(counts, like=like, delta=round_delta(result.delta,
-                                                                            result.rounds),
-                                     support=support)
+    model = interval_mdp_from_counts(counts, like=like, delta=result.delta,
+                                     method="confidence-sequence", support=support)
     lower = robust_satisfaction(model, formula, result.initial, pessimistic=True).probability
     upper = robust_satisfaction(model, formula, result.initial, pessimistic=False).probability
     return lower, upper
