@@ -162,11 +162,11 @@ MUTANTS = [
          "offered = mdp.enabled[states, actions]", "offered = np.ones(len(states), bool)"),
     ),
     mutant(
-        "certified learner: delta not split over the rounds",
+        "certified learner: fixed-n intervals under adaptive sampling",
         ("tests/learn/test_certified_power.py",),
         ("src/stlverify/learn/certified.py",
-         "model = _round_model(counts, template, round_delta(delta, k),",
-         "model = _round_model(counts, template, delta,"),
+         'method="confidence-sequence", support=mask,',
+         'method="clopper-pearson", support=mask,'),
     ),
     mutant(
         "learning curve: episodes-to-epsilon from the first close checkpoint",
