@@ -145,6 +145,17 @@ def test_equality_is_normalised_like_the_other_predicates():
     assert str(parse("F[0,25] (s1 = 4)")) == "F[0,25] (s1 == 4)"
 
 
+def test_the_names_printed_quoted_are_the_reserved_ones():
+    # ast prints a Proposition quoted exactly when its name is a keyword of the grammar
+    from stlverify.stl.ast import KEYWORDS
+    from stlverify.stl.parse import _KEYWORDS
+
+    assert {word for word in _KEYWORDS if word.isidentifier()} == KEYWORDS
+    for word in KEYWORDS:
+        assert str(Proposition(word)) == f'"{word}"'
+        assert parse(str(Proposition(word))) == Proposition(word)
+
+
 def test_bare_and_quoted_names_are_boolean_atoms():
     assert parse("elected") == parse('"elected"') == parse("(elected)") == Proposition("elected")
     assert parse("F[0,25] elected") == Eventually(0, 25, Proposition("elected"))
@@ -285,7 +296,7 @@ def test_non_string_input_is_a_type_error():
 
 
 @settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow])
-@given(formulas(max_depth=4, comparisons=COMPARISONS, booleans=("b", "F"), constants=True))
+@given(formulas(max_depth=4, comparisons=COMPARISONS, booleans=("b", "F", "X"), constants=True))
 def test_printing_reads_back_to_the_same_formula(formula):
     assert parse(str(formula)) == formula
 

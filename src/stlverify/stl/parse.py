@@ -228,8 +228,9 @@ class _Parser(Reader):
                     self.text, token.position,
                 )
             if self.index == first + 1 and start.kind == "name":
-                if start.text == "X" and (token.kind in ("name", "label", "number")
-                                          or token.text in ("(", "!", "~", "¬")):
+                operand = (token.kind in ("label", "number") or token.text in ("(", "!", "~", "¬")
+                           or (token.kind == "name" and token.text not in self.keywords))
+                if start.text == "X" and operand:  # "X U[0,2] a" and "X & a" read a label X
                     raise ParseError(
                         "X (next) is not an operator here: Storm's and PRISM's X φ is written "
                         "F[1,1] φ in STL", self.text, start.position,
