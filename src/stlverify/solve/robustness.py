@@ -369,6 +369,14 @@ def robustness_distribution(
         If `policy` is not an ``"automaton"`` policy or `reads` is on another MDP.
     PolicyError
         If the policy's table does not fit the monitor it reads.
+    FormulaError
+        If Φ folds to ``true`` or ``false`` (robustness ``±∞`` everywhere, no breakpoint).
+
+    Notes
+    -----
+    Every atom's values are breakpoints as they are: ``e == c`` contributes ``−|e − c|`` (0 in
+    the states where it holds), ``e != c`` ``|e − c|``, a Boolean atom ``±1/2``; so
+    ``Pr[ρ > 0] <= Pr[Φ] <= Pr[ρ >= 0]`` as for the profile (the module docstring).
 
     Examples
     --------

@@ -444,7 +444,10 @@ def robustness(formula: Formula, signal: Mapping[str, object], t: int = 0) -> fl
     -------
     float
         Positive means satisfied, negative violated; 0 is a boundary case that
-        :func:`satisfies` decides.
+        :func:`satisfies` decides. Equality ``e == c`` has robustness ``−|e − c|`` (0 where it
+        holds), ``e != c`` ``|e − c|`` (0 where it fails), both as in RTAMT; a Boolean atom
+        ``b − 1/2`` (never 0); ``true`` and ``false`` ``+inf`` and ``-inf`` (docs/stl.md,
+        "Semantics").
 
     Raises
     ------
@@ -462,6 +465,9 @@ def robustness(formula: Formula, signal: Mapping[str, object], t: int = 0) -> fl
     2.0
     >>> robustness(spec, {"x": [0.0, 3.0, 1.0, -1.0]}, t=1)
     2.0
+    >>> from stlverify.stl.parse import parse
+    >>> robustness(parse("F[0,2] (x = 1) & !crashed"), {"x": [0, 3, 1.5], "crashed": [0, 0, 1]})
+    -0.5
     >>> robustness(spec, {"x": [0.0, 3.0, 1.0, -1.0]}, t=2)  # doctest: +NORMALIZE_WHITESPACE
     Traceback (most recent call last):
     ...
