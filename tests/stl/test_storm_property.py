@@ -129,7 +129,7 @@ def storm_value(election, text):
 
 
 def ours(election, formula, direction):
-    from stlverify.solve.general import satisfaction
+    from stlverify.solve.backward import satisfaction
 
     mdp = election
     formula = parse(formula) if isinstance(formula, str) else formula
