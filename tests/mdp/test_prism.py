@@ -506,3 +506,41 @@ def test_a_file_that_is_not_a_umb_archive_is_a_model_error(tmp_path, content):
     path.write_bytes(content)
     with pytest.raises(ModelError, match="not a UMB archive"):
         read_umb(path)
+
+
+def test_signals_asked_for_while_storm_parses():
+    # a callable is called here, once, while the child parses: the model is the same
+    calls = []
+
+    def signals():
+        calls.append(1)
+        return {"goal"}
+
+    assert load_prism(GRID, signals=signals) == load_prism(GRID, signals={"goal"})
+    assert calls == [1]
+
+
+def test_a_failure_reading_the_signals_abandons_the_build():
+    import os
+
+    def signals():
+        raise ValueError("the formula")
+
+    with pytest.raises(ValueError, match="the formula"):
+        load_prism(HUGE, "N=10,B=100000", signals=signals)
+    with pytest.raises(ChildProcessError):
+        os.waitpid(-1, os.WNOHANG)
+
+
+def test_a_file_storm_cannot_parse_is_named_although_the_signals_came_later(tmp_path):
+    import time
+
+    path = tmp_path / "bad.prism"
+    path.write_text("garbage\n")
+
+    def signals():
+        time.sleep(0.5)  # the child has failed and exited by now: the pipe is broken
+        return {"goal"}
+
+    with pytest.raises(ModelError, match=r"bad\.prism: .*1:1"):
+        load_prism(path, signals=signals)

@@ -229,12 +229,15 @@ def load_world(args: argparse.Namespace, signals=None):
     """The MDP named by --grid, --model, --prism or --jani, and the state named by --init.
 
     `signals` (the variables a formula reads) lets a PRISM or JANI model be built with only
-    those labels and variables (:func:`stlverify.mdp.prism.load_prism`).
+    those labels and variables (:func:`stlverify.mdp.prism.load_prism`); a callable that
+    returns them (reading the formula) runs while Storm starts in its child.
     """
     from stlverify.errors import ModelError
 
     # sweep reads its models here too, without the PRISM flags
     prism, jani = getattr(args, "prism", None), getattr(args, "jani", None)
+    if callable(signals) and prism is None and jani is None:
+        signals = signals()  # the formula first, as for a PRISM model (whose build it overlaps)
     constants = getattr(args, "constants", None)
     if constants is not None and prism is None and jani is None:
         raise UsageError("--constants needs --prism or --jani")

@@ -35,14 +35,21 @@ def add(commands: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """``stlverify solve`` on the parsed `args`: the result, ready for JSON."""
-    formula, direction = formula_of(args)
-    if direction is not None:
-        if args.min and direction == "max":
-            raise UsageError("--min contradicts the Pmax=? of --property; leave one out")
-        args.min = direction == "min"
+    read: dict[str, Any] = {}
+
+    def signals():  # the formula, read while Storm starts on a PRISM or JANI model
+        formula, direction = formula_of(args)
+        if direction is not None:
+            if args.min and direction == "max":
+                raise UsageError("--min contradicts the Pmax=? of --property; leave one out")
+            args.min = direction == "min"
+        read["formula"] = formula
+        return formula.variables()
+
     started = time.perf_counter()
-    mdp, initial = load_world(args, signals=formula.variables())
+    mdp, initial = load_world(args, signals=signals)
     load_seconds = time.perf_counter() - started
+    formula = read["formula"]
     from stlverify.problem import Problem
 
     problem = Problem(mdp, formula, initial, **memory_budget(args))

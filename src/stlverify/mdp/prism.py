@@ -299,12 +299,15 @@ def load_prism(
         Values of the constants the file leaves undefined (:func:`parse_constants`).
     max_input_size : int
         Largest file accepted, in bytes.
-    signals : iterable of str, optional
+    signals : iterable of str, or callable, optional
         The only signals wanted (the variables and labels a formula reads,
         ``formula.variables()``): the others are not built, Storm builds
         no state valuations unless a variable is wanted, and the MDP has no state names. A
         name the model does not have makes the whole model be built, so that the formula's
-        error lists every signal. None (default): every signal, and the state names.
+        error lists every signal. None (default): every signal, and the state names. A
+        callable returning them (or None) is called in this process while Storm parses the
+        file in the builder's, so that reading the formula overlaps Storm's start; what it
+        raises is raised here, the build abandoned.
     memory_budget : int, optional
         Bytes Storm's builder may allocate (default
         :data:`~stlverify.budget.DEFAULT_MEMORY_BUDGET`); see :func:`build_limits`.
@@ -459,17 +462,35 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
 
     Storm is imported, and the file parsed and described (``describe(stormpy)``: the model
     description and its :class:`_Source`) in the child too, so that this process need not
-    import stormpy at all, and its own work (`meanwhile`) overlaps all of Storm's."""
-    signals = None if signals is None else sorted({str(name) for name in signals})
+    import stormpy at all, and its own work (`meanwhile`) overlaps all of Storm's. A callable
+    `signals` is that work too: called here while the child parses, its answer is sent to the
+    child through a pipe before the build starts."""
     info = folder / "source.json"
+    later = callable(signals) and hasattr(os, "fork")
+    if callable(signals) and not later:
+        signals = signals()
+    signals = signals if later or signals is None else sorted({str(n) for n in signals})
+    ends = os.pipe() if later else None
+    unclosed = set(ends or ())
+
+    def close(end: int) -> None:
+        if end in unclosed:
+            unclosed.discard(end)
+            os.close(end)
 
     def build():
         import stormpy
 
+        wanted_signals = signals
+        if ends is not None:  # the child: the signals come from this process's parent
+            close(ends[1])
         with _quiet(stormpy):
             description, source = describe(stormpy)
             info.write_text(source.as_json(), encoding="utf-8")
-            _, valuations = source.wanted(signals)
+            if ends is not None:
+                wanted_signals = _receive(ends[0], where)
+                close(ends[0])
+            _, valuations = source.wanted(wanted_signals)
             options = stormpy.BuilderOptions()
             if valuations:
                 options.set_build_state_valuations()
@@ -478,13 +499,43 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
             options.set_build_all_labels()
             return stormpy.build_model(description, options=options)
 
-    archive = build_limits(build, folder, where, memory_budget, timeout, meanwhile)
+    def work() -> None:  # here, while the child parses and builds
+        nonlocal signals
+        if ends is not None:
+            close(ends[0])
+            try:
+                asked = signals()
+                signals = None if asked is None else sorted({str(n) for n in asked})
+                data = json.dumps(signals).encode("utf-8")
+                with contextlib.suppress(BrokenPipeError):  # the child failed: it says why
+                    while data:
+                        data = data[os.write(ends[1], data):]
+            finally:
+                close(ends[1])
+        if meanwhile is not None:
+            meanwhile()
+
+    try:
+        archive = build_limits(build, folder, where, memory_budget, timeout, work)
+    finally:
+        for end in list(unclosed):  # build_limits stopped before `work` (a bad timeout)
+            close(end)
     source = _Source.from_json(info.read_text(encoding="utf-8"))
     wanted, _ = source.wanted(signals)
     variables = None if wanted is None else wanted - source.labels
     aps = None if wanted is None else (wanted & source.labels) | (wanted & set(_STORM_LABELS))
     umb = read_umb(archive, aps=aps, variables=variables)
     return _mdp(umb, source, wanted)
+
+
+def _receive(end: int, where: str) -> list[str] | None:
+    """The signals the parent sends (JSON, until it closes its end); refused if it sent none."""
+    data = b""
+    while chunk := os.read(end, 1 << 16):
+        data += chunk
+    if not data:  # the parent stopped before it knew them: nothing to build
+        raise ModelError(f"{where}: the build was abandoned")
+    return json.loads(data.decode("utf-8"))
 
 
 def _mdp(umb: UmbModel, source: _Source, wanted: set[str] | None) -> MDP:
