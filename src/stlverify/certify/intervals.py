@@ -16,6 +16,13 @@ row sum (at least 1 for every pair). Interval constructions (``method``):
   certified Pmax interval is about 2.4 times narrower than with Hoeffding's and 2.2 times
   narrower than with the L1 balls (docs/certify.md has the figures).
 - ``"hoeffding"``: ``p̂ ± sqrt(ln(2m/δ) / (2n))``, the same union bound.
+- ``"confidence-sequence"``: per support entry, Robbins' beta-binomial mixture confidence
+  sequence (:class:`~stlverify.certify.sequential.ConfidenceSequence`) at level ``δ/m``,
+  rounded outward by 1e-12. It holds at *every* sample size at once, so it stays valid when
+  the sample sizes were chosen from the data (adaptive sampling: the certified learner,
+  :mod:`stlverify.learn.certified`), which a fixed-n interval such as Clopper–Pearson's does
+  not; 1.2 to 1.4 times wider than Clopper–Pearson's from 10² to 10⁵ samples (at level
+  0.05/984).
 - ``"l1"``: Weissman et al.'s L1 ball per (s, a), ``‖p̂ − p‖₁ ≤ r`` with
   ``r = sqrt(2/n · ln((2^k − 2) · K/δ))`` (k the support size of the row, K the number of
   (s, a) pairs, a union bound over the pairs), stored as its interval hull
@@ -79,6 +86,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.stats import beta as beta_distribution
 
+from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.errors import ArgumentError, ModelError
 from stlverify.mdp.model import MDP
 from stlverify.validation import as_generator, check_count, check_probability
@@ -87,6 +95,7 @@ __all__ = [
     "INTERVAL_METHODS",
     "SUPPORT_MODES",
     "IntervalMDP",
+    "interval_bytes",
     "TransitionSampler",
     "interval_mdp_from_counts",
     "sample_counts",
@@ -95,7 +104,7 @@ __all__ = [
 ]
 
 #: The interval constructions of :func:`interval_mdp_from_counts`.
-INTERVAL_METHODS = ("clopper-pearson", "hoeffding", "l1")
+INTERVAL_METHODS = ("clopper-pearson", "hoeffding", "l1", "confidence-sequence")
 
 #: ``sample(state, action, n, rng)`` returns the counts of n sampled successors, shape ``(S,)``.
 TransitionSampler = Callable[[int, int, int, np.random.Generator], np.ndarray]
@@ -417,6 +426,8 @@ def interval_mdp_from_counts(
     method: str = "clopper-pearson",
     support: Any = "all",
     min_probability: float | None = None,
+    union_size: int | None = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> IntervalMDP:
     """An interval MDP at joint confidence ``1 − δ`` from logged transition counts.
 
@@ -432,7 +443,7 @@ def interval_mdp_from_counts(
         As for :class:`~stlverify.mdp.model.MDP`, when `like` is not given.
     delta : float
         In (0, 1): every interval holds at once with probability at least ``1 − δ``.
-    method : {"clopper-pearson", "hoeffding", "l1"}
+    method : {"clopper-pearson", "hoeffding", "l1", "confidence-sequence"}
         See the module docstring; Clopper–Pearson by default.
     support : {"all", "declared", "observed"} or a Boolean mask per action
         The possible successors (see the module docstring): every state (default, no
@@ -442,6 +453,13 @@ def interval_mdp_from_counts(
         P in (0, 1]: assume every true successor has probability ≥ P, exclude the unseen
         candidates and charge the chance of missing one to δ (the module docstring). Only
         with the ``"all"`` or a declared support.
+    union_size : int, optional
+        The number of entries the union bound is taken over (interval methods), at least the
+        support's; by default the support's. A caller whose support shrinks with the data
+        (the certified learner) fixes it to the support it started from.
+    memory_budget : int
+        Bytes the construction may take (4 GiB; :func:`interval_bytes`); more is refused
+        before it is allocated. The default support has ``S`` entries per pair.
 
     Returns
     -------
@@ -457,6 +475,8 @@ def interval_mdp_from_counts(
         reaches δ), or counts that contradict it (more observed successors than 1/P fit).
     ModelError
         For counts of the wrong shape, or bad valuations.
+    SizeError
+        For a construction past `memory_budget`.
 
     Examples
     --------
@@ -481,6 +501,9 @@ def interval_mdp_from_counts(
         raise ArgumentError(f"method: expected one of {INTERVAL_METHODS}, got {method!r}")
     template = _template(counts, like, valuations, actions, initial, state_names)
     S, A = template.n_states, template.n_actions
+    MemoryBudget(memory_budget).reserve(
+        interval_bytes(S, _entry_bound(support, template, None)),
+        f"the interval MDP of {S} states x {A} actions")
     matrices = [_count_matrix(counts, a, A, S, template.actions[a]) for a in range(A)]
     totals = np.stack([np.asarray(m.sum(axis=1)).ravel() for m in matrices]).astype(np.int64)
     offered = template.enabled.T  # (A, S): the pairs `like` disables have no samples, no row
@@ -511,6 +534,12 @@ def interval_mdp_from_counts(
         supports = [sp.csr_matrix(matrix > 0) for matrix in matrices]
     delta_intervals = delta - delta_support
     n_entries = sum(mask.nnz for mask in supports)
+    if union_size is not None:
+        union_size = check_count(union_size, "union_size")
+        if union_size < n_entries:
+            raise ArgumentError(f"union_size: expected at least the support's {n_entries} "
+                                f"entries, got {union_size}")
+        n_entries = union_size
     lowers, uppers = [], []
     radii = np.zeros((A, S))
     for a, (matrix, mask) in enumerate(zip(matrices, supports)):
@@ -521,6 +550,11 @@ def interval_mdp_from_counts(
             level = delta_intervals / n_entries  # both tails together, per entry
             low = np.where(k > 0, beta_distribution.ppf(level / 2, k, n - k + 1), 0.0)
             high = np.where(k < n, beta_distribution.isf(level / 2, k + 1, n - k), 1.0)
+        elif method == "confidence-sequence":
+            from stlverify.certify.sequential import ConfidenceSequence
+
+            low, high = ConfidenceSequence(delta_intervals / n_entries).interval(k, n)
+            low, high = low - 1e-12, high + 1e-12  # outward: bisection and betaln's rounding
         elif method == "hoeffding":
             half = np.sqrt(math.log(2 * n_entries / delta_intervals) / (2 * n))
             low, high = k / n - half, k / n + half
@@ -619,11 +653,14 @@ def sample_interval_mdp(
     support: Any = "all",
     min_probability: float | None = None,
     seed: object = None,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> IntervalMDP:
     """Sample `n` transitions per (state, action) and build the interval MDP.
 
     :func:`sample_counts` followed by :func:`interval_mdp_from_counts`; the number of
     actions is that of `like` or of `actions`, the number of states that of the valuations.
+    A construction past `memory_budget` (:func:`interval_bytes`) is refused before sampling,
+    with :class:`~stlverify.errors.SizeError`.
 
     Examples
     --------
@@ -636,10 +673,16 @@ def sample_interval_mdp(
     delta = check_probability(delta, "delta", low_open=True, high_open=True)
     template = _template(None, like, valuations, actions, initial, state_names, n_states)
     _support_mode(support, like, min_probability)  # refuse a bad support before sampling
-    counts = sample_counts(sampler, template.n_states, template.n_actions, n, seed,
-                           enabled=template.enabled)
+    S, A = template.n_states, template.n_actions
+    # the counts: one action's dense rows while sampling, then every action's sparse counts
+    MemoryBudget(memory_budget).reserve(
+        16 * S * S + 12 * int(template.enabled.sum()) * min(S, n)
+        + interval_bytes(S, _entry_bound(support, template, n)),
+        f"the sampled interval MDP of {S} states x {A} actions")
+    counts = sample_counts(sampler, S, A, n, seed, enabled=template.enabled)
     return interval_mdp_from_counts(counts, like=template, delta=delta, method=method,
-                                    support=support, min_probability=min_probability)
+                                    support=support, min_probability=min_probability,
+                                    memory_budget=memory_budget)
 
 
 def mdp_sampler(mdp: MDP) -> TransitionSampler:
@@ -665,6 +708,40 @@ def mdp_sampler(mdp: MDP) -> TransitionSampler:
         return counts
 
     return sample
+
+
+def interval_bytes(n_states: int, entries: int) -> int:
+    """Bytes :func:`interval_mdp_from_counts` may take for `entries` support entries.
+
+    One action at a time, its counts and support are read densely (about six ``(S, S)``
+    arrays of 8 bytes, with their comparisons); per entry, the bounds and the tightened,
+    nominal and support matrices kept (about 64 bytes) and one action's temporaries of the
+    interval arithmetic, a confidence sequence's bisection included (at most 160 bytes).
+
+    Examples
+    --------
+    >>> interval_bytes(36, 11_664)      # case study 2's grid, the default support: 2.6 MiB
+    2674944
+    """
+    S = int(n_states)
+    return 48 * S * S + 224 * int(entries)
+
+
+def _entry_bound(support: Any, template: MDP, n: int | None) -> int:
+    """At most how many support entries a construction will have (for the memory budget)."""
+    pairs = int(template.enabled.sum())
+    S = template.n_states
+    if isinstance(support, str) and support == "declared":
+        return sum(int(matrix.nnz) for matrix in template.transitions)
+    if isinstance(support, str) and support == "observed" and n is not None:
+        return pairs * min(S, n)
+    if not isinstance(support, str):  # a mask per action: its entries (checked later)
+        try:
+            return sum(int(m.nnz) if sp.issparse(m) else int(np.count_nonzero(m))
+                       for m in support)
+        except TypeError:
+            return pairs * S
+    return pairs * S  # "all", or observed counts: at most every state per pair
 
 
 # ---------------------------------------------------------------------------------------------
@@ -873,6 +950,8 @@ def _assumptions(model: IntervalMDP) -> tuple[str, ...]:
     events = "(state, action) pairs" if model.method == "l1" else "entries"
     described = {"clopper-pearson": "Clopper-Pearson interval per entry",
                  "hoeffding": "Hoeffding interval per entry",
+                 "confidence-sequence": "beta-binomial confidence sequence per entry (valid "
+                                        "at every sample size at once)",
                  "l1": "Weissman L1 ball per (state, action)"}[model.method]
     lines.append(f"intervals: {described}, union bound over {model.union_size} {events}")
     intervals = model.delta - model.delta_support

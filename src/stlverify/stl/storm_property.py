@@ -51,14 +51,11 @@ stlverify.errors.ParseError: 1:9: unbounded 'F': STL here has bounded operators 
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass
 from fractions import Fraction
 
-from stlverify.errors import FormulaError, ParseError
-from stlverify.inputs import MAX_NUMBER_LENGTH
+from stlverify.errors import ParseError
 from stlverify.stl.ast import (
     Always,
     And,
@@ -68,11 +65,18 @@ from stlverify.stl.ast import (
     Implies,
     Not,
     Or,
-    Predicate,
     Proposition,
     Until,
 )
-from stlverify.stl.parse import MAX_NESTING, MAX_TIME_BOUND
+from stlverify.stl.reader import (
+    LABEL,
+    MAX_TIME_BOUND,
+    NAME,
+    NUMBER,
+    Reader,
+    Token,
+    tokenize,
+)
 
 __all__ = ["parse_property", "DIRECTIONS"]
 
@@ -80,124 +84,40 @@ __all__ = ["parse_property", "DIRECTIONS"]
 DIRECTIONS = ("max", "min")
 
 _TOKEN = re.compile(
-    r"""
+    rf"""
     (?P<space>\s+|//[^\n]*)
-  | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
-  | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
-  | (?P<label>"[^"\n]*")
-  | (?P<symbol><=>|=>|<=|>=|!=|==|=\?|[-+*/()\[\]{},:;<>!&|=?^%])
+  | (?P<number>{NUMBER})
+  | (?P<name>{NAME})
+  | (?P<label>{LABEL})
+  | (?P<query>=\s*\?)
+  | (?P<symbol><=>|=>|<=|>=|!=|==|[-+*/()\[\]{{}},:;<>!&|=?^%])
     """,
     re.VERBOSE,
 )
 _RELATIONS = {"=": "==", "==": "==", "!=": "!=", "<": "<", "<=": "<=", ">": ">", ">=": ">="}
 _TEMPORAL = {"F", "G", "X", "U", "W", "R"}
+#: Why each other kind of query is refused, by its operator without ``max``/``min``
+#: (:func:`_query_kind`: ``Rmax`` and ``LRAmin`` are ``R`` and ``LRA``).
 _OTHER_QUERIES = {
     "R": "reward properties (R) compute expected rewards, not the probability of an STL "
          "formula",
-    "Rmax": "reward properties (R) compute expected rewards, not the probability of an STL "
-            "formula",
-    "Rmin": "reward properties (R) compute expected rewards, not the probability of an STL "
-            "formula",
     "S": "steady-state properties (S) are long-run averages, unbounded in time",
     "LRA": "long-run average properties (LRA) are unbounded in time",
     "T": "expected-time properties (T) are unbounded in time",
-    "Tmax": "expected-time properties (T) are unbounded in time",
-    "Tmin": "expected-time properties (T) are unbounded in time",
     "E": "expected-value properties are not probabilities of STL formulas",
     "multi": "multi-objective queries are not supported: give one Pmax=? or Pmin=? property",
     "filter": "filter(...) is not supported: give the Pmax=? or Pmin=? property itself",
 }
-_FUNCTIONS = {"min", "max", "floor", "ceil", "pow", "mod", "log", "abs", "round"}
+_OPTIMUM = re.compile(r"(max|min)$")
 
 
-@dataclass(frozen=True, slots=True)
-class _Token:
-    kind: str  # "number", "name", "label", "symbol" or "end"
-    text: str
-    position: int
-
-    def describe(self) -> str:
-        return "end of input" if self.kind == "end" else repr(self.text)
-
-
-@dataclass(frozen=True, slots=True)
-class _Affine:
-    coefficients: dict[str, float]
-    constant: float
-
-    def scaled(self, factor: float) -> _Affine:
-        return _Affine({n: c * factor for n, c in self.coefficients.items()},
-                       self.constant * factor)
-
-    def plus(self, other: _Affine, sign: float = 1.0) -> _Affine:
-        merged = dict(self.coefficients)
-        for name, coefficient in other.coefficients.items():
-            merged[name] = merged.get(name, 0.0) + sign * coefficient
-        return _Affine(merged, self.constant + sign * other.constant)
-
-
-def _tokenize(text: str) -> list[_Token]:
-    tokens: list[_Token] = []
-    position = 0
-    while position < len(text):
-        match = _TOKEN.match(text, position)
-        if match is None:
-            raise ParseError(f"unexpected character {text[position]!r}", text, position)
-        kind = match.lastgroup
-        assert kind is not None
-        if kind == "number" and match.end() - position > MAX_NUMBER_LENGTH:
-            raise ParseError(f"a number of {match.end() - position} characters; expected at "
-                             f"most {MAX_NUMBER_LENGTH}", text, position)
-        if kind != "space":
-            tokens.append(_Token(kind, match.group(), position))
-        position = match.end()
-    tokens.append(_Token("end", "", len(text)))
-    return tokens
-
-
-class _Parser:
+class _Parser(Reader):
     def __init__(self, text: str, constants: Mapping[str, float]) -> None:
-        self.text = text
-        self.constants = constants
-        self.tokens = _tokenize(text)
-        self.index = 0
-        self.depth = 0
-
-    # -- helpers ---------------------------------------------------------------------------
-    @property
-    def current(self) -> _Token:
-        return self.tokens[self.index]
-
-    def peek(self, offset: int = 1) -> _Token:
-        return self.tokens[min(self.index + offset, len(self.tokens) - 1)]
-
-    def at(self, *texts: str) -> bool:
-        token = self.current
-        return token.kind in ("symbol", "name") and token.text in texts
-
-    def advance(self) -> _Token:
-        token = self.current
-        if token.kind != "end":
-            self.index += 1
-        return token
-
-    def error(self, message: str, token: _Token | None = None) -> ParseError:
-        token = token or self.current
-        return ParseError(message, self.text, token.position)
-
-    def fail(self, expected: str, token: _Token | None = None) -> ParseError:
-        token = token or self.current
-        return self.error(f"expected {expected}, got {token.describe()}", token)
-
-    def expect(self, symbol: str, expected: str | None = None) -> _Token:
-        if self.current.kind == "symbol" and self.current.text == symbol:
-            return self.advance()
-        raise self.fail(expected or repr(symbol))
-
-    def nest(self) -> None:
-        self.depth += 1
-        if self.depth > MAX_NESTING:
-            raise self.error(f"property nested more than {MAX_NESTING} levels deep")
+        # "=?" is one symbol, which Storm also reads with spaces: "Pmax = ?"
+        tokens = [Token("symbol", "=?", t.position) if t.kind == "query" else t
+                  for t in tokenize(text, _TOKEN)]
+        super().__init__(text, tokens, keywords=_TEMPORAL | {"true", "false"},
+                         constants=constants, what="property")
 
     # -- the query -------------------------------------------------------------------------
     def query(self) -> tuple[Formula, str]:
@@ -207,8 +127,9 @@ class _Parser:
         token = self.current
         if token.kind != "name":
             raise self.fail("a query such as Pmax=? [F<=10 \"goal\"]")
-        if token.text in _OTHER_QUERIES:
-            raise self.error(f"{token.text}: {_OTHER_QUERIES[token.text]}; stlverify takes "
+        kind = _query_kind(token.text)
+        if kind in _OTHER_QUERIES:
+            raise self.error(f"{token.text}: {_OTHER_QUERIES[kind]}; stlverify takes "
                              "Pmax=? or Pmin=? of a step-bounded path formula")
         if token.text not in ("P", "Pmax", "Pmin"):
             raise self.fail("Pmax=? or Pmin=?")
@@ -289,24 +210,10 @@ class _Parser:
         return left
 
     def or_formula(self) -> Formula:
-        depth = self.depth
-        left = self.and_formula()
-        while self.at("|"):
-            self.advance()
-            self.nest()
-            left = Or(left, self.and_formula())
-        self.depth = depth
-        return left
+        return self.chain(("|",), self.and_formula, Or)
 
     def and_formula(self) -> Formula:
-        depth = self.depth
-        left = self.unary()
-        while self.at("&"):
-            self.advance()
-            self.nest()
-            left = And(left, self.unary())
-        self.depth = depth
-        return left
+        return self.chain(("&",), self.unary, And)
 
     def unary(self) -> Formula:
         self.nest()
@@ -323,17 +230,35 @@ class _Parser:
                 # Storm: the operand reaches as far right as it can, up to a U or the bracket
                 operand = self.iff()
                 result = (Eventually if token.text == "F" else Always)(a, b, operand)
-        elif token.kind == "name" and token.text in ("P", "Pmax", "Pmin", *_OTHER_QUERIES):
+        elif self.nested_query():
             raise self.error(
                 f"nested {token.text} operator: the path formula of a property must be an STL "
-                "formula over the states, and a probability inside it is not one"
+                "formula over the states, and a probability (or an expectation) inside it is "
+                "not one"
             )
         else:
             result = self.atom()
         self.depth -= 1
         return result
 
-    def bound(self, operator: _Token) -> tuple[int, int]:
+    def nested_query(self) -> bool:
+        """Whether a query starts here: ``P>0.5 [``, ``Pmax=? [``, ``R{"r"}...``, ``S=? [``.
+
+        A name alone is a Boolean variable (a variable may be called ``T``); it is a query
+        operator only when what follows is a query's ``=?``, braces or threshold.
+        """
+        token = self.current
+        if token.kind != "name" or not (token.text in ("P", "Pmax", "Pmin")
+                                        or _query_kind(token.text) in _OTHER_QUERIES):
+            return False
+        following = self.peek()
+        if following.text in ("=?", "{") or (following.text == "(" and token.text in
+                                             ("multi", "filter")):
+            return True
+        return (following.text in ("<", "<=", ">", ">=") and self.peek(2).kind == "number"
+                and self.peek(3).text == "[")
+
+    def bound(self, operator: Token) -> tuple[int, int]:
         """The step bound after F, G or U: ``<=k``, ``<k`` or ``[a,b]``."""
         name = operator.text
         token = self.current
@@ -393,33 +318,11 @@ class _Parser:
     def atom(self) -> Formula:
         token = self.current
         if token.kind == "label":
-            self.advance()
-            name = token.text[1:-1]
-            try:
-                return Proposition(name)
-            except FormulaError:
-                raise self.error(f"label {token.text}: expected a label name (letters, digits, "
-                                 "'_', not starting with a digit)", token) from None
+            return self.label(_RELATIONS)
         if token.kind == "name" and token.text in ("true", "false"):
-            self.advance()
-            return Constant(token.text == "true")
+            return self.constant()
         if self.at("("):
-            # "(" opens a formula or an arithmetic group: as in stlverify.stl.parse, try the
-            # comparison first and report whichever attempt got further
-            start, depth = self.index, self.depth
-            try:
-                return self.comparison()
-            except ParseError as as_comparison:
-                self.index, self.depth = start, depth
-                try:
-                    self.advance()
-                    inner = self.path()
-                    self.expect(")", "')' or an operator")
-                    return inner
-                except ParseError as as_formula:
-                    if as_formula.position >= as_comparison.position:
-                        raise as_formula from None
-                    raise as_comparison from None
+            return self.group(self.comparison, self.path, "')' or an operator")
         return self.comparison()
 
     def comparison(self) -> Formula:
@@ -433,81 +336,13 @@ class _Parser:
                     raise self.fail("a state formula", start)
                 return Proposition(start.text)  # a Boolean variable
             raise self.fail("a comparison =, !=, <, <=, >, >= after an expression")
-        op = _RELATIONS[self.advance().text]
-        right = self.affine()
-        if self.current.kind == "symbol" and self.current.text in _RELATIONS:
-            raise self.error("comparisons do not chain: write 1<x & x<3 for 1<x<3")
-        difference = left.plus(right, sign=-1.0)
-        try:
-            return Predicate(tuple(difference.coefficients.items()), op, -difference.constant)
-        except FormulaError as error:
-            raise self.error(str(error), start) from None
+        return self.comparison_rest(start, left, _RELATIONS)
 
-    def affine(self) -> _Affine:
-        result = self.term()
-        while self.at("+", "-"):
-            sign = 1.0 if self.advance().text == "+" else -1.0
-            result = result.plus(self.term(), sign)
-        return result
 
-    def term(self) -> _Affine:
-        if self.at("-"):
-            self.advance()
-            self.nest()
-            result = self.term().scaled(-1.0)
-            self.depth -= 1
-            return result
-        result = self.factor()
-        while self.at("*", "/", "^", "%"):
-            operator = self.advance()
-            if operator.text in ("^", "%"):
-                raise self.error(f"{operator.text!r}: STL predicates here are affine (sums of "
-                                 "numbers times variables)", operator)
-            factor_token = self.current
-            right = self.factor()
-            if operator.text == "*":
-                if result.coefficients and right.coefficients:
-                    raise self.error("a product of two variables: STL predicates here are "
-                                     "affine", operator)
-                result = (right.scaled(result.constant) if not result.coefficients
-                          else result.scaled(right.constant))
-            else:
-                if right.coefficients:
-                    raise self.error("expected a constant divisor, got a variable", factor_token)
-                if right.constant == 0:
-                    raise self.error("division by zero", factor_token)
-                result = result.scaled(1.0 / right.constant)
-        return result
-
-    def factor(self) -> _Affine:
-        token = self.current
-        if token.kind == "number":
-            self.advance()
-            value = float(token.text)
-            if not math.isfinite(value):
-                raise self.error(f"number {token.text} is out of range", token)
-            return _Affine({}, value)
-        if token.kind == "name":
-            if token.text in _FUNCTIONS and self.peek().text == "(":
-                raise self.error(f"{token.text}(...): functions are not supported; STL "
-                                 "predicates here are affine", token)
-            if token.text in _TEMPORAL or token.text in ("true", "false"):
-                raise self.fail("a variable, a number or '('")
-            self.advance()
-            if token.text in self.constants:
-                return _Affine({}, float(self.constants[token.text]))
-            return _Affine({token.text: 1.0}, 0.0)
-        if token.kind == "label":
-            raise self.error(f"label {token.text} in arithmetic: a label is a Boolean atom",
-                             token)
-        if self.at("("):
-            self.advance()
-            self.nest()
-            inner = self.affine()
-            self.depth -= 1
-            self.expect(")", "')' or an arithmetic operator")
-            return inner
-        raise self.fail("a variable, a number or '('")
+def _query_kind(name: str) -> str:
+    """The operator of a query's name without its direction: ``Rmax`` is ``R``."""
+    base = _OPTIMUM.sub("", name)
+    return base if base in _OTHER_QUERIES else name
 
 
 def _until(a: int, b: int, left: Formula, right: Formula) -> Formula:
