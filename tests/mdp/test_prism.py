@@ -459,6 +459,16 @@ def test_hostile_constants_are_refused_before_storm():
     assert load_prism(DELIVERY, "N=2.0,p=0.5,") == load_prism(DELIVERY, "N=2,p=0.5")
 
 
+def children() -> set[int]:
+    """This process's children, living or zombie, from /proc (other tests may leave some)."""
+    found = set()
+    for path in Path("/proc/self/task").glob("*/children"):
+        found.update(int(pid) for pid in path.read_text().split())
+    if not Path("/proc/self/task").exists():
+        pytest.skip("no /proc to list the children")
+    return found
+
+
 def test_work_meanwhile_overlaps_the_build():
     # `meanwhile` runs in this process while the child builds: once, and the model is the same
     import time
@@ -470,19 +480,17 @@ def test_work_meanwhile_overlaps_the_build():
 
 
 def test_a_failure_meanwhile_ends_the_build_and_propagates():
-    import os
-
     class Stop(Exception):
         pass
 
     def fail():
         raise Stop("meanwhile")
 
+    before = children()
     with pytest.raises(Stop):
         load_prism(HUGE, "N=10,B=100000", signals={"success"}, meanwhile=fail)
     # the child was killed and reaped: none is left behind
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)
+    assert children() <= before
 
 
 def test_the_timeout_counts_from_the_fork_through_the_work_meanwhile():
@@ -521,15 +529,13 @@ def test_signals_asked_for_while_storm_parses():
 
 
 def test_a_failure_reading_the_signals_abandons_the_build():
-    import os
-
     def signals():
         raise ValueError("the formula")
 
+    before = children()
     with pytest.raises(ValueError, match="the formula"):
         load_prism(HUGE, "N=10,B=100000", signals=signals)
-    with pytest.raises(ChildProcessError):
-        os.waitpid(-1, os.WNOHANG)
+    assert children() <= before
 
 
 def test_a_file_storm_cannot_parse_is_named_although_the_signals_came_later(tmp_path):
