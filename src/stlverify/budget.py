@@ -21,8 +21,7 @@ stlverify.errors.SizeError: another table would need 1.2 KiB, over the memory bu
 from __future__ import annotations
 
 import numbers
-
-import numpy as np
+import sys
 
 from stlverify.lazy import lazy_module
 from stlverify.errors import SizeError, StlVerifyError
@@ -43,8 +42,10 @@ def check_budget(memory_budget: object) -> int:
     >>> check_budget(2**20)
     1048576
     """
+    numpy = sys.modules.get("numpy")  # a NumPy bool exists only once NumPy is imported
     if (
-        isinstance(memory_budget, bool | np.bool_)
+        isinstance(memory_budget, bool)
+        or (numpy is not None and isinstance(memory_budget, numpy.bool_))
         or not isinstance(memory_budget, numbers.Integral)
         or memory_budget <= 0
     ):

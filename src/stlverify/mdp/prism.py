@@ -62,16 +62,20 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, check_budget
 from stlverify.errors import BuildLimitError, ModelError, StlVerifyError, format_bytes
 from stlverify.inputs import DEFAULT_MAX_INPUT_SIZE, read_text
-from stlverify.mdp.choices import ChoiceMDP
-from stlverify.mdp.model import MDP
-from stlverify.mdp.umb import UmbModel, read_umb, write_umb
+from stlverify.lazy import lazy_module
+
+if TYPE_CHECKING:
+    from stlverify.mdp.model import MDP
+    from stlverify.mdp.umb import UmbModel
+
+# NumPy (and the modules that need it) on first use: Storm's builder starts in a child
+# process before this one has imported NumPy, which it then imports in parallel
+np = lazy_module("numpy")
 
 __all__ = [
     "DTMC_ACTION", "UNLABELLED", "build_limits", "load_jani", "load_prism", "parse_constants",
@@ -225,17 +229,17 @@ def _as_double(value: Fraction) -> float:
 def _expression(manager, stormpy, name: str, kind, value: Any):
     """Storm's expression for `value` as a constant of type `kind`, checked."""
     if kind.is_boolean:
-        if not isinstance(value, bool | np.bool_):
+        if not isinstance(value, bool | _numpy("bool_")):
             raise ModelError(f"constant {name} is a bool, got {value!r}")
         return manager.boolean(bool(value))
-    if isinstance(value, bool | np.bool_):
+    if isinstance(value, bool | _numpy("bool_")):
         raise ModelError(f"constant {name} is a number, got {value!r}")
     if kind.is_integer:
         if isinstance(value, Fraction) and value.denominator == 1:
             value = int(value)
         if isinstance(value, float) and value.is_integer():
             value = int(value)
-        if not isinstance(value, int | np.integer):
+        if not isinstance(value, int | _numpy("integer")):
             raise ModelError(f"constant {name} is an int, got {value!r}")
         if not _INT64[0] <= int(value) <= _INT64[1]:
             raise ModelError(f"constant {name}: expected a 64-bit integer, got {value!r}")
@@ -247,6 +251,12 @@ def _expression(manager, stormpy, name: str, kind, value: Any):
     if not math.isfinite(_as_double(exact)):
         raise ModelError(f"constant {name}: expected a finite number, got {value!r}")
     return manager.rational(stormpy.Rational(exact))
+
+
+def _numpy(name: str) -> type:
+    """NumPy's type `name` if NumPy is imported (only then can a value be one), else bool."""
+    numpy = sys.modules.get("numpy")
+    return getattr(numpy, name) if numpy is not None else bool
 
 
 def _define(program, stormpy, constants: Mapping[str, Any], where: str):
@@ -520,6 +530,8 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
     finally:
         for end in list(unclosed):  # build_limits stopped before `work` (a bad timeout)
             close(end)
+    from stlverify.mdp.umb import read_umb
+
     source = _Source.from_json(info.read_text(encoding="utf-8"))
     wanted, _ = source.wanted(signals)
     variables = None if wanted is None else wanted - source.labels
@@ -540,6 +552,8 @@ def _receive(end: int, where: str) -> list[str] | None:
 
 def _mdp(umb: UmbModel, source: _Source, wanted: set[str] | None) -> MDP:
     """The MDP of a read archive: signals, one CSR matrix per action, initial state, names."""
+    from stlverify.mdp.choices import ChoiceMDP
+
     S = umb.n_states
     signals: dict[str, np.ndarray] = {}
     for name in sorted(umb.variables):
@@ -769,4 +783,6 @@ def _build_and_write(build: Callable[[], Any], archive: Path, where: str) -> Non
         raise ModelError(f"{where}: Storm cannot build the model: {_storm_message(error)}") \
             from None
     _check_model_type(model.model_type.name, where)
+    from stlverify.mdp.umb import write_umb
+
     write_umb(model, archive)

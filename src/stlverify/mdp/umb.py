@@ -53,9 +53,11 @@ import tarfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from stlverify.errors import ModelError
+from stlverify.lazy import lazy_module
+
+# NumPy on first use: a build child writes an archive without importing it
+np = lazy_module("numpy")
 
 __all__ = ["UmbModel", "read_umb", "write_umb"]
 
