@@ -200,6 +200,7 @@ class LocalModel:
         self.compiled = False
         self._widest: int | None = None
         self._entering: tuple | None = None
+        self._candidates: int | None = None
 
     @property
     def nbytes(self) -> int:
@@ -288,10 +289,17 @@ class LocalModel:
         return self._entering[2]
 
     def _read_bytes(self, n: int) -> int:
-        """Bytes reading the choices of n states may take at its peak (its entry arrays and
-        the padded rows it returns); 0 for a model that reads its own rows (counted after)."""
+        """Bytes reading the rows of n states may take at its peak, reserved before reading:
+        for a model kept by choices its entry arrays and the padded rows it returns; for one
+        that pads its own rows (:func:`~stlverify.mdp.rows.padded_rows`), about 64 bytes per
+        candidate transition (K per state, the model's average, at least the width so far)
+        and twice the rows."""
         if getattr(self.mdp, "_choice_of", None) is None:
-            return 0
+            if self._candidates is None:  # the model's average transitions per state, once
+                S = max(self.mdp.n_states, 1)
+                self._candidates = -(-int(self.mdp.n_transitions) // S)
+            K = max(self._candidates, self.width, 1)
+            return n * (K * 64 + 2 * rows_bytes(1, self.n_actions, K))
         if self._widest is None:
             self._widest = int(np.diff(self.mdp._branches).max(initial=0))
         entries = n * self.n_actions * max(self._widest, 1)
