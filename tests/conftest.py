@@ -9,6 +9,7 @@ and "Problems 1 and 3"), using nothing from stlverify's monitors, products or so
   history-dependent policies, by expectimax over every history;
 - :func:`flag_policy_value`: a flag policy's ``Pr[Φ]``, by the sum over its trajectories;
 - :class:`Tally`: the share of property-test draws that are non-trivial, asserted per module;
+- :func:`storm_value`: Storm's own value of a property, as written, on a PRISM file;
 - :func:`extra`: the one way a test imports an optional dependency: skipped without it, except
   under CI (``CI`` or ``STLVERIFY_REQUIRE_EXTRAS=1`` set), where a missing extra fails;
   :func:`needs` likewise for a feature of an installed extra.
@@ -231,6 +232,49 @@ class Verdicts:
             signal = signal_of(self.valuations, trajectory)
             self.cache[trajectory] = satisfies(self.formula, signal)
         return self.cache[trajectory]
+
+
+
+# ---------------------------------------------------------------------------------------------
+# Learning curves
+
+
+def value_over_trajectories(problem, policy, on):
+    """``Pr^π[Φ]`` by the sum over trajectories, the policy fed its memory as the learner's
+    product defines it, every trajectory judged by STL semantics (no solver)."""
+    mdp, T = problem.model, problem.horizon
+    P = mdp.to_dense()
+    verdict = Verdicts(problem.formula, {k: np.asarray(v, float) for k, v in mdp.signal.items()})
+    if on == "fmdp":
+        product = problem.flag_mdp
+        step = lambda s, m: int(product.next_monitor[product.labelling.class_of[s], m])  # noqa: E731
+        start = int(product.decode(product.initial_state(problem.initial))[1])
+    else:
+        product = problem.automaton_product
+        step = lambda s, m: int(product.after_reading(s, m))  # noqa: E731
+        start = int(product.monitor.initial)
+    total = 0.0
+
+    def walk(history, m, probability):
+        nonlocal total
+        if len(history) == T + 1:
+            total += probability * float(verdict(history))
+            return
+        s = history[-1]
+        action = policy.action(len(history) - 1, s, m)
+        for s2 in np.flatnonzero(P[action, s]):
+            walk((*history, int(s2)), step(s, m), probability * P[action, s, s2])
+
+    walk((problem.initial,), start, 1.0)
+    return total
+
+
+def first_settled(value, pmax, episodes, epsilon):
+    """The definition: the first i such that every j >= i is within epsilon."""
+    for i in range(len(value)):
+        if all(pmax - v <= epsilon for v in value[i:]):
+            return int(episodes[i])
+    return None
 
 
 def optimum_over_histories(P, spec, verdict, s0, best=max, enabled=None):
@@ -463,6 +507,40 @@ def steered_formulas(variables=("x", "y"), values=(0, 1, 2), **fragment):
 def is_strict(probability):
     """Strictly between 0 and 1 (beyond rounding)."""
     return 1e-12 < probability < 1 - 1e-12
+
+
+# ---------------------------------------------------------------------------------------------
+# Storm, as its users pose a property
+
+
+def storm_value(path, prop, constants=None):
+    """Storm's value of the property text `prop` at the initial state of the PRISM file `path`.
+
+    Storm parses the program (PRISM compatibility mode) and the property itself, defines the
+    undefined `constants` (a mapping of name to int, bool or number), builds the model with the
+    property's state formulas kept, and model-checks it; nothing of stlverify is involved.
+    """
+    from fractions import Fraction
+
+    stormpy = extra("stormpy")
+    program = stormpy.parse_prism_program(str(path), prism_compatibility=True)
+    manager = program.expression_manager
+    definitions = {}
+    for name, value in (constants or {}).items():
+        if isinstance(value, bool):
+            expression = manager.boolean(value)
+        elif isinstance(value, int):
+            expression = manager.integer(value)
+        else:
+            expression = manager.rational(stormpy.Rational(Fraction(str(value))))
+        definitions[program.get_constant(name).expression_variable] = expression
+    if definitions:
+        program = program.define_undefined_constants(definitions)
+    properties = stormpy.parse_properties(prop, program)
+    model = stormpy.build_model(program, properties)
+    result = stormpy.model_checking(model, properties[0])
+    (initial,) = model.initial_states
+    return result.get_value(initial)
 
 
 # ---------------------------------------------------------------------------------------------
