@@ -246,7 +246,8 @@ def value_over_trajectories(problem, policy, on):
     verdict = Verdicts(problem.formula, {k: np.asarray(v, float) for k, v in mdp.signal.items()})
     if on == "fmdp":
         product = problem.flag_mdp
-        step = lambda s, m: int(product.next_monitor[product.labelling.class_of[s], m])  # noqa: E731
+        classes = product.labelling.class_of
+        step = lambda s, m: int(product.next_monitor[classes[s], m])  # noqa: E731
         start = int(product.decode(product.initial_state(problem.initial))[1])
     else:
         product = problem.automaton_product

@@ -26,7 +26,6 @@ from stlverify.learn.curves import (
     checkpoint_episodes,
     curve_csv,
     episodes_to,
-    learning_curve,
 )
 from stlverify.learn.qlearning import greedy_automaton_policy, greedy_policy
 from stlverify.mdp.gridworld import GridWorld

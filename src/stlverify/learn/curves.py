@@ -210,7 +210,10 @@ class LearningCurve:
     policies: tuple[Policy, ...] | None = None
 
     def episodes_to(self, epsilon: float) -> int | None:
-        """The first checkpoint after which the value stays within ε of Pmax (:func:`episodes_to`)."""
+        """The first checkpoint after which the value stays within ε of Pmax, or None.
+
+        :func:`episodes_to` on this curve.
+        """
         return episodes_to(self.value, self.pmax, self.episodes, epsilon)
 
     def rows(self) -> list[dict[str, Any]]:
