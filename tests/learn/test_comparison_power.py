@@ -46,8 +46,11 @@ def test_the_row_of_known_curves():
     assert row["final_p10"] == pytest.approx(finals[0] + 0.4 * (finals[1] - finals[0]))
     assert row["final_p90"] == pytest.approx(finals[3] + 0.6 * (finals[4] - finals[3]))
     to = sorted(math.inf if e is None else e for _, e in VALUES)  # 100, 400, 500, inf, inf
+    assert (to[0], to[2], to[4]) == (100, 500, math.inf)
+    # "never" (infinitely many) is None in the row, so that the row is valid JSON
     assert (row["episodes_to_p10"], row["episodes_to_median"], row["episodes_to_p90"]) == \
-        (to[0], to[2], to[4]) == (100, 500, math.inf)
+        (100, 500, None)
+    assert row["episodes_to"] == [e for _, e in VALUES]
     table = comparison_markdown([{"h": 2, "learner": "fmdp", "schedule": "paper",
                                   "episodes": 500, "checkpoints": 5, "seconds": 1.0, **row}])
     assert "3 / 5" in table and "0.7600" in table and "never" in table
