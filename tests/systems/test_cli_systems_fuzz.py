@@ -15,7 +15,7 @@ import json
 import re
 
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 from test_cli_fuzz import (QUICK, assert_refused, flags_of, guard, refused,  # noqa: F401
                            run, run_child)
@@ -155,6 +155,8 @@ def child_cases(f):
          r"cells: expected whole numbers from 1 to 1000000000"),
         ("cells past the budget", abstract_args(f, "good", SPEC, "30000,30000"),
          r"the abstraction of 900000000 cells x 3 inputs.*memory budget"),
+        ("edges past the budget", abstract_args(f, "good", SPEC, "500000000,2"),
+         r"the edges of a partition of 500000000 x 2 cells.*memory budget"),
         ("dynamics raise", abstract_args(f, "raises"),
          r"dynamics f raised ZeroDivisionError: the user's bug"),
         ("dynamics wrong shape", abstract_args(f, "wrong_shape"),
@@ -176,7 +178,7 @@ def child_cases(f):
     ]
 
 
-CHILD_CASES = 18
+CHILD_CASES = 19
 
 
 def test_the_child_cases_are_counted(files):
@@ -234,6 +236,12 @@ def test_a_controller_for_another_horizon_is_refused(files, capsys, guard):
     st.text(alphabet="0123456789,.-+eE x", max_size=12),
     st.sampled_from(["0", "0,8", "-3,8", "1.5,8", "8,8,8", "", ",", "1e9,1e9", "nan,8"])))
 def test_drawn_cells_end_in_a_result_or_one_line(files, text, capsys):
+    try:  # a valid partition of thousands of cells is slow, not hostile: not drawn
+        counts = [int(c) for c in text.split(",")]
+        assume(len(counts) not in (1, 2) or min(counts) < 1 or
+               not 400 < counts[0] * counts[-1] <= 10**6)
+    except ValueError:
+        pass
     status, out, err = run(abstract_args(files, "good", SPEC, text, INIT, "--json"), capsys)
     if status == 0:
         result = json.loads(out)

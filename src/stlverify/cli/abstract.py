@@ -85,12 +85,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     x0 = parse_numbers(args.init, "--init")
     formula = parse_spec(args.spec)
 
+    from stlverify.systems.system import load_system
+
+    system = load_system(args.system, max_input_size=args.max_input_size)  # before numba loads
     from stlverify.systems.abstraction import DEFAULT_TOLERANCE, abstract, estimate_bytes
     from stlverify.systems.induction import certify_system
     from stlverify.systems.partition import axis_thresholds, check_cells, uniform_partition
-    from stlverify.systems.system import load_system
 
-    system = load_system(args.system, max_input_size=args.max_input_size)
     if len(x0) != system.n_states:
         raise UsageError(f"--init: expected {system.n_states} coordinates "
                          f"({','.join(system.states)}), got {len(x0)}")
@@ -100,7 +101,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     axis_thresholds(formula, system.states)  # refuses a predicate that is not axis-aligned
     limit = memory_budget(args).get("memory_budget", DEFAULT_MEMORY_BUDGET)
     tolerance = DEFAULT_TOLERANCE if args.tolerance is None else args.tolerance
-    partition = uniform_partition(system.domain, tuple(cells), formula, system.states)
+    partition = uniform_partition(system.domain, tuple(cells), formula, system.states,
+                                  memory_budget=limit)
     MemoryBudget(limit).reserve(estimate_bytes(system, partition, tolerance=tolerance),
                                 f"the abstraction of {partition.n_cells} cells x "
                                 f"{system.n_inputs} inputs")

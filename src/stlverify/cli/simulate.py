@@ -42,7 +42,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     x0 = parse_numbers(args.init, "--init")
     formula = parse_spec(args.spec)
     from stlverify.systems.controller import load_controller
-    from stlverify.systems.simulate import simulate
     from stlverify.systems.system import load_system
 
     system = load_system(args.system, max_input_size=args.max_input_size)
@@ -50,6 +49,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                                  **memory_budget(args))
     if len(x0) != system.n_states:
         raise UsageError(f"--init: expected {system.n_states} coordinates, got {len(x0)}")
+    from stlverify.systems.simulate import simulate
     result = simulate(system, controller, formula, x0, runs=args.runs, seed=args.seed,
                       **memory_budget(args))
     return {

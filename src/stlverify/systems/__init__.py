@@ -13,20 +13,33 @@
 The semantics is docs/semantics.md, "Continuous systems"; the guide is docs/continuous.md.
 """
 
-from stlverify.systems.abstraction import Abstraction, abstract, estimate_bytes
-from stlverify.systems.induction import SystemCertificate, certify_system
-from stlverify.systems.partition import Partition, uniform_partition
-from stlverify.systems.system import System, load_system, system_from_dict
+from importlib import import_module
 
-__all__ = [
-    "Abstraction",
-    "abstract",
-    "estimate_bytes",
-    "SystemCertificate",
-    "certify_system",
-    "Partition",
-    "uniform_partition",
-    "System",
-    "load_system",
-    "system_from_dict",
-]
+#: Public name -> the module that defines it (imported on first use: reading a file, or
+#: refusing a bad one, need not load numba and scipy first).
+_WHERE = {
+    "Abstraction": "abstraction",
+    "abstract": "abstraction",
+    "estimate_bytes": "abstraction",
+    "SystemCertificate": "induction",
+    "certify_system": "induction",
+    "Partition": "partition",
+    "uniform_partition": "partition",
+    "System": "system",
+    "load_system": "system",
+    "system_from_dict": "system",
+}
+
+__all__ = list(_WHERE)
+
+
+def __getattr__(name: str):
+    if name in _WHERE:
+        value = getattr(import_module(f"stlverify.systems.{_WHERE[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'stlverify.systems' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + __all__)

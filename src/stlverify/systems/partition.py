@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.errors import ArgumentError, FormulaError, ModelError
 from stlverify.monitors.progression import atoms_of
 from stlverify.stl.ast import Formula, Predicate
@@ -173,6 +174,8 @@ def uniform_partition(
     cells: int | Sequence[int],
     formula: Formula | None = None,
     states: Sequence[str] | None = None,
+    *,
+    memory_budget: int = DEFAULT_MEMORY_BUDGET,
 ) -> Partition:
     """Uniform edges from `cells` per axis, plus every threshold of `formula` inside the domain.
 
@@ -180,11 +183,17 @@ def uniform_partition(
     ------
     ArgumentError
         For a bad cell count.
+    SizeError
+        If the edges alone would pass `memory_budget`.
     FormulaError
         For a predicate that is not axis-aligned.
     """
     domain = np.asarray(domain, dtype=np.float64)
     counts = check_cells(cells, len(domain))
+    # the edges, their widths and linspace's temporary, before any is built
+    MemoryBudget(memory_budget).reserve(
+        24 * sum(count + 1 for count in counts),
+        f"the edges of a partition of {' x '.join(map(str, counts))} cells")
     thresholds = (axis_thresholds(formula, states) if formula is not None
                   else [[] for _ in domain])
     edges = []

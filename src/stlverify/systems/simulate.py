@@ -29,8 +29,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import beta as beta_distribution
-
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.errors import ArgumentError, PolicyError
 from stlverify.stl.ast import Formula, horizon
@@ -78,6 +76,8 @@ def clopper_pearson(successes: int, runs: int, confidence: float = CONFIDENCE):
     >>> [round(v, 4) for v in clopper_pearson(50, 100, 0.95)]
     [0.3983, 0.6017]
     """
+    from scipy.stats import beta as beta_distribution  # scipy.stats loads in seconds
+
     alpha = 1.0 - confidence
     low = 0.0 if successes == 0 else float(beta_distribution.ppf(alpha / 2, successes,
                                                                  runs - successes + 1))
