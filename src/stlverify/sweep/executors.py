@@ -33,7 +33,7 @@ from stlverify.sweep.journal import Journal, output_paths
 from stlverify.sweep.runs import Run, RunResult, integer_argument, run_one
 from stlverify.sweep.tables import histogram_figure, histogram_groups, write_tables
 
-__all__ = ["EXECUTORS", "run_sweep", "check_scheduler_address"]
+__all__ = ["EXECUTORS", "run_sweep", "check_scheduler_address", "dask_client"]
 
 #: Where :func:`run_sweep` runs: a local process pool, a Dask cluster, or this process.
 EXECUTORS = ("local", "dask", "serial")
@@ -284,8 +284,31 @@ def _connect(address: str):
                          f"({type(error).__name__}: {detail})") from None
 
 
-def _dask_client(scheduler: Any, workers: int | None):
-    """``(client, things to close)`` for an address, a Client, a cluster, or None."""
+def dask_client(scheduler: Any, workers: int | None):
+    """``(client, things to close)`` for an address, a Client, a cluster, or None.
+
+    The one way stlverify reaches Dask (the sweeps, and the abstraction of continuous
+    systems).
+
+    Parameters
+    ----------
+    scheduler : str, dask.distributed.Client, a cluster, or None
+        An address ``scheme://host:port`` (checked, then connected to with short timeouts), a
+        Client (used as it is, not closed), a cluster, or None for a new ``LocalCluster``.
+    workers : int or None
+        Single-threaded worker processes of that ``LocalCluster`` (default: the CPU count).
+
+    Returns
+    -------
+    client : dask.distributed.Client
+    owned : list
+        What the caller closes when done (the client and cluster it did not pass in).
+
+    Raises
+    ------
+    SweepError
+        For an address that is malformed or where no usable scheduler answers.
+    """
     from distributed import Client, LocalCluster
 
     if isinstance(scheduler, Client):
@@ -315,7 +338,7 @@ def _dask(runs: list[Run], scheduler: Any, workers: int | None, memory_budget: i
         raise SweepError(
             "executor='dask' needs dask.distributed: pip install 'stlverify[dask]'"
         ) from None
-    client, owned = _dask_client(scheduler, workers)
+    client, owned = dask_client(scheduler, workers)
     pending: dict[str, tuple[Any, Run]] = {}
     futures = as_completed()
     token = uuid.uuid4().hex[:8]

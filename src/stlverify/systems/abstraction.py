@@ -396,9 +396,9 @@ def _dask_chunks(system, partition, chunks, z, widen, offsets, scheduler, store)
     except ImportError:  # pragma: no cover - dask is an extra
         raise ArgumentError("executor 'dask' needs dask[distributed] (pip install "
                             "stlverify[dask])") from None
-    from stlverify.sweep.executors import _dask_client  # the sweeps' executor
+    from stlverify.sweep.executors import dask_client  # the sweeps' executor
 
-    client, owned = _dask_client(scheduler, 2 if scheduler is None else None)
+    client, owned = dask_client(scheduler, 2 if scheduler is None else None)
     try:
         futures = {client.submit(_chunk, system, partition, cells, z, widen, offsets,
                                  pure=False): k for k, cells in enumerate(chunks)}
