@@ -23,11 +23,15 @@ def _system(n, seed):
         "noise": {"std": rng.uniform(0.1, 0.5, n).tolist()}})
 
 
-@pytest.mark.parametrize("n", [1, 2, 3])
+@pytest.mark.parametrize("n, cells", [(1, 30), (1, 300), (2, 9), (2, 80), (3, 5)])
 @pytest.mark.parametrize("intervals", ["decoupled", "joint"])
-def test_compiled_and_plain_agree_bit_for_bit(n, intervals):
+def test_compiled_and_plain_agree_bit_for_bit(n, cells, intervals):
     system = _system(n, n)
-    model = abstract(system, uniform_partition(system.domain, {1: 30, 2: 9, 3: 5}[n]))
+    model = abstract(system, uniform_partition(system.domain, cells))
+    if cells >= 80:  # rows longer than 32 entries take the merge sort
+        longest = (max(model.window_sizes) if intervals == "decoupled"
+                   else np.prod(model.window_sizes))
+        assert longest > 32
     rng = np.random.default_rng(0)
     V = rng.random(model.partition.n_cells)
     cells = rng.choice(model.partition.n_cells, min(40, model.partition.n_cells), replace=False)
