@@ -19,6 +19,7 @@ Run from the repository root (docs/testing.md)::
     python benchmarks/mutants.py --only sprt     # the mutants whose name contains "sprt"
     python benchmarks/mutants.py --ref main      # against another commit
     python benchmarks/mutants.py --first         # stop at each mutant's first catching file
+    python benchmarks/mutants.py --reverse       # from the end (a second process meets the first)
 
 The exit status is 0 when every mutant was caught and every test file passed unmutated, 1
 otherwise (a surviving mutant, a stale one, or a baseline failure).
