@@ -16,7 +16,7 @@ import pytest
 from stlverify.stl.parse import parse
 from stlverify.systems import abstract, certify_system, system_from_dict, uniform_partition
 from stlverify.systems.partition import Partition
-from stlverify.systems.refine import refine, slabs_to_split
+from stlverify.systems.refine import gap_contributions, refine, slabs_to_split
 
 
 def reference_split(shape, gap, max_cells):
@@ -75,3 +75,84 @@ def test_the_refinement_keeps_the_edges_the_budget_and_reports_its_last_certific
     again = certify_system(abstract(system, refined.model.partition), spec).at([4.2, 1.0])
     assert (refined.lower, refined.upper) == again[:2] == refined.history[-1][1:]
     assert refined.gap == refined.upper - refined.lower > 0
+
+
+def reference_contributions(result, x0):
+    """gap_contributions with explicit loops over time, monitor states, cells and targets."""
+    model, monitor = result.model, result.monitor
+    shape, n = model.partition.shape, model.partition.n_axes
+    U = model.system.n_inputs
+    start = int(model.partition.cell_of(np.asarray([x0], float))[0])
+    score = np.zeros(model.partition.n_cells)
+    for table in (result.table, result.upper_table):
+        mass = {(monitor.initial, start): 1.0}
+        for t in range(monitor.horizon):
+            following = {}
+            for (m, c), p in mass.items():
+                after = int(monitor.next_state[m, result.letters[c]])
+                if monitor.verdict[after] != 0 or p == 0:  # 0: open
+                    continue
+                u = int(table[t][int(np.searchsorted(monitor.layers[t], m)), c])
+                row = c * U + u
+                axes, width = [], model.escape
+                for axis in range(n):
+                    lo, hi = model.axis_bounds(axis, row)
+                    rest = model.rest[axis, row]
+                    width += float((hi - lo).sum() + rest[1] - rest[0])
+                    middle = (lo + hi) / 2
+                    axes.append(middle / (middle.sum() + (rest[0] + rest[1]) / 2))
+                score[c] += p * width
+                for target in itertools.product(*[range(k) for k in shape]):
+                    q = p * np.prod([axes[i][target[i]] for i in range(n)])
+                    cell = int(np.ravel_multi_index(target, shape))
+                    following[after, cell] = following.get((after, cell), 0.0) + q
+            mass = following
+    return score
+
+
+@pytest.mark.parametrize("spec, x0", [("F[0,3] (x > 6.5 & y > 1.5)", [4.2, 1.0]),
+                                      ("(x > 1) U[0,3] (x > 6.5 | y > 3)", [3.1, 0.7])])
+def test_the_contributions_are_those_of_the_rule(spec, x0):
+    """Each cell's occupation under both controllers times its row's interval width, against
+    explicit loops (a 2-D system, so the product over axes and several monitor states)."""
+    system = system_from_dict({"states": ["x", "y"], "domain": [[0, 10], [0, 4]],
+                               "dynamics": {"A": [[1.0, 0.05], [0.0, 0.9]],
+                                            "B": [[1.0, 0.0], [0.0, 1.0]]},
+                               "inputs": [[0, 0], [1, 0], [0, 1], [-1, 0]],
+                               "noise": {"std": [0.5, 0.3]}})
+    formula = parse(spec)
+    model = abstract(system, uniform_partition(system.domain, (9, 5), formula, system.states))
+    result = certify_system(model, formula, upper_policy=True)
+    got = gap_contributions(result, x0)
+    expected = reference_contributions(result, x0)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-15)
+    assert (expected > 0).sum() >= 10
+    # the lower bound's table alone: the same rule, fewer paths
+    lower_only = gap_contributions(certify_system(model, formula), x0)
+    assert (lower_only <= got + 1e-12).all() and lower_only.sum() < got.sum()
+
+
+ONE_D = {"states": ["x"], "domain": [[0, 10]], "dynamics": {"A": [[1.0]], "B": [[1.0]]},
+         "inputs": [[-1], [0], [1]]}
+
+
+@pytest.mark.parametrize("std, spec, x0, cells", [
+    (0.5, "F[0,4] (x > 7)", 4.2, 300),  # the reviewer's case: 10 -> 300 cells left 0.663
+    (0.5, "F[0,4] (x > 7)", 4.2, 60),
+    (0.4, "(x > 0.5) U[0,5] (x > 8)", 3.3, 150),
+    (0.3, "F[0,5] (x > 2 & x < 3) & G[0,5] (x < 9)", 6.1, 200),
+])
+def test_refining_to_n_cells_is_no_worse_than_n_uniform_cells(std, spec, x0, cells):
+    """The gap at x0 after refining 10 cells up to N is at most that of a uniform partition
+    with as many cells, computed by abstracting and certifying that uniform partition."""
+    system = system_from_dict({**ONE_D, "noise": {"std": [std]}})
+    formula = parse(spec)
+    start = uniform_partition(system.domain, 10, formula, system.states)
+    refined = refine(system, formula, start, [x0], gap=0.0, max_cells=cells)
+    n = refined.model.partition.n_cells
+    assert cells * 0.9 <= n <= cells
+    uniform = uniform_partition(system.domain, n, formula, system.states)
+    lower, upper, _ = certify_system(abstract(system, uniform), formula).at([x0])
+    assert 0.02 < upper - lower < 0.5  # a case where the cells matter
+    assert refined.lower <= upper and lower <= refined.upper  # both bracket the true value
+    assert refined.gap <= upper - lower, (refined.history[-1], (n, lower, upper))

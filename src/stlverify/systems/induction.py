@@ -106,6 +106,9 @@ class SystemCertificate:
         ``monitor.layers[t][p]``, for t = 0 … T − 1 (−1 where the monitor is decided there).
     intervals : str
     seconds : float
+    upper_table : tuple of ndarray of int16, or None
+        Like `table`, the inputs that attain the upper bound (optimistic nature), kept only
+        when asked for (``certify_system(..., upper_policy=True)``; refinement reads it).
     """
 
     model: Abstraction
@@ -117,6 +120,7 @@ class SystemCertificate:
     table: tuple[np.ndarray, ...]
     intervals: str
     seconds: float
+    upper_table: tuple[np.ndarray, ...] | None = None
 
     @property
     def horizon(self) -> int:
@@ -199,6 +203,7 @@ def certify_system(
     intervals: str = DECOUPLED,
     compiled: bool = True,
     memory_budget: int | MemoryBudget = DEFAULT_MEMORY_BUDGET,
+    upper_policy: bool = False,
 ) -> SystemCertificate:
     """Certified lower and upper bounds per initial cell, and the lower bound's controller.
 
@@ -212,6 +217,8 @@ def certify_system(
     compiled : bool
         The numba kernel (default) or its plain twin (tests).
     memory_budget : int or MemoryBudget
+    upper_policy : bool
+        Also keep the inputs that attain the upper bound (``upper_table``).
 
     Returns
     -------
@@ -249,11 +256,13 @@ def certify_system(
         letters = np.zeros(model.partition.n_cells, np.int64)
     C = model.partition.n_cells
     widest = max(monitor.layer_sizes)
-    policy_bytes = sum(monitor.layer_sizes[:-1]) * C * 2
+    policy_bytes = sum(monitor.layer_sizes[:-1]) * C * 2 * (2 if upper_policy else 1)
     budget.reserve(policy_bytes + 4 * widest * C * 8 + C * 8 * 8,
                    f"the value layers and controller table of {C} cells x "
                    f"{monitor.n_states} monitor states")
     lower, table = _induction(model, monitor, letters, True, intervals, compiled, True)
-    upper, _ = _induction(model, monitor, letters, False, intervals, compiled, False)
+    upper, upper_table = _induction(model, monitor, letters, False, intervals, compiled,
+                                    upper_policy)
     return SystemCertificate(model, formula, monitor, letters, lower, upper, table, intervals,
-                             time.perf_counter() - start)
+                             time.perf_counter() - start,
+                             upper_table if upper_policy else None)
