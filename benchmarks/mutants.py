@@ -251,6 +251,19 @@ MUTANTS = [
          'np.argsort(-score, kind="stable")', 'np.argsort(score, kind="stable")'),
     ),
     mutant(
+        "refinement: the upper bound's controller's paths not scored",
+        ("tests/systems/test_refine_power.py",),
+        ("src/stlverify/systems/refine.py",
+         "([result.upper_table] if result.upper_table is not None else [])", "[]"),
+    ),
+    mutant(
+        "refinement: a cell scored by its own gap, not its contribution from x0",
+        ("tests/systems/test_refine_power.py",),
+        ("src/stlverify/systems/refine.py",
+         "        chosen = slabs_to_split(partition, score, max_cells)",
+         "        chosen = slabs_to_split(partition, result.upper - result.lower, max_cells)"),
+    ),
+    mutant(
         "Monte Carlo interval: both tails at the full level",
         ("tests/systems/test_induction_power.py", "tests/systems/test_soundness.py"),
         ("src/stlverify/systems/simulate.py",
