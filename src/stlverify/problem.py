@@ -60,6 +60,7 @@ from stlverify.product import (
 )
 from stlverify.solve.backward import evaluate_satisfaction, solve_reward, solve_satisfaction
 from stlverify.solve.objective import RewardResult, SatisfactionResult, check_beta
+from stlverify.solve.reachable import EvaluationCache
 from stlverify.solve.unrolled import UnrolledProduct, unroll
 from stlverify.stl.ast import Formula
 from stlverify.stl.fragment import Decomposition
@@ -206,6 +207,11 @@ class Problem:
             self.horizon = self.decomposition.T
             check_variables(model, self.decomposition)
         self.initial = check_initial_state(model, initial)
+        #: the forward exploration :meth:`probability` keeps to evaluate the next policy on
+        #: the same product, the values the same to the bit: within each evaluation's memory
+        #: budget, and at most half the budget in all (the problem's other solves do not
+        #: count what it keeps, so it leaves them the other half)
+        self.evaluations = EvaluationCache(limit=self.memory_budget // 2)
 
     @property
     def in_fragment(self) -> bool:
@@ -427,12 +433,15 @@ class Problem:
         if policy.memory == "automaton":
             from stlverify.solve.backward import evaluate_probability
 
-            return evaluate_probability(self.automaton_product, policy, self.initial)
+            return evaluate_probability(self.automaton_product, policy, self.initial,
+                                        cache=self.evaluations)
         if policy.memory == "tau":
             return evaluate_satisfaction(self.tau_mdp, policy, self.initial)
         if policy.memory == "exact":
-            return evaluate_satisfaction(self.exact_product, policy, self.initial)
-        return evaluate_satisfaction(self.flag_mdp, policy, self.initial, judged=self.judged)
+            return evaluate_satisfaction(self.exact_product, policy, self.initial,
+                                         cache=self.evaluations)
+        return evaluate_satisfaction(self.flag_mdp, policy, self.initial, judged=self.judged,
+                                     cache=self.evaluations)
 
     # -- Problem 3 and Theorem 1 ----------------------------------------------------------------
 

@@ -208,6 +208,11 @@ class LocalModel:
         return self.capacity * (8 + 8 + 1) + rows_bytes(self.capacity, self.n_actions,
                                                         self.width)
 
+    @property
+    def n_states_bytes(self) -> int:
+        """Bytes of the local numbers of every MDP state (8 per state)."""
+        return self._local_of.nbytes
+
     def _grow(self, capacity: int, width: int) -> None:
         capacity = max(capacity, 2 * self.capacity, 64)
         width = max(width, self.width)
@@ -422,9 +427,13 @@ class StepPlan:
         As for :func:`layer_backup_twin`.
     positions : ndarray of int32, optional
         Zeroed scratch of at least ``n_local · W`` entries (saves a search; left zeroed).
+    rows : bool
+        Keep the codes' rows of probabilities and enabled actions (what a backup reads); an
+        evaluation (:meth:`evaluate`) reads the chosen action's probabilities from `local`.
     """
 
-    def __init__(self, local, next_monitor, decision, codes, next_codes, positions=None):
+    def __init__(self, local, next_monitor, decision, codes, next_codes, positions=None,
+                 rows=True):
         self.codes, self.next_codes = codes, next_codes
         self.next_monitor, self.decision = next_monitor, decision
         W = next_monitor.shape[1]
@@ -464,9 +473,27 @@ class StepPlan:
         self.lookup = position >= 0
         self.position = np.where(self.lookup, position, 0)
         self.fixed = fixed
-        self.probabilities = local.probabilities[ell]  # (n, D, A)
-        self.enabled = local.enabled[ell]
+        self.probabilities = local.probabilities[ell] if rows else None  # (n, D, A)
+        self.enabled = local.enabled[ell] if rows else None
         self._penalty: dict[bool, np.ndarray] = {}
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes the plan's own arrays hold."""
+        arrays = (self.ell, self.lookup, self.position, self.fixed, self.probabilities,
+                  self.enabled)
+        return sum(array.nbytes for array in arrays if array is not None)
+
+    def evaluate(self, local, chosen: np.ndarray, next_values: np.ndarray) -> np.ndarray:
+        """Expected V_{t+1} under the action ``chosen[i]`` in each code, ``(n,)``: what
+        :func:`layer_evaluate_twin` returns for this step."""
+        values = self.values(next_values)
+        chosen = np.asarray(chosen, np.int64)
+        probabilities = local.probabilities[self.ell, :, chosen]  # (n, D)
+        total = np.zeros(len(self.codes))
+        for d in range(values.shape[1]):  # a loop over the row width, in the kernels' order
+            total += probabilities[:, d] * values[:, d]
+        return total
 
     def matches(self, codes, next_codes, next_monitor, decision) -> bool:
         """Whether this plan is the one of the step from `codes` to `next_codes` under these
@@ -556,11 +583,5 @@ def layer_evaluate_twin(
     positions: np.ndarray | None = None,
 ) -> np.ndarray:
     """Expected V_{t+1} under the action `chosen[i]` in each code (see :func:`layer_backup_twin`)."""
-    plan = StepPlan(local, next_monitor, decision, codes, next_codes, positions)
-    values = plan.values(next_values)
-    chosen = np.asarray(chosen, np.int64)
-    probabilities = local.probabilities[plan.ell, :, chosen]  # (n, D)
-    total = np.zeros(len(codes))
-    for d in range(values.shape[1]):  # a loop over the row width, in the kernels' order
-        total += probabilities[:, d] * values[:, d]
-    return total
+    plan = StepPlan(local, next_monitor, decision, codes, next_codes, positions, rows=False)
+    return plan.evaluate(local, chosen, next_values)

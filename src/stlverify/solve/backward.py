@@ -71,6 +71,7 @@ from stlverify.solve.objective import (
 )
 from stlverify.solve.qualitative import settled_rows
 from stlverify.solve.reachable import (
+    EvaluationCache,
     reachable_evaluation,
     reachable_reward,
     reachable_satisfaction,
@@ -451,6 +452,7 @@ def evaluate_satisfaction(
     initial: int | None = None,
     *,
     judged: Product | None = None,
+    cache: EvaluationCache | None = None,
 ) -> float:
     """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic policy, on the product it reads.
 
@@ -469,6 +471,9 @@ def evaluate_satisfaction(
     judged : Product, optional
         For a ``"flags"`` policy: the F-MDP's MDP × flags × exact monitor, if built already
         (``product.judged()`` otherwise).
+    cache : EvaluationCache, optional
+        Keeps the forward exploration for the next policy on this product and start
+        (:class:`~stlverify.solve.reachable.EvaluationCache`); the value is the same to the bit.
 
     Returns
     -------
@@ -543,7 +548,7 @@ def evaluate_satisfaction(
     # over the (t, s, m) the start reaches with Φ undecided only (docs/semantics.md,
     # "Implicit product")
     budget = MemoryBudget(product.memory_budget, used=product.memory_bytes)
-    value = reachable_evaluation(product, s0, table_of, budget).value
+    value = reachable_evaluation(product, s0, table_of, budget, cache=cache).value
     return float(np.clip(value, 0.0, 1.0))
 
 
@@ -769,6 +774,7 @@ def evaluate_probability(
     policy: Policy,
     initial: int | None = None,
     reads: AutomatonProduct | None = None,
+    cache: EvaluationCache | None = None,
 ) -> float:
     """The exact ``Pr^π[s_{0:T} ⊨ Φ]`` of a deterministic ``"automaton"`` policy.
 
@@ -787,6 +793,10 @@ def evaluate_probability(
         judge the policy against a different Φ. Then the evaluation runs on MDP × both
         monitors (:class:`~stlverify.product.layers.JointLayers`), over the states the start
         reaches. A time-indexed policy needs at least ``T = product.horizon`` layers.
+    cache : EvaluationCache, optional
+        Keeps the forward exploration for the next policy on this product and start, when
+        `reads` is `product` (:class:`~stlverify.solve.reachable.EvaluationCache`); the value
+        is the same to the bit.
 
     Returns
     -------
@@ -830,7 +840,7 @@ def evaluate_probability(
             check_enabled(mdp, t, s, chosen, policy.memory)
             return chosen
 
-        value = reachable_evaluation(product, s0, table_of, budget).value
+        value = reachable_evaluation(product, s0, table_of, budget, cache=cache).value
         return float(np.clip(value, 0.0, 1.0))
     # on MDP × the reader's monitor × the judged one: the policy reads the first
     joint = JointLayers(reader, product)

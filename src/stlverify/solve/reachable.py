@@ -50,6 +50,7 @@ from stlverify.product.reachable import (
 
 __all__ = [
     "COMPILED_FROM_CODES",
+    "EvaluationCache",
     "ReachablePolicy",
     "ReachableValue",
     "reachable_evaluation",
@@ -546,12 +547,116 @@ def reachable_satisfaction(
                    choices)
 
 
+class _Forward:
+    """One product's forward structure from one start, as :class:`EvaluationCache` keeps it:
+    the layers, the passes that explored them (with their local model), the monitor, and per
+    time the step's plan and the states and monitor states of its codes."""
+
+    def __init__(self, product, compiled, layers, passes, monitor, steps, nbytes):
+        self.product, self.compiled = product, compiled
+        self.layers, self.passes, self.monitor = layers, passes, monitor
+        self.steps, self.nbytes = steps, nbytes
+
+
+class EvaluationCache:
+    """What :func:`reachable_evaluation` explores, kept to evaluate many policies on a product.
+
+    A policy's evaluation explores, forward from its start, every product state that can be
+    reached with Φ open: the reached layers, their successors and each step's index tables.
+    None of that depends on the policy. Passed as ``cache=``, this object keeps it from the
+    first evaluation on a product and start, and later evaluations there run the backward
+    pass only, on the same arrays in the same order, so to the same bits.
+
+    Its arrays count against the evaluation's memory budget: they are reserved in each
+    evaluation's budget that reads them, and an exploration whose structure does not fit in
+    the budget beside the evaluation is not kept (the evaluation runs as without a cache).
+    Only the NumPy twins' plans are kept; with the compiled kernels (which build no plans)
+    the layers and local model are. It holds per reached product state, never a dense
+    ``(T, S, M)`` table, at most :attr:`size` products and starts, the latest first, and at
+    most :attr:`limit` bytes in all (the oldest go first; a structure larger than that is
+    not kept).
+
+    Parameters
+    ----------
+    size : int
+        How many products and starts to keep.
+    limit : int, optional
+        The bytes kept at most; unlimited by default (each evaluation's budget still holds).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> from stlverify.product import exact_product
+    >>> from stlverify.solve.backward import evaluate_satisfaction, solve_satisfaction
+    >>> world = GridWorld(6, 6)
+    >>> product = exact_product(world, "F[0,6] G[0,1] (x>4 & y>4)")
+    >>> start = world.cell_of(1.5, 1.5)
+    >>> best = solve_satisfaction(product, start).policy
+    >>> cache = EvaluationCache()
+    >>> first = evaluate_satisfaction(product, best, start, cache=cache)
+    >>> len(cache)
+    1
+    >>> first == evaluate_satisfaction(product, best, start, cache=cache)
+    True
+    """
+
+    def __init__(self, size: int = 4, limit: int | None = None) -> None:
+        self.size = int(size)
+        self.limit = limit
+        self._entries: list[tuple[int, _Forward]] = []
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes the kept structures hold."""
+        return sum(entry.nbytes for _, entry in self._entries)
+
+    def get(self, product, start: int, compiled: bool | None) -> _Forward | None:
+        """The structure kept for `product` (the same object) from `start`, or None."""
+        for position, (kept_start, entry) in enumerate(self._entries):
+            if entry.product is product and kept_start == start and entry.compiled == compiled:
+                self._entries.insert(0, self._entries.pop(position))
+                return entry
+        return None
+
+    def put(self, start: int, entry: _Forward) -> None:
+        """Keep `entry` for its product from `start`, dropping the oldest beyond :attr:`size`
+        entries or :attr:`limit` bytes; an entry larger than the limit is not kept."""
+        if self.limit is not None and entry.nbytes > self.limit:
+            return
+        self._entries.insert(0, (int(start), entry))
+        del self._entries[self.size:]
+        while self.limit is not None and self.nbytes > self.limit:
+            self._entries.pop()
+
+    def discard(self, entry: _Forward) -> None:
+        """Drop `entry` if kept."""
+        self._entries = [(start, kept) for start, kept in self._entries if kept is not entry]
+
+    def clear(self) -> None:
+        """Drop every kept structure."""
+        self._entries.clear()
+
+
+def _forward_bytes(layers, passes) -> int:
+    """Bytes of the layers (each array once) and the local model (with its local numbers of
+    every MDP state) and scratch of `passes`."""
+    distinct = {id(layer): layer.nbytes for layer in layers}
+    local = passes.local
+    return (sum(distinct.values()) + local.nbytes + local.n_states_bytes + passes.marks.nbytes
+            + passes.flags.nbytes)
+
+
 def reachable_evaluation(
     product,
     initial_product_state: int,
     table_of,
     budget: MemoryBudget | None = None,
     compiled: bool | None = None,
+    cache: EvaluationCache | None = None,
 ) -> ReachableValue:
     """The exact ``Pr^π[Φ]`` of a deterministic policy from one product state, reachable part only.
 
@@ -565,6 +670,9 @@ def reachable_evaluation(
         (arrays of int64, m in the monitor's own numbering), as an integer array.
     budget, compiled
         As for :func:`reachable_satisfaction`.
+    cache : EvaluationCache, optional
+        Keeps the forward structure for the next evaluation on this product and start, or
+        gives the one kept; the value is the same to the bit.
 
     Returns
     -------
@@ -575,7 +683,22 @@ def reachable_evaluation(
     PolicyError
         If the policy takes an action a state does not offer.
     """
+    kept = cache.get(product, initial_product_state, compiled) if cache is not None else None
+    if kept is not None:
+        used = budget.used if budget is not None else 0
+        try:
+            return _evaluate_kept(product, initial_product_state, table_of, budget, kept)
+        except SizeError:  # not beside this budget's use: dropped, explored again
+            cache.discard(kept)
+            if budget is not None:
+                budget.release(budget.used - used)
+            return reachable_evaluation(product, initial_product_state, table_of, budget,
+                                        compiled)
     layers, passes, monitor = _explore(product, initial_product_state, budget, compiled)
+    # with a cache, each step's plan is kept while it fits beside the evaluation in the budget
+    steps = [None] * monitor.horizon if cache is not None else None
+    held = _forward_bytes(layers, passes) if cache is not None else 0
+    extras = 0  # the bytes reserved for keeping the steps, beyond the evaluation's
     local = passes.local
     W, T = monitor.width, monitor.horizon
     next_codes, next_values = layers[T], np.zeros(0)
@@ -583,25 +706,101 @@ def reachable_evaluation(
         codes = layers[t]
         step = _step_bytes(len(codes), local, passes.compiled) + len(codes) * 24
         if budget is not None:
-            budget.reserve(step, f"evaluation step {t} ({len(codes)} product states)")
+            try:
+                budget.reserve(step, f"evaluation step {t} ({len(codes)} product states)")
+            except SizeError:
+                if steps is None:
+                    raise
+                # the steps kept so far crowd the evaluation out: dropped, it runs uncached
+                budget.release(extras)
+                steps = None
+                budget.reserve(step, f"evaluation step {t} ({len(codes)} product states)")
         ell, i = np.divmod(codes, W)
         m = monitor.state(t, i)
-        chosen = np.asarray(table_of(t, local.states[ell], m), np.int64)
-        bad = (chosen < 0) | (chosen >= product.n_actions)
-        bad[~bad] = ~local.enabled[ell[~bad], chosen[~bad]]
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            raise PolicyError(
-                f"policy: at t = {t} in state {int(local.states[ell[k]])} (monitor state "
-                f"{int(m[k])}) it takes action {int(chosen[k])}, which that state does not offer"
-            )
-        value = passes.evaluate(monitor.next_monitor(t), monitor.decision(t + 1), codes, chosen,
-                                next_codes, next_values)
+        states = local.states[ell]
+        chosen = _chosen(product, local, table_of, t, ell, states, m)
+        if steps is not None:
+            plan, extra = None, ell.nbytes + states.nbytes + np.asarray(m).nbytes
+            later = steps[t + 1][3] if t + 1 < T and steps[t + 1] is not None else None
+            if later is not None and later.matches(codes, next_codes, monitor.next_monitor(t),
+                                                   monitor.decision(t + 1)):
+                plan = later  # a settled window's steps share their plan
+            elif not passes.compiled:  # the twin's step, its plan kept for the next policy
+                plan = StepPlan(local, monitor.next_monitor(t), monitor.decision(t + 1), codes,
+                                next_codes, passes._marks(), rows=False)
+                extra += plan.nbytes
+            try:
+                if budget is not None:
+                    budget.reserve(extra, f"keeping the forward structure of step {t}")
+            except SizeError:
+                if budget is not None:
+                    budget.release(extras)
+                steps = None  # it does not fit: this evaluation runs as without a cache
+            else:
+                held += extra
+                extras += extra
+                steps[t] = (ell, states, m, plan)
+            value = (plan.evaluate(local, chosen, next_values) if plan is not None else
+                     passes.evaluate(monitor.next_monitor(t), monitor.decision(t + 1), codes,
+                                     chosen, next_codes, next_values))
+        else:
+            value = passes.evaluate(monitor.next_monitor(t), monitor.decision(t + 1), codes,
+                                    chosen, next_codes, next_values)
         if budget is not None:
             budget.release(step - value.nbytes)
             budget.release(next_values.nbytes)
         next_codes, next_values = codes, value
+    if steps is not None:
+        cache.put(initial_product_state,
+                  _Forward(product, compiled, layers, passes, monitor, steps, held))
     return _answer(product, monitor, initial_product_state, layers, next_values, passes)
+
+
+def _chosen(product, local, table_of, t, ell, states, m) -> np.ndarray:
+    """The policy's actions at time t in the codes of local states `ell` (MDP `states`) and
+    monitor states `m`, refused unless each is enabled there."""
+    chosen = np.asarray(table_of(t, states, m), np.int64)
+    bad = (chosen < 0) | (chosen >= product.n_actions)
+    bad[~bad] = ~local.enabled[ell[~bad], chosen[~bad]]
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise PolicyError(
+            f"policy: at t = {t} in state {int(states[k])} (monitor state "
+            f"{int(m[k])}) it takes action {int(chosen[k])}, which that state does not offer"
+        )
+    return chosen
+
+
+def _evaluate_kept(product, start, table_of, budget, kept: _Forward) -> ReachableValue:
+    """:func:`reachable_evaluation` on a kept forward structure: the backward pass only, the
+    same arithmetic on the same arrays. Its bytes are reserved in `budget` first, and each
+    step's what the step allocates (the successors' values and the chosen action's
+    probabilities, ``(n, D)`` each, and the results)."""
+    layers, passes, monitor = kept.layers, kept.passes, kept.monitor
+    local = passes.local
+    passes.budget = local.budget = budget
+    if budget is not None:
+        budget.reserve(kept.nbytes, f"the forward structure kept ({kept.nbytes} bytes)")
+    T = monitor.horizon
+    next_codes, next_values = layers[T], np.zeros(0)
+    for t in range(T - 1, -1, -1):  # a loop over time layers
+        codes = layers[t]
+        ell, states, m, plan = kept.steps[t]
+        step = (len(codes) * (local.width * 16 + 32) if plan is not None else
+                _step_bytes(len(codes), local, passes.compiled) + len(codes) * 24)
+        if budget is not None:
+            budget.reserve(step, f"evaluation step {t} ({len(codes)} product states)")
+        chosen = _chosen(product, local, table_of, t, ell, states, m)
+        if plan is not None:
+            value = plan.evaluate(local, chosen, next_values)
+        else:  # the compiled kernel's step
+            value = passes.evaluate(monitor.next_monitor(t), monitor.decision(t + 1), codes,
+                                    chosen, next_codes, next_values)
+        if budget is not None:
+            budget.release(step - value.nbytes)
+            budget.release(next_values.nbytes)
+        next_codes, next_values = codes, value
+    return _answer(product, monitor, start, layers, next_values, passes)
 
 
 def reachable_restricted(
