@@ -9,10 +9,12 @@ Usage::
 The problem is case study 2 with h = 4, ``G[0,12] (F[0,4] A & F[0,4] B)`` on the paper's 6 × 6
 grid from (1.5, 1.5), learned on the F-MDP for 10 000 episodes with β = 50 (issue 21's target:
 50 checkpoints add at most 20 % to the ``learn`` command's wall time, for each of 20 seeds).
-For each seed the command runs twice as a fresh process, ``stlverify learn ... --json`` and
-the same with ``--curve OUT.csv --checkpoints 50``, in alternating order; the ratio of their
-wall times is printed per seed, with the largest, and the ratio of the two processes' CPU
-times (user + system), which a shared machine's load distorts less. Beside it the same two commands run in this
+For each seed the command runs as a fresh process, ``stlverify learn ... --json`` and the
+same with ``--curve OUT.csv --checkpoints 50``, in alternating order, ``--repeats`` times
+each (3 by default); the ratio of their fastest wall times is printed per seed, with the
+largest, and the ratio of the two commands' least CPU times (user + system), which a shared
+machine's load distorts less. (On a loaded machine one run of a 2 s process varies by ±30 %:
+the fastest of a few runs is what the command costs when it is not preempted.) Beside it the same two commands run in this
 process (``stlverify.cli.main``, everything loaded and compiled already), which leaves out the
 start-up both share and so is the stricter ratio. The curve file is checked to have 50 rows
 and its last value to be the run's ``pr_exact``.
@@ -84,6 +86,8 @@ def main() -> None:
     parser.add_argument("--learning-rate", type=float, default=None,
                         help="a constant rate instead of the paper's 0.95^k")
     parser.add_argument("--in-process-only", action="store_true")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="fresh processes per command and seed; the fastest is taken")
     args = parser.parse_args()
     folder = tempfile.mkdtemp(prefix="curve-cost-")
     curve = os.path.join(folder, "curve.csv")
@@ -104,10 +108,16 @@ def main() -> None:
         inner_ratios.append(with_curve[0] / plain[0])
         cells = ["", "", "", ""]
         if not args.in_process_only:
-            timed = {}
-            for extra in ((None, curve) if seed % 2 == 0 else (curve, None)):
-                timed[extra is None] = as_process(command(seed, args.learning_rate, extra))
-            check_curve(curve, timed[False][1])
+            walls, cpus = {True: [], False: []}, {True: [], False: []}
+            for repeat in range(args.repeats):
+                order = (None, curve) if (seed + repeat) % 2 == 0 else (curve, None)
+                for extra in order:
+                    wall, report, cpu = as_process(command(seed, args.learning_rate, extra))
+                    walls[extra is None].append(wall)
+                    cpus[extra is None].append(cpu)
+                    if extra is not None:
+                        check_curve(curve, report)
+            timed = {plain: (min(walls[plain]), None, min(cpus[plain])) for plain in walls}
             ratio = timed[False][0] / timed[True][0]
             process_ratios.append(ratio)
             cpu_ratios.append(timed[False][2] / timed[True][2])
