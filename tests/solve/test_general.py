@@ -18,7 +18,7 @@ from histories import (  # tests/solve/histories.py, the brute-force reference
     satisfied,
     small_mdps,
 )
-from hypothesis import given, settings
+from hypothesis import given, settings, target
 from hypothesis import strategies as st
 
 from stlverify.errors import ModelError, PolicyError, SizeError, StlVerifyError
@@ -91,7 +91,9 @@ def test_pmax_and_pmin_are_expectimax_over_histories_and_most_draws_are_nontrivi
                 result.probability, abs=1e-12)
             assert policy_value_over_trajectories(mdp, product, result.policy, leaf, s0) == \
                 pytest.approx(result.probability, abs=1e-9)
-        shares.append(0 < best.probability < 1 or worst.probability != best.probability)
+        nontrivial = 0 < best.probability < 1 or worst.probability != best.probability
+        target(float(nontrivial), label="non-trivial draw")  # steer towards open questions
+        shares.append(nontrivial)
 
     check()
     assert np.mean(shares) >= 0.3, f"only {np.mean(shares):.0%} of the draws were non-trivial"
