@@ -20,6 +20,7 @@ this file is collected from it).
 
 import importlib
 import itertools
+import math
 import os
 
 import numpy as np
@@ -605,3 +606,44 @@ class Tally:
                if self.counts[name][0] < least}
         assert not few, f"property tests recorded fewer than {least} draws: {few}"
         return self.assert_share(share, least)
+
+
+# ---------------------------------------------------------------------------------------------
+# Models with rare successors: what certificates and the certified learner must not miss
+
+#: The model of the certificates' issue: the goal with 0.999, a trap with 0.001.
+TRAP = MDP([[[0, 0.999, 0.001], [0, 1, 0], [0, 0, 1]]], {"x": [0, 1, 0], "y": [0, 0, 1]},
+           initial=0)
+TRAP_SPEC = "F[0,1] G[0,0] (x > 0.5)"
+#: Formulas over :func:`rare_successor_mdps`: reach the goal and stay (the rare trap breaks
+#: it), or avoid the trap.
+RARE_FORMULAS = ("F[0,2] G[0,1] (x > 0.5)", "G[0,2] G[0,0] (y < 0.5)",
+                 "F[0,1] G[0,0] (x > 0.5)")
+
+
+@st.composite
+def rare_successor_mdps(draw, actions=st.integers(1, 2)):
+    """States 0 (start), 1 (goal, x = 1), 2 (trap, y = 1, absorbing), 3 (elsewhere).
+
+    Every row of states 0, 1, 3 puts a rare mass ``p ∈ [10⁻⁴, 0.05]`` (log-uniform) on the
+    trap, the rest on 0, 1 and 3 in drawn proportions (some zero); `actions` draws how many
+    actions (named a, b, ...).
+    """
+    n_actions = draw(actions)
+    matrices = []
+    for _ in range(n_actions):
+        rows = []
+        for s in range(4):
+            if s == 2:
+                rows.append([0.0, 0.0, 1.0, 0.0])
+                continue
+            rare = 10.0 ** draw(st.floats(-4.0, math.log10(0.05)))
+            weights = np.array([draw(st.integers(0, 4)) for _ in range(3)], float)
+            if weights.sum() == 0:
+                weights[1] = 1.0
+            main = (1 - rare) * weights / weights.sum()
+            rows.append([main[0], main[1], rare, main[2]])
+        matrices.append(np.array(rows))
+    return MDP(matrices, {"x": [0, 1, 0, 0], "y": [0, 0, 1, 0]},
+               actions=[chr(ord("a") + a) for a in range(n_actions)], initial=0)
+

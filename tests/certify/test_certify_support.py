@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from conftest import Tally
+from conftest import RARE_FORMULAS, TRAP, TRAP_SPEC, Tally, rare_successor_mdps
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import binom
@@ -30,37 +30,13 @@ TALLY = Tally()
 DELTA = 0.2  # large, so that the intervals are narrow and a wrong certificate is likelier
 SEEDS = 15  # per drawn model and mode
 #: The formulas: reach the goal and stay (the rare trap breaks it), or avoid the trap.
-FORMULAS = ("F[0,2] G[0,1] (x > 0.5)", "G[0,2] G[0,0] (y < 0.5)", "F[0,1] G[0,0] (x > 0.5)")
-
-#: the issue's example: the goal with 0.999, a trap with 0.001
-RARE = MDP([[[0, 0.999, 0.001], [0, 1, 0], [0, 0, 1]]], {"x": [0, 1, 0], "y": [0, 0, 1]},
-           initial=0)
-RARE_SPEC = "F[0,1] G[0,0] (x > 0.5)"
+FORMULAS = RARE_FORMULAS
 
 
 @st.composite
 def rare_models(draw):
-    """States 0 (start), 1 (goal, x = 1), 2 (trap, y = 1, absorbing), 3 (elsewhere).
-
-    Every row of states 0, 1, 3 puts a rare mass ``p ∈ [10⁻⁴, 0.05]`` (log-uniform) on the
-    trap, the rest on 0, 1 and 3 in drawn proportions (some zero).
-    """
-    n_actions = draw(st.integers(1, 2))
-    matrices = []
-    for _ in range(n_actions):
-        rows = []
-        for s in range(4):
-            if s == 2:
-                rows.append([0.0, 0.0, 1.0, 0.0])
-                continue
-            rare = 10.0 ** draw(st.floats(-4.0, math.log10(0.05)))
-            weights = np.array([draw(st.integers(0, 4)) for _ in range(3)], float)
-            if weights.sum() == 0:
-                weights[1] = 1.0
-            main = (1 - rare) * weights / weights.sum()
-            rows.append([main[0], main[1], rare, main[2]])
-        matrices.append(np.array(rows))
-    mdp = MDP(matrices, {"x": [0, 1, 0, 0], "y": [0, 0, 1, 0]}, initial=0)
+    """A model of :func:`conftest.rare_successor_mdps`, a formula and the samples per pair."""
+    mdp = draw(rare_successor_mdps())
     return mdp, draw(st.sampled_from(FORMULAS)), draw(st.sampled_from((100, 1000, 10_000)))
 
 
@@ -130,14 +106,14 @@ def test_no_mode_is_wrong_more_often_than_its_delta_allows():
 
 def test_observed_without_its_assumption_is_wrong_far_more_often_than_delta():
     # the issue's report: 200 samples, the trap (0.001) unseen with probability 0.999^200
-    pmax = max_satisfaction_lp(RARE, RARE_SPEC).probability
+    pmax = max_satisfaction_lp(TRAP, TRAP_SPEC).probability
     assert abs(pmax - 0.999) < 1e-12
     wrong = {"observed": 0, "all": 0, "declared": 0}
     for seed in range(100):
         for mode in wrong:
-            model = sample_interval_mdp(mdp_sampler(RARE), 200, like=RARE, delta=0.05,
+            model = sample_interval_mdp(mdp_sampler(TRAP), 200, like=TRAP, delta=0.05,
                                         support=mode, seed=seed)
-            certificate = certify(model, RARE_SPEC)
+            certificate = certify(model, TRAP_SPEC)
             wrong[mode] += not certificate.lower <= pmax <= certificate.upper
     # Pr[trap unseen] = 0.999^200 = 0.819; then lower = upper = 1 > 0.999
     assert wrong["observed"] >= binom.ppf(1e-6, 100, 0.999**200) > 5 * 0.05 * 100
@@ -149,9 +125,9 @@ def test_every_certificate_names_its_assumptions():
     lines = {}
     for mode, P in (("all", None), ("declared", None), ("observed", None), ("all", 1e-3),
                     ("declared", 1e-3)):
-        model = interval_mdp_from_counts(counts, like=RARE, delta=0.05, support=mode,
+        model = interval_mdp_from_counts(counts, like=TRAP, delta=0.05, support=mode,
                                          min_probability=P)
-        certificate = certify(model, RARE_SPEC)
+        certificate = certify(model, TRAP_SPEC)
         assert certificate.assumptions == model.assumptions
         lines[mode, P] = "\n".join(certificate.assumptions)
         assert "samples: independent draws" in lines[mode, P]
@@ -162,44 +138,44 @@ def test_every_certificate_names_its_assumptions():
     # with P: the share of δ spent on missing a successor, (1 − P)^n per true successor, at
     # most min(candidates, ⌊1/P⌋) of them per pair: 3 per pair with "all", 2, 1, 1 declared
     assert "probability >= 0.001" in lines["all", 1e-3]
-    model = interval_mdp_from_counts(counts, like=RARE, delta=0.05, min_probability=1e-3)
+    model = interval_mdp_from_counts(counts, like=TRAP, delta=0.05, min_probability=1e-3)
     assert model.delta_support == pytest.approx(3 * 3 * (1 - 1e-3) ** 20000, rel=1e-9)
-    declared = interval_mdp_from_counts(counts, like=RARE, support="declared",
+    declared = interval_mdp_from_counts(counts, like=TRAP, support="declared",
                                         min_probability=1e-3)
     assert declared.delta_support == pytest.approx(4 * (1 - 1e-3) ** 20000, rel=1e-9)
 
 
 def test_declared_support_is_the_models_and_unseen_declared_successors_keep_mass():
     counts = [sp.csr_matrix(np.array([[0, 200, 0], [0, 200, 0], [0, 0, 200]]))]
-    declared = interval_mdp_from_counts(counts, like=RARE, delta=0.05, support="declared")
+    declared = interval_mdp_from_counts(counts, like=TRAP, delta=0.05, support="declared")
     assert declared.n_entries == 4  # 0 -> 1, 0 -> 2, 1 -> 1, 2 -> 2
     # 0 -> 2 unseen in 200: Clopper–Pearson's upper end for 0 of 200 at level δ/4
     assert declared.upper[0][0, 2] == pytest.approx(1 - (0.05 / 4 / 2) ** (1 / 200), rel=1e-9)
     assert declared.lower[0][0, 2] == 0.0 and declared.upper[0][1, 0] == 0.0
-    full = interval_mdp_from_counts(counts, like=RARE, delta=0.05)  # the default: "all"
+    full = interval_mdp_from_counts(counts, like=TRAP, delta=0.05)  # the default: "all"
     assert full.support == "all" and full.n_entries == 9 and full.upper[0][1, 0] > 0
     with pytest.raises(ArgumentError, match=r"support='declared': expected like=MDP"):
         interval_mdp_from_counts(counts, valuations={"x": [0, 1, 0]}, support="declared")
     with pytest.raises(ArgumentError, match=r"got None \(the observed support is an assumption"):
-        interval_mdp_from_counts(counts, like=RARE, support=None)
+        interval_mdp_from_counts(counts, like=TRAP, support=None)
 
 
 def test_min_probability_excludes_the_unseen_raises_the_seen_and_refuses_too_few_samples():
     counts = [sp.csr_matrix(np.array([[0, 9990, 10], [0, 10000, 0], [0, 0, 10000]]))]
-    model = interval_mdp_from_counts(counts, like=RARE, delta=0.05, min_probability=1e-3)
+    model = interval_mdp_from_counts(counts, like=TRAP, delta=0.05, min_probability=1e-3)
     assert model.n_entries == 4 and model.upper[0][1, 0] == 0.0  # unseen: excluded
     # the seen 0 -> 2 (10 of 10 000, Clopper–Pearson's lower end ~4.8e-4) is raised to P
     assert model.lower[0][0, 2] == pytest.approx(1e-3)
     # (1 − 10⁻³)^200 = 0.82 per successor: far above δ, refused with the samples needed
     few = [sp.csr_matrix(np.array([[0, 200, 0], [0, 200, 0], [0, 0, 200]]))]
     with pytest.raises(ArgumentError, match=r"min_probability 0\.001: .* expected about \d+ "):
-        interval_mdp_from_counts(few, like=RARE, min_probability=1e-3)
+        interval_mdp_from_counts(few, like=TRAP, min_probability=1e-3)
     # data against the assumption: three successors seen, at most two of probability >= 0.4
     against = [sp.csr_matrix(np.array([[300, 300, 400], [0, 1000, 0], [0, 0, 1000]]))]
     with pytest.raises(ArgumentError, match=r"the assumption is false for these data"):
-        interval_mdp_from_counts(against, like=RARE, min_probability=0.4)
+        interval_mdp_from_counts(against, like=TRAP, min_probability=0.4)
     with pytest.raises(ArgumentError, match=r"expected the 'all' or a declared support"):
-        interval_mdp_from_counts(counts, like=RARE, support="observed", min_probability=1e-3)
+        interval_mdp_from_counts(counts, like=TRAP, support="observed", min_probability=1e-3)
 
 
 def test_non_trivial_draws():

@@ -12,7 +12,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import Tally, brute_force_optimum
+from conftest import (
+    RARE_FORMULAS,
+    TRAP,
+    TRAP_SPEC,
+    Tally,
+    brute_force_optimum,
+    rare_successor_mdps,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.stats import binom
@@ -28,38 +35,16 @@ TALLY = Tally()
 DELTA = 0.25  # large, so that the intervals are narrow and a wrong certificate is likelier
 SEEDS = 3  # learner seeds per drawn model and mode
 TOLERANCE = 1e-9
-FORMULAS = ("F[0,2] G[0,1] (x > 0.5)", "G[0,2] G[0,0] (y < 0.5)", "F[0,1] G[0,0] (x > 0.5)")
+FORMULAS = RARE_FORMULAS
 
-#: the issue's model: the goal with 0.999, a trap with 0.001
-TRAP = MDP([[[0, 0.999, 0.001], [0, 1, 0], [0, 0, 1]]], {"x": [0, 1, 0], "y": [0, 0, 1]},
-           initial=0)
-TRAP_SPEC = "F[0,1] G[0,0] (x > 0.5)"
 #: a coin: state 0 stays or moves to the absorbing 1
 TRAP_COIN = MDP([[[0.7, 0.3], [0, 1]]], {"x": [0, 1]}, initial=0)
 
 
 @st.composite
 def rare_models(draw):
-    """States 0 (start), 1 (goal, x = 1), 2 (trap, y = 1, absorbing), 3; two actions.
-
-    Every row of states 0, 1, 3 puts a rare mass ``p ∈ [10⁻⁴, 0.05]`` (log-uniform) on the
-    trap, the rest on 0, 1 and 3 in drawn proportions (some zero).
-    """
-    matrices = []
-    for _ in range(2):
-        rows = []
-        for s in range(4):
-            if s == 2:
-                rows.append([0.0, 0.0, 1.0, 0.0])
-                continue
-            rare = 10.0 ** draw(st.floats(-4.0, math.log10(0.05)))
-            weights = np.array([draw(st.integers(0, 4)) for _ in range(3)], float)
-            if weights.sum() == 0:
-                weights[1] = 1.0
-            main = (1 - rare) * weights / weights.sum()
-            rows.append([main[0], main[1], rare, main[2]])
-        matrices.append(np.array(rows))
-    mdp = MDP(matrices, {"x": [0, 1, 0, 0], "y": [0, 0, 1, 0]}, actions=["a", "b"], initial=0)
+    """A model of :func:`conftest.rare_successor_mdps`, a formula and the samples per pair."""
+    mdp = draw(rare_successor_mdps(st.just(2)))
     return mdp, draw(st.sampled_from(FORMULAS)), draw(st.sampled_from((300, 3000, 10_000)))
 
 
