@@ -8,6 +8,8 @@ numbering is checked against ``CompiledMonitor.next_state``), and the twins agai
 kernels bit for bit on the compiled monitor's tables.
 """
 
+import itertools
+
 import numpy as np
 import pytest
 from conftest import Tally, brute_force_optimum, masked_models, split_formulas
@@ -218,9 +220,9 @@ def test_kernels_equal_their_twins_on_the_compiled_monitor():
                 np.testing.assert_array_equal(forward_step(local, *args, codes[t], flags),
                                               codes[t + 1])
                 values = rng.random(len(codes[t + 1]))
-                for maximise in (True, False):
+                for maximise, fast in itertools.product((True, False), (False, True)):
                     plain = layer_backup_twin(local, *args, codes[t], codes[t + 1], values,
-                                              maximise)
+                                              maximise, fast=fast)  # bincount, scipy
                     for parallel in (False, True):
                         kernel = layer_backup(local, *args, codes[t], codes[t + 1], values,
                                               maximise, marks, parallel=parallel)
@@ -229,9 +231,12 @@ def test_kernels_equal_their_twins_on_the_compiled_monitor():
                         assert local.enabled[codes[t] // layers.width, kernel[1]].all()
                 chosen = local.states[codes[t] // layers.width] * 0 + local.enabled[
                     codes[t] // layers.width].argmax(axis=1)
-                np.testing.assert_array_equal(
-                    layer_evaluate(local, *args, codes[t], chosen, codes[t + 1], values, marks),
-                    layer_evaluate_twin(local, *args, codes[t], chosen, codes[t + 1], values))
+                for fast in (False, True):
+                    np.testing.assert_array_equal(
+                        layer_evaluate(local, *args, codes[t], chosen, codes[t + 1], values,
+                                       marks),
+                        layer_evaluate_twin(local, *args, codes[t], chosen, codes[t + 1],
+                                            values, fast=fast))
                 assert not marks.any() and not flags.any()
 
 

@@ -215,17 +215,21 @@ def test_kernels_equal_their_twins_to_the_last_bit():
                                           following)
             values = rng.random(len(following))
             for maximise in (True, False):
-                plain = layer_backup_twin(local, *args, codes, following, values, maximise)
-                for parallel in (False, True):  # the serial kernel and the threaded one
-                    compiled = layer_backup(local, *args, codes, following, values,
-                                            maximise, marks, parallel=parallel)
-                    np.testing.assert_array_equal(compiled[0], plain[0])
-                    np.testing.assert_array_equal(compiled[1], plain[1])
+                for fast in (False, True):  # numpy's bincount and scipy's CSR product
+                    plain = layer_backup_twin(local, *args, codes, following, values,
+                                              maximise, fast=fast)
+                    for parallel in (False, True):  # the serial kernel and the threaded one
+                        compiled = layer_backup(local, *args, codes, following, values,
+                                                maximise, marks, parallel=parallel)
+                        np.testing.assert_array_equal(compiled[0], plain[0])
+                        np.testing.assert_array_equal(compiled[1], plain[1])
             chosen = rng.integers(0, mdp.n_actions, len(codes))
-            np.testing.assert_array_equal(
-                layer_evaluate(local, *args, codes, chosen, following, values, marks),
-                layer_evaluate_twin(local, *args, codes, chosen, following, values),
-            )
+            for fast in (False, True):
+                np.testing.assert_array_equal(
+                    layer_evaluate(local, *args, codes, chosen, following, values, marks),
+                    layer_evaluate_twin(local, *args, codes, chosen, following, values,
+                                        fast=fast),
+                )
             assert not marks.any()  # the kernels leave their marks clear
 
 

@@ -33,6 +33,8 @@ not load numba.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from stlverify.budget import MemoryBudget
@@ -40,6 +42,8 @@ from stlverify.mdp.rows import rows_bytes
 
 __all__ = [
     "LocalModel",
+    "LocalRows",
+    "SparseRows",
     "StepPlan",
     "choice_rows_twin",
     "distinct",
@@ -198,8 +202,15 @@ class LocalModel:
         #: (:func:`stlverify.product.reachable_kernels.choice_rows`) instead of
         #: :meth:`~stlverify.mdp.MDP.rows`; the engine sets it once its kernels run.
         self.compiled = False
+        #: Sum the backward steps with scipy's compiled sparse product
+        #: (:meth:`SparseRows.dot`); the engine sets it where the work pays scipy's import.
+        self.fast_sums = "scipy.sparse" in sys.modules
         self._widest: int | None = None
         self._entering: tuple | None = None
+        self._accepted: tuple | None = None
+        self._rows: LocalRows | None = None
+        self._rows_key: tuple | None = None
+        self._version = 0  # advanced whenever rows are read or the tables regrown
         self._candidates: int | None = None
 
     @property
@@ -234,6 +245,7 @@ class LocalModel:
         enabled[:n] = old.enabled[:n]
         self.successors, self.probabilities, self.enabled = successors, probabilities, enabled
         self.capacity, self.width = capacity, width
+        self._version += 1
 
     def add(self, states: np.ndarray) -> np.ndarray:
         """The local numbers of MDP `states`, numbering those not met before."""
@@ -280,8 +292,36 @@ class LocalModel:
         self.probabilities[todo, :width] = probabilities.transpose(0, 2, 1)
         self.enabled[todo] = enabled
         self.expanded[todo] = True
+        self._version += 1
         if self.budget is not None:
             self.budget.release(n_bytes * 2)
+
+    def step_rows(self) -> LocalRows:
+        """The rows of the states expanded so far as one sparse matrix (:class:`LocalRows`),
+        built on first use and kept while no row is read and no flag changes."""
+        key = (self._version, self.n_local, id(self.enabled))
+        if self._rows is None or self._rows_key != key:
+            if self.budget is not None:
+                self.budget.reserve(LocalRows.bytes_for(self),
+                                    f"the sparse rows of {self.n_local} local states")
+                if self._rows is not None:
+                    self.budget.release(self._rows.nbytes)
+            self._rows = None
+            rows = LocalRows(self)
+            if self.budget is not None:
+                self.budget.release(LocalRows.bytes_for(self) - rows.nbytes)
+            self._rows, self._rows_key = rows, key
+        return self._rows
+
+    def accepted(self, decision: np.ndarray, W: int) -> np.ndarray:
+        """1.0 at each local code ``ℓ · W + j`` where Φ is accepted on entering it
+        (``decision[class(ℓ), j] > 0``), else 0; kept while the table and states stay."""
+        key = (id(decision), self.n_local, W)
+        if self._accepted is None or self._accepted[0] != key or self._accepted[1] is not decision:
+            classes = self.local_class[: self.n_local]
+            judged = decision[classes, 0] if W == 1 else decision[classes][:, :W].ravel()
+            self._accepted = (key, decision, (judged > 0).astype(np.float64))
+        return self._accepted[2]
 
     def entering(self, decision: np.ndarray) -> np.ndarray:
         """For layers of one monitor state (W = 1): ``decision[class(ℓ), 0]`` of every local
@@ -412,88 +452,219 @@ def forward_step_twin(local: LocalModel, next_monitor: np.ndarray, decision: np.
     return entered
 
 
+class SparseRows:
+    """Rows of a sparse matrix in compressed-row form, summed against a vector in entry order.
+
+    Row r's entries are ``indices[indptr[r]:indptr[r + 1]]`` and ``data[…]``; :meth:`dot`
+    returns ``Σ data · x[indices]`` per row, each sum started at 0 and added in the order the
+    entries are stored — the order of the compiled kernels, so the two agree to the last bit.
+    With `fast`, the sums run in scipy's compiled CSR product (``csr_matvec``, the same order);
+    else with :func:`numpy.bincount`, which adds each weight to its row's bin in entry order.
+    scipy.sparse costs a fresh process about 0.1 s to import, so the engine asks for it only
+    where the work is large (:data:`stlverify.solve.reachable.SCIPY_FROM_CODES`).
+
+    Examples
+    --------
+    >>> rows = SparseRows(np.array([0, 2, 2, 3]), np.array([0, 1, 1]), np.array([0.5, 0.5, 1.0]), 2)
+    >>> rows.dot(np.array([1.0, 3.0])).tolist(), rows.dot(np.array([1.0, 3.0]), fast=True).tolist()
+    ([2.0, 0.0, 3.0], [2.0, 0.0, 3.0])
+    >>> rows.take(np.array([2, 0])).dot(np.array([1.0, 3.0])).tolist()
+    [3.0, 2.0]
+    """
+
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray,
+                 n_columns: int) -> None:
+        self.indptr, self.indices, self.data = indptr, indices, data
+        self.n_columns = int(n_columns)
+        self._owner: np.ndarray | None = None
+        self._csr = None
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.indptr) - 1
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the arrays (and the row of each entry, or scipy's copy, once made)."""
+        extra = 0 if self._owner is None else self._owner.nbytes
+        if self._csr is not None:
+            extra += self._csr.indptr.nbytes + self._csr.indices.nbytes
+        return self.indptr.nbytes + self.indices.nbytes + self.data.nbytes + extra
+
+    def take(self, rows: np.ndarray) -> SparseRows:
+        """The rows `rows`, in that order (a loop-free gather of their entries)."""
+        rows = np.asarray(rows, np.int64)
+        begin = self.indptr[rows]
+        lengths = self.indptr[rows + 1] - begin
+        indptr = np.zeros(len(rows) + 1, np.int64)
+        np.cumsum(lengths, out=indptr[1:])
+        entry = np.arange(int(indptr[-1]), dtype=np.int64)
+        entry += np.repeat(begin - indptr[:-1], lengths)
+        return SparseRows(indptr, self.indices[entry], self.data[entry], self.n_columns)
+
+    def dot(self, x: np.ndarray, fast: bool = False) -> np.ndarray:
+        """``Σ_e data[e] · x[indices[e]]`` over each row's entries in order, from 0."""
+        if fast:
+            if self._csr is None:
+                from scipy.sparse import csr_matrix
+
+                self._csr = csr_matrix((self.data, self.indices, self.indptr),
+                                       shape=(self.n_rows, self.n_columns))
+            return self._csr @ x
+        if self._owner is None:
+            self._owner = np.repeat(np.arange(self.n_rows, dtype=np.int64),
+                                    np.diff(self.indptr))
+        weights = np.take(x, self.indices)
+        weights *= self.data
+        return np.bincount(self._owner, weights, minlength=self.n_rows)
+
+
+class LocalRows:
+    """Every expanded local state's rows as one sparse matrix over its *available* actions.
+
+    A state's available actions (enabled, or with any probability in its row) take slots
+    ``0 … E − 1`` in ascending order, E the most of any state; row ``k · n + ℓ`` (n local
+    states) holds slot k of state ℓ, its entries ``P_a(ℓ, successors[ℓ, d])`` for ``d = 0 …
+    D − 1`` where non-zero, in that order, and columns the local states. This is the padded
+    ``(n, D, A)`` table without its zeros: a model with 12 actions of which 3 are enabled per
+    state (csma) keeps a quarter of it.
+
+    Attributes
+    ----------
+    matrix : SparseRows
+        ``E · n`` rows, ``n`` columns.
+    width : int
+        E.
+    actions : ndarray of int16, shape ``(E, n)``
+        The action in each slot, -1 beyond a state's available ones.
+    enabled : ndarray of bool, shape ``(E, n)``
+        Whether the slot's action is enabled.
+    slot : ndarray of int16, shape ``(n, A)``
+        Each action's slot, -1 where not available.
+    """
+
+    def __init__(self, local: LocalModel) -> None:
+        n, A = local.n_local, local.n_actions
+        probabilities = local.probabilities[:n]
+        nonzero = probabilities != 0  # (n, D, A)
+        available = local.enabled[:n] | nonzero.any(axis=1)
+        rank = np.cumsum(available, axis=1, dtype=np.int64) - 1
+        E = max(1, int(available.sum(axis=1).max(initial=0)))
+        ell, a = np.nonzero(available)
+        slots = rank[ell, a]
+        self.width, self.n_local = E, n
+        self.actions = np.full((E, n), -1, np.int16)
+        self.actions[slots, ell] = a
+        self.enabled = np.zeros((E, n), bool)
+        self.enabled[slots, ell] = local.enabled[ell, a]
+        self.slot = np.where(available, rank, -1).astype(np.int16)
+        # the entries in (ℓ, a, d) order: one contiguous run per row, d ascending within it
+        ell, a, d = np.nonzero(nonzero.transpose(0, 2, 1))
+        row = rank[ell, a] * n + ell
+        counts = np.bincount(row, minlength=E * n)
+        indptr = np.zeros(E * n + 1, np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        first = np.ones(len(row), bool)
+        np.not_equal(row[1:], row[:-1], out=first[1:])
+        run_start = np.maximum.accumulate(np.where(first, np.arange(len(row)), 0))
+        place = indptr[row] + (np.arange(len(row)) - run_start)
+        indices = np.empty(len(row), np.int32 if n < 2**31 else np.int64)
+        data = np.empty(len(row))
+        indices[place] = local.successors[ell, d]
+        data[place] = probabilities[ell, d, a]
+        self.matrix = SparseRows(indptr, indices, data, n)
+
+    @staticmethod
+    def bytes_for(local: LocalModel) -> int:
+        """Bytes building the table may take at its peak (the padded mask, the entries)."""
+        n, A, D = local.n_local, local.n_actions, local.width
+        return n * D * A * (1 + 8 * 6) + n * A * 40
+
+    @property
+    def nbytes(self) -> int:
+        return (self.matrix.nbytes + self.actions.nbytes + self.enabled.nbytes
+                + self.slot.nbytes)
+
+
 class StepPlan:
     """What one backward step from layer t to layer t + 1 reads, besides layer t + 1's values.
 
-    The successors of every code of layer t, whether Φ is decided on entering each and its
-    verdict if so, else its position in layer t + 1, and the codes' rows of probabilities.
-    Where a long window's layers have settled (the same states under the same monitor tables,
-    shared arrays: :func:`stlverify.solve.reachable.reachable_satisfaction`), consecutive
-    steps have the same plan, and the twin builds it once.
+    The step as a sparse matrix (:class:`SparseRows`) with a row per code of layer t and
+    available action (slot k of code i in row ``k · n + i``) and a column per code of the
+    local model: ``Q = matrix · x``, where ``x`` holds each code's ``V_{t+1}`` — 1 where Φ is
+    accepted on entering it, its value where it is in layer t + 1, else 0 — adds the terms in
+    the padded row's order ``d = 0 … D − 1``, as the kernels do (:class:`LocalRows`). Where
+    the layer holds most of the local states (one monitor state per layer), the matrix is the
+    local model's own and the codes' rows are picked after the product. Where a long window's
+    layers have settled (the same states under the same monitor tables, shared arrays:
+    :func:`stlverify.solve.reachable.reachable_satisfaction`), consecutive steps have the
+    same plan, and it is built once.
 
     Parameters
     ----------
     local, next_monitor, decision, codes, next_codes
         As for :func:`layer_backup_twin`.
     positions : ndarray of int32, optional
-        Zeroed scratch of at least ``n_local · W`` entries (saves a search; left zeroed).
+        Unused (kept for the callers that pass scratch).
     rows : bool
-        Keep the codes' rows of probabilities and enabled actions (what a backup reads); an
-        evaluation (:meth:`evaluate`) reads the chosen action's probabilities from `local`.
+        Keep the slots' enabled flags (what a backup reads); an evaluation does not need them.
+    fast : bool, optional
+        Sum with scipy's compiled product (:meth:`SparseRows.dot`); by default as the local
+        model says (``local.fast_sums``).
     """
 
     def __init__(self, local, next_monitor, decision, codes, next_codes, positions=None,
-                 rows=True):
+                 rows=True, fast=None):
         self.codes, self.next_codes = codes, next_codes
         self.next_monitor, self.decision = next_monitor, decision
+        self.fast = local.fast_sums if fast is None else bool(fast)
+        table = local.step_rows()
+        self.table = table
         W = next_monitor.shape[1]
-        if W == 1:  # one monitor state per layer: codes are local states, positions all 0
-            ell = codes
-            succ = local.successors[ell]
-            valid = succ >= 0
-            targets = np.where(valid, succ, 0)
+        E, n_local = table.width, table.n_local
+        n = len(codes)
+        if W == 1:  # one monitor state per layer: codes are local states
+            ell = np.asarray(codes, np.int64)
         else:
             ell, m = np.divmod(codes, W)
-            m_next = next_monitor[local.local_class[ell], m]
-            succ = local.successors[ell]
-            valid = succ >= 0
-            targets = np.where(valid, succ * W + m_next[:, None], 0)
-        if positions is None:
-            position = np.searchsorted(next_codes, targets)
-            found = position < len(next_codes)
-            found[found] = next_codes[position[found]] == targets[found]
-            position = np.where(found, position, -1)
-        else:
-            positions[next_codes] = np.arange(1, len(next_codes) + 1)
-            position = positions[targets].astype(np.int64) - 1
-            positions[next_codes] = 0
-        # neither decided nor in the layer: a successor from which Φ can no longer be
-        # satisfied in time, left out of its layer (steps_to_accept), value 0
-        fixed = np.zeros(targets.shape)
-        if W == 1:
-            judged = local.entering(decision)[succ]
-        else:
-            judged = decision[local.local_class[succ], m_next[:, None]]
-        decided = judged != 0
-        fixed[decided] = judged[decided] > 0
-        position[decided] = -1
-        fixed[~valid] = 0.0
-        position[~valid] = -1
         self.ell = ell
-        self.lookup = position >= 0
-        self.position = np.where(self.lookup, position, 0)
-        self.fixed = fixed
-        self.probabilities = local.probabilities[ell] if rows else None  # (n, D, A)
-        self.enabled = local.enabled[ell] if rows else None
-        self._penalty: dict[bool, np.ndarray] = {}
+        self.whole = W == 1 and n == n_local and (n == 0 or int(ell[-1]) == n - 1)
+        self.pick = W == 1 and not self.whole and 2 * n >= n_local
+        if self.whole or self.pick:  # the local model's matrix; the codes' rows picked after
+            self.matrix = table.matrix
+        else:
+            picked = (np.arange(E, dtype=np.int64)[:, None] * n_local + ell[None, :]).ravel()
+            self.matrix = table.matrix.take(picked)
+            if W > 1:  # the successor's code: its local state · W + the next monitor position
+                m_next = next_monitor[local.local_class[ell], m]
+                lengths = np.diff(self.matrix.indptr)
+                indices = self.matrix.indices.astype(np.int64) * W
+                indices += np.repeat(np.tile(m_next, E), lengths)
+                self.matrix = SparseRows(self.matrix.indptr, indices, self.matrix.data,
+                                         n_local * W)
+        self.width = E
+        self.actions = table.actions if self.whole else table.actions[:, ell]
+        self.enabled = (table.enabled if self.whole else table.enabled[:, ell]) if rows else None
+        self._accepted = local.accepted(decision, W)
 
     @property
     def nbytes(self) -> int:
-        """Bytes the plan's own arrays hold."""
-        arrays = (self.ell, self.lookup, self.position, self.fixed, self.probabilities,
-                  self.enabled)
-        return sum(array.nbytes for array in arrays if array is not None)
+        """Bytes the plan's own arrays hold (not the local model's table it may share)."""
+        own = 0 if self.matrix is self.table.matrix else self.matrix.nbytes
+        if self.actions is not self.table.actions:
+            own += self.actions.nbytes
+        if self.enabled is not None and self.enabled is not self.table.enabled:
+            own += self.enabled.nbytes
+        return own + self.ell.nbytes
 
-    def evaluate(self, local, chosen: np.ndarray, next_values: np.ndarray) -> np.ndarray:
-        """Expected V_{t+1} under the action ``chosen[i]`` in each code, ``(n,)``: what
-        :func:`layer_evaluate_twin` returns for this step."""
-        values = self.values(next_values)
-        chosen = np.asarray(chosen, np.int64)
-        probabilities = local.probabilities[self.ell, :, chosen]  # (n, D)
-        total = np.zeros(len(self.codes))
-        for d in range(values.shape[1]):  # a loop over the row width, in the kernels' order
-            total += probabilities[:, d] * values[:, d]
-        return total
+    @staticmethod
+    def bytes_for(local, n_codes: int, W: int) -> int:
+        """Bytes one step over `n_codes` codes may allocate beside its results: its matrix
+        (at most one entry per slot and successor), the values of every code and the sums."""
+        D = local.width
+        E = local._rows.width if local._rows is not None else local.n_actions
+        return (n_codes * E * (D * 28 + 40) + local.n_local * max(W, 1) * 16
+                + local.n_local * E * 16)
 
     def matches(self, codes, next_codes, next_monitor, decision) -> bool:
         """Whether this plan is the one of the step from `codes` to `next_codes` under these
@@ -501,28 +672,41 @@ class StepPlan:
         return (self.codes is codes and self.next_codes is next_codes
                 and self.next_monitor is next_monitor and self.decision is decision)
 
-    def values(self, next_values: np.ndarray) -> np.ndarray:
-        """V_{t+1} of every successor of every code, ``(n, D)``; 0 at the padding."""
-        if not len(next_values):
-            return self.fixed
-        return np.where(self.lookup, next_values[self.position], self.fixed)
+    def sums(self, next_values: np.ndarray) -> np.ndarray:
+        """``Q`` of every slot of every code, ``(E, n)`` (0 in a slot beyond a code's
+        available actions)."""
+        x = self._accepted.copy()  # 1 where accepted on entering, else 0 …
+        if len(next_values):
+            x[self.next_codes] = next_values  # … and layer t + 1's values where undecided
+        q = self.matrix.dot(x, self.fast)
+        if self.pick:
+            return q.reshape(self.width, -1)[:, self.ell]
+        return q.reshape(self.width, -1)
 
-    def penalty(self, maximise: bool) -> np.ndarray:
-        """0 where an action is enabled, −∞ (max) or +∞ (min) where not, ``(n, A)``."""
-        if maximise not in self._penalty:
-            self._penalty[maximise] = np.where(self.enabled, 0.0,
-                                               -np.inf if maximise else np.inf)
-        return self._penalty[maximise]
+    def evaluate(self, local, chosen: np.ndarray, next_values: np.ndarray) -> np.ndarray:
+        """Expected V_{t+1} under the action ``chosen[i]`` in each code, ``(n,)``: what
+        :func:`layer_evaluate_twin` returns for this step."""
+        q = self.sums(next_values)
+        slot = self.table.slot[self.ell, np.asarray(chosen, np.int64)].astype(np.int64)
+        out = q[np.maximum(slot, 0), np.arange(len(self.codes))]
+        out[slot < 0] = 0.0  # an action with no row: no probability anywhere
+        return out
 
-
-def _expected(probabilities, values):
-    """``Σ_d P[:, d, a] · values[:, d]`` for every action, ``(n, A)``.
-
-    einsum's loop adds the products to 0 in the order d = 0, 1, …, as the kernels do (which
-    skip the zero values: adding 0 · p changes no sum of non-negative terms); the tests hold
-    the two equal to the last bit.
-    """
-    return np.einsum("nd,nda->na", values, probabilities)
+    def best(self, next_values: np.ndarray, maximise: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The best Q over the enabled slots of each code and its first action (the lowest
+        slot attaining it: slots ascend with the actions)."""
+        q = self.sums(next_values)
+        n = len(self.codes)
+        best = np.full(n, -np.inf if maximise else np.inf)
+        choice = np.zeros(n, np.int16)
+        better = np.empty(n, bool)
+        for k in range(self.width):  # a loop over action slots, each a pass over the codes
+            row = q[k]
+            np.greater(row, best, out=better) if maximise else np.less(row, best, out=better)
+            better &= self.enabled[k]
+            np.copyto(best, row, where=better)
+            np.copyto(choice, self.actions[k], where=better)
+        return best, choice
 
 
 def layer_backup_twin(
@@ -535,6 +719,7 @@ def layer_backup_twin(
     maximise: bool,
     positions: np.ndarray | None = None,
     plan: StepPlan | None = None,
+    fast: bool | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One backward step over the codes of a layer: best expected V_{t+1} and its first action.
 
@@ -553,9 +738,11 @@ def layer_backup_twin(
         Layer t + 1's sorted undecided codes and their values.
     maximise : bool
     positions : ndarray of int32, optional
-        Zeroed scratch of at least ``n_local · W`` entries (saves a search; left zeroed).
+        Unused scratch (the step reads values through a vector over the local codes).
     plan : StepPlan, optional
         This step's plan if built already (:meth:`StepPlan.matches`); else it is built.
+    fast : bool, optional
+        As for :class:`StepPlan`.
 
     Returns
     -------
@@ -564,12 +751,8 @@ def layer_backup_twin(
         The first enabled action attaining `best`.
     """
     if plan is None or not plan.matches(codes, next_codes, next_monitor, decision):
-        plan = StepPlan(local, next_monitor, decision, codes, next_codes, positions)
-    q = _expected(plan.probabilities, plan.values(next_values))
-    q += plan.penalty(maximise)
-    # argmax/argmin return the first position of the best: the first enabled best
-    choice = np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)
-    return np.take_along_axis(q, choice[:, None], axis=1)[:, 0], choice.astype(np.int16)
+        plan = StepPlan(local, next_monitor, decision, codes, next_codes, fast=fast)
+    return plan.best(next_values, maximise)
 
 
 def layer_evaluate_twin(
@@ -581,7 +764,8 @@ def layer_evaluate_twin(
     next_codes: np.ndarray,
     next_values: np.ndarray,
     positions: np.ndarray | None = None,
+    fast: bool | None = None,
 ) -> np.ndarray:
     """Expected V_{t+1} under the action `chosen[i]` in each code (see :func:`layer_backup_twin`)."""
-    plan = StepPlan(local, next_monitor, decision, codes, next_codes, positions, rows=False)
+    plan = StepPlan(local, next_monitor, decision, codes, next_codes, rows=False, fast=fast)
     return plan.evaluate(local, chosen, next_values)

@@ -50,6 +50,7 @@ from stlverify.product.reachable import (
 
 __all__ = [
     "COMPILED_FROM_CODES",
+    "SCIPY_FROM_CODES",
     "EvaluationCache",
     "ReachablePolicy",
     "ReachableValue",
@@ -65,6 +66,12 @@ __all__ = [
 #: about 0.4 µs a product state, the kernels 0.2 µs (a 30 000-state PRISM model, F[0,500]), so
 #: they break even near 3 million.
 COMPILED_FROM_CODES = 3_000_000
+
+#: The NumPy twins sum their steps with scipy's compiled sparse product
+#: (:class:`~stlverify.product.reachable.SparseRows`) once the layers explored hold this many
+#: product states (at once if scipy.sparse is loaded already): importing it costs a fresh
+#: process about 0.1 s, and it saves about 15 ns a transition per step over numpy's bincount.
+SCIPY_FROM_CODES = 200_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -295,6 +302,8 @@ class _Passes:
 
     def count(self, n_codes: int) -> None:
         self.work += n_codes
+        if self.work >= SCIPY_FROM_CODES:
+            self.local.fast_sums = True
         if self.auto and not self.compiled and self.work >= COMPILED_FROM_CODES:
             self.compiled = self.local.compiled = True
 
@@ -472,8 +481,7 @@ def _step_bytes(n_codes: int, local: LocalModel, compiled: bool) -> int:
     gathered rows (each code's successors, their values, its actions' probabilities, sums)."""
     if compiled:
         return n_codes * 10
-    A, D = local.n_actions, local.width
-    return n_codes * (10 + D * 48 + A * D * 8 + A * 17)
+    return n_codes * 10 + StepPlan.bytes_for(local, n_codes, local.n_monitor)
 
 
 def reachable_satisfaction(
