@@ -301,15 +301,17 @@ class LocalModel:
         built on first use and kept while no row is read and no flag changes."""
         key = (self._version, self.n_local, id(self.enabled))
         if self._rows is None or self._rows_key != key:
+            needed = 0
             if self.budget is not None:
-                self.budget.reserve(LocalRows.bytes_for(self),
-                                    f"the sparse rows of {self.n_local} local states")
+                entries = int(np.count_nonzero(self.probabilities[: self.n_local]))
+                needed = LocalRows.bytes_for(self, entries)
+                self.budget.reserve(needed, f"the sparse rows of {self.n_local} local states")
                 if self._rows is not None:
                     self.budget.release(self._rows.nbytes)
             self._rows = None
             rows = LocalRows(self)
             if self.budget is not None:
-                self.budget.release(LocalRows.bytes_for(self) - rows.nbytes)
+                self.budget.release(needed - rows.nbytes)
             self._rows, self._rows_key = rows, key
         return self._rows
 
@@ -491,9 +493,15 @@ class SparseRows:
             extra += self._csr.indptr.nbytes + self._csr.indices.nbytes
         return self.indptr.nbytes + self.indices.nbytes + self.data.nbytes + extra
 
-    def take(self, rows: np.ndarray) -> SparseRows:
-        """The rows `rows`, in that order (a loop-free gather of their entries)."""
+    def take(self, rows: np.ndarray, fast: bool = False) -> SparseRows:
+        """The rows `rows`, in that order (a loop-free gather of their entries; with `fast`,
+        scipy's compiled row gather)."""
         rows = np.asarray(rows, np.int64)
+        if fast:
+            picked = self._scipy()[rows]
+            out = SparseRows(picked.indptr, picked.indices, picked.data, self.n_columns)
+            out._csr = picked
+            return out
         begin = self.indptr[rows]
         lengths = self.indptr[rows + 1] - begin
         indptr = np.zeros(len(rows) + 1, np.int64)
@@ -502,15 +510,19 @@ class SparseRows:
         entry += np.repeat(begin - indptr[:-1], lengths)
         return SparseRows(indptr, self.indices[entry], self.data[entry], self.n_columns)
 
+    def _scipy(self):
+        """The same rows as a ``scipy.sparse.csr_matrix`` (sharing the arrays), made once."""
+        if self._csr is None:
+            from scipy.sparse import csr_matrix
+
+            self._csr = csr_matrix((self.data, self.indices, self.indptr),
+                                   shape=(self.n_rows, self.n_columns), copy=False)
+        return self._csr
+
     def dot(self, x: np.ndarray, fast: bool = False) -> np.ndarray:
         """``Σ_e data[e] · x[indices[e]]`` over each row's entries in order, from 0."""
         if fast:
-            if self._csr is None:
-                from scipy.sparse import csr_matrix
-
-                self._csr = csr_matrix((self.data, self.indices, self.indptr),
-                                       shape=(self.n_rows, self.n_columns))
-            return self._csr @ x
+            return self._scipy() @ x
         if self._owner is None:
             self._owner = np.repeat(np.arange(self.n_rows, dtype=np.int64),
                                     np.diff(self.indptr))
@@ -544,41 +556,52 @@ class LocalRows:
     """
 
     def __init__(self, local: LocalModel) -> None:
-        n, A = local.n_local, local.n_actions
-        probabilities = local.probabilities[:n]
-        nonzero = probabilities != 0  # (n, D, A)
-        available = local.enabled[:n] | nonzero.any(axis=1)
-        rank = np.cumsum(available, axis=1, dtype=np.int64) - 1
-        E = max(1, int(available.sum(axis=1).max(initial=0)))
-        ell, a = np.nonzero(available)
-        slots = rank[ell, a]
+        n, A, D = local.n_local, local.n_actions, local.width
+        # the non-zero entries in (ℓ, a, d) order, read off the padded (n, D, A) table
+        nonzero = np.ascontiguousarray((local.probabilities[:n] != 0).transpose(0, 2, 1))
+        flat = np.flatnonzero(nonzero)
+        del nonzero
+        pair = flat // D  # ℓ · A + a
+        ell = pair // A
+        d = flat - pair * D
+        available = local.enabled[:n].ravel().copy()
+        available[pair] = True
+        pairs = np.flatnonzero(available)  # (ℓ, a) ascending
+        owner = pairs // A
+        counts = np.bincount(owner, minlength=n)
+        E = max(1, int(counts.max(initial=0)))
+        rank = np.arange(len(pairs)) - np.repeat(np.cumsum(counts) - counts, counts)
+        slot = np.full(n * A, -1, np.int16)
+        slot[pairs] = rank
         self.width, self.n_local = E, n
+        self.slot = slot.reshape(n, A)
         self.actions = np.full((E, n), -1, np.int16)
-        self.actions[slots, ell] = a
+        self.actions[rank, owner] = pairs - owner * A
         self.enabled = np.zeros((E, n), bool)
-        self.enabled[slots, ell] = local.enabled[ell, a]
-        self.slot = np.where(available, rank, -1).astype(np.int16)
-        # the entries in (ℓ, a, d) order: one contiguous run per row, d ascending within it
-        ell, a, d = np.nonzero(nonzero.transpose(0, 2, 1))
-        row = rank[ell, a] * n + ell
-        counts = np.bincount(row, minlength=E * n)
+        self.enabled[rank, owner] = local.enabled[:n].ravel()[pairs]
+        #: Whether every available action is enabled (each state has one at least)
+        self.all_enabled = bool(np.array_equal(self.enabled, self.actions >= 0)
+                                and (n == 0 or self.enabled[0].all()))
+        # row k · n + ℓ: sorted by slot (a stable radix sort of small integers) the entries
+        # go to (k, ℓ, d) order, d ascending within each row
+        entry_slot = slot[pair]
+        order = np.argsort(entry_slot, kind="stable")
+        row = entry_slot[order].astype(np.int64) * n + ell[order]
         indptr = np.zeros(E * n + 1, np.int64)
-        np.cumsum(counts, out=indptr[1:])
-        first = np.ones(len(row), bool)
-        np.not_equal(row[1:], row[:-1], out=first[1:])
-        run_start = np.maximum.accumulate(np.where(first, np.arange(len(row)), 0))
-        place = indptr[row] + (np.arange(len(row)) - run_start)
-        indices = np.empty(len(row), np.int32 if n < 2**31 else np.int64)
-        data = np.empty(len(row))
-        indices[place] = local.successors[ell, d]
-        data[place] = probabilities[ell, d, a]
+        np.cumsum(np.bincount(row, minlength=E * n), out=indptr[1:])
+        index_type = np.int32 if n < 2**31 else np.int64
+        indices = local.successors[:n].ravel()[(ell * D + d)[order]].astype(index_type)
+        a = pair - ell * A
+        data = local.probabilities[:n].ravel()[((ell * D + d) * A + a)[order]]
         self.matrix = SparseRows(indptr, indices, data, n)
 
     @staticmethod
-    def bytes_for(local: LocalModel) -> int:
-        """Bytes building the table may take at its peak (the padded mask, the entries)."""
+    def bytes_for(local: LocalModel, entries: int) -> int:
+        """Bytes building the table of `entries` non-zero probabilities may take at its peak:
+        two masks over the padded table, about nine integer arrays over the entries and
+        four over the ``(ℓ, a)`` pairs."""
         n, A, D = local.n_local, local.n_actions, local.width
-        return n * D * A * (1 + 8 * 6) + n * A * 40
+        return 2 * n * D * A + entries * 72 + n * A * 40
 
     @property
     def nbytes(self) -> int:
@@ -613,6 +636,12 @@ class StepPlan:
         model says (``local.fast_sums``).
     """
 
+    #: With one monitor state per layer, a layer holding at least this share of the local
+    #: states is summed over the local model's own matrix, its rows picked after the product
+    #: (no gather of its rows, which costs about five times a row's product), until the
+    #: plan is used a second time (:meth:`settle`).
+    PICK_FROM = 0.2
+
     def __init__(self, local, next_monitor, decision, codes, next_codes, positions=None,
                  rows=True, fast=None):
         self.codes, self.next_codes = codes, next_codes
@@ -621,40 +650,51 @@ class StepPlan:
         table = local.step_rows()
         self.table = table
         W = next_monitor.shape[1]
-        E, n_local = table.width, table.n_local
+        n_local = table.n_local
         n = len(codes)
         if W == 1:  # one monitor state per layer: codes are local states
-            ell = np.asarray(codes, np.int64)
+            self.ell, self._m = np.asarray(codes, np.int64), None
         else:
-            ell, m = np.divmod(codes, W)
-        self.ell = ell
-        self.whole = W == 1 and n == n_local and (n == 0 or int(ell[-1]) == n - 1)
-        self.pick = W == 1 and not self.whole and 2 * n >= n_local
-        if self.whole or self.pick:  # the local model's matrix; the codes' rows picked after
-            self.matrix = table.matrix
-        else:
-            picked = (np.arange(E, dtype=np.int64)[:, None] * n_local + ell[None, :]).ravel()
-            self.matrix = table.matrix.take(picked)
-            if W > 1:  # the successor's code: its local state · W + the next monitor position
-                m_next = next_monitor[local.local_class[ell], m]
-                lengths = np.diff(self.matrix.indptr)
-                indices = self.matrix.indices.astype(np.int64) * W
-                indices += np.repeat(np.tile(m_next, E), lengths)
-                self.matrix = SparseRows(self.matrix.indptr, indices, self.matrix.data,
-                                         n_local * W)
-        self.width = E
-        self.actions = table.actions if self.whole else table.actions[:, ell]
-        self.enabled = (table.enabled if self.whole else table.enabled[:, ell]) if rows else None
+            self.ell, self._m = np.divmod(codes, W)
+        self.W = W
+        self.width = table.width
+        self.whole = W == 1 and n == n_local and (n == 0 or int(self.ell[-1]) == n - 1)
+        self.pick = W == 1 and not self.whole and n >= self.PICK_FROM * n_local
+        self.matrix = table.matrix
+        if not (self.whole or self.pick):
+            self._take(local)
+        self.enabled = None  # the slots' enabled flags, (E, n), gathered on first use
+        self._actions = None  # and their actions
         self._accepted = local.accepted(decision, W)
+
+    def _take(self, local) -> None:
+        """The matrix of the codes' own rows (row ``k · n + i``: slot k of code i)."""
+        table, ell = self.table, self.ell
+        picked = (np.arange(table.width, dtype=np.int64)[:, None] * table.n_local
+                  + ell[None, :]).ravel()
+        matrix = table.matrix.take(picked, self.fast)
+        if self.W > 1:  # the successor's code: its local state · W + the next monitor position
+            m_next = self.next_monitor[local.local_class[ell], self._m]
+            lengths = np.diff(matrix.indptr)
+            indices = matrix.indices.astype(np.int64) * self.W
+            indices += np.repeat(np.tile(m_next, table.width), lengths)
+            matrix = SparseRows(matrix.indptr, indices, matrix.data, table.n_local * self.W)
+        self.matrix, self.pick = matrix, False
+
+    def settle(self, local) -> None:
+        """Called when the plan serves another step (a settled window): from now on it sums
+        the codes' own rows only."""
+        if self.pick:
+            self._take(local)
 
     @property
     def nbytes(self) -> int:
         """Bytes the plan's own arrays hold (not the local model's table it may share)."""
         own = 0 if self.matrix is self.table.matrix else self.matrix.nbytes
-        if self.actions is not self.table.actions:
-            own += self.actions.nbytes
-        if self.enabled is not None and self.enabled is not self.table.enabled:
-            own += self.enabled.nbytes
+        for array, shared in ((self.enabled, self.table.enabled),
+                              (self._actions, self.table.actions)):
+            if array is not None and array is not shared:
+                own += array.nbytes
         return own + self.ell.nbytes
 
     @staticmethod
@@ -678,10 +718,8 @@ class StepPlan:
         x = self._accepted.copy()  # 1 where accepted on entering, else 0 …
         if len(next_values):
             x[self.next_codes] = next_values  # … and layer t + 1's values where undecided
-        q = self.matrix.dot(x, self.fast)
-        if self.pick:
-            return q.reshape(self.width, -1)[:, self.ell]
-        return q.reshape(self.width, -1)
+        q = self.matrix.dot(x, self.fast).reshape(self.width, -1)
+        return q[:, self.ell] if self.pick else q
 
     def evaluate(self, local, chosen: np.ndarray, next_values: np.ndarray) -> np.ndarray:
         """Expected V_{t+1} under the action ``chosen[i]`` in each code, ``(n,)``: what
@@ -697,15 +735,27 @@ class StepPlan:
         slot attaining it: slots ascend with the actions)."""
         q = self.sums(next_values)
         n = len(self.codes)
-        best = np.full(n, -np.inf if maximise else np.inf)
-        choice = np.zeros(n, np.int16)
+        # every available action enabled and maximising: slot 0 is every code's first
+        # candidate, and a slot beyond a code's actions sums to 0, never above it
+        plain = maximise and self.table.all_enabled
+        if plain:
+            best = q[0].copy()
+        else:
+            best = np.full(n, -np.inf if maximise else np.inf)
+            if self.enabled is None:
+                self.enabled = (self.table.enabled if self.whole else
+                                self.table.enabled[:, self.ell])
+        if self._actions is None:  # the slots' actions, gathered once per plan
+            self._actions = self.table.actions if self.whole else self.table.actions[:, self.ell]
+        choice = self._actions[0].copy()
         better = np.empty(n, bool)
-        for k in range(self.width):  # a loop over action slots, each a pass over the codes
+        for k in range(1 if plain else 0, self.width):  # a loop over action slots
             row = q[k]
             np.greater(row, best, out=better) if maximise else np.less(row, best, out=better)
-            better &= self.enabled[k]
+            if not plain:
+                better &= self.enabled[k]
             np.copyto(best, row, where=better)
-            np.copyto(choice, self.actions[k], where=better)
+            np.copyto(choice, self._actions[k], where=better)
         return best, choice
 
 

@@ -60,12 +60,16 @@ __all__ = [
     "reachable_satisfaction",
 ]
 
-#: The NumPy twins run until the layers explored so far hold this many product states, then
-#: the compiled kernels take over (at once if numba is loaded already). Loading numba and the
-#: cached kernels costs a fresh process about 0.5 s of CPU and 120 MB of memory; the twins take
-#: about 0.4 µs a product state, the kernels 0.2 µs (a 30 000-state PRISM model, F[0,500]), so
-#: they break even near 3 million.
-COMPILED_FROM_CODES = 3_000_000
+#: The NumPy twins run until the layers explored so far hold this many product states, not
+#: counting a layer that repeats the one before (a settled window, whose steps share their
+#: plan: the twins redo only the sums there), then the compiled kernels take over (at once if
+#: numba is loaded already). Measured in fresh processes (solve seconds, twin / kernels, load
+#: 2): csma D=6,W=10 F[0,100], 2.1 M such states of 8.2 M: 0.72 / 1.53; gather N=100,B=5
+#: F[0,200], 1.3 M: 0.50 / 0.93; grid N=317 U[0,400], 5.7 M: 1.09 / 1.24; gather F[0,400],
+#: 14.5 M: 2.15 / 3.31. Loading numba and the cached kernels costs a fresh process about
+#: 1-2 s, the twins take about 150 ns a state there and the kernels about 75 ns, so they
+#: break even near 30 million.
+COMPILED_FROM_CODES = 30_000_000
 
 #: The NumPy twins sum their steps with scipy's compiled sparse product
 #: (:class:`~stlverify.product.reachable.SparseRows`) once the layers explored hold this many
@@ -297,13 +301,19 @@ class _Passes:
         self.flags = np.zeros(0, bool)
         self.plan: StepPlan | None = None
         self.used_kernel = False
-        self.work = 0
+        self.work = 0  # product states in layers that are not copies of the one before
+        self.sums = 0  # product states in all layers
         local.compiled = self.compiled
 
-    def count(self, n_codes: int) -> None:
-        self.work += n_codes
-        if self.work >= SCIPY_FROM_CODES:
+    def count(self, n_codes: int, settled: bool = False) -> None:
+        """Count a layer of `n_codes` explored (`settled`: a copy of the one before, whose
+        backward steps share their plan, so the twins redo only the sums there)."""
+        self.sums += n_codes
+        if self.sums >= SCIPY_FROM_CODES:
             self.local.fast_sums = True
+        if settled:
+            return
+        self.work += n_codes
         if self.auto and not self.compiled and self.work >= COMPILED_FROM_CODES:
             self.compiled = self.local.compiled = True
 
@@ -343,8 +353,9 @@ class _Passes:
         if self.plan is None or not self.plan.matches(codes, next_codes, next_monitor,
                                                       decision):
             self.plan = None  # the last step's plan goes before this one is built
-            self.plan = StepPlan(self.local, next_monitor, decision, codes, next_codes,
-                                 self._marks())
+            self.plan = StepPlan(self.local, next_monitor, decision, codes, next_codes)
+        else:
+            self.plan.settle(self.local)
         return layer_backup_twin(self.local, next_monitor, decision, codes, next_codes,
                                  next_values, maximise, plan=self.plan)
 
@@ -452,7 +463,7 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
             # the same states entered under the same monitor tables: the same successors (the
             # layers of a long window settle so; the array is shared, not copied)
             layers.append(codes)
-            passes.count(len(codes))
+            passes.count(len(codes), settled=True)
             continue
         local.expand(codes // W)
         if budget is not None:
