@@ -46,12 +46,38 @@ __all__ = [
     "SparseRows",
     "StepPlan",
     "choice_rows_twin",
+    "choice_type",
+    "code_type",
     "distinct",
     "steps_to",
     "forward_step_twin",
     "layer_backup_twin",
     "layer_evaluate_twin",
 ]
+
+def code_type(n_states: int, width: int):
+    """The integer type of the local codes ``ℓ · W + i``: int32 where every code of `n_states`
+    MDP states and `width` monitor positions fits (``S · W < 2³¹``), else int64.
+
+    Examples
+    --------
+    >>> code_type(100_000, 400).__name__, code_type(2**30, 4).__name__
+    ('int32', 'int64')
+    """
+    return np.int32 if n_states * max(width, 1) < 2**31 else np.int64
+
+
+def choice_type(n_actions: int):
+    """The integer type of the actions a policy keeps: int8 for at most 127 actions, else
+    int16.
+
+    Examples
+    --------
+    >>> choice_type(12).__name__, choice_type(300).__name__
+    ('int8', 'int16')
+    """
+    return np.int8 if n_actions <= 127 else np.int16
+
 
 def distinct(values: np.ndarray) -> np.ndarray:
     """The distinct integers of `values`, ascending (``np.unique`` without its import of
@@ -547,7 +573,7 @@ class LocalRows:
         ``E · n`` rows, ``n`` columns.
     width : int
         E.
-    actions : ndarray of int16, shape ``(E, n)``
+    actions : ndarray of int8 (int16 beyond 127 actions), shape ``(E, n)``
         The action in each slot, -1 beyond a state's available ones.
     enabled : ndarray of bool, shape ``(E, n)``
         Whether the slot's action is enabled.
@@ -575,7 +601,7 @@ class LocalRows:
         slot[pairs] = rank
         self.width, self.n_local = E, n
         self.slot = slot.reshape(n, A)
-        self.actions = np.full((E, n), -1, np.int16)
+        self.actions = np.full((E, n), -1, choice_type(A))
         self.actions[rank, owner] = pairs - owner * A
         self.enabled = np.zeros((E, n), bool)
         self.enabled[rank, owner] = local.enabled[:n].ravel()[pairs]
@@ -797,7 +823,7 @@ def layer_backup_twin(
     Returns
     -------
     best : ndarray of float64, shape ``(len(codes),)``
-    choice : ndarray of int16, shape ``(len(codes),)``
+    choice : ndarray of int8 (int16 beyond 127 actions), shape ``(len(codes),)``
         The first enabled action attaining `best`.
     """
     if plan is None or not plan.matches(codes, next_codes, next_monitor, decision):

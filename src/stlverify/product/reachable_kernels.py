@@ -19,6 +19,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from stlverify.product.reachable import choice_type
+
 __all__ = ["PARALLEL_FROM", "choice_rows", "forward_step", "layer_backup", "layer_evaluate"]
 
 #: Layers of this many codes or more are backed up on all of numba's threads.
@@ -72,7 +74,7 @@ def forward_step(local, next_monitor: np.ndarray, decision: np.ndarray, codes: n
     """
     out = np.empty(len(codes) * local.width, np.int64)
     count = _forward_step(local.successors, local.local_class, next_monitor, decision,
-                          codes, marks, out)
+                          np.asarray(codes, np.int64), marks, out)
     return np.sort(out[:count])
 
 
@@ -197,15 +199,15 @@ def layer_backup(local, next_monitor, decision, codes, next_codes, next_values,
     best = np.empty(len(codes))
     choice = np.zeros(len(codes), np.int16)
     args = (local.successors, local.probabilities, local.enabled, local.local_class,
-            next_monitor, decision, codes, next_codes, next_values, maximise, positions,
-            best, choice)
+            next_monitor, decision, np.asarray(codes, np.int64),
+            np.asarray(next_codes, np.int64), next_values, maximise, positions, best, choice)
     if parallel is None:
         parallel = len(codes) >= PARALLEL_FROM
     if parallel:
         _layer_backup_parallel(*args, 4 * numba.get_num_threads())
     else:
         _layer_backup(*args)
-    return best, choice
+    return best, choice.astype(choice_type(local.n_actions))
 
 
 def layer_evaluate(local, next_monitor, decision, codes, chosen, next_codes, next_values,
@@ -216,8 +218,8 @@ def layer_evaluate(local, next_monitor, decision, codes, chosen, next_codes, nex
     """
     out = np.empty(len(codes))
     _layer_evaluate(local.successors, local.probabilities, local.local_class, next_monitor,
-                    decision, codes, np.asarray(chosen, np.int64), next_codes, next_values,
-                    positions, out)
+                    decision, np.asarray(codes, np.int64), np.asarray(chosen, np.int64),
+                    np.asarray(next_codes, np.int64), next_values, positions, out)
     return out
 
 

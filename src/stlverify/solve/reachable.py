@@ -41,6 +41,8 @@ from stlverify.policy import Memory, Policy
 from stlverify.product.layers import MonitorLayers, monitor_layers
 from stlverify.product.reachable import (
     LocalModel,
+    choice_type,
+    code_type,
     StepPlan,
     forward_step_twin,
     steps_to,
@@ -92,10 +94,10 @@ class ReachableValue:
         Whether the compiled kernels ran (for some layers at least), else the NumPy twins.
     local : LocalModel
         The MDP states met, numbered locally.
-    layers : tuple of ndarray of int64
+    layers : tuple of ndarray of int32 (int64 where ``S · W ≥ 2³¹``)
         The states of each time layer, sorted local codes ``ℓ · W + i`` (i: the monitor
         state's position in its layer, :mod:`stlverify.product.layers`).
-    choices : tuple of ndarray of int16
+    choices : tuple of ndarray of int8 (int16 for more than 127 actions)
         For an optimum, the first optimal action in each state of ``layers[t]``,
         ``t = 0 … T − 1`` (empty for an evaluation).
     monitor : MonitorLayers
@@ -435,6 +437,7 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
     W, T = monitor.width, monitor.horizon
     local = LocalModel(mdp, monitor.class_of, W, budget)
     passes = _Passes(local, compiled, budget)
+    code = code_type(mdp.n_states, W)  # the layers' codes: int32 where they fit
     s0, i0 = _start(product, monitor, start)
     ell0 = int(local.add(np.array([s0]))[0])
     if every_state:
@@ -444,16 +447,16 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
         for t in range(T + 1):  # a loop over time layers
             if budget is not None:
                 # the layer's codes, and its values and actions in the backward pass
-                budget.reserve(local.n_local * monitor.size(t) * (8 + 8 + 2),
+                budget.reserve(local.n_local * monitor.size(t) * (np.dtype(code).itemsize + 8 + 2),
                                f"layer {t} of every product state")
-            layers.append(_every_code(local, monitor, t))
+            layers.append(_every_code(local, monitor, t).astype(code))
             passes.count(len(layers[-1]))
         return layers, passes, monitor
     latest = _latest_layers(mdp, monitor, budget) if prune and decisions else None
     open_at_0 = monitor.decision(0)[monitor.class_of[s0], i0] == 0
     if latest is not None and latest[s0] < 0:
         open_at_0 = False  # Φ cannot be satisfied from the start: nothing to explore
-    layers = [np.array([ell0 * W + i0] if open_at_0 else [], np.int64)]
+    layers = [np.array([ell0 * W + i0] if open_at_0 else [], code)]
     for t in range(1, T + 1):  # a loop over time layers
         codes = layers[-1]
         next_monitor, decision = monitor.next_monitor(t - 1), monitor.decision(t)
@@ -469,7 +472,7 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
         if budget is not None:
             budget.reserve(len(codes) * local.width * 16,
                            f"layer {t} of the forward search ({len(codes)} product states)")
-        entered = passes.forward(next_monitor, decision, codes)
+        entered = passes.forward(next_monitor, decision, codes).astype(code, copy=False)
         if latest is not None:
             entered = entered[latest[local.states[entered // W]] >= t]
         if budget is not None:
@@ -870,7 +873,8 @@ def reachable_restricted(
                                       np.full(len(codes), a), next_codes, next_values)
         q[~allowed] = -np.inf if maximise else np.inf
         # argmax/argmin: the first allowed best
-        choice = (np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)).astype(np.int16)
+        choice = (np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)).astype(
+            choice_type(A))
         best = q[np.arange(len(codes)), choice]
         choices[t] = choice
         if budget is not None:
