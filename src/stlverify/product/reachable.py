@@ -29,6 +29,13 @@ whose Q equals the best one (the one tie-breaking rule of every solver). The sum
 padded row in order ``d = 0 … D − 1``, here and in the compiled kernels of
 :mod:`stlverify.product.reachable_kernels`, so the two agree to the last bit. This module does
 not load numba.
+
+Here a step is one sparse product (:class:`StepPlan`): the expanded rows as a matrix over the
+*available* actions of each state only (:class:`LocalRows`, a row per state and action slot,
+its non-zero entries in the order d), times the vector of every local code's ``V_{t+1}``, in
+compiled code (numpy's ``bincount`` or scipy's CSR product, both adding each row's terms in
+entry order from 0), then the first enabled best over the few slots. A layer that repeats the
+one before (a settled window) reuses the last step's plan.
 """
 
 from __future__ import annotations
@@ -605,9 +612,9 @@ class LocalRows:
         self.actions[rank, owner] = pairs - owner * A
         self.enabled = np.zeros((E, n), bool)
         self.enabled[rank, owner] = local.enabled[:n].ravel()[pairs]
-        #: Whether every available action is enabled (each state has one at least)
-        self.all_enabled = bool(np.array_equal(self.enabled, self.actions >= 0)
-                                and (n == 0 or self.enabled[0].all()))
+        #: Whether every available action is enabled (an expanded state has one at least,
+        #: in slot 0; a state not expanded has none, and is in no layer that is backed up)
+        self.all_enabled = bool(np.array_equal(self.enabled, self.actions >= 0))
         # row k · n + ℓ: sorted by slot (a stable radix sort of small integers) the entries
         # go to (k, ℓ, d) order, d ascending within each row
         entry_slot = slot[pair]

@@ -22,9 +22,9 @@ over that layer's codes only. Work and memory follow the reachable states, not `
 
 The passes run compiled (:mod:`stlverify.product.reachable_kernels`) or as their NumPy twins
 (:mod:`stlverify.product.reachable`), which agree to the last bit. By default the twins run
-while the work is small and numba is not loaded yet — loading it costs a fresh process about
-0.6 s, more than a small problem's whole solve — and the kernels take over from
-:data:`COMPILED_FROM_CODES` product states (summed over the layers so far) on.
+while numba is not loaded yet — loading it costs a fresh process 1-2 s, more than most whole
+solves, and the twins' steps are sparse products in compiled code — and the kernels take over
+from :data:`COMPILED_FROM_CODES` product states (summed over the layers so far) on.
 """
 
 from __future__ import annotations
@@ -76,8 +76,11 @@ COMPILED_FROM_CODES = 30_000_000
 #: The NumPy twins sum their steps with scipy's compiled sparse product
 #: (:class:`~stlverify.product.reachable.SparseRows`) once the layers explored hold this many
 #: product states (at once if scipy.sparse is loaded already): importing it costs a fresh
-#: process about 0.1 s, and it saves about 15 ns a transition per step over numpy's bincount.
-SCIPY_FROM_CODES = 200_000
+#: process 0.1-0.2 s. Measured in fresh processes at load 2 (solve seconds, numpy's bincount
+#: / scipy): gather N=100,B=5 F[0,200], 1.3 M states: 0.36-0.41 / 0.47-0.51; grid N=317
+#: U[0,200], 0.76 M: 0.40-0.44 / 0.59-0.71; csma F[0,100], 8.2 M: 0.90-1.02 / 0.69-1.18;
+#: gather F[0,400], 14.5 M: 2.3-3.5 / 2.2-3.4; grid U[0,400], 5.7 M: 1.3-2.2 / 1.2-1.8.
+SCIPY_FROM_CODES = 2_000_000
 
 
 @dataclass(frozen=True, eq=False)
