@@ -37,6 +37,7 @@ from stlverify.solve.qualitative import reachable_undecided
 from stlverify.solve.reachable import (
     ReachablePolicy,
     reachable_evaluation,
+    reachable_restricted,
     reachable_reward,
     reachable_satisfaction,
 )
@@ -481,3 +482,34 @@ def test_reading_choices_stays_within_what_it_reserves():
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
         assert 0 < peak <= reserved
+
+
+def test_restricted_optimum_from_one_product_equals_the_kernels_per_action():
+    # the twin sums every action of a step in one sparse product; the kernels evaluate the
+    # actions one at a time: the same first allowed best, bit for bit, and with every enabled
+    # action allowed it is the optimum of the unrestricted engine
+    rng = np.random.default_rng(8)
+    for spec in FORMULAS:
+        mdp = random_mdp(rng, 9, 3)
+        product = exact_product(mdp, spec)
+        start = product.initial_state(0)
+        masks = {}
+
+        def allowed_of(t, states, memories):
+            key = (t, tuple(states), tuple(memories))
+            if key not in masks:  # half the actions, one at least, the same for both runs
+                mask = rng.random((len(states), 3)) < 0.5
+                mask[np.arange(len(states)), rng.integers(0, 3, len(states))] = True
+                masks[key] = mask
+            return masks[key]
+
+        for maximise in (True, False):
+            twin = reachable_restricted(product, start, allowed_of, maximise, compiled=False)
+            kernel = reachable_restricted(product, start, allowed_of, maximise, compiled=True)
+            assert twin.value == kernel.value
+            assert all(np.array_equal(a, b) for a, b in zip(twin.choices, kernel.choices))
+            everything = reachable_restricted(product, start,
+                                              lambda t, s, m: np.ones((len(s), 3), bool),
+                                              maximise, compiled=False)
+            plain = reachable_satisfaction(product, start, maximise, compiled=False)
+            assert everything.value == plain.value

@@ -763,6 +763,18 @@ class StepPlan:
         out[slot < 0] = 0.0  # an action with no row: no probability anywhere
         return out
 
+    def action_sums(self, local, next_values: np.ndarray) -> np.ndarray:
+        """Expected V_{t+1} of every action in each code, ``(n, A)`` (0 for an action without
+        a row): :meth:`evaluate` of every action from one product."""
+        q = self.sums(next_values)
+        n = len(self.codes)
+        out = np.zeros((n, local.n_actions))
+        actions = self.table.actions if self.whole else self.table.actions[:, self.ell]
+        for k in range(self.width):  # a loop over action slots
+            has = np.flatnonzero(actions[k] >= 0)
+            out[has, actions[k][has]] = q[k][has]
+        return out
+
     def best(self, next_values: np.ndarray, maximise: bool) -> tuple[np.ndarray, np.ndarray]:
         """The best Q over the enabled slots of each code and its first action (the lowest
         slot attaining it: slots ascend with the actions)."""

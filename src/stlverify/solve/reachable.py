@@ -870,10 +870,15 @@ def reachable_restricted(
         ell, i = np.divmod(codes, W)
         allowed = np.asarray(allowed_of(t, local.states[ell], monitor.state(t, i)), bool)
         allowed = allowed & local.enabled[ell]
-        q = np.empty((len(codes), A))
-        for a in range(A):  # a loop over actions
-            q[:, a] = passes.evaluate(monitor.next_monitor(t), monitor.decision(t + 1), codes,
-                                      np.full(len(codes), a), next_codes, next_values)
+        if passes.compiled:
+            q = np.empty((len(codes), A))
+            for a in range(A):  # a loop over actions
+                q[:, a] = passes.evaluate(monitor.next_monitor(t), monitor.decision(t + 1),
+                                          codes, np.full(len(codes), a), next_codes,
+                                          next_values)
+        else:  # the twin's one product gives every action's sum
+            q = StepPlan(local, monitor.next_monitor(t), monitor.decision(t + 1), codes,
+                         next_codes, rows=False).action_sums(local, next_values)
         q[~allowed] = -np.inf if maximise else np.inf
         # argmax/argmin: the first allowed best
         choice = (np.argmax(q, axis=1) if maximise else np.argmin(q, axis=1)).astype(
