@@ -194,8 +194,13 @@ class LocalModel:
         The label class of each.
     successors : ndarray of int64, shape ``(capacity, D)``
         For an expanded state, the local numbers of its successors (``-1`` padding).
-    probabilities : ndarray of float64, shape ``(capacity, D, A)``
-        ``P_a(ℓ, successors[ℓ, d])`` at ``[ℓ, d, a]``.
+    probabilities : ndarray of float64, shape ``(capacity, D, E)``
+        ``P_a(ℓ, successors[ℓ, d])`` at ``[ℓ, d, e]`` for the action ``a = actions[ℓ, e]``:
+        the rows over each state's *available* actions only (enabled, or with a probability
+        in the row), E the most of any state met, not over all A (a model with 12 actions of
+        which 3 are enabled per state keeps a quarter of the padded table).
+    actions : ndarray of int16, shape ``(capacity, E)``
+        The action of each slot, ascending, ``-1`` beyond a state's available ones.
     enabled : ndarray of bool, shape ``(capacity, A)``
     expanded : ndarray of bool
         Whether a state's row has been read.
@@ -228,7 +233,9 @@ class LocalModel:
         self.states = np.zeros(0, np.int64)
         self.local_class = np.zeros(0, np.int64)
         self.successors = np.zeros((0, 1), np.int64)
-        self.probabilities = np.zeros((0, 1, self.n_actions))
+        self.slots = 1  # E
+        self.probabilities = np.zeros((0, 1, 1))
+        self.actions = np.full((0, 1), -1, np.int16)
         self.enabled = np.zeros((0, self.n_actions), bool)
         self.expanded = np.zeros(0, bool)
         #: Read a Storm-built model's rows with the compiled kernel
@@ -249,26 +256,31 @@ class LocalModel:
     @property
     def nbytes(self) -> int:
         """Bytes the tables hold (besides the ``S`` local numbers)."""
-        return self.capacity * (8 + 8 + 1) + rows_bytes(self.capacity, self.n_actions,
-                                                        self.width)
+        return self._bytes(self.capacity, self.width, self.slots)
+
+    def _bytes(self, capacity: int, width: int, slots: int) -> int:
+        return capacity * (8 + 8 + 1 + self.n_actions + 2 * slots + 8 * width
+                           + 8 * width * slots)
 
     @property
     def n_states_bytes(self) -> int:
         """Bytes of the local numbers of every MDP state (8 per state)."""
         return self._local_of.nbytes
 
-    def _grow(self, capacity: int, width: int) -> None:
+    def _grow(self, capacity: int, width: int, slots: int = 1) -> None:
         capacity = max(capacity, 2 * self.capacity, 64)
-        width = max(width, self.width)
-        needed = capacity * 17 + rows_bytes(capacity, self.n_actions, width)
+        width, slots = max(width, self.width), max(slots, self.slots)
+        needed = self._bytes(capacity, width, slots)
         if self.budget is not None:
             self.budget.reserve(needed, f"the rows of {capacity} MDP states met")
             self.budget.release(self.nbytes)
         n, old = self.n_local, self
         successors = np.full((capacity, width), -1, np.int64)
         successors[:n, : old.width] = old.successors[:n]
-        probabilities = np.zeros((capacity, width, self.n_actions))
-        probabilities[:n, : old.width] = old.probabilities[:n]
+        probabilities = np.zeros((capacity, width, slots))
+        probabilities[:n, : old.width, : old.slots] = old.probabilities[:n]
+        actions = np.full((capacity, slots), -1, np.int16)
+        actions[:n, : old.slots] = old.actions[:n]
         for name, dtype in (("states", np.int64), ("local_class", np.int64),
                             ("expanded", bool)):
             array = np.zeros(capacity, dtype)
@@ -277,7 +289,8 @@ class LocalModel:
         enabled = np.zeros((capacity, self.n_actions), bool)
         enabled[:n] = old.enabled[:n]
         self.successors, self.probabilities, self.enabled = successors, probabilities, enabled
-        self.capacity, self.width = capacity, width
+        self.actions = actions
+        self.capacity, self.width, self.slots = capacity, width, slots
         self._version += 1
 
     def add(self, states: np.ndarray) -> np.ndarray:
@@ -287,7 +300,7 @@ class LocalModel:
         new = distinct(states[local < 0])
         if len(new):
             if self.n_local + len(new) > self.capacity:
-                self._grow(self.n_local + len(new), self.width)
+                self._grow(self.n_local + len(new), self.width, self.slots)
             numbers = np.arange(self.n_local, self.n_local + len(new))
             self._local_of[new] = numbers
             self.states[numbers] = new
@@ -319,10 +332,19 @@ class LocalModel:
         valid = global_successors >= 0
         successors = np.full(global_successors.shape, -1, np.int64)
         successors[valid] = self.add(global_successors[valid])
-        if width > self.width or self.n_local > self.capacity:
-            self._grow(self.n_local, width)
+        # each state's available actions in slots 0, 1, … ascending
+        available = enabled | (probabilities != 0).any(axis=2)
+        row, action = np.nonzero(available)
+        counts = np.bincount(row, minlength=len(todo))
+        slots = max(1, int(counts.max(initial=0)))
+        slot = np.arange(len(row)) - np.repeat(np.cumsum(counts) - counts, counts)
+        if width > self.width or slots > self.slots or self.n_local > self.capacity:
+            self._grow(self.n_local, width, slots)
         self.successors[todo, :width] = successors
-        self.probabilities[todo, :width] = probabilities.transpose(0, 2, 1)
+        self.probabilities[todo] = 0.0
+        self.probabilities[todo[row], :width, slot] = probabilities[row, action]
+        self.actions[todo] = -1
+        self.actions[todo[row], slot] = action
         self.enabled[todo] = enabled
         self.expanded[todo] = True
         self._version += 1
@@ -589,43 +611,36 @@ class LocalRows:
     """
 
     def __init__(self, local: LocalModel) -> None:
-        n, A, D = local.n_local, local.n_actions, local.width
-        # the non-zero entries in (ℓ, a, d) order, read off the padded (n, D, A) table
+        n, A, D, E = local.n_local, local.n_actions, local.width, local.slots
+        actions = local.actions[:n]
+        # the non-zero entries in (ℓ, e, d) order, read off the local (n, D, E) table
         nonzero = np.ascontiguousarray((local.probabilities[:n] != 0).transpose(0, 2, 1))
         flat = np.flatnonzero(nonzero)
         del nonzero
-        pair = flat // D  # ℓ · A + a
-        ell = pair // A
+        pair = flat // D  # ℓ · E + e
+        ell = pair // E
+        e = (pair - ell * E).astype(np.int16)
         d = flat - pair * D
-        available = local.enabled[:n].ravel().copy()
-        available[pair] = True
-        pairs = np.flatnonzero(available)  # (ℓ, a) ascending
-        owner = pairs // A
-        counts = np.bincount(owner, minlength=n)
-        E = max(1, int(counts.max(initial=0)))
-        rank = np.arange(len(pairs)) - np.repeat(np.cumsum(counts) - counts, counts)
-        slot = np.full(n * A, -1, np.int16)
-        slot[pairs] = rank
         self.width, self.n_local = E, n
-        self.slot = slot.reshape(n, A)
-        self.actions = np.full((E, n), -1, choice_type(A))
-        self.actions[rank, owner] = pairs - owner * A
+        self.actions = np.ascontiguousarray(actions.T).astype(choice_type(A))
+        owner, slots = np.nonzero(actions >= 0)
+        chosen = actions[owner, slots].astype(np.int64)
         self.enabled = np.zeros((E, n), bool)
-        self.enabled[rank, owner] = local.enabled[:n].ravel()[pairs]
+        self.enabled[slots, owner] = local.enabled[owner, chosen]
+        self.slot = np.full((n, A), -1, np.int16)
+        self.slot[owner, chosen] = slots
         #: Whether every available action is enabled (an expanded state has one at least,
         #: in slot 0; a state not expanded has none, and is in no layer that is backed up)
         self.all_enabled = bool(np.array_equal(self.enabled, self.actions >= 0))
         # row k · n + ℓ: sorted by slot (a stable radix sort of small integers) the entries
         # go to (k, ℓ, d) order, d ascending within each row
-        entry_slot = slot[pair]
-        order = np.argsort(entry_slot, kind="stable")
-        row = entry_slot[order].astype(np.int64) * n + ell[order]
+        order = np.argsort(e, kind="stable")
+        row = e[order].astype(np.int64) * n + ell[order]
         indptr = np.zeros(E * n + 1, np.int64)
         np.cumsum(np.bincount(row, minlength=E * n), out=indptr[1:])
         index_type = np.int32 if n < 2**31 else np.int64
         indices = local.successors[:n].ravel()[(ell * D + d)[order]].astype(index_type)
-        a = pair - ell * A
-        data = local.probabilities[:n].ravel()[((ell * D + d) * A + a)[order]]
+        data = local.probabilities[:n].ravel()[((ell * D + d) * E + e)[order]]
         self.matrix = SparseRows(indptr, indices, data, n)
 
     @staticmethod
@@ -633,8 +648,8 @@ class LocalRows:
         """Bytes building the table of `entries` non-zero probabilities may take at its peak:
         two masks over the padded table, about nine integer arrays over the entries and
         four over the ``(ℓ, a)`` pairs."""
-        n, A, D = local.n_local, local.n_actions, local.width
-        return 2 * n * D * A + entries * 72 + n * A * 40
+        n, A, D, E = local.n_local, local.n_actions, local.width, local.slots
+        return 2 * n * D * E + entries * 72 + n * (A * 3 + E * 40)
 
     @property
     def nbytes(self) -> int:

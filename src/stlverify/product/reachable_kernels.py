@@ -7,7 +7,8 @@ the tests: the sums run over the padded row in order ``d = 0 … D − 1``, ``V_
 successor is its verdict where Φ is decided on entering it (the step's ``decision`` table),
 else its value in layer t + 1, and the best action is the first enabled best.
 
-Both read the :class:`~stlverify.product.reachable.LocalModel`'s padded rows. Instead of
+Both read the :class:`~stlverify.product.reachable.LocalModel`'s padded rows, over each
+state's available actions (its slots, ascending). Instead of
 sorting or searching, they mark local codes in an array of ``n_local · W`` entries: the forward
 step marks the successors it has listed, the backward step writes each code's position in layer
 t + 1 there (and clears it after), so a successor's value is one read away.
@@ -104,18 +105,19 @@ def _mark_positions(positions, next_codes, sign):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _layer_backup(
-    successors, probabilities, enabled, local_class, next_monitor, decision, codes,
+    successors, probabilities, actions, enabled, local_class, next_monitor, decision, codes,
     next_codes, next_values, maximise, positions, best, choice,
 ):  # pragma: no cover - compiled; checked against its twin in the tests
     _mark_positions(positions, next_codes, 1)
-    _backup_range(successors, probabilities, enabled, local_class, next_monitor, decision,
-                  codes, next_values, maximise, positions, best, choice, 0, len(codes))
+    _backup_range(successors, probabilities, actions, enabled, local_class, next_monitor,
+                  decision, codes, next_values, maximise, positions, best, choice, 0,
+                  len(codes))
     _mark_positions(positions, next_codes, -1)
 
 
 @njit(cache=True, parallel=True)
 def _layer_backup_parallel(
-    successors, probabilities, enabled, local_class, next_monitor, decision, codes,
+    successors, probabilities, actions, enabled, local_class, next_monitor, decision, codes,
     next_codes, next_values, maximise, positions, best, choice, n_chunks,
 ):  # pragma: no cover - compiled; checked against its twin in the tests
     # the codes in n_chunks contiguous ranges, one per task; each code's result is its own,
@@ -123,49 +125,53 @@ def _layer_backup_parallel(
     _mark_positions(positions, next_codes, 1)
     n = len(codes)
     for k in prange(n_chunks):
-        _backup_range(successors, probabilities, enabled, local_class, next_monitor,
-                      decision, codes, next_values, maximise, positions, best, choice,
-                      k * n // n_chunks, (k + 1) * n // n_chunks)
+        _backup_range(successors, probabilities, actions, enabled, local_class,
+                      next_monitor, decision, codes, next_values, maximise, positions, best,
+                      choice, k * n // n_chunks, (k + 1) * n // n_chunks)
     _mark_positions(positions, next_codes, -1)
 
 
 @njit(cache=True)
 def _backup_range(
-    successors, probabilities, enabled, local_class, next_monitor, decision, codes,
+    successors, probabilities, actions, enabled, local_class, next_monitor, decision, codes,
     next_values, maximise, positions, best, choice, begin, end,
 ):  # pragma: no cover - compiled
     """The backup of codes ``begin … end − 1`` (positions already marked)."""
     n_monitor = next_monitor.shape[1]
     width = successors.shape[1]
-    n_actions = probabilities.shape[2]
+    n_slots = probabilities.shape[2]
     value = np.empty(width)
-    q = np.empty(n_actions)
+    q = np.empty(n_slots)
     for i in range(begin, end):
         ell = codes[i] // n_monitor
         m_next = next_monitor[local_class[ell], codes[i] % n_monitor]
         _values(successors, local_class, decision, n_monitor, ell, m_next, positions,
                 next_values, value)
-        # Σ_d P[ℓ, d, a] · V_d for all a at once, d ascending; a zero V_d adds nothing
+        # Σ_d P[ℓ, d, e] · V_d for all slots e at once, d ascending; a zero V_d adds nothing
         q[:] = 0.0
         for d in range(width):
             v = value[d]
             if v != 0.0:
-                for a in range(n_actions):
-                    q[a] += probabilities[ell, d, a] * v
-        # the first enabled best: a later action replaces the best only if strictly better
+                for e in range(n_slots):
+                    q[e] += probabilities[ell, d, e] * v
+        # the first enabled best: slots ascend with the actions, and a later one replaces
+        # the best only if strictly better
         first = True
-        for a in range(n_actions):
+        for e in range(n_slots):
+            a = actions[ell, e]
+            if a < 0:
+                break
             if not enabled[ell, a]:
                 continue
-            if first or (q[a] > best[i] if maximise else q[a] < best[i]):
-                best[i] = q[a]
+            if first or (q[e] > best[i] if maximise else q[e] < best[i]):
+                best[i] = q[e]
                 choice[i] = a
                 first = False
 
 
 @njit(cache=True)
 def _layer_evaluate(
-    successors, probabilities, local_class, next_monitor, decision, codes, chosen,
+    successors, probabilities, actions, local_class, next_monitor, decision, codes, chosen,
     next_codes, next_values, positions, out,
 ):  # pragma: no cover - compiled; checked against its twin in the tests
     n_monitor = next_monitor.shape[1]
@@ -177,11 +183,16 @@ def _layer_evaluate(
         m_next = next_monitor[local_class[ell], codes[i] % n_monitor]
         _values(successors, local_class, decision, n_monitor, ell, m_next, positions,
                 next_values, value)
-        a = chosen[i]
+        slot = -1  # the chosen action's slot; none: no probability anywhere
+        for e in range(actions.shape[1]):
+            if actions[ell, e] == chosen[i]:
+                slot = e
+                break
         total = 0.0
-        for d in range(width):
-            if value[d] != 0.0:
-                total += probabilities[ell, d, a] * value[d]
+        if slot >= 0:
+            for d in range(width):
+                if value[d] != 0.0:
+                    total += probabilities[ell, d, slot] * value[d]
         out[i] = total
     _mark_positions(positions, next_codes, -1)
 
@@ -198,7 +209,8 @@ def layer_backup(local, next_monitor, decision, codes, next_codes, next_values,
     """
     best = np.empty(len(codes))
     choice = np.zeros(len(codes), np.int16)
-    args = (local.successors, local.probabilities, local.enabled, local.local_class,
+    args = (local.successors, local.probabilities, local.actions, local.enabled,
+            local.local_class,
             next_monitor, decision, np.asarray(codes, np.int64),
             np.asarray(next_codes, np.int64), next_values, maximise, positions, best, choice)
     if parallel is None:
@@ -217,7 +229,8 @@ def layer_evaluate(local, next_monitor, decision, codes, chosen, next_codes, nex
     As :func:`stlverify.product.reachable.layer_evaluate_twin`.
     """
     out = np.empty(len(codes))
-    _layer_evaluate(local.successors, local.probabilities, local.local_class, next_monitor,
+    _layer_evaluate(local.successors, local.probabilities, local.actions, local.local_class,
+                    next_monitor,
                     decision, np.asarray(codes, np.int64), np.asarray(chosen, np.int64),
                     np.asarray(next_codes, np.int64), next_values, positions, out)
     return out
