@@ -183,8 +183,35 @@ def label_classes(truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     truth = np.asarray(truth, dtype=bool)
     if truth.ndim != 2:
         raise ModelError(f"expected a truth table of shape (S, n_atoms), got {truth.shape}")
-    classes, inverse = np.unique(truth, axis=0, return_inverse=True)
-    return classes, inverse.ravel().astype(np.int64)
+    n_atoms = truth.shape[1]
+    if not 0 < n_atoms <= _PACKED_ATOMS:
+        classes, inverse = np.unique(truth, axis=0, return_inverse=True)
+        return classes, inverse.ravel().astype(np.int64)
+    # each row as one integer, atom 0 the most significant bit: the integers sort as the rows
+    # do, so the classes and their numbering are np.unique(truth, axis=0)'s, found in O(S)
+    keys = _row_keys(truth)
+    if n_atoms <= _COUNTED_ATOMS:
+        present = np.zeros(2**n_atoms, bool)
+        present[keys] = True
+        values = np.flatnonzero(present)
+        inverse = (np.cumsum(present) - 1)[keys]
+    else:
+        values, inverse = np.unique(keys, return_inverse=True)
+    shifts = np.arange(n_atoms - 1, -1, -1, dtype=np.int64)
+    classes = ((values[:, None] >> shifts) & 1).astype(bool)
+    return classes, inverse.astype(np.int64)
+
+
+#: Truth tables of up to this many atoms are numbered by packing each row into an int64.
+_PACKED_ATOMS = 62
+#: ... and of up to this many by counting, without a sort.
+_COUNTED_ATOMS = 20
+
+
+def _row_keys(truth: np.ndarray) -> np.ndarray:
+    """Each boolean row as an integer, column 0 the most significant bit (≤ 62 columns)."""
+    weights = np.left_shift(1, np.arange(truth.shape[1] - 1, -1, -1, dtype=np.int64))
+    return truth.astype(np.int64) @ weights
 
 
 class CompiledMonitor:
@@ -303,7 +330,9 @@ class CompiledMonitor:
                 f"label classes: expected shape (L, {n_atoms}) with L >= 1 (one column per atom "
                 f"of {self.formula}), got {np.asarray(classes).shape}"
             )
-        if len(np.unique(table, axis=0)) != len(table):
+        distinct = (len(np.unique(_row_keys(table))) if 0 < n_atoms <= _PACKED_ATOMS
+                    else len(np.unique(table, axis=0)))
+        if distinct != len(table):
             raise ModelError("label classes: expected distinct rows, got a repeated one")
         return table
 
