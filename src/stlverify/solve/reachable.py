@@ -407,7 +407,9 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
     Problem 3's count of satisfied windows needs). With `every_state` each layer holds every
     product state undecided at its time, reached or not. With `prune` a state from which Φ
     can no longer be satisfied in time is left out of its layer (:func:`_latest_layers`): its
-    value is 0, which is what the passes read for a successor not in the next layer.
+    value is 0, which is what the passes read for a successor not in the next layer. The
+    pruning reads the whole model's graph, so it is done only for a search whose work (the
+    successors it lists) passes the graph's size; a smaller search is kept whole.
     """
     monitor = (product if isinstance(product, MonitorLayers)
                else monitor_layers(product, decisions))
@@ -429,11 +431,30 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
             layers.append(_every_code(local, monitor, t))
             passes.count(len(layers[-1]))
         return layers, passes, monitor
-    latest = _latest_layers(mdp, monitor, budget) if prune and decisions else None
+    if not (prune and decisions):
+        return _search(monitor, local, passes, budget, s0, ell0, i0, None), passes, monitor
+    # Storm's Prob0 analysis (_latest_layers) reads the whole model's graph. A search that
+    # stays smaller than that graph costs less unpruned (its values are the same: a state the
+    # pruning leaves out has value 0, and so has it in the layer): search without first, and
+    # only if the search's work passes the graph's size start again, pruned.
+    graph = max(int(getattr(mdp, "n_transitions", 0) or 0), 1)
+    layers = _search(monitor, local, passes, budget, s0, ell0, i0, None, give_up_after=graph)
+    if layers is not None:
+        return layers, passes, monitor
+    latest = _latest_layers(mdp, monitor, budget)
+    return _search(monitor, local, passes, budget, s0, ell0, i0, latest), passes, monitor
+
+
+def _search(monitor, local, passes, budget, s0, ell0, i0, latest, give_up_after=None):
+    """The forward layers from the start's code (local state `ell0`, monitor position `i0`),
+    each state entered at t kept only if ``latest`` (when given) allows t; None, with every
+    layer's reservation released, once the work (successors listed) passes `give_up_after`."""
+    W, T = monitor.width, monitor.horizon
     open_at_0 = monitor.decision(0)[monitor.class_of[s0], i0] == 0
     if latest is not None and latest[s0] < 0:
         open_at_0 = False  # Φ cannot be satisfied from the start: nothing to explore
     layers = [np.array([ell0 * W + i0] if open_at_0 else [], np.int64)]
+    work = 0
     for t in range(1, T + 1):  # a loop over time layers
         codes = layers[-1]
         next_monitor, decision = monitor.next_monitor(t - 1), monitor.decision(t)
@@ -444,19 +465,25 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
             # layers of a long window settle so; the array is shared, not copied)
             layers.append(codes)
             passes.count(len(codes))
-            continue
-        local.expand(codes // W)
-        if budget is not None:
-            budget.reserve(len(codes) * local.width * 16,
-                           f"layer {t} of the forward search ({len(codes)} product states)")
-        entered = passes.forward(next_monitor, decision, codes)
-        if latest is not None:
-            entered = entered[latest[local.states[entered // W]] >= t]
-        if budget is not None:
-            budget.release(len(codes) * local.width * 16 - entered.nbytes)
-        layers.append(entered)
-        passes.count(len(entered))
-    return layers, passes, monitor
+            work += len(codes) * local.width
+        else:
+            local.expand(codes // W)
+            if budget is not None:
+                budget.reserve(len(codes) * local.width * 16,
+                               f"layer {t} of the forward search ({len(codes)} product states)")
+            entered = passes.forward(next_monitor, decision, codes)
+            if latest is not None:
+                entered = entered[latest[local.states[entered // W]] >= t]
+            if budget is not None:
+                budget.release(len(codes) * local.width * 16 - entered.nbytes)
+            layers.append(entered)
+            passes.count(len(entered))
+            work += len(codes) * local.width
+        if give_up_after is not None and work > give_up_after:
+            if budget is not None:
+                budget.release(sum({id(layer): layer.nbytes for layer in layers}.values()))
+            return None
+    return layers
 
 
 def _every_code(local: LocalModel, monitor: MonitorLayers, t: int) -> np.ndarray:
