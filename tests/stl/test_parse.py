@@ -354,3 +354,17 @@ def test_printed_numbers_are_exact():
         again = parse(str(formula))
         assert again.terms[0][1] == value and again.bound == value
         assert not math.isnan(again.bound)
+
+
+def test_reading_a_formula_imports_no_numpy():
+    # the formula is read while Storm's builder starts in its child, which waits for the
+    # signals it names: reading it must not wait for NumPy's import
+    import subprocess
+    import sys
+
+    code = ("import sys; from stlverify.stl.parse import parse; "
+            "from stlverify.cli.common import formula_of; "
+            "print(sorted(parse('F[0,3] (x > 1 & goal)').variables()), 'numpy' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=True)
+    assert result.stdout.split() == ["['goal',", "'x']", "False"]

@@ -23,11 +23,11 @@ F[0,6] G[0,1] (x > 4 & y > 4)
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
-import numpy as np
 
 from stlverify.errors import FormulaError
 
@@ -118,7 +118,7 @@ def _check_interval(a: object, b: object, operator: str) -> None:
 
 
 def _real(value: object, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):  # NumPy's register
         raise FormulaError(f"predicate: {what}: expected a real number, got {value!r}")
     return float(value)
 
