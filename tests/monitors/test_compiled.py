@@ -466,17 +466,3 @@ def test_atom_truth_and_classes_against_the_comparisons_written_out():
     # update() has the counter monitors' (labels, states) layout
     assert (monitor.update(classes) == monitor.next_state.T).all()
 
-
-@settings(max_examples=60, deadline=None)
-@given(st.integers(1, 66), st.integers(1, 40), st.floats(0.05, 0.95), st.integers(0, 2**32 - 1))
-def test_label_classes_are_numpys_distinct_rows(n_atoms, n_states, share, seed):
-    """The packed numbering (by counting up to 20 atoms, by sorting integers up to 62, by rows
-    beyond) equals np.unique over rows, classes and inverse alike, and the classes are
-    accepted back as a monitor's letters only while they are distinct."""
-    rng = np.random.default_rng(seed)
-    truth = rng.random((n_states, n_atoms)) < share
-    classes, class_of = label_classes(truth)
-    expected, inverse = np.unique(truth, axis=0, return_inverse=True)
-    assert np.array_equal(classes, expected)
-    assert class_of.dtype == np.int64 and np.array_equal(class_of, inverse.ravel())
-    assert np.array_equal(classes[class_of], truth)

@@ -48,6 +48,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from stlverify.arrays import distinct, distinct_rows, first_of_runs
 from stlverify.errors import FormulaError, ModelError, SizeError
 from stlverify.monitors.counter import DEFAULT_MEMORY_BUDGET
 from stlverify.monitors.progression import FALSE, TRUE, ResidualStore, atoms_of
@@ -183,35 +184,7 @@ def label_classes(truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     truth = np.asarray(truth, dtype=bool)
     if truth.ndim != 2:
         raise ModelError(f"expected a truth table of shape (S, n_atoms), got {truth.shape}")
-    n_atoms = truth.shape[1]
-    if not 0 < n_atoms <= _PACKED_ATOMS:
-        classes, inverse = np.unique(truth, axis=0, return_inverse=True)
-        return classes, inverse.ravel().astype(np.int64)
-    # each row as one integer, atom 0 the most significant bit: the integers sort as the rows
-    # do, so the classes and their numbering are np.unique(truth, axis=0)'s, found in O(S)
-    keys = _row_keys(truth)
-    if n_atoms <= _COUNTED_ATOMS:
-        present = np.zeros(2**n_atoms, bool)
-        present[keys] = True
-        values = np.flatnonzero(present)
-        inverse = (np.cumsum(present) - 1)[keys]
-    else:
-        values, inverse = np.unique(keys, return_inverse=True)
-    shifts = np.arange(n_atoms - 1, -1, -1, dtype=np.int64)
-    classes = ((values[:, None] >> shifts) & 1).astype(bool)
-    return classes, inverse.astype(np.int64)
-
-
-#: Truth tables of up to this many atoms are numbered by packing each row into an int64.
-_PACKED_ATOMS = 62
-#: ... and of up to this many by counting, without a sort.
-_COUNTED_ATOMS = 20
-
-
-def _row_keys(truth: np.ndarray) -> np.ndarray:
-    """Each boolean row as an integer, column 0 the most significant bit (≤ 62 columns)."""
-    weights = np.left_shift(1, np.arange(truth.shape[1] - 1, -1, -1, dtype=np.int64))
-    return truth.astype(np.int64) @ weights
+    return distinct_rows(truth)
 
 
 class CompiledMonitor:
@@ -330,9 +303,7 @@ class CompiledMonitor:
                 f"label classes: expected shape (L, {n_atoms}) with L >= 1 (one column per atom "
                 f"of {self.formula}), got {np.asarray(classes).shape}"
             )
-        distinct = (len(np.unique(_row_keys(table))) if 0 < n_atoms <= _PACKED_ATOMS
-                    else len(np.unique(table, axis=0)))
-        if distinct != len(table):
+        if len(distinct_rows(table)[0]) != len(table):
             raise ModelError("label classes: expected distinct rows, got a repeated one")
         return table
 
@@ -432,7 +403,9 @@ class CompiledMonitor:
         # each block's residual of least horizon: it fits in every layer the block lies in
         hrz = np.array([self._store.horizon(int(r)) for r in residuals])
         by_block = np.lexsort((hrz, block))
-        used, first = np.unique(block[by_block], return_index=True)
+        ordered = block[by_block]
+        first = np.flatnonzero(first_of_runs(ordered))
+        used = ordered[first]
         representative = np.full(n_blocks, -1, dtype=np.int64)
         representative[used] = by_block[first]
         present = representative >= 0
@@ -447,7 +420,7 @@ class CompiledMonitor:
             fresh = frontier[number[frontier] < 0]
             number[fresh] = np.arange(len(order), len(order) + len(fresh))
             order.extend(fresh.tolist())
-            frontier = np.unique(block_next[frontier])
+            frontier = distinct(block_next[frontier])
         blocks = np.array(order, dtype=np.int64)
         self.n_states = len(blocks)
         self.initial = 0
@@ -499,7 +472,7 @@ class CompiledMonitor:
             raise ModelError(f"expected a truth table of shape (S, {self.n_atoms}), "
                              f"got {truth.shape}")
         known = {row.tobytes(): i for i, row in enumerate(self.classes)}
-        packed, inverse = np.unique(truth, axis=0, return_inverse=True)
+        packed, inverse = distinct_rows(truth)
         letter = np.empty(len(packed), dtype=np.int64)
         for i, row in enumerate(packed):
             found = known.get(row.tobytes())

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stlverify.arrays import distinct_rows
 from stlverify.lazy import lazy_module
 from stlverify.budget import MemoryBudget, model_bytes
 from stlverify.errors import ModelError, SizeError
@@ -111,30 +112,11 @@ def label_states(mdp: MDP, decomposition: Decomposition) -> Labelling:
         [evaluate_state_formula(sub.state_formula, signal) for sub in decomposition.subformulas],
         axis=1,
     )
-    classes, class_of = _distinct_rows(truth)
+    classes, class_of = distinct_rows(truth)
     order = np.argsort(class_of, kind="stable")
     bounds = np.searchsorted(class_of[order], np.arange(len(classes) + 1))
     rows = tuple(order[bounds[i] : bounds[i + 1]] for i in range(len(classes)))
     return Labelling(truth, classes, class_of, rows)
-
-
-def _distinct_rows(truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``np.unique(truth, axis=0, return_inverse=True)`` for a bool ``(S, n)`` array: the
-    distinct rows in lexicographic order and each row's index among them, by packing each row
-    into one integer (first column most significant) — a fresh process is spared np.unique's
-    import of ``numpy.ma``."""
-    n = truth.shape[1]
-    if n > 62:
-        classes, inverse = np.unique(truth, axis=0, return_inverse=True)
-        return classes, inverse.ravel().astype(np.int64)
-    keys = truth.astype(np.int64) @ (np.int64(1) << np.arange(n - 1, -1, -1, dtype=np.int64))
-    order = np.argsort(keys, kind="stable")
-    ordered = keys[order]
-    first = np.ones(len(ordered), bool)
-    first[1:] = ordered[1:] != ordered[:-1]
-    inverse = np.empty(len(keys), np.int64)
-    inverse[order] = np.cumsum(first) - 1
-    return truth[order[first]], inverse
 
 
 def check_variables(mdp: MDP, decomposition: Decomposition) -> None:
