@@ -647,3 +647,42 @@ def rare_successor_mdps(draw, actions=st.integers(1, 2)):
     return MDP(matrices, {"x": [0, 1, 0, 0], "y": [0, 0, 1, 0]},
                actions=[chr(ord("a") + a) for a in range(n_actions)], initial=0)
 
+
+
+def robust_every_state(model, formula, initial=None, maximise=True, pessimistic=True,
+                       policy=None):
+    """Robust backward induction over every product state, dense: the reference the layered
+    engine (stlverify.certify.robust) is held to.
+
+    One ``(S, M)`` value layer per step on interval MDP × exact monitor, Φ decided on entering
+    by :func:`stlverify.solve.backward.decide`, the adversary's optimum per row by the plain
+    twin of the greedy sort (:func:`stlverify.certify.kernels.robust_q_values_plain`), the
+    policy's first enabled best action (or `policy`'s, an ``"exact"`` one). Returns the start's
+    value and the ``(S, M)`` values at t = 0 (unclipped).
+    """
+    from stlverify.certify.kernels import robust_q_values_plain, stack_bounds
+    from stlverify.monitors import ExactMonitor
+    from stlverify.product import Product, as_decomposition
+    from stlverify.solve.backward import decide
+
+    decomposition = as_decomposition(formula)
+    product = Product(model.nominal, ExactMonitor(decomposition))
+    bounds = (stack_bounds(model.lower, model.upper) if model.radius is None else
+              stack_bounds(model.lower, model.upper, model.nominal.transitions, model.radius))
+    class_of = np.ascontiguousarray(product.labelling.class_of, np.int64)
+    next_monitor = np.ascontiguousarray(product.next_monitor, np.int64)
+    rows = np.arange(model.n_states, dtype=np.int64)
+    values = decide(decomposition, decomposition.T, product.sat, np.zeros(product.shape))
+    disabled = ~model.nominal.enabled[:, None, :]
+    for t in range(decomposition.T - 1, -1, -1):
+        q = robust_q_values_plain(*bounds, model.n_actions, class_of, next_monitor, values,
+                                  pessimistic, rows)
+        if policy is None:
+            q = np.where(disabled, -np.inf if maximise else np.inf, q)
+            choice = np.argmax(q, axis=2) if maximise else np.argmin(q, axis=2)
+        else:
+            choice = np.asarray(policy.table(t), np.int64)
+        best = np.take_along_axis(q, choice[..., None], axis=2)[..., 0]
+        values = decide(decomposition, t, product.sat, best)
+    S0, M0 = product.decode(product.initial_state(initial))
+    return float(values[S0, M0]), values

@@ -237,3 +237,42 @@ def test_l1_balls_bracket_every_model_inside_them():
 
     check()
     assert np.mean(nontrivial) >= 0.3, np.mean(nontrivial)
+
+
+def test_the_layers_equal_every_state_robust_induction():
+    # the robust induction over reached layers (kernel and twin) against the dense
+    # every-state one of conftest, to the bit: the optimum from the start, V_0 everywhere
+    # with every_state, a drawn policy's value; widened intervals, both adversaries
+    from conftest import robust_every_state
+
+    nontrivial = []
+
+    @settings(max_examples=40, deadline=None)
+    @given(SMALL, st.integers(0, 2**32 - 1), st.booleans(), st.booleans())
+    def check(instance, seed, pessimistic, maximise):
+        mdp, formula, _ = instance
+        rng = np.random.default_rng(seed)
+        model = _widened(mdp, np.array([0.0, 0.1, 0.3]), rng)
+        expected, everywhere = robust_every_state(model, formula, 0, maximise, pessimistic)
+        for compiled in (True, False):
+            result = robust_satisfaction(model, formula, 0, maximise=maximise,
+                                         pessimistic=pessimistic, compiled=compiled)
+            assert result.probability == np.clip(expected, 0.0, 1.0)
+            assert result.values is None
+        full = robust_satisfaction(model, formula, 0, maximise=maximise,
+                                   pessimistic=pessimistic, every_state=True)
+        assert np.array_equal(full.values, np.clip(everywhere, 0.0, 1.0))
+        # the policy kept on reached states attains the optimum from the start
+        assert robust_evaluate(model, formula, result.policy, 0,
+                               pessimistic=pessimistic) == result.probability
+        policy = _random_policy(mdp, formula, "exact", rng)
+        if mdp.all_enabled:
+            value, _ = robust_every_state(model, formula, 0, pessimistic=pessimistic,
+                                          policy=policy)
+            for compiled in (True, False):
+                assert robust_evaluate(model, formula, policy, 0, pessimistic=pessimistic,
+                                       compiled=compiled) == np.clip(value, 0.0, 1.0)
+        nontrivial.append(0 < expected < 1)
+
+    check()
+    assert np.mean(nontrivial) >= 0.3, np.mean(nontrivial)

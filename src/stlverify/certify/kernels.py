@@ -31,7 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["robust_row", "robust_q_values", "robust_q_values_plain", "stack_bounds"]
+__all__ = ["robust_layer_backup", "robust_row", "robust_q_values", "robust_q_values_plain",
+           "stack_bounds"]
 
 
 def _ball_row(values: np.ndarray, centre: np.ndarray, radius: float, order: np.ndarray) -> float:
@@ -292,3 +293,144 @@ def robust_q_values_plain(
               np.ascontiguousarray(values_next, np.float64), bool(pessimistic),
               np.asarray(rows, np.int64), out, _robust_row)
     return out
+
+
+def _layer_q(indptr, indices, low, high, centre, radius, n_states, n_actions, class_of,
+             next_monitor, decision, width, codes, next_codes, next_values, pessimistic,
+             maximise, chosen, best, choice, row_function):
+    """The robust backup of one layer's codes ``s · W + i`` (plain; `row_function` per row).
+
+    A successor ``j`` entered in monitor position ``i' = next_monitor[class(s), i]`` is worth
+    its verdict where ``decision[class(j), i']`` decides Φ, else its value in the next layer
+    (the sorted `next_codes`). With ``chosen[k] ≥ 0`` only that action is backed up; with
+    ``chosen[k] < 0`` the first enabled best one (a later action replaces the best only if
+    strictly better). A code whose action is disabled (an empty row) gets NaN.
+    """
+    for k in range(codes.shape[0]):
+        s = codes[k] // width
+        m_next = next_monitor[class_of[s], codes[k] % width]
+        first = True
+        best[k] = np.nan
+        for a in range(n_actions):
+            if chosen[k] >= 0 and a != chosen[k]:
+                continue
+            row = a * n_states + s
+            start, end = indptr[row], indptr[row + 1]
+            if start == end:
+                continue
+            buffer = np.empty(end - start)
+            for e in range(start, end):
+                target = indices[e]
+                judged = decision[class_of[target], m_next]
+                if judged != 0:
+                    buffer[e - start] = 1.0 if judged > 0 else 0.0
+                    continue
+                code = target * width + m_next
+                position = np.searchsorted(next_codes, code)
+                found = position < next_codes.shape[0] and next_codes[position] == code
+                buffer[e - start] = next_values[position] if found else 0.0
+            q = row_function(buffer, low[start:end], high[start:end], pessimistic,
+                             centre[start:end], radius[row])
+            if first or (q > best[k] if maximise else q < best[k]):
+                best[k] = q
+                choice[k] = a
+                first = False
+
+
+@njit(cache=True)
+def _layer_q_compiled(indptr, indices, low, high, centre, radius, n_states, n_actions,
+                      class_of, next_monitor, decision, width, codes, next_codes, next_values,
+                      pessimistic, maximise, chosen, best, choice):  # pragma: no cover
+    for k in range(codes.shape[0]):
+        s = codes[k] // width
+        m_next = next_monitor[class_of[s], codes[k] % width]
+        first = True
+        best[k] = np.nan
+        for a in range(n_actions):
+            if chosen[k] >= 0 and a != chosen[k]:
+                continue
+            row = a * n_states + s
+            start, end = indptr[row], indptr[row + 1]
+            if start == end:
+                continue
+            buffer = np.empty(end - start)
+            for e in range(start, end):
+                target = indices[e]
+                judged = decision[class_of[target], m_next]
+                if judged != 0:
+                    buffer[e - start] = 1.0 if judged > 0 else 0.0
+                    continue
+                code = target * width + m_next
+                position = np.searchsorted(next_codes, code)
+                found = position < next_codes.shape[0] and next_codes[position] == code
+                buffer[e - start] = next_values[position] if found else 0.0
+            q = _robust_row_compiled(buffer, low[start:end], high[start:end], pessimistic,
+                                     centre[start:end], radius[row])
+            if first or (q > best[k] if maximise else q < best[k]):
+                best[k] = q
+                choice[k] = a
+                first = False
+
+
+def robust_layer_backup(
+    bounds: tuple[np.ndarray, ...],
+    n_states: int,
+    n_actions: int,
+    class_of: np.ndarray,
+    next_monitor: np.ndarray,
+    decision: np.ndarray,
+    width: int,
+    codes: np.ndarray,
+    next_codes: np.ndarray,
+    next_values: np.ndarray,
+    pessimistic: bool,
+    maximise: bool = True,
+    chosen: np.ndarray | None = None,
+    compiled: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The robust backup of one time layer of reached product states (the codes ``s · W + i``).
+
+    Parameters
+    ----------
+    bounds : tuple of ndarray
+        :func:`stack_bounds`'s rows (row ``a · S + s``).
+    n_states, n_actions : int
+    class_of : ndarray of int64, shape ``(S,)``
+    next_monitor : ndarray of int64, shape ``(L, W)``
+        The monitor position after leaving a state of class ℓ from position i.
+    decision : ndarray of int8, shape ``(L, W)``
+        Φ's verdict on entering a state of class ℓ in position i' at the next time (0: open).
+    width : int
+        W.
+    codes, next_codes : ndarray of int64
+        This layer's codes, and the next layer's, sorted.
+    next_values : ndarray of float64
+        The next layer's values, in the order of `next_codes`.
+    pessimistic, maximise : bool
+        The adversary minimises (True) or maximises; the policy maximises or minimises.
+    chosen : ndarray of int64, optional
+        An action per code (a policy's); by default the policy's best.
+    compiled : bool
+        The numba kernel (default) or its plain twin (tests), equal to the bit.
+
+    Returns
+    -------
+    best : ndarray of float64
+        NaN where the chosen action is disabled.
+    choice : ndarray of int16
+    """
+    n = len(codes)
+    best, choice = np.empty(n), np.zeros(n, np.int16)
+    chosen = np.full(n, -1, np.int64) if chosen is None else np.asarray(chosen, np.int64)
+    arguments = (*bounds, int(n_states), int(n_actions),
+                 np.ascontiguousarray(class_of, np.int64),
+                 np.ascontiguousarray(next_monitor, np.int64),
+                 np.ascontiguousarray(decision, np.int8), int(width),
+                 np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(next_codes, np.int64),
+                 np.ascontiguousarray(next_values, np.float64), bool(pessimistic),
+                 bool(maximise), chosen, best, choice)
+    if compiled:
+        _layer_q_compiled(*arguments)
+    else:
+        _layer_q(*arguments, _robust_row)
+    return best, choice

@@ -8,18 +8,22 @@ sound). With the intervals holding jointly with probability ``≥ 1 − δ``
 (:mod:`stlverify.certify.intervals`), with that probability
 
 - ``lower = max_π min_P Pr^π_P[Φ] ≤ Pmax(true P)``, attained by the robust policy, a
-  time-indexed table on MDP × exact monitor (``Policy("exact", (T, S, M))``);
+  time-indexed policy on MDP × exact monitor kept on the product states the start reaches
+  (:class:`~stlverify.solve.reachable.ReachablePolicy`);
 - ``upper = max_π max_P Pr^π_P[Φ] ≥ Pmax(true P)``;
 - ``policy_lower = min_P Pr^π_P[Φ] ≤ Pr^π(true P)`` for a given policy π (reading the exact
   monitor, or the flags — judged on MDP × flags × exact monitor, as
   :func:`stlverify.solve.satisfaction_probability` does);
 - ``gap = upper − policy_lower ≥ Pmax − Pr^π``: the certified optimality gap of π.
 
-The backward pass is that of :mod:`stlverify.solve.backward` — one ``(S, M)`` value layer per
-step, Φ decided on entry by :func:`~stlverify.solve.backward.decide` — with the expectation
-under a known P replaced by the adversary's optimum over each interval row, computed by the
-greedy sort of :mod:`stlverify.certify.kernels`. With degenerate intervals (``l = u = P``) it
-is exact backward induction.
+The backward pass is the one engine's (:mod:`stlverify.solve.reachable`): the time layers of
+the product states the start reaches — here through the intervals' support, every successor
+with a positive upper bound — Φ decided on entering by the monitor's layer tables, with the
+expectation under a known P replaced by the adversary's optimum over each interval row,
+computed by the greedy sort of :mod:`stlverify.certify.kernels`
+(:func:`~stlverify.certify.kernels.robust_layer_backup`). ``every_state=True`` backs up every
+product state instead. With degenerate intervals (``l = u = P``) it is exact backward
+induction.
 
 Examples
 --------
@@ -41,15 +45,17 @@ from typing import Any
 
 import numpy as np
 
-from stlverify.budget import DEFAULT_MEMORY_BUDGET
+from stlverify.arrays import distinct
+from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.certify.intervals import IntervalMDP, mdp_sampler, sample_interval_mdp
-from stlverify.certify.kernels import robust_q_values, robust_q_values_plain, stack_bounds
+from stlverify.certify.kernels import robust_layer_backup, stack_bounds
 from stlverify.errors import ArgumentError, PolicyError, SizeError
 from stlverify.mdp.model import MDP
 from stlverify.monitors import ExactMonitor, JointMonitor
 from stlverify.policy import Policy
 from stlverify.product import FlagMDP, Product, as_decomposition
-from stlverify.solve.backward import decide
+from stlverify.product.layers import monitor_layers
+from stlverify.solve.reachable import ReachablePolicy
 
 __all__ = [
     "RobustResult",
@@ -74,10 +80,11 @@ class RobustResult:
         The policy maximises (True) or minimises.
     pessimistic : bool
         The adversary minimises ``Pr[Φ]`` (True) or maximises it.
-    policy : Policy
-        An optimal time-indexed policy on MDP × exact monitor, actions ``(T, S, M)``.
-    values : ndarray of float64, shape ``(S, M)``
-        The value of every product state at t = 0.
+    policy : ReachablePolicy
+        An optimal time-indexed policy on MDP × exact monitor, kept on the product states
+        the start reaches (each other state takes its first enabled action).
+    values : ndarray of float64, shape ``(S, M)``, or None
+        The value of every product state at t = 0, with ``every_state=True``; else None.
     initial : int
     initial_product_state : int
     horizon : int
@@ -87,7 +94,7 @@ class RobustResult:
     maximise: bool
     pessimistic: bool
     policy: Policy
-    values: np.ndarray
+    values: np.ndarray | None
     initial: int
     initial_product_state: int
     horizon: int
@@ -184,35 +191,108 @@ class ValidatedCertificate:
         return bool(self.certificate.policy_lower <= self.policy_exact)
 
 
-class _RobustProduct:
-    """Interval MDP × a monitor, implicit: the robust backup of every product row."""
+class _RobustLayers:
+    """Interval MDP × a monitor, layer by layer over the product states a start reaches.
 
-    def __init__(self, model: IntervalMDP, product: Product, compiled: bool) -> None:
-        self.model = model
-        self.product = product
+    The layers are the one engine's (:mod:`stlverify.solve.reachable`): codes ``s · W + i``
+    (MDP state s, monitor position i of :func:`~stlverify.product.layers.monitor_layers`),
+    the states undecided on entering at each time, reached through the intervals' support
+    (every successor with a positive upper bound). With `every_state` a layer holds every
+    undecided product state instead.
+    """
+
+    def __init__(self, model: IntervalMDP, product, compiled: bool, every_state: bool,
+                 budget: MemoryBudget) -> None:
+        self.model, self.product, self.compiled = model, product, compiled
+        self.every_state, self.budget = every_state, budget
         if model.radius is None:
             self.bounds = stack_bounds(model.lower, model.upper)
         else:  # L1 balls around the empirical distributions
             self.bounds = stack_bounds(model.lower, model.upper, model.nominal.transitions,
                                        model.radius)
-        self.class_of = np.ascontiguousarray(product.labelling.class_of, np.int64)
-        self.next_monitor = np.ascontiguousarray(product.next_monitor, np.int64)
-        self.rows = np.arange(model.n_states, dtype=np.int64)
-        self.kernel = robust_q_values if compiled else robust_q_values_plain
-        self.check_memory()
+        self.monitor = monitor_layers(product)
+        self.class_of = np.ascontiguousarray(self.monitor.class_of, np.int64)
 
-    def check_memory(self) -> None:
-        """Refuse, before allocating, a ``(S, M, A)`` layer of q-values over the budget."""
-        S, M = self.product.shape
-        needed = S * M * self.model.n_actions * 8 * 2
-        if needed > self.product.memory_budget:
-            raise SizeError(f"robust q-values of {S} x {M} states x {self.model.n_actions} "
-                            "actions", needed, self.product.memory_budget)
+    def start(self, product_state: int) -> tuple[int, int]:
+        """The start's MDP state and its monitor position at t = 0."""
+        s0, m0 = divmod(int(product_state), self.product.shape[1])
+        return s0, int(self.monitor.position(0, np.array([m0]))[0])
 
-    def q_values(self, values_next: np.ndarray, pessimistic: bool) -> np.ndarray:
-        """``(S, M, A)``: the adversary's optimum of ``E[V_next]`` per product state and action."""
-        return self.kernel(*self.bounds, self.model.n_actions, self.class_of, self.next_monitor,
-                           values_next, pessimistic, self.rows)
+    def layers(self, product_state: int) -> list[np.ndarray]:
+        """Layers 0 … T of sorted codes, each undecided on entering."""
+        monitor, W, T = self.monitor, self.monitor.width, self.monitor.horizon
+        S = self.model.n_states
+        if self.every_state:
+            layers = []
+            for t in range(T + 1):  # a loop over time layers
+                self.budget.reserve(S * monitor.size(t) * 26, f"layer {t} of every product "
+                                    "state")
+                judged = monitor.decision(t)[self.class_of][:, : monitor.size(t)]
+                s, i = np.nonzero(judged == 0)
+                layers.append(s * W + i)
+            return layers
+        s0, i0 = self.start(product_state)
+        open_at_0 = monitor.decision(0)[self.class_of[s0], i0] == 0
+        layers = [np.array([s0 * W + i0] if open_at_0 else [], np.int64)]
+        indptr, indices = self.bounds[0], self.bounds[1]
+        A = self.model.n_actions
+        for t in range(1, T + 1):  # a loop over time layers
+            s, i = np.divmod(layers[-1], W)
+            m_next = monitor.next_monitor(t - 1)[self.class_of[s], i]
+            rows = (np.arange(A, dtype=np.int64)[:, None] * S + s[None, :]).ravel()
+            starts = indptr[rows]
+            lengths = indptr[rows + 1] - starts
+            total = int(lengths.sum())
+            self.budget.reserve(total * 40, f"layer {t} of the robust forward search "
+                                f"({len(s)} product states, {total} successors)")
+            entries = np.arange(total, dtype=np.int64) + np.repeat(
+                starts - (np.cumsum(lengths) - lengths), lengths)
+            targets = indices[entries]
+            entered = np.repeat(np.tile(m_next, A), lengths)
+            keep = monitor.decision(t)[self.class_of[targets], entered] == 0
+            layers.append(distinct(targets[keep] * W + entered[keep]))
+            self.budget.release(total * 40 - layers[-1].nbytes)
+        return layers
+
+    def backward(self, layers, pessimistic: bool, maximise: bool = True, chosen_at=None):
+        """Per layer the robust values and the actions taken (the best, or ``chosen_at(t,
+        codes)``'s); the values of layer 0 first."""
+        monitor, T = self.monitor, self.monitor.horizon
+        values, choices = [None] * T, [None] * T
+        next_values = np.zeros(0)
+        for t in range(T - 1, -1, -1):  # a loop over time layers; each one pass over its codes
+            codes = layers[t]
+            self.budget.reserve(len(codes) * 10, f"robust backward step {t} ({len(codes)} "
+                                "product states)")
+            chosen = None if chosen_at is None else chosen_at(t, codes)
+            best, choice = robust_layer_backup(
+                self.bounds, self.model.n_states, self.model.n_actions, self.class_of,
+                monitor.next_monitor(t), monitor.decision(t + 1), monitor.width, codes,
+                layers[t + 1], next_values, pessimistic, maximise, chosen, self.compiled)
+            values[t], choices[t] = best, choice
+            next_values = best
+        return values, choices
+
+    def value(self, product_state: int, layer_0: np.ndarray, values_0: np.ndarray) -> float:
+        """The start's value: its verdict if decided at t = 0, else its backed-up value."""
+        s0, i0 = self.start(product_state)
+        judged = self.monitor.decision(0)[self.class_of[s0], i0]
+        if judged != 0:
+            return 1.0 if judged > 0 else 0.0
+        W = self.monitor.width
+        return float(values_0[np.searchsorted(layer_0, s0 * W + i0)])
+
+    def every_value(self, layer_0: np.ndarray, values_0: np.ndarray) -> np.ndarray:
+        """``(S, M)`` values at t = 0 from an every-state layer 0 and the verdicts."""
+        monitor, W = self.monitor, self.monitor.width
+        out = np.zeros(self.product.shape)
+        positions = np.arange(monitor.size(0))
+        memories = monitor.state(0, positions)
+        judged = monitor.decision(0)[self.class_of][:, positions]
+        out[:, memories] = np.where(judged > 0, 1.0, 0.0)
+        s, i = np.divmod(layer_0, W)
+        out[s, monitor.state(0, i)] = values_0
+        return out
 
 
 def _check_model(model: object) -> IntervalMDP:
@@ -231,8 +311,13 @@ def robust_satisfaction(
     maximise: bool = True,
     pessimistic: bool = True,
     compiled: bool = True,
+    every_state: bool = False,
 ) -> RobustResult:
     """``max_π min_P Pr[Φ]`` (or any of the four combinations) by robust backward induction.
+
+    The induction runs over the product states the start reaches through the intervals'
+    support, layer by layer (the one engine's layers, :mod:`stlverify.solve.reachable`), and
+    keeps the policy on those states only.
 
     Parameters
     ----------
@@ -247,10 +332,18 @@ def robust_satisfaction(
         The adversary minimises (default) or maximises ``Pr[Φ]``.
     compiled : bool
         Use the numba kernel (default) or its plain-Python twin (tests only).
+    every_state : bool
+        Back up every product state of every layer, reached or not, and return ``V_0``
+        everywhere in ``result.values`` (None otherwise).
 
     Returns
     -------
     RobustResult
+
+    Raises
+    ------
+    SizeError
+        If the layers or a step would exceed the product's memory budget.
 
     Examples
     --------
@@ -266,28 +359,36 @@ def robust_satisfaction(
     model = _check_model(model)
     decomposition = as_decomposition(formula)
     product = Product(model.nominal, ExactMonitor(decomposition))
-    robust = _RobustProduct(model, product, compiled)
-    T = decomposition.T
+    budget = MemoryBudget(product.memory_budget)
+    engine = _RobustLayers(model, product, compiled, every_state, budget)
     s0 = product.initial_state(initial)
-    actions = np.zeros((T, *product.shape), np.int16)
-    values = decide(decomposition, T, product.sat, np.zeros(product.shape))
-    disabled = ~model.nominal.enabled[:, None, :]  # (S, 1, A): never the best
-    for t in range(T - 1, -1, -1):  # a loop over time steps; each one is a whole layer
-        q = robust.q_values(values, pessimistic)
-        if disabled.any():
-            q = np.where(disabled, -np.inf if maximise else np.inf, q)
-        choice = np.argmax(q, axis=2) if maximise else np.argmin(q, axis=2)
-        actions[t] = choice
-        best = np.take_along_axis(q, choice[..., None], axis=2)[..., 0]
-        values = decide(decomposition, t, product.sat, best)
-    np.clip(values, 0.0, 1.0, out=values)
+    layers = engine.layers(s0)
+    values, choices = engine.backward(layers, pessimistic, maximise)
+    T = decomposition.T
+    probability = engine.value(s0, layers[0], values[0]) if T else engine.value(
+        s0, layers[0], np.zeros(0))
+    monitor, W = engine.monitor, engine.monitor.width
+    times, states, memories = [], [], []
+    for t in range(T):  # a loop over time layers: the policy on the codes of each
+        s, i = np.divmod(layers[t], W)
+        times.append(np.full(len(s), t))
+        states.append(s)
+        memories.append(monitor.state(t, i))
+    policy = ReachablePolicy.from_states(
+        "exact", product.shape, model.nominal, monitor, T, np.concatenate([[], *times]),
+        np.concatenate([[], *states]), np.concatenate([[], *memories]),
+        np.concatenate([[], *choices[:T]]) if T else [])
+    every = None
+    if every_state:
+        every = np.clip(engine.every_value(layers[0], values[0] if T else np.zeros(0)), 0.0,
+                        1.0)
     S0, M0 = product.decode(s0)
     return RobustResult(
-        probability=float(values[S0, M0]),
+        probability=float(np.clip(probability, 0.0, 1.0)),
         maximise=bool(maximise),
         pessimistic=bool(pessimistic),
-        policy=Policy("exact", actions),
-        values=values,
+        policy=policy,
+        values=every,
         initial=int(S0),
         initial_product_state=int(s0),
         horizon=T,
@@ -360,32 +461,29 @@ def robust_evaluate(
         raise PolicyError(
             f"policy memory: expected 'exact' or 'flags' for a robust value, got {policy.memory!r}"
         )
-    robust = _RobustProduct(model, product, compiled)
+    engine = _RobustLayers(model, product, compiled, False,
+                           MemoryBudget(product.memory_budget))
     s0 = product.initial_state(initial)
-    values = decide(decomposition, T, product.sat, np.zeros(product.shape))
-    disabled_choice = None  # the earliest (t, s, a) where a disabled action is taken, undecided
-    for t in range(T - 1, -1, -1):
+    layers = engine.layers(s0)
+    monitor, W = engine.monitor, engine.monitor.width
+
+    def chosen_at(t: int, codes: np.ndarray) -> np.ndarray:
+        s, i = np.divmod(codes, W)
+        m = monitor.state(t, i)
         table = np.asarray(policy.table(t), np.int64)
-        if reader_of is not None:
-            table = table[:, reader_of]  # the flag component of each joint monitor state
-        q = robust.q_values(values, pessimistic)
-        chosen = np.take_along_axis(q, table[..., None], axis=2)[..., 0]
-        values = decide(decomposition, t, product.sat, chosen)
-        # a disabled action's value is NaN (an empty row); where Φ is still open it spreads
-        taken = np.isnan(values) & ~model.nominal.enabled[
-            np.arange(product.shape[0])[:, None], table
-        ]
-        if taken.any():
-            s, m = np.argwhere(taken)[0]
-            disabled_choice = (t, int(s), int(table[s, m]))
-    S0, M0 = product.decode(s0)
-    value = float(values[S0, M0])
-    if math.isnan(value) and disabled_choice is not None:
-        t, s, a = disabled_choice
-        raise PolicyError(
-            f"{policy.memory} policy: at t = {t} in state {s} it takes action "
-            f"{model.actions[a]!r}, which is not enabled there"
-        )
+        actions = table[s, m if reader_of is None else reader_of[m]]
+        bad = (actions < 0) | (actions >= model.n_actions)
+        bad[~bad] = ~model.nominal.enabled[s[~bad], actions[~bad]]
+        if bad.any():  # reached and undecided: its NaN would reach the start
+            k = int(np.flatnonzero(bad)[0])
+            name = (model.actions[actions[k]] if 0 <= actions[k] < model.n_actions
+                    else int(actions[k]))
+            raise PolicyError(f"{policy.memory} policy: at t = {t} in state {int(s[k])} it "
+                              f"takes action {name!r}, which is not enabled there")
+        return actions
+
+    values, _ = engine.backward(layers, pessimistic, chosen_at=chosen_at)
+    value = engine.value(s0, layers[0], values[0] if T else np.zeros(0))
     return float(np.clip(value, 0.0, 1.0))
 
 
