@@ -296,13 +296,13 @@ def robust_q_values_plain(
 
 
 def _layer_q(indptr, indices, low, high, centre, radius, n_states, n_actions, class_of,
-             next_monitor, decision, width, codes, next_codes, next_values, pessimistic,
-             maximise, chosen, best, choice, row_function):
+             next_monitor, decision, width, codes, next_dense, pessimistic, maximise, chosen,
+             best, choice, row_function):
     """The robust backup of one layer's codes ``s · W + i`` (plain; `row_function` per row).
 
     A successor ``j`` entered in monitor position ``i' = next_monitor[class(s), i]`` is worth
     its verdict where ``decision[class(j), i']`` decides Φ, else its value in the next layer
-    (the sorted `next_codes`). With ``chosen[k] ≥ 0`` only that action is backed up; with
+    (``next_dense[j · W + i']``, 0 where the layer does not hold it). With ``chosen[k] ≥ 0`` only that action is backed up; with
     ``chosen[k] < 0`` the first enabled best one (a later action replaces the best only if
     strictly better). A code whose action is disabled (an empty row) gets NaN.
     """
@@ -325,10 +325,7 @@ def _layer_q(indptr, indices, low, high, centre, radius, n_states, n_actions, cl
                 if judged != 0:
                     buffer[e - start] = 1.0 if judged > 0 else 0.0
                     continue
-                code = target * width + m_next
-                position = np.searchsorted(next_codes, code)
-                found = position < next_codes.shape[0] and next_codes[position] == code
-                buffer[e - start] = next_values[position] if found else 0.0
+                buffer[e - start] = next_dense[target * width + m_next]
             q = row_function(buffer, low[start:end], high[start:end], pessimistic,
                              centre[start:end], radius[row])
             if first or (q > best[k] if maximise else q < best[k]):
@@ -339,8 +336,8 @@ def _layer_q(indptr, indices, low, high, centre, radius, n_states, n_actions, cl
 
 @njit(cache=True)
 def _layer_q_compiled(indptr, indices, low, high, centre, radius, n_states, n_actions,
-                      class_of, next_monitor, decision, width, codes, next_codes, next_values,
-                      pessimistic, maximise, chosen, best, choice):  # pragma: no cover
+                      class_of, next_monitor, decision, width, codes, next_dense, pessimistic,
+                      maximise, chosen, best, choice):  # pragma: no cover
     for k in range(codes.shape[0]):
         s = codes[k] // width
         m_next = next_monitor[class_of[s], codes[k] % width]
@@ -360,10 +357,7 @@ def _layer_q_compiled(indptr, indices, low, high, centre, radius, n_states, n_ac
                 if judged != 0:
                     buffer[e - start] = 1.0 if judged > 0 else 0.0
                     continue
-                code = target * width + m_next
-                position = np.searchsorted(next_codes, code)
-                found = position < next_codes.shape[0] and next_codes[position] == code
-                buffer[e - start] = next_values[position] if found else 0.0
+                buffer[e - start] = next_dense[target * width + m_next]
             q = _robust_row_compiled(buffer, low[start:end], high[start:end], pessimistic,
                                      centre[start:end], radius[row])
             if first or (q > best[k] if maximise else q < best[k]):
@@ -421,13 +415,16 @@ def robust_layer_backup(
     """
     n = len(codes)
     best, choice = np.empty(n), np.zeros(n, np.int16)
+    # the next layer's values at their codes, one read away (its memory is the caller's to
+    # reserve: S · W doubles)
+    next_dense = np.zeros(int(n_states) * int(width))
+    next_dense[np.asarray(next_codes, np.int64)] = next_values
     chosen = np.full(n, -1, np.int64) if chosen is None else np.asarray(chosen, np.int64)
     arguments = (*bounds, int(n_states), int(n_actions),
                  np.ascontiguousarray(class_of, np.int64),
                  np.ascontiguousarray(next_monitor, np.int64),
                  np.ascontiguousarray(decision, np.int8), int(width),
-                 np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(next_codes, np.int64),
-                 np.ascontiguousarray(next_values, np.float64), bool(pessimistic),
+                 np.ascontiguousarray(codes, np.int64), next_dense, bool(pessimistic),
                  bool(maximise), chosen, best, choice)
     if compiled:
         _layer_q_compiled(*arguments)

@@ -44,8 +44,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
-from stlverify.arrays import distinct
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget
 from stlverify.certify.intervals import IntervalMDP, mdp_sampler, sample_interval_mdp
 from stlverify.certify.kernels import robust_layer_backup, stack_bounds
@@ -212,6 +212,9 @@ class _RobustLayers:
                                        model.radius)
         self.monitor = monitor_layers(product)
         self.class_of = np.ascontiguousarray(self.monitor.class_of, np.int64)
+        # each backward step reads the next layer's values from an S · W array
+        budget.reserve(model.n_states * self.monitor.width * 8, "the robust backward step's "
+                       f"values over {model.n_states} x {self.monitor.width} product states")
 
     def start(self, product_state: int) -> tuple[int, int]:
         """The start's MDP state and its monitor position at t = 0."""
@@ -234,24 +237,22 @@ class _RobustLayers:
         s0, i0 = self.start(product_state)
         open_at_0 = monitor.decision(0)[self.class_of[s0], i0] == 0
         layers = [np.array([s0 * W + i0] if open_at_0 else [], np.int64)]
-        indptr, indices = self.bounds[0], self.bounds[1]
-        A = self.model.n_actions
+        # (S, S): entry [j, s] where some action's row s has j among its entries
+        structure = [sp.csr_matrix((np.ones(m.nnz, np.int32), m.indices, m.indptr),
+                                   shape=m.shape) for m in self.model.upper]
+        entering = sum(structure[1:], structure[0]).T.tocsr()
         for t in range(1, T + 1):  # a loop over time layers
             s, i = np.divmod(layers[-1], W)
             m_next = monitor.next_monitor(t - 1)[self.class_of[s], i]
-            rows = (np.arange(A, dtype=np.int64)[:, None] * S + s[None, :]).ravel()
-            starts = indptr[rows]
-            lengths = indptr[rows + 1] - starts
-            total = int(lengths.sum())
-            self.budget.reserve(total * 40, f"layer {t} of the robust forward search "
-                                f"({len(s)} product states, {total} successors)")
-            entries = np.arange(total, dtype=np.int64) + np.repeat(
-                starts - (np.cumsum(lengths) - lengths), lengths)
-            targets = indices[entries]
-            entered = np.repeat(np.tile(m_next, A), lengths)
-            keep = monitor.decision(t)[self.class_of[targets], entered] == 0
-            layers.append(distinct(targets[keep] * W + entered[keep]))
-            self.budget.release(total * 40 - layers[-1].nbytes)
+            # the states left in each next monitor position, then every state they can enter
+            leaving = sp.csr_matrix((np.ones(len(s), np.int32), (s, m_next)), shape=(S, W))
+            reached = (entering @ leaving).tocoo()
+            j, i_next = reached.row.astype(np.int64), reached.col.astype(np.int64)
+            keep = monitor.decision(t)[self.class_of[j], i_next] == 0
+            codes = np.sort(j[keep] * W + i_next[keep])
+            self.budget.reserve(codes.nbytes, f"layer {t} of the robust forward search "
+                                f"({len(codes)} product states)")
+            layers.append(codes)
         return layers
 
     def backward(self, layers, pessimistic: bool, maximise: bool = True, chosen_at=None):
