@@ -476,10 +476,17 @@ def doubling(rows: list[dict]) -> list[str]:
             time_ratio = long["ours_seconds"] / short["ours_seconds"]
             solve_ratio = long["ours_solve_seconds"] / max(short["ours_solve_seconds"], 1e-9)
             memory_ratio = long["ours_peak_mib"] / short["ours_peak_mib"]
+            reached = long["reachable_states"] / max(short["reachable_states"], 1)
+            storm = ""
+            if "storm_seconds" in long and "storm_seconds" in short:
+                whole = long["storm_seconds"] / short["storm_seconds"]
+                check = long["storm_check_seconds"] / max(short["storm_check_seconds"], 1e-9)
+                storm = f"; Storm: whole process ×{whole:.2f}, check ×{check:.2f}"
             lines.append(
                 f"- {short['row']['name']} → {long['row']['name']}: whole process ×"
                 f"{time_ratio:.2f}, solve ×{solve_ratio:.2f}, peak memory ×{memory_ratio:.2f} "
-                f"(target ≤ 2: {_ok(time_ratio <= 2 and memory_ratio <= 2)})"
+                f"(target ≤ 2: {_ok(time_ratio <= 2 and memory_ratio <= 2)}); reached "
+                f"product states ×{reached:.2f}{storm}"
             )
     return lines
 
