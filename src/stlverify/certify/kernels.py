@@ -295,49 +295,19 @@ def robust_q_values_plain(
     return out
 
 
-def _layer_q(indptr, indices, low, high, centre, radius, n_states, n_actions, class_of,
-             next_monitor, decision, width, codes, next_dense, pessimistic, maximise, chosen,
-             best, choice, row_function):
-    """The robust backup of one layer's codes ``s · W + i`` (plain; `row_function` per row).
-
-    A successor ``j`` entered in monitor position ``i' = next_monitor[class(s), i]`` is worth
-    its verdict where ``decision[class(j), i']`` decides Φ, else its value in the next layer
-    (``next_dense[j · W + i']``, 0 where the layer does not hold it). With ``chosen[k] ≥ 0`` only that action is backed up; with
-    ``chosen[k] < 0`` the first enabled best one (a later action replaces the best only if
-    strictly better). A code whose action is disabled (an empty row) gets NaN.
-    """
-    for k in range(codes.shape[0]):
-        s = codes[k] // width
-        m_next = next_monitor[class_of[s], codes[k] % width]
-        first = True
-        best[k] = np.nan
-        for a in range(n_actions):
-            if chosen[k] >= 0 and a != chosen[k]:
-                continue
-            row = a * n_states + s
-            start, end = indptr[row], indptr[row + 1]
-            if start == end:
-                continue
-            buffer = np.empty(end - start)
-            for e in range(start, end):
-                target = indices[e]
-                judged = decision[class_of[target], m_next]
-                if judged != 0:
-                    buffer[e - start] = 1.0 if judged > 0 else 0.0
-                    continue
-                buffer[e - start] = next_dense[target * width + m_next]
-            q = row_function(buffer, low[start:end], high[start:end], pessimistic,
-                             centre[start:end], radius[row])
-            if first or (q > best[k] if maximise else q < best[k]):
-                best[k] = q
-                choice[k] = a
-                first = False
-
-
 @njit(cache=True)
 def _layer_q_compiled(indptr, indices, low, high, centre, radius, n_states, n_actions,
                       class_of, next_monitor, decision, width, codes, next_dense, pessimistic,
-                      maximise, chosen, best, choice):  # pragma: no cover
+                      maximise, chosen, best, choice):  # pragma: no cover - compiled
+    """The robust backup of one layer's codes ``s · W + i`` (its ``py_func`` is the plain twin).
+
+    A successor ``j`` entered in monitor position ``i' = next_monitor[class(s), i]`` is worth
+    its verdict where ``decision[class(j), i']`` decides Φ, else its value in the next layer
+    (``next_dense[j · W + i']``, 0 where the layer does not hold it). With ``chosen[k] ≥ 0``
+    only that action is backed up; with ``chosen[k] < 0`` the first enabled best one (a later
+    action replaces the best only if strictly better). A code whose action is disabled (an
+    empty row) gets NaN.
+    """
     for k in range(codes.shape[0]):
         s = codes[k] // width
         m_next = next_monitor[class_of[s], codes[k] % width]
@@ -405,7 +375,8 @@ def robust_layer_backup(
     chosen : ndarray of int64, optional
         An action per code (a policy's); by default the policy's best.
     compiled : bool
-        The numba kernel (default) or its plain twin (tests), equal to the bit.
+        The numba kernel (default) or the same loop in the interpreter (tests), equal to
+        the bit.
 
     Returns
     -------
@@ -428,6 +399,6 @@ def robust_layer_backup(
                  bool(maximise), chosen, best, choice)
     if compiled:
         _layer_q_compiled(*arguments)
-    else:
-        _layer_q(*arguments, _robust_row)
+    else:  # the same loop run by the interpreter (the rows still by the compiled greedy)
+        _layer_q_compiled.py_func(*arguments)
     return best, choice
