@@ -745,6 +745,12 @@ class StepPlan:
                 own += array.nbytes
         return own + self.ell.nbytes
 
+    @property
+    def evaluate_bytes(self) -> int:
+        """Bytes :meth:`evaluate` allocates: the values of every local code, the sums of the
+        matrix's rows, and a few arrays over the codes."""
+        return self._accepted.nbytes + self.matrix.n_rows * 8 + len(self.codes) * 40
+
     @staticmethod
     def bytes_for(local, n_codes: int, W: int) -> int:
         """Bytes one step over `n_codes` codes may allocate beside its results: its matrix

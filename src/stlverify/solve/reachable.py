@@ -840,7 +840,7 @@ def _evaluate_kept(product, start, table_of, budget, kept: _Forward) -> Reachabl
     for t in range(T - 1, -1, -1):  # a loop over time layers
         codes = layers[t]
         ell, states, m, plan = kept.steps[t]
-        step = (len(codes) * (local.width * 16 + 32) if plan is not None else
+        step = (plan.evaluate_bytes if plan is not None else
                 _step_bytes(len(codes), local, passes.compiled) + len(codes) * 24)
         if budget is not None:
             budget.reserve(step, f"evaluation step {t} ({len(codes)} product states)")
