@@ -18,6 +18,7 @@ from stlverify.mdp.gridworld import GridWorld
 from stlverify.mdp.model import MDP
 from stlverify.policy import Policy
 from stlverify.product import exact_product
+from stlverify.product.reachable import StepPlan
 from stlverify.solve import reachable as reachable_module
 from stlverify.solve.backward import evaluate_probability, evaluate_satisfaction
 from stlverify.solve.reachable import EvaluationCache, reachable_evaluation
@@ -139,8 +140,13 @@ def _held_bytes(entry):
     return sum(arrays.values())
 
 
-def test_the_structure_is_kept_only_where_it_fits_and_every_value_stands(explorations):
-    # the twins, whose plans are kept (the kernels build none)
+def test_the_structure_is_kept_only_where_it_fits_and_every_value_stands(explorations,
+                                                                        monkeypatch):
+    # the twins, whose plans are kept (the kernels build none), each step's plan gathering
+    # its own rows: a plan that sums the local model's shared matrix instead (StepPlan.pick,
+    # the choice once scipy is loaded) keeps almost nothing, and there would be no structure
+    # whose bytes could crowd an evaluation out
+    monkeypatch.setattr(StepPlan, "PICK_FROM", np.inf)
     rng = np.random.default_rng(9)
     world = GridWorld(6, 6)
     product = exact_product(world, "F[0,10] G[0,4] x>3")

@@ -20,6 +20,7 @@ from stlverify.product import FlagMDP, exact_product
 from stlverify.product.layers import monitor_layers
 from stlverify.product.reachable import (
     LocalModel,
+    StepPlan,
     choice_rows_twin,
     forward_step_twin,
     layer_backup_twin,
@@ -513,3 +514,43 @@ def test_restricted_optimum_from_one_product_equals_the_kernels_per_action():
                                               maximise, compiled=False)
             plain = reachable_satisfaction(product, start, maximise, compiled=False)
             assert everything.value == plain.value
+
+
+def test_dense_layers_summed_over_the_local_matrix_equal_the_kernels():
+    # every undecided code of each layer (as every_state=True has them): the twin sums the
+    # local model's own matrix times the values as an (n_local, W) array and picks its codes'
+    # rows (StepPlan.pick), which the kernels and the twin's gathered rows match to the bit
+    rng = np.random.default_rng(13)
+    picked = 0
+    for spec in FORMULAS:
+        mdp = random_mdp(rng, 9, 3)
+        product = exact_product(mdp, spec)
+        monitor = monitor_layers(product)
+        W = monitor.width
+        local = LocalModel(mdp, monitor.class_of, W)
+        local.add(np.arange(mdp.n_states))
+        local.expand(np.arange(mdp.n_states))
+        layers = []
+        for t in range(monitor.horizon + 1):
+            judged = monitor.decision(t)[local.local_class[: local.n_local]][:, : monitor.size(t)]
+            ell, i = np.nonzero(judged == 0)
+            layers.append(np.sort(ell * W + i))
+        marks = np.zeros(local.n_local * W, np.int32)
+        for t in range(monitor.horizon):
+            codes, following = layers[t], layers[t + 1]
+            args = step_tables(monitor, t)
+            values = rng.random(len(following))
+            plan = StepPlan(local, *args, codes, following, fast=True)
+            picked += plan.pick and W > 1
+            for maximise in (True, False):
+                kernel = layer_backup(local, *args, codes, following, values, maximise, marks)
+                for fast in (False, True):
+                    twin = layer_backup_twin(local, *args, codes, following, values, maximise,
+                                             fast=fast)
+                    np.testing.assert_array_equal(twin[0], kernel[0])
+                    np.testing.assert_array_equal(twin[1], kernel[1])
+            chosen = local.enabled[codes // W].argmax(axis=1)
+            np.testing.assert_array_equal(
+                plan.evaluate(local, chosen, values),
+                layer_evaluate(local, *args, codes, chosen, following, values, marks))
+    assert picked >= 5  # the dense path ran on monitors of several positions

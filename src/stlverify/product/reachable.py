@@ -263,6 +263,16 @@ class LocalModel:
                            + 8 * width * slots)
 
     @property
+    def kept_bytes(self) -> int:
+        """Bytes of what the steps keep on the local model: its sparse rows
+        (:meth:`step_rows`) and the verdicts on entering its codes (:meth:`accepted`)."""
+        total = 0 if self._rows is None else self._rows.nbytes
+        for kept in (self._accepted, self._entering):
+            if kept is not None:
+                total += kept[2].nbytes
+        return total
+
+    @property
     def n_states_bytes(self) -> int:
         """Bytes of the local numbers of every MDP state (8 per state)."""
         return self._local_of.nbytes
@@ -684,10 +694,11 @@ class StepPlan:
         model says (``local.fast_sums``).
     """
 
-    #: With one monitor state per layer, a layer holding at least this share of the local
-    #: states is summed over the local model's own matrix, its rows picked after the product
-    #: (no gather of its rows, which costs about five times a row's product), until the
-    #: plan is used a second time (:meth:`settle`).
+    #: A layer holding at least this share of the local codes (``n_local · W``) is summed
+    #: over the local model's own matrix — times the values as an ``(n_local, W)`` array
+    #: where W > 1 (scipy's product of a sparse and a dense matrix) — its rows picked after
+    #: the product (no gather of its rows, which costs about five times a row's product),
+    #: until the plan is used a second time (:meth:`settle`).
     PICK_FROM = 0.2
 
     def __init__(self, local, next_monitor, decision, codes, next_codes, positions=None,
@@ -707,12 +718,14 @@ class StepPlan:
         self.W = W
         self.width = table.width
         self.whole = W == 1 and n == n_local and (n == 0 or int(self.ell[-1]) == n - 1)
-        self.pick = W == 1 and not self.whole and n >= self.PICK_FROM * n_local
+        self.pick = not self.whole and self.picks(n, n_local, W, self.fast)
         self.matrix = table.matrix
+        self._picked = None  # where W > 1, the flat index of each slot and code in the sums
         if not (self.whole or self.pick):
             self._take(local)
         self.enabled = None  # the slots' enabled flags, (E, n), gathered on first use
         self._actions = None  # and their actions
+        self._local_class = local.local_class
         self._accepted = local.accepted(decision, W)
 
     def _take(self, local) -> None:
@@ -727,7 +740,7 @@ class StepPlan:
             indices = matrix.indices.astype(np.int64) * self.W
             indices += np.repeat(np.tile(m_next, table.width), lengths)
             matrix = SparseRows(matrix.indptr, indices, matrix.data, table.n_local * self.W)
-        self.matrix, self.pick = matrix, False
+        self.matrix, self.pick, self._picked = matrix, False, None
 
     def settle(self, local) -> None:
         """Called when the plan serves another step (a settled window): from now on it sums
@@ -739,6 +752,9 @@ class StepPlan:
     def nbytes(self) -> int:
         """Bytes the plan's own arrays hold (not the local model's table it may share)."""
         own = 0 if self.matrix is self.table.matrix else self.matrix.nbytes
+        for array in (self._picked, self._m, self._accepted):  # (accepted: maybe shared)
+            if array is not None:
+                own += array.nbytes
         for array, shared in ((self.enabled, self.table.enabled),
                               (self._actions, self.table.actions)):
             if array is not None and array is not shared:
@@ -751,14 +767,22 @@ class StepPlan:
         matrix's rows, and a few arrays over the codes."""
         return self._accepted.nbytes + self.matrix.n_rows * 8 + len(self.codes) * 40
 
+    @classmethod
+    def picks(cls, n_codes: int, n_local: int, W: int, fast: bool) -> bool:
+        """Whether a step over `n_codes` codes sums the local model's own matrix."""
+        return n_codes >= cls.PICK_FROM * n_local * W and (W == 1 or fast)
+
     @staticmethod
     def bytes_for(local, n_codes: int, W: int) -> int:
         """Bytes one step over `n_codes` codes may allocate beside its results: its matrix
-        (at most one entry per slot and successor), the values of every code and the sums."""
+        (at most one entry per slot and successor), the values of every code and the sums
+        (of every local code and slot where it sums the local model's matrix)."""
         D = local.width
-        E = local._rows.width if local._rows is not None else local.n_actions
-        return (n_codes * E * (D * 28 + 40) + local.n_local * max(W, 1) * 16
-                + local.n_local * E * 16)
+        E = local._rows.width if local._rows is not None else local.slots
+        W = max(W, 1)
+        sums = local.n_local * E * W * 8 if StepPlan.picks(
+            n_codes, local.n_local, W, local.fast_sums) else local.n_local * E * 16
+        return n_codes * E * (D * 28 + 48) + local.n_local * W * 16 + sums
 
     def matches(self, codes, next_codes, next_monitor, decision) -> bool:
         """Whether this plan is the one of the step from `codes` to `next_codes` under these
@@ -772,8 +796,18 @@ class StepPlan:
         x = self._accepted.copy()  # 1 where accepted on entering, else 0 …
         if len(next_values):
             x[self.next_codes] = next_values  # … and layer t + 1's values where undecided
-        q = self.matrix.dot(x, self.fast).reshape(self.width, -1)
-        return q[:, self.ell] if self.pick else q
+        if not self.pick:
+            return self.matrix.dot(x, self.fast).reshape(self.width, -1)
+        if self.W == 1:
+            return self.matrix.dot(x, self.fast).reshape(self.width, -1)[:, self.ell]
+        # Y[k · n_local + ℓ, j] = Σ P · V(successor, j); code (ℓ, i) reads j = its next position
+        sums = self.matrix.dot(x.reshape(self.table.n_local, self.W), True)
+        if self._picked is None:
+            m_next = self.next_monitor[self._local_class[self.ell], self._m]
+            rows = (np.arange(self.width, dtype=np.int64)[:, None] * self.table.n_local
+                    + self.ell[None, :])
+            self._picked = rows * self.W + m_next[None, :]
+        return sums.ravel()[self._picked]
 
     def evaluate(self, local, chosen: np.ndarray, next_values: np.ndarray) -> np.ndarray:
         """Expected V_{t+1} under the action ``chosen[i]`` in each code, ``(n,)``: what

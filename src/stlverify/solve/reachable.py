@@ -700,8 +700,8 @@ def _forward_bytes(layers, passes) -> int:
     every MDP state) and scratch of `passes`."""
     distinct = {id(layer): layer.nbytes for layer in layers}
     local = passes.local
-    return (sum(distinct.values()) + local.nbytes + local.n_states_bytes + passes.marks.nbytes
-            + passes.flags.nbytes)
+    return (sum(distinct.values()) + local.nbytes + local.n_states_bytes + local.kept_bytes
+            + passes.marks.nbytes + passes.flags.nbytes)
 
 
 def reachable_evaluation(
