@@ -75,12 +75,14 @@ COMPILED_FROM_CODES = 30_000_000
 
 #: The NumPy twins sum their steps with scipy's compiled sparse product
 #: (:class:`~stlverify.product.reachable.SparseRows`) once the layers explored hold this many
-#: product states (at once if scipy.sparse is loaded already): importing it costs a fresh
-#: process 0.1-0.2 s. Measured in fresh processes at load 2 (solve seconds, numpy's bincount
-#: / scipy): gather N=100,B=5 F[0,200], 1.3 M states: 0.36-0.41 / 0.47-0.51; grid N=317
-#: U[0,200], 0.76 M: 0.40-0.44 / 0.59-0.71; csma F[0,100], 8.2 M: 0.90-1.02 / 0.69-1.18;
-#: gather F[0,400], 14.5 M: 2.3-3.5 / 2.2-3.4; grid U[0,400], 5.7 M: 1.3-2.2 / 1.2-1.8.
-SCIPY_FROM_CODES = 2_000_000
+#: product states, not counting a layer that repeats the one before (at once if scipy.sparse
+#: is loaded already): importing it costs a fresh process 0.1-0.2 s. Measured in fresh
+#: processes at load 1-1.3 (solve seconds, numpy's bincount / scipy), by such states: csma
+#: D=6,W=10 F[0,100], 2.1 M (of 8.2 M): 0.58-0.61 / 0.64-0.66; grid N=317 U[0,400], 5.7 M:
+#: 1.33-1.37 / 1.05-1.08; gather N=100,B=5 F[0,400], 14.5 M: 2.21-2.22 / 1.93-2.02; and at
+#: load 2, gather F[0,200], 1.3 M: 0.36-0.41 / 0.47-0.51; grid U[0,200], 0.76 M: 0.40-0.44 /
+#: 0.59-0.71.
+SCIPY_FROM_CODES = 3_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -307,18 +309,16 @@ class _Passes:
         self.plan: StepPlan | None = None
         self.used_kernel = False
         self.work = 0  # product states in layers that are not copies of the one before
-        self.sums = 0  # product states in all layers
         local.compiled = self.compiled
 
     def count(self, n_codes: int, settled: bool = False) -> None:
         """Count a layer of `n_codes` explored (`settled`: a copy of the one before, whose
         backward steps share their plan, so the twins redo only the sums there)."""
-        self.sums += n_codes
-        if self.sums >= SCIPY_FROM_CODES:
-            self.local.fast_sums = True
         if settled:
             return
         self.work += n_codes
+        if self.work >= SCIPY_FROM_CODES:
+            self.local.fast_sums = True
         if self.auto and not self.compiled and self.work >= COMPILED_FROM_CODES:
             self.compiled = self.local.compiled = True
 
