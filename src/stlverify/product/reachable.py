@@ -600,11 +600,10 @@ class LocalRows:
     """Every expanded local state's rows as one sparse matrix over its *available* actions.
 
     A state's available actions (enabled, or with any probability in its row) take slots
-    ``0 … E − 1`` in ascending order, E the most of any state; row ``k · n + ℓ`` (n local
-    states) holds slot k of state ℓ, its entries ``P_a(ℓ, successors[ℓ, d])`` for ``d = 0 …
-    D − 1`` where non-zero, in that order, and columns the local states. This is the padded
-    ``(n, D, A)`` table without its zeros: a model with 12 actions of which 3 are enabled per
-    state (csma) keeps a quarter of it.
+    ``0 … E − 1`` in ascending order, E the most of any state (:attr:`LocalModel.actions`);
+    row ``k · n + ℓ`` (n local states) holds slot k of state ℓ, its entries
+    ``P_a(ℓ, successors[ℓ, d])`` for ``d = 0 … D − 1`` where non-zero, in that order, and
+    columns the local states: the local model's ``(n, D, E)`` table without its zeros.
 
     Attributes
     ----------
