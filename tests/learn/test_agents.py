@@ -132,12 +132,27 @@ def test_an_agent_on_the_compiled_monitor_is_its_trajectory_sum(mdp, spec, seed,
     TALLY.steer("automaton agent", 1e-9 < exact < 1 - 1e-9, keep_trivial)
 
 
+@st.composite
+def _fragment_agent_cases(draw, kind):
+    # steered: of up to 6 draws, the first whose agent's value is strictly between 0 and 1
+    # (τ agents on these small models are mostly trivial; the tally asserts the share seen)
+    for _ in range(6):
+        mdp = draw(small_mdps())
+        spec = draw(st.sampled_from(["F[0,2] G[0,1] x > 1", "G[0,2] F[0,1] y > 0.5",
+                                     "F[0,3] (G[0,1] x >= 3 | F[0,1] y > 0.5)"]))
+        seed = draw(st.integers(0, 1000))
+        value = Problem(mdp, spec).probability(hashed_agent(seed, mdp.n_actions),
+                                               observation=kind)
+        if 1e-9 < value < 1 - 1e-9:
+            break
+    return mdp, spec, seed
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(small_mdps(), st.sampled_from(["F[0,2] G[0,1] x > 1", "G[0,2] F[0,1] y > 0.5",
-                                      "F[0,3] (G[0,1] x >= 3 | F[0,1] y > 0.5)"]),
-       st.integers(0, 1000), st.sampled_from(["fmdp", "tau"]), st.booleans())
-def test_an_agent_on_the_fmdp_or_the_tau_mdp_is_its_trajectory_sum(mdp, spec, seed, kind,
-                                                                    keep_trivial):
+@given(st.sampled_from(["fmdp", "tau"]).flatmap(
+    lambda kind: st.tuples(_fragment_agent_cases(kind), st.just(kind))), st.booleans())
+def test_an_agent_on_the_fmdp_or_the_tau_mdp_is_its_trajectory_sum(case, keep_trivial):
+    (mdp, spec, seed), kind = case
     problem = Problem(mdp, spec)
     agent = hashed_agent(seed, mdp.n_actions)
     exact = problem.probability(agent, observation=kind)
