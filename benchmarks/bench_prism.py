@@ -284,9 +284,9 @@ def load_in_process(row: Row) -> dict:
     from stlverify.mdp.prism import load_prism
     from stlverify.stl.parse import parse
 
-    signals = parse(row.spec).variables()
-    start = time.perf_counter()
-    mdp = load_prism(row.path, row.constants, signals=signals)
+    formula = parse(row.spec)
+    start = time.perf_counter()  # as `solve` loads: only as far as the formula needs
+    mdp = load_prism(row.path, row.constants, signals=formula.variables(), terminal=formula)
     ours = time.perf_counter() - start
     return {"load_seconds": ours, "mdp_states": mdp.n_states}
 

@@ -46,8 +46,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         read["formula"] = formula
         return formula.variables()
 
+    def terminal():  # the model is built only as far as the formula needs (not the profile's)
+        return None if args.robustness_profile else read["formula"]
+
     started = time.perf_counter()
-    mdp, initial = load_world(args, signals=signals)
+    mdp, initial = load_world(args, signals=signals, terminal=terminal)
     load_seconds = time.perf_counter() - started
     formula = read["formula"]
     from stlverify.problem import Problem

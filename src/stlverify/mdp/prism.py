@@ -71,6 +71,7 @@ from stlverify.lazy import lazy_module
 
 if TYPE_CHECKING:
     from stlverify.mdp.model import MDP
+    from stlverify.stl.ast import Formula
     from stlverify.mdp.umb import UmbModel
 
 # NumPy (and the modules that need it) on first use: Storm's builder starts in a child
@@ -298,6 +299,7 @@ def load_prism(
     memory_budget: int | None = None,
     timeout: float | None = None,
     meanwhile: Callable[[], Any] | None = None,
+    terminal: Formula | Callable[[], Formula | None] | None = None,
 ) -> MDP:
     """Build a PRISM program with Storm and return it as an MDP (see the module docstring).
 
@@ -326,6 +328,19 @@ def load_prism(
     meanwhile : callable, optional
         Called in this process while Storm's builder runs in its child (work that does not
         need the model, such as importing the solver), so that the two overlap.
+    terminal : Formula, or callable returning one or None, optional
+        Build the model only as far as this formula needs from the model's initial state:
+        a state whose label class decides the formula from every monitor state that can be
+        open (:mod:`stlverify.monitors.terminal`) is built, with its valuation and labels,
+        but Storm does not explore its successors (it gets a self-loop, the unlabelled action
+        ``"[]"``). Every value, reached product state and optimal choice of a question asked
+        of this formula from the initial state is that of the whole model; state indices are
+        not, and states past a deciding one are missing. A callable is called here after
+        `signals`, while Storm parses. Used only where it can stop somewhere: a formula with
+        a terminal letter, at most :data:`~stlverify.monitors.terminal.MAX_TERMINAL_ATOMS`
+        atoms, each over one variable or label of the program (not Storm's ``deadlock`` or
+        ``init``); PRISM only (:func:`load_jani` builds every state). None (default): every
+        reachable state. docs/models.md, "PRISM and JANI models".
 
     Returns
     -------
@@ -378,7 +393,7 @@ def load_prism(
             return program, _Source(where, labels, variables, frozenset(), dtmc)
 
         return _build(describe, where, Path(folder), signals, memory_budget, timeout,
-                      meanwhile)
+                      meanwhile, terminal)
 
 
 def load_jani(
@@ -467,19 +482,20 @@ class _Source:
 
 
 def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
-           meanwhile=None) -> MDP:
+           meanwhile=None, terminal=None) -> MDP:
     """Build the explicit model (in a child process, under the limits), read it as an MDP.
 
     Storm is imported, and the file parsed and described (``describe(stormpy)``: the model
     description and its :class:`_Source`) in the child too, so that this process need not
     import stormpy at all, and its own work (`meanwhile`) overlaps all of Storm's. A callable
-    `signals` is that work too: called here while the child parses, its answer is sent to the
-    child through a pipe before the build starts."""
-    info = folder / "source.json"
-    later = callable(signals) and hasattr(os, "fork")
-    if callable(signals) and not later:
-        signals = signals()
-    signals = signals if later or signals is None else sorted({str(n) for n in signals})
+    `signals` (and `terminal`) is that work too: called here while the child parses, the
+    answer (the signals, and the terminal condition of :mod:`stlverify.monitors.terminal`) is
+    sent to the child through a pipe before the build starts."""
+    info, stop_file = folder / "source.json", folder / "terminal.txt"
+    later = (callable(signals) or callable(terminal)) and hasattr(os, "fork")
+    condition = None
+    if not later:
+        signals, condition = _asked(signals, terminal)
     ends = os.pipe() if later else None
     unclosed = set(ends or ())
 
@@ -492,16 +508,22 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
         import stormpy
 
         wanted_signals = signals
+        stop = None if condition is None else condition.as_json()
         if ends is not None:  # the child: the signals come from this process's parent
             close(ends[1])
         with _quiet(stormpy):
             description, source = describe(stormpy)
             info.write_text(source.as_json(), encoding="utf-8")
             if ends is not None:
-                wanted_signals = _receive(ends[0], where)
+                wanted_signals, stop = _receive(ends[0], where)
                 close(ends[0])
             _, valuations = source.wanted(wanted_signals)
-            options = stormpy.BuilderOptions()
+            stopping = None if stop is None else _terminal_formula(stormpy, description, stop)
+            if stopping is None:
+                options = stormpy.BuilderOptions()
+            else:  # Storm's builder makes the states of F's atomic expression terminal
+                options = stormpy.BuilderOptions([stopping[0]])
+                stop_file.write_text(stopping[1], encoding="utf-8")
             if valuations:
                 options.set_build_state_valuations()
             if not source.dtmc:
@@ -510,13 +532,15 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
             return stormpy.build_model(description, options=options)
 
     def work() -> None:  # here, while the child parses and builds
-        nonlocal signals
+        nonlocal signals, condition
         if ends is not None:
             close(ends[0])
             try:
-                asked = signals()
-                signals = None if asked is None else sorted({str(n) for n in asked})
-                data = json.dumps(signals).encode("utf-8")
+                signals, condition = _asked(signals, terminal)
+                data = json.dumps({
+                    "signals": signals,
+                    "terminal": None if condition is None else condition.as_json(),
+                }).encode("utf-8")
                 with contextlib.suppress(BrokenPipeError):  # the child failed: it says why
                     while data:
                         data = data[os.write(ends[1], data):]
@@ -534,20 +558,120 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
 
     source = _Source.from_json(info.read_text(encoding="utf-8"))
     wanted, _ = source.wanted(signals)
+    stop_label = stop_file.read_text(encoding="utf-8") if stop_file.exists() else None
     variables = None if wanted is None else wanted - source.labels
     aps = None if wanted is None else (wanted & source.labels) | (wanted & set(_STORM_LABELS))
+    if aps is not None and stop_label is not None:
+        aps.add(stop_label)
     umb = read_umb(archive, aps=aps, variables=variables)
-    return _mdp(umb, source, wanted)
+    stopped = None if stop_label is None else umb.aps.pop(stop_label, None)
+    mdp = _mdp(umb, source, wanted)
+    if stop_label is None:
+        return mdp
+    if stopped is not None and condition is not None and np.array_equal(
+        stopped, condition.letters_of(mdp.signal)
+    ):
+        return mdp
+    # Storm's terminal states are not the letters that decide the formula (an expression
+    # Storm reads otherwise than the engine): the whole model, as without `terminal`
+    archive.unlink()
+    stop_file.unlink()
+    return _build(describe, where, folder, signals, memory_budget, timeout)
 
 
-def _receive(end: int, where: str) -> list[str] | None:
-    """The signals the parent sends (JSON, until it closes its end); refused if it sent none."""
+def _asked(signals, terminal):
+    """The signals to build (sorted, or None) and the terminal condition (or None)."""
+    if callable(signals):
+        signals = signals()
+    signals = None if signals is None else sorted({str(name) for name in signals})
+    if callable(terminal):
+        terminal = terminal()
+    condition = None
+    if terminal is not None:
+        from stlverify.monitors.terminal import terminal_condition
+
+        condition = terminal_condition(terminal)
+        if condition is not None and signals is not None:
+            signals = sorted(set(signals) | terminal.variables())
+    return signals, condition
+
+
+def _terminal_formula(stormpy, program, stop: Mapping[str, Any]):
+    """``P=? [F (e)]`` whose atomic expression e holds exactly in the terminal states, and the
+    name of the label Storm gives e; None where that cannot be said (not a PRISM program, an
+    atom over Storm's own labels, an expression Storm's parser does not take whole)."""
+    if type(program).__name__ != "PrismProgram":
+        return None
+    booleans = {v.name for v in program.global_boolean_variables}
+    integers = {v.name for v in program.global_integer_variables}
+    for module in program.modules:
+        booleans |= {v.name for v in module.boolean_variables}
+        integers |= {v.name for v in module.integer_variables}
+    labels = {label.name: f"({label.expression})" for label in program.labels}
+    texts = []
+    for atom in stop["atoms"]:
+        name = atom["signal"]
+        if name in integers and atom["int"] is not None:
+            texts.append(atom["int"])
+        elif name in integers:
+            return None  # a Boolean atom over an integer variable: not said here
+        elif name in booleans or name in labels:
+            texts.append(_literal(name if name in booleans else labels[name], atom["bool"]))
+        else:
+            return None
+    text = _expression_text(stop["tree"], texts)
+    # Storm's parser reads a bare constant as a Boolean literal, not an atomic expression
+    text = {"true": "(0 = 0)", "false": "(0 = 1)"}.get(text, text)
+    try:
+        formula = stormpy.parse_properties(f"P=? [F ({text})]", program)[0].get_raw_formula()
+        expression = formula.subformula.subformula
+    except (RuntimeError, AttributeError, IndexError):
+        return None
+    if type(expression).__name__ != "AtomicExpressionFormula":
+        return None
+    return formula, str(expression)
+
+
+def _literal(text: str, truth: list[bool]) -> str:
+    """The atom over a 0/1 signal `text` that is ``truth[0]`` at 0 and ``truth[1]`` at 1."""
+    return {(False, False): "false", (True, True): "true", (False, True): text,
+            (True, False): f"!{text}"}[tuple(truth)]
+
+
+def _expression_text(tree, texts: list[str]) -> str:
+    """The decision tree of :class:`~stlverify.monitors.terminal.TerminalCondition` as text."""
+    if tree is True or tree is False:
+        return "true" if tree else "false"
+    atom, when_true, when_false = tree
+    test = texts[atom]
+    yes, no = _expression_text(when_true, texts), _expression_text(when_false, texts)
+    if test in ("true", "false"):
+        return yes if test == "true" else no
+    if (yes, no) == ("true", "false"):
+        return test
+    if (yes, no) == ("false", "true"):
+        return f"!({test})"
+    if yes == "true":
+        return f"({test} | {no})"
+    if no == "true":
+        return f"(!({test}) | {yes})"
+    if yes == "false":
+        return f"(!({test}) & {no})"
+    if no == "false":
+        return f"({test} & {yes})"
+    return f"(({test} & {yes}) | (!({test}) & {no}))"
+
+
+def _receive(end: int, where: str) -> tuple[list[str] | None, Any]:
+    """The signals and terminal condition the parent sends (JSON, until it closes its end);
+    refused if it sent none."""
     data = b""
     while chunk := os.read(end, 1 << 16):
         data += chunk
     if not data:  # the parent stopped before it knew them: nothing to build
         raise ModelError(f"{where}: the build was abandoned")
-    return json.loads(data.decode("utf-8"))
+    message = json.loads(data.decode("utf-8"))
+    return message["signals"], message["terminal"]
 
 
 def _mdp(umb: UmbModel, source: _Source, wanted: set[str] | None) -> MDP:
