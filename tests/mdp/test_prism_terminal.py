@@ -7,6 +7,7 @@ states, the optimal policy on them) and against Storm's own builder and model ch
 """
 
 import dataclasses
+import json
 import functools
 import itertools
 import re
@@ -21,7 +22,7 @@ from hypothesis import strategies as st
 stormpy = extra("stormpy")
 
 from stlverify import Problem  # noqa: E402
-from stlverify.mdp.prism import UNLABELLED, load_prism  # noqa: E402
+from stlverify.mdp.prism import UNLABELLED, load_jani, load_prism  # noqa: E402
 from stlverify.monitors.compiled import CompiledMonitor, all_label_classes  # noqa: E402
 from stlverify.monitors.progression import atoms_of  # noqa: E402
 from stlverify.monitors.terminal import (  # noqa: E402
@@ -318,3 +319,53 @@ def test_a_formula_over_storms_deadlock_label_builds_everything():
     whole = load_prism(path, "N=3,p=0.7", signals=formula.variables())
     stopped = load_prism(path, "N=3,p=0.7", signals=formula.variables(), terminal=formula)
     assert stopped.n_states == whole.n_states
+
+
+def test_a_jani_model_stops_at_its_variables_not_at_its_labels():
+    path = TESTS / "counter.jani"
+    whole = load_jani(path, "K=3")
+    over_x = parse("F[0,6] x > 1.5")
+    stopped = load_jani(path, "K=3", terminal=over_x)
+    assert stopped.n_states < whole.n_states
+    for formula, mdp in ((over_x, stopped),):
+        problem, reference = Problem(mdp, formula), Problem(whole, formula)
+        assert problem.max_probability().probability == pytest.approx(
+            reference.max_probability().probability, abs=1e-12)
+        assert problem.min_probability().probability == pytest.approx(
+            reference.min_probability().probability, abs=1e-12)
+    # the label goal is a transient variable: the build does not stop at it
+    over_goal = parse("F[0,6] goal > 0.5")
+    assert load_jani(path, "K=3", terminal=over_goal).n_states == whole.n_states
+
+
+def test_solve_builds_only_what_the_formula_needs_unless_an_initial_state_is_named(capsys):
+    from stlverify.cli import main
+
+    path = TESTS / "delivery.prism"
+    spec = "pos < 1.5 U[0,10] done > 0.5"
+    base = ["solve", "--prism", str(path), "--constants", "N=3,p=0.7", "--spec", spec, "--json"]
+    reports = {}
+    for name, extra_flags in (("stopped", []), ("named", ["--init", "0"]),
+                              ("profile", ["--robustness-profile"])):
+        assert main(base + extra_flags) == 0
+        reports[name] = json.loads(capsys.readouterr().out)
+    whole = load_prism(path, "N=3,p=0.7").n_states
+    assert reports["stopped"]["mdp_states"] == storm_states(
+        path, 'Pmax=? [pos<=1 U<=10 "done"]', "N=3,p=0.7") < whole
+    assert reports["named"]["mdp_states"] == reports["profile"]["mdp_states"] == whole
+    probabilities = {report["probability"] for report in reports.values()}
+    assert max(probabilities) - min(probabilities) <= 1e-12
+    assert abs(reports["stopped"]["probability"]
+               - storm_value(path, 'Pmax=? [pos<=1 U<=10 "done"]', {"N": 3, "p": 0.7})) <= 1e-9
+
+
+def test_terminal_states_storm_reads_otherwise_make_the_whole_model_be_built(monkeypatch):
+    # an expression that is not the letters' (every state terminal): the built states of
+    # terminal letter do not match Storm's label of it, and the model is built whole
+    import stlverify.mdp.prism as prism
+
+    monkeypatch.setattr(prism, "_expression_text", lambda tree, texts: "(pos >= 0)")
+    path = TESTS / "delivery.prism"
+    formula = parse("pos < 1.5 U[0,10] done > 0.5")
+    built = load_prism(path, "N=3,p=0.7", signals=formula.variables(), terminal=formula)
+    assert built.n_states == load_prism(path, "N=3,p=0.7").n_states

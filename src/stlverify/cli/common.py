@@ -231,9 +231,9 @@ def load_world(args: argparse.Namespace, signals=None, terminal=None):
     `signals` (the variables a formula reads) lets a PRISM or JANI model be built with only
     those labels and variables (:func:`stlverify.mdp.prism.load_prism`); a callable that
     returns them (reading the formula) runs while Storm starts in its child. `terminal` (a
-    formula, or a callable returning it, after `signals`) lets a PRISM model be built only as
-    far as that formula needs from its initial state (``load_prism(terminal=)``); ignored with
-    --init, which may name a state such a build does not have.
+    formula, or a callable returning it, after `signals`) lets a PRISM or JANI model be built
+    only as far as that formula needs from its initial state (``load_prism(terminal=)``);
+    ignored with --init, which may name a state such a build does not have.
     """
     from stlverify.errors import ModelError
 
@@ -253,8 +253,7 @@ def load_world(args: argparse.Namespace, signals=None, terminal=None):
         if timeout is not None:
             check_range(timeout, "--timeout", 0, math.inf)
         load, path = (load_prism, prism) if prism is not None else (load_jani, jani)
-        unnamed = prism is not None and getattr(args, "init", None) is None
-        stop = {"terminal": terminal} if unnamed else {}
+        stop = {"terminal": terminal} if getattr(args, "init", None) is None else {}
         mdp = load(path, constants, max_input_size=args.max_input_size, signals=signals,
                    timeout=timeout, meanwhile=_import_solver, **stop, **memory_budget(args))
     elif args.grid is not None:

@@ -339,8 +339,8 @@ def load_prism(
         `signals`, while Storm parses. Used only where it can stop somewhere: a formula with
         a terminal letter, at most :data:`~stlverify.monitors.terminal.MAX_TERMINAL_ATOMS`
         atoms, each over one variable or label of the program (not Storm's ``deadlock`` or
-        ``init``); PRISM only (:func:`load_jani` builds every state). None (default): every
-        reachable state. docs/models.md, "PRISM and JANI models".
+        ``init``; for :func:`load_jani`, variables only). None (default): every reachable
+        state. docs/models.md, "Built only as far as the formula needs".
 
     Returns
     -------
@@ -405,12 +405,14 @@ def load_jani(
     memory_budget: int | None = None,
     timeout: float | None = None,
     meanwhile: Callable[[], Any] | None = None,
+    terminal: Formula | Callable[[], Formula | None] | None = None,
 ) -> MDP:
     """Build a JANI model with Storm and return it as an MDP (see the module docstring).
 
     JANI has no labels of its own: Storm turns transient Boolean variables into labels, and
     those become 0/1 signals as PRISM labels do. Parameters, returns and errors are those of
-    :func:`load_prism`.
+    :func:`load_prism`; `terminal` stops the build only for a formula whose atoms read
+    the model's (non-transient) variables, not its labels.
     """
     _require_stormpy()
     where = os.fspath(path)
@@ -434,7 +436,7 @@ def load_jani(
 
     with tempfile.TemporaryDirectory() as folder:
         return _build(describe, where, Path(folder), signals, memory_budget, timeout,
-                      meanwhile)
+                      meanwhile, terminal)
 
 
 def _check_model_type(kind: str, where: str) -> None:
@@ -598,16 +600,27 @@ def _asked(signals, terminal):
 
 def _terminal_formula(stormpy, program, stop: Mapping[str, Any]):
     """``P=? [F (e)]`` whose atomic expression e holds exactly in the terminal states, and the
-    name of the label Storm gives e; None where that cannot be said (not a PRISM program, an
-    atom over Storm's own labels, an expression Storm's parser does not take whole)."""
-    if type(program).__name__ != "PrismProgram":
+    name of the label Storm gives e; None where that cannot be said (an atom over Storm's own
+    labels or a JANI model's transient ones, an expression Storm's parser does not take
+    whole)."""
+    kind = type(program).__name__
+    if kind == "PrismProgram":
+        booleans = {v.name for v in program.global_boolean_variables}
+        integers = {v.name for v in program.global_integer_variables}
+        for module in program.modules:
+            booleans |= {v.name for v in module.boolean_variables}
+            integers |= {v.name for v in module.integer_variables}
+        labels = {label.name: f"({label.expression})" for label in program.labels}
+    elif kind == "JaniModel":  # its labels are transient variables: not in a state's valuation
+        every = list(program.global_variables)
+        for automaton in program.automata:
+            every.extend(automaton.variables)
+        kept = [v for v in every if not v.is_transient]
+        booleans = {v.name for v in kept if v.expression_variable.has_boolean_type()}
+        integers = {v.name for v in kept if v.expression_variable.has_integer_type()}
+        labels = {}
+    else:
         return None
-    booleans = {v.name for v in program.global_boolean_variables}
-    integers = {v.name for v in program.global_integer_variables}
-    for module in program.modules:
-        booleans |= {v.name for v in module.boolean_variables}
-        integers |= {v.name for v in module.integer_variables}
-    labels = {label.name: f"({label.expression})" for label in program.labels}
     texts = []
     for atom in stop["atoms"]:
         name = atom["signal"]
