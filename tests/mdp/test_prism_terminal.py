@@ -143,6 +143,18 @@ def test_no_condition_where_nothing_decides_or_an_atom_reads_two_signals():
     assert terminal_condition(parse("F[0,3] g > 0.5")).mask.tolist() == [False, True]
 
 
+def test_no_monitor_is_built_where_no_first_letter_decides():
+    # G(r -> F g) has no deciding letter (the monitor of a short one says so); the long one's
+    # thousand-layer monitor is not built to find that out
+    short = CompiledMonitor("G[0,30] (r > 0.5 -> F[0,5] g > 0.5)")
+    assert not terminal_letters(short).any()
+    assert terminal_condition(parse("G[0,1000] (r > 0.5 -> F[0,20] g > 0.5)")) is None
+    # a monitor past max_states: no condition (the whole build), not an error
+    until = parse("x < 4.5 U[0,50] g > 0.5")
+    assert terminal_condition(until) is not None
+    assert terminal_condition(until, max_states=10) is None
+
+
 # ---------------------------------------------------------------------------------------------
 # The build that stops against the whole build
 

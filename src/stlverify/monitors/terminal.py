@@ -33,14 +33,21 @@ from typing import Any
 
 import numpy as np
 
+from stlverify.errors import SizeError
 from stlverify.monitors.compiled import CompiledMonitor, Verdict, all_label_classes
+from stlverify.monitors.progression import ResidualStore, atoms_of
 from stlverify.stl.ast import Formula, Predicate, Proposition
 from stlverify.stl.semantics import evaluate_state_formula
 
-__all__ = ["MAX_TERMINAL_ATOMS", "TerminalCondition", "terminal_condition", "terminal_letters"]
+__all__ = [
+    "MAX_TERMINAL_ATOMS", "MAX_TERMINAL_STATES", "TerminalCondition", "terminal_condition",
+    "terminal_letters",
+]
 
 #: Most atoms a terminal condition is built for (its monitor reads ``2**n`` letters).
 MAX_TERMINAL_ATOMS = 10
+#: Most states of the monitor over all letters built to find the terminal letters.
+MAX_TERMINAL_STATES = 20_000
 _INT64 = (-(2**63), 2**63 - 1)
 
 
@@ -113,24 +120,27 @@ class TerminalCondition:
 
 
 def _atoms(formula: Formula) -> tuple[Predicate, ...]:
-    from stlverify.monitors.progression import atoms_of
-
     return atoms_of(formula)
 
 
 def terminal_condition(
-    formula: Formula, max_atoms: int = MAX_TERMINAL_ATOMS
+    formula: Formula, max_atoms: int = MAX_TERMINAL_ATOMS,
+    max_states: int = MAX_TERMINAL_STATES,
 ) -> TerminalCondition | None:
     """The terminal letters of `formula` (see the module docstring), or None.
 
     None when no letter is terminal (a build would stop nowhere), when the formula has more
-    than `max_atoms` atoms, or when an atom reads more than one signal (no exact integer form
-    is derived for those).
+    than `max_atoms` atoms, when an atom reads more than one signal (no exact integer form
+    is derived for those), when no letter's progression of the formula at t = 0 is the
+    constant ``true`` or ``false`` (a deciding letter is then rare, and it is not looked
+    for), or when the monitor over all letters passes `max_states`. None costs nothing but
+    speed: the model is built whole.
 
     Parameters
     ----------
     formula : Formula
     max_atoms : int
+    max_states : int
 
     Returns
     -------
@@ -139,7 +149,17 @@ def terminal_condition(
     atoms = _atoms(formula)
     if len(atoms) > max_atoms or any(len(atom.terms) != 1 for atom in atoms):
         return None
-    monitor = CompiledMonitor(formula, all_label_classes(len(atoms)))
+    letters = all_label_classes(len(atoms))
+    # a terminal letter decides Φ at t = 0 already; where no letter's first progression is
+    # the constant true or false, none is looked for (a whole build, never a wrong one): the
+    # monitor of a long G[0,1000](r -> F[0,20] g) is not built twice
+    store = ResidualStore(atoms, letters)
+    if not any(store.is_constant(node) for node in store.successors(store.add_formula(formula))):
+        return None
+    try:
+        monitor = CompiledMonitor(formula, letters, max_states=max_states)
+    except SizeError:
+        return None
     mask = terminal_letters(monitor)
     if not mask.any():
         return None
