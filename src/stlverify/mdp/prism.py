@@ -71,8 +71,8 @@ from stlverify.lazy import lazy_module
 
 if TYPE_CHECKING:
     from stlverify.mdp.model import MDP
-    from stlverify.stl.ast import Formula
     from stlverify.mdp.umb import UmbModel
+    from stlverify.stl.ast import Formula
 
 # NumPy (and the modules that need it) on first use: Storm's builder starts in a child
 # process before this one has imported NumPy, which it then imports in parallel
@@ -638,8 +638,8 @@ def _terminal_formula(stormpy, program, stop: Mapping[str, Any]):
     try:
         formula = stormpy.parse_properties(f"P=? [F ({text})]", program)[0].get_raw_formula()
         expression = formula.subformula.subformula
-    except (RuntimeError, AttributeError, IndexError):
-        return None
+    except (RuntimeError, AttributeError, IndexError, stormpy.exceptions.StormError):
+        return None  # not an expression Storm reads: no terminal states, the whole build
     if type(expression).__name__ != "AtomicExpressionFormula":
         return None
     return formula, str(expression)
