@@ -43,7 +43,9 @@ Besides the whole processes, each row compares the parts:
 - *solve*: stlverify's ``seconds`` (the solve after loading, from its JSON) against Storm's
   own ``model_checking`` time measured inside its process;
 - *loading*: stlverify's ``load_prism`` against Storm's parse + build, both inside this
-  benchmark process with every module imported, alternating (best of ``--repeat``).
+  benchmark process with every module imported, alternating (best of ``--repeat``); as
+  ``solve`` loads, only as far as the formula needs (``terminal=``), where Storm's builder
+  stops at the states that decide its property.
 
 Rows named ``...-G...`` pose a formula Storm's property language cannot state,
 ``G[0,k] (a -> F[0,h] b)``: stlverify alone is timed there, and where the time-unrolled
