@@ -465,3 +465,4 @@ def test_atom_truth_and_classes_against_the_comparisons_written_out():
     assert (monitor.classify(truth) == class_of).all()
     # update() has the counter monitors' (labels, states) layout
     assert (monitor.update(classes) == monitor.next_state.T).all()
+
