@@ -25,7 +25,8 @@ from stlverify import Problem  # noqa: E402
 from stlverify.mdp.prism import UNLABELLED, load_jani, load_prism  # noqa: E402
 from stlverify.monitors.compiled import CompiledMonitor, all_label_classes  # noqa: E402
 from stlverify.monitors.progression import atoms_of  # noqa: E402
-from stlverify.monitors.terminal import (  # noqa: E402
+from stlverify.stl.terminal import (  # noqa: E402
+    _closed_form,
     _integer_form,
     terminal_condition,
     terminal_letters,
@@ -100,6 +101,24 @@ def test_terminal_letters_are_the_letters_that_decide_after_every_open_prefix(fo
     TALLY.steer("letters", any(expected) and not all(expected), keep)
 
 
+@st.composite
+def closed_forms(draw):
+    """``F[0,k] p``, ``G[0,k] p`` or ``a U[0,k] b`` over the pool's atoms, k = 0 … 3."""
+    k = draw(st.integers(0, 3))
+    a, b = draw(st.sampled_from(POOL)), draw(st.sampled_from(POOL))
+    return draw(st.sampled_from([Eventually(0, k, a), Always(0, k, a), Until(0, k, a, b)]))
+
+
+@SETTINGS
+@given(closed_forms())
+def test_the_closed_forms_are_the_monitors_terminal_letters(formula):
+    atoms = atoms_of(formula)
+    expected = brute_force_terminal(formula)
+    monitor = CompiledMonitor(formula, all_label_classes(len(atoms)))
+    assert terminal_letters(monitor).tolist() == expected == _closed_form(formula, atoms)
+    assert terminal_condition(formula).mask == tuple(expected)
+
+
 # ---------------------------------------------------------------------------------------------
 # An atom over one integer variable as a PRISM expression
 
@@ -140,7 +159,7 @@ def test_an_atom_with_an_exact_grid_threshold():
 def test_no_condition_where_nothing_decides_or_an_atom_reads_two_signals():
     assert terminal_condition(parse("G[0,3] F[0,1] g > 0.5")) is None
     assert terminal_condition(parse("F[0,3] x + y > 2")) is None
-    assert terminal_condition(parse("F[0,3] g > 0.5")).mask.tolist() == [False, True]
+    assert terminal_condition(parse("F[0,3] g > 0.5")).mask == (False, True)
 
 
 def test_no_monitor_is_built_where_no_first_letter_decides():
@@ -150,9 +169,13 @@ def test_no_monitor_is_built_where_no_first_letter_decides():
     assert not terminal_letters(short).any()
     assert terminal_condition(parse("G[0,1000] (r > 0.5 -> F[0,20] g > 0.5)")) is None
     # a monitor past max_states: no condition (the whole build), not an error
-    until = parse("x < 4.5 U[0,50] g > 0.5")
-    assert terminal_condition(until) is not None
-    assert terminal_condition(until, max_states=10) is None
+    either = parse("(x < 4.5 U[0,50] g > 0.5) | F[0,3] y > 1")
+    # letters (x, g, y): y with x false decides (it accepts while F[0,3] y is open, and
+    # otherwise finds the until alone, which !x & !g rejects), and so does g with y; g
+    # without y does not (after !x at t = 0 only F[0,3] y is open), nor x & !g & y at t > 3
+    condition = terminal_condition(either)
+    assert condition.mask == (False, True, False, True, False, False, False, True)
+    assert terminal_condition(either, max_states=10) is None
 
 
 # ---------------------------------------------------------------------------------------------

@@ -331,13 +331,13 @@ def load_prism(
     terminal : Formula, or callable returning one or None, optional
         Build the model only as far as this formula needs from the model's initial state:
         a state whose label class decides the formula from every monitor state that can be
-        open (:mod:`stlverify.monitors.terminal`) is built, with its valuation and labels,
+        open (:mod:`stlverify.stl.terminal`) is built, with its valuation and labels,
         but Storm does not explore its successors (it gets a self-loop, the unlabelled action
         ``"[]"``). Every value, reached product state and optimal choice of a question asked
         of this formula from the initial state is that of the whole model; state indices are
         not, and states past a deciding one are missing. A callable is called here after
         `signals`, while Storm parses. Used only where it can stop somewhere: a formula with
-        a terminal letter, at most :data:`~stlverify.monitors.terminal.MAX_TERMINAL_ATOMS`
+        a terminal letter, at most :data:`~stlverify.stl.terminal.MAX_TERMINAL_ATOMS`
         atoms, each over one variable or label of the program (not Storm's ``deadlock`` or
         ``init``; for :func:`load_jani`, variables only). None (default): every reachable
         state. docs/models.md, "Built only as far as the formula needs".
@@ -491,7 +491,7 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
     description and its :class:`_Source`) in the child too, so that this process need not
     import stormpy at all, and its own work (`meanwhile`) overlaps all of Storm's. A callable
     `signals` (and `terminal`) is that work too: called here while the child parses, the
-    answer (the signals, and the terminal condition of :mod:`stlverify.monitors.terminal`) is
+    answer (the signals, and the terminal condition of :mod:`stlverify.stl.terminal`) is
     sent to the child through a pipe before the build starts."""
     info, stop_file = folder / "source.json", folder / "terminal.txt"
     later = (callable(signals) or callable(terminal)) and hasattr(os, "fork")
@@ -590,7 +590,7 @@ def _asked(signals, terminal):
         terminal = terminal()
     condition = None
     if terminal is not None:
-        from stlverify.monitors.terminal import terminal_condition
+        from stlverify.stl.terminal import terminal_condition
 
         condition = terminal_condition(terminal)
         if condition is not None and signals is not None:
@@ -652,7 +652,7 @@ def _literal(text: str, truth: list[bool]) -> str:
 
 
 def _expression_text(tree, texts: list[str]) -> str:
-    """The decision tree of :class:`~stlverify.monitors.terminal.TerminalCondition` as text."""
+    """The decision tree of :class:`~stlverify.stl.terminal.TerminalCondition` as text."""
     if tree is True or tree is False:
         return "true" if tree else "false"
     atom, when_true, when_false = tree

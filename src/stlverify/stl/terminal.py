@@ -8,7 +8,8 @@ CompiledMonitor` over all ``2**n`` letters; layer 0 is the initial state, before
 read). The product of a model and the monitor never continues past a decided state, so the
 successors of a state whose letter is terminal are never read from the initial state, at any
 time, whatever the policy: a model built without them (Storm's builder told to stop there)
-has the same reached product states, values and optimal choices.
+has the same values and optimal choices, and the same reached product states or fewer
+(docs/semantics.md, "Beyond the fragment").
 
 :func:`terminal_condition` computes the terminal letters and expresses them over the atoms,
 each atom over one signal, as the builder needs them (:func:`stlverify.mdp.prism.load_prism`,
@@ -22,22 +23,28 @@ Examples
 [0, [1, True, False], True]
 >>> condition.atoms[0]["int"], condition.atoms[1]["bool"]
 ('(x <= 4)', [False, True])
->>> condition.mask.tolist()             # letters (x<4.5, goal): FF, FT, TF, TT
-[True, True, False, True]
+>>> condition.mask                      # letters (x<4.5, goal): FF, FT, TF, TT
+(True, True, False, True)
 """
 
 from __future__ import annotations
 
+import itertools
+import operator
 from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from stlverify.errors import SizeError
-from stlverify.monitors.compiled import CompiledMonitor, Verdict, all_label_classes
-from stlverify.monitors.progression import ResidualStore, atoms_of
-from stlverify.stl.ast import Formula, Predicate, Proposition
-from stlverify.stl.semantics import evaluate_state_formula
+from stlverify.lazy import lazy_module
+from stlverify.stl.ast import Always, Eventually, Formula, Predicate, Proposition, Until
+
+if TYPE_CHECKING:
+    from stlverify.monitors.compiled import CompiledMonitor
+
+# NumPy and the compiled monitor only where a formula is not one of the closed forms: the
+# condition of F[0,k] p, G[0,k] p and a U[0,k] b is ready before NumPy is imported, so that
+# Storm's builder, waiting for it, can start
+np = lazy_module("numpy")
 
 __all__ = [
     "MAX_TERMINAL_ATOMS", "MAX_TERMINAL_STATES", "TerminalCondition", "terminal_condition",
@@ -49,6 +56,8 @@ MAX_TERMINAL_ATOMS = 10
 #: Most states of the monitor over all letters built to find the terminal letters.
 MAX_TERMINAL_STATES = 20_000
 _INT64 = (-(2**63), 2**63 - 1)
+_COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge,
+            "==": operator.eq, "!=": operator.ne}
 
 
 def terminal_letters(monitor: CompiledMonitor) -> np.ndarray:
@@ -66,12 +75,15 @@ def terminal_letters(monitor: CompiledMonitor) -> np.ndarray:
 
     Examples
     --------
+    >>> from stlverify.monitors.compiled import CompiledMonitor
     >>> monitor = CompiledMonitor("F[0,3] g > 0.5")          # letters: g false, g true
     >>> terminal_letters(monitor).tolist()
     [False, True]
     >>> terminal_letters(CompiledMonitor("G[0,3] F[0,1] g > 0.5")).tolist()   # none decides
     [False, False]
     """
+    from stlverify.monitors.compiled import Verdict
+
     layers = monitor.layers[: monitor.horizon + 1]
     states = np.unique(np.concatenate(layers)) if layers else np.zeros(0, np.int64)
     open_states = states[monitor.verdict[states] == Verdict.OPEN]
@@ -94,9 +106,10 @@ class TerminalCondition:
         label) and ``int`` (a PRISM expression over the signal equal to the atom on every
         64-bit integer value, or ``"true"`` / ``"false"``; None for a
         :class:`~stlverify.stl.ast.Proposition`, which holds on 0/1 signals only).
-    mask : ndarray of bool, shape ``(2**n,)``
+    mask : tuple of bool, length ``2**n``
         Whether each letter is terminal; letter index ``sum(truth[i] << (n - 1 - i))``
-        (atom 0 the most significant bit, as :func:`all_label_classes`).
+        (atom 0 the most significant bit, as
+        :func:`~stlverify.monitors.compiled.all_label_classes`).
     tree : bool or list
         The mask as a decision tree: ``True``, ``False``, or ``[i, when_true, when_false]``
         on atom ``i``; equal branches merged.
@@ -104,23 +117,27 @@ class TerminalCondition:
 
     formula: Formula
     atoms: list[dict[str, Any]]
-    mask: np.ndarray
+    mask: tuple[bool, ...]
     tree: Any
 
     def as_json(self) -> dict[str, Any]:
-        """What the builder's process receives (atoms and tree, no NumPy)."""
+        """What the builder's process receives (atoms and tree)."""
         return {"atoms": self.atoms, "tree": self.tree}
 
     def letters_of(self, signals) -> np.ndarray:
         """Whether each state of a model is terminal, from its signals (``mdp.signal``)."""
+        from stlverify.stl.semantics import evaluate_state_formula
+
         index = np.zeros(len(next(iter(signals.values()))), dtype=np.int64)
         for atom in _atoms(self.formula):
             index = 2 * index + evaluate_state_formula(atom, signals).astype(np.int64)
-        return self.mask[index]
+        return np.array(self.mask, dtype=bool)[index]
 
 
 def _atoms(formula: Formula) -> tuple[Predicate, ...]:
-    return atoms_of(formula)
+    """The distinct predicates in order of first appearance, as the compiled monitor's
+    :attr:`~stlverify.monitors.compiled.CompiledMonitor.atoms`."""
+    return tuple(dict.fromkeys(node for node in formula.walk() if isinstance(node, Predicate)))
 
 
 def terminal_condition(
@@ -129,12 +146,15 @@ def terminal_condition(
 ) -> TerminalCondition | None:
     """The terminal letters of `formula` (see the module docstring), or None.
 
-    None when no letter is terminal (a build would stop nowhere), when the formula has more
-    than `max_atoms` atoms, when an atom reads more than one signal (no exact integer form
-    is derived for those), when no letter's progression of the formula at t = 0 is the
-    constant ``true`` or ``false`` (a deciding letter is then rare, and it is not looked
-    for), or when the monitor over all letters passes `max_states`. None costs nothing but
-    speed: the model is built whole.
+    ``F[0,k] p``, ``G[0,k] p`` and ``a U[0,k] b`` over atoms have theirs in closed form
+    (``p``; ``¬p``; ``b ∨ ¬a``; every letter when ``k = 0``), the same as the monitor's, and
+    need no NumPy; any other formula is read off the compiled monitor over all ``2**n``
+    letters. None when no letter is terminal (a build would stop nowhere), when the formula
+    has more than `max_atoms` atoms, when an atom reads more than one signal (no exact
+    integer form is derived for those), when no letter's progression of the formula at
+    t = 0 is the constant ``true`` or ``false`` (a deciding letter is then rare, and it is
+    not looked for), or when the monitor over all letters passes `max_states`. None costs
+    nothing but speed: the model is built whole.
 
     Parameters
     ----------
@@ -149,6 +169,44 @@ def terminal_condition(
     atoms = _atoms(formula)
     if len(atoms) > max_atoms or any(len(atom.terms) != 1 for atom in atoms):
         return None
+    mask = _closed_form(formula, atoms)
+    if mask is None:
+        mask = _from_monitor(formula, atoms, max_states)
+    if mask is None or not any(mask):
+        return None
+    described = [_describe(atom) for atom in atoms]
+    return TerminalCondition(formula, described, tuple(mask), _tree(list(mask), 0, len(atoms)))
+
+
+def _letters(n_atoms: int) -> list[tuple[bool, ...]]:
+    """Every truth vector of `n_atoms` atoms, atom 0 slowest."""
+    return list(itertools.product((False, True), repeat=n_atoms))
+
+
+def _closed_form(formula: Formula, atoms: tuple[Predicate, ...]) -> list[bool] | None:
+    """The terminal letters of ``F[0,k] p``, ``G[0,k] p``, ``a U[0,k] b`` over atoms; None for
+    any other formula. Their open monitor states are ``F[0,j] p`` (``G[0,j] p``,
+    ``a U[0,j] b``), j = k … 0: ``p`` accepts from each (``¬p`` rejects; ``b`` accepts and
+    ``¬a ∧ ¬b`` rejects), the other letters leave ``j > 0`` open; ``k = 0`` decides at once."""
+    position = {atom: i for i, atom in enumerate(atoms)}
+    match formula:
+        case Eventually(0, k, Predicate() as p):
+            decides = lambda v: k == 0 or v[position[p]]  # noqa: E731
+        case Always(0, k, Predicate() as p):
+            decides = lambda v: k == 0 or not v[position[p]]  # noqa: E731
+        case Until(0, k, Predicate() as a, Predicate() as b):
+            decides = lambda v: k == 0 or v[position[b]] or not v[position[a]]  # noqa: E731
+        case _:
+            return None
+    return [bool(decides(letter)) for letter in _letters(len(atoms))]
+
+
+def _from_monitor(formula: Formula, atoms: tuple[Predicate, ...],
+                  max_states: int) -> list[bool] | None:
+    """The terminal letters off the compiled monitor over all letters (None: not looked for)."""
+    from stlverify.monitors.compiled import CompiledMonitor, all_label_classes
+    from stlverify.monitors.progression import ResidualStore
+
     letters = all_label_classes(len(atoms))
     # a terminal letter decides Φ at t = 0 already; where no letter's first progression is
     # the constant true or false, none is looked for (a whole build, never a wrong one): the
@@ -160,11 +218,7 @@ def terminal_condition(
         monitor = CompiledMonitor(formula, letters, max_states=max_states)
     except SizeError:
         return None
-    mask = terminal_letters(monitor)
-    if not mask.any():
-        return None
-    described = [_describe(atom) for atom in atoms]
-    return TerminalCondition(formula, described, mask, _tree(mask.tolist(), 0, len(atoms)))
+    return terminal_letters(monitor).tolist()
 
 
 def _tree(mask: list[bool], atom: int, n_atoms: int) -> Any:
@@ -181,20 +235,26 @@ def _tree(mask: list[bool], atom: int, n_atoms: int) -> Any:
     return [atom, when_true, when_false]
 
 
+def _holds(atom: Predicate, value: float) -> bool:
+    """The atom at a signal value, as :func:`~stlverify.stl.semantics.evaluate_state_formula`
+    computes it: ``0.0 + c·value`` in doubles, compared with the bound."""
+    (_, coefficient), = atom.terms
+    return _COMPARE[atom.op](0.0 + coefficient * value, atom.bound)
+
+
 def _describe(atom: Predicate) -> dict[str, Any]:
     (name, _), = atom.terms
-    at = evaluate_state_formula(atom, {name: np.array([0.0, 1.0])})
     # a Boolean atom is refused on a signal other than 0 or 1: no integer form
     integer = None if isinstance(atom, Proposition) else _integer_form(atom)
-    return {"signal": name, "bool": [bool(at[0]), bool(at[1])], "int": integer}
+    return {"signal": name, "bool": [_holds(atom, 0.0), _holds(atom, 1.0)], "int": integer}
 
 
 def _integer_form(atom: Predicate) -> str:
     """A PRISM expression over the atom's signal equal to the atom on every 64-bit integer.
 
-    The atom is evaluated as the engine evaluates it (:func:`evaluate_state_formula`, on the
-    integer as a double); ``c·x`` rounded is monotone in ``x``, so ``>``, ``>=``, ``<``,
-    ``<=`` hold on a ray of integers, found by bisection, and ``==`` on the meet of two."""
+    The atom is evaluated as the engine evaluates it (:func:`_holds`, on the integer as a
+    double); ``c·x`` rounded is monotone in ``x``, so ``>``, ``>=``, ``<``, ``<=`` hold on a
+    ray of integers, found by bisection, and ``==`` on the meet of two."""
     (name, coefficient), = atom.terms
     if atom.op in ("==", "!="):
         low = _integer_form(Predicate(atom.terms, ">=", atom.bound))
@@ -203,7 +263,7 @@ def _integer_form(atom: Predicate) -> str:
         return both if atom.op == "==" else _negation(both)
 
     def holds(value: int) -> bool:
-        return bool(evaluate_state_formula(atom, {name: np.array([float(value)])})[0])
+        return _holds(atom, float(value))
 
     upward = (atom.op in (">", ">=")) == (coefficient > 0)
     low, high = _INT64
