@@ -333,9 +333,11 @@ def load_prism(
         a state whose label class decides the formula from every monitor state that can be
         open (:mod:`stlverify.stl.terminal`) is built, with its valuation and labels,
         but Storm does not explore its successors (it gets a self-loop, the unlabelled action
-        ``"[]"``). Every value, reached product state and optimal choice of a question asked
-        of this formula from the initial state is that of the whole model; state indices are
-        not, and states past a deciding one are missing. A callable is called here after
+        ``"[]"``). Pmax, Pmin, a policy's value and the optimal choices of this formula from
+        the initial state are the whole model's (not with ``every_state=True``, nor for a
+        question that reads past the verdict, such as the robustness profile), and its
+        reached product states are the same or fewer (docs/semantics.md, "Beyond the
+        fragment"); state indices are not, and states past a deciding one are missing. A callable is called here after
         `signals`, while Storm parses. Used only where it can stop somewhere: a formula with
         a terminal letter, at most :data:`~stlverify.stl.terminal.MAX_TERMINAL_ATOMS`
         atoms, each over one variable or label of the program (not Storm's ``deadlock`` or
