@@ -351,9 +351,8 @@ class LocalModel:
         if width > self.width or slots > self.slots or self.n_local > self.capacity:
             self._grow(self.n_local, width, slots)
         self.successors[todo, :width] = successors
-        self.probabilities[todo] = 0.0
+        # (a state's rows are read once, into tables grown with zeros and -1)
         self.probabilities[todo[row], :width, slot] = probabilities[row, action]
-        self.actions[todo] = -1
         self.actions[todo[row], slot] = action
         self.enabled[todo] = enabled
         self.expanded[todo] = True
