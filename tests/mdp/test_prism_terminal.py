@@ -281,6 +281,14 @@ def test_the_build_that_stops_answers_as_the_whole_build(instance, keep):
     assert abs(high_f.probability - high_p.probability) <= 1e-12
     assert abs(low_f.probability - low_p.probability) <= 1e-12
     assert high_p.reachable_states <= high_f.reachable_states
+    # the choices by rank (a solve's build: no choice labels) hold the same optima, to the bit
+    ranked_mdp = load_prism(path, constants, terminal=formula, action_names=False)
+    assert all(name == UNLABELLED or name.startswith(UNLABELLED + "#")
+               for name in ranked_mdp.actions)
+    assert ranked_mdp.n_actions == int(pruned_mdp.enabled.sum(axis=1).max())
+    ranked = Problem(ranked_mdp, formula)
+    assert ranked.max_probability().probability == high_p.probability
+    assert ranked.min_probability().probability == low_p.probability
     pairs = walk_pairs(pruned, full, formula, high_p, high_f)
     smaller = pruned_mdp.n_states < full_mdp.n_states
     TALLY.steer("build", smaller and pairs > 0 and 0 < high_f.probability, keep)

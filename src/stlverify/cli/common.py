@@ -232,8 +232,10 @@ def load_world(args: argparse.Namespace, signals=None, terminal=None):
     those labels and variables (:func:`stlverify.mdp.prism.load_prism`); a callable that
     returns them (reading the formula) runs while Storm starts in its child. `terminal` (a
     formula, or a callable returning it, after `signals`) lets a PRISM or JANI model be built
-    only as far as that formula needs from its initial state (``load_prism(terminal=)``);
-    ignored with --init, which may name a state such a build does not have.
+    only as far as that formula needs from its initial state (``load_prism(terminal=)``),
+    except with --init, which may name a state such a build does not have; with it, the
+    model's choices are numbered by rank in each state, not named by their commands
+    (``action_names=False``: a solve writes no policy).
     """
     from stlverify.errors import ModelError
 
@@ -253,7 +255,11 @@ def load_world(args: argparse.Namespace, signals=None, terminal=None):
         if timeout is not None:
             check_range(timeout, "--timeout", 0, math.inf)
         load, path = (load_prism, prism) if prism is not None else (load_jani, jani)
-        stop = {"terminal": terminal} if getattr(args, "init", None) is None else {}
+        stop: dict = {}
+        if terminal is not None:  # a solve: it writes no policy, so choices go by rank
+            stop["action_names"] = False
+            if getattr(args, "init", None) is None:  # from the initial state: built only as
+                stop["terminal"] = terminal  # far as the formula needs
         mdp = load(path, constants, max_input_size=args.max_input_size, signals=signals,
                    timeout=timeout, meanwhile=_import_solver, **stop, **memory_budget(args))
     elif args.grid is not None:

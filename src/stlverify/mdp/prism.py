@@ -300,6 +300,7 @@ def load_prism(
     timeout: float | None = None,
     meanwhile: Callable[[], Any] | None = None,
     terminal: Formula | Callable[[], Formula | None] | None = None,
+    action_names: bool = True,
 ) -> MDP:
     """Build a PRISM program with Storm and return it as an MDP (see the module docstring).
 
@@ -343,6 +344,12 @@ def load_prism(
         atoms, each over one variable or label of the program (not Storm's ``deadlock`` or
         ``init``; for :func:`load_jani`, variables only). None (default): every reachable
         state. docs/models.md, "Built only as far as the formula needs".
+    action_names : bool
+        Name each choice by its command's label (default). False: Storm builds no choice
+        labels (about a tenth of a large MDP's build), and each state's choices are the
+        actions ``"[]"``, ``"[]#2"``, … in Storm's order: every optimum and every value of
+        the formula is the same, but actions no longer match across states by name — for
+        a solve that writes no policy.
 
     Returns
     -------
@@ -395,7 +402,7 @@ def load_prism(
             return program, _Source(where, labels, variables, frozenset(), dtmc)
 
         return _build(describe, where, Path(folder), signals, memory_budget, timeout,
-                      meanwhile, terminal)
+                      meanwhile, terminal, action_names=action_names)
 
 
 def load_jani(
@@ -408,6 +415,7 @@ def load_jani(
     timeout: float | None = None,
     meanwhile: Callable[[], Any] | None = None,
     terminal: Formula | Callable[[], Formula | None] | None = None,
+    action_names: bool = True,
 ) -> MDP:
     """Build a JANI model with Storm and return it as an MDP (see the module docstring).
 
@@ -438,7 +446,7 @@ def load_jani(
 
     with tempfile.TemporaryDirectory() as folder:
         return _build(describe, where, Path(folder), signals, memory_budget, timeout,
-                      meanwhile, terminal)
+                      meanwhile, terminal, action_names=action_names)
 
 
 def _check_model_type(kind: str, where: str) -> None:
@@ -486,7 +494,7 @@ class _Source:
 
 
 def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
-           meanwhile=None, terminal=None) -> MDP:
+           meanwhile=None, terminal=None, action_names=True) -> MDP:
     """Build the explicit model (in a child process, under the limits), read it as an MDP.
 
     Storm is imported, and the file parsed and described (``describe(stormpy)``: the model
@@ -530,7 +538,7 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
                 stop_file.write_text(stopping[1], encoding="utf-8")
             if valuations:
                 options.set_build_state_valuations()
-            if not source.dtmc:
+            if not source.dtmc and action_names:
                 options.set_build_choice_labels()
             options.set_build_all_labels()
             return stormpy.build_model(description, options=options)
