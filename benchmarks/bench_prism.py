@@ -287,8 +287,9 @@ def load_in_process(row: Row) -> dict:
     from stlverify.stl.parse import parse
 
     formula = parse(row.spec)
-    start = time.perf_counter()  # as `solve` loads: only as far as the formula needs
-    mdp = load_prism(row.path, row.constants, signals=formula.variables(), terminal=formula)
+    start = time.perf_counter()  # as `solve` loads: only as far as the formula needs, and
+    mdp = load_prism(row.path, row.constants, signals=formula.variables(), terminal=formula,
+                     action_names=False)  # no choice labels (it writes no policy)
     ours = time.perf_counter() - start
     return {"load_seconds": ours, "mdp_states": mdp.n_states}
 
