@@ -184,3 +184,16 @@ def test_unknown_arguments_point_at_the_subcommand_help(tmp_path, capsys):
     status, out, err = run(["monitor", "--spec", "x>1", "--signal", path, "-s"], capsys)
     assert status == 2 and out == ""
     assert err == "stlverify: error: unrecognized arguments: -s (see stlverify monitor --help)\n"
+
+
+def test_a_command_line_naming_a_subcommand_parses_as_the_whole_parser_does():
+    # main() builds the named subcommand's parser alone; its parse is the whole parser's
+    from stlverify.cli import build_parser
+
+    for words in (["solve", "--spec", "F[0,2] x > 1", "--grid", "3x3", "--min", "--json"],
+                  ["certify", "--grid", "4x4", "--spec", "F[0,2] x > 1", "--samples", "10",
+                   "--delta", "0.1", "--seed", "3"],
+                  ["monitor", "--spec", "G[0,1] x > 0", "--signal", "trace.csv"]):
+        whole = vars(build_parser().parse_args(words))
+        alone = vars(build_parser(only=words[0]).parse_args(words))
+        assert whole == alone and whole["run"].__module__ == f"stlverify.cli.{words[0]}"

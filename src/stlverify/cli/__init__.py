@@ -55,8 +55,14 @@ SUBCOMMANDS = (reproduce, solve, learn, bound, sweep, monitor, export, evaluate,
                abstract, simulate)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``stlverify`` command."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser of the ``stlverify`` command.
+
+    With `only` (a subcommand's name) the parser has that subcommand alone: what :func:`main`
+    builds for a command line naming it, sparing the other parsers' construction (about
+    15 ms, before a PRISM model's builder starts); it parses that subcommand's arguments as
+    the whole parser does.
+    """
     parser = Parser(
         prog="stlverify",
         description="Verify and learn Signal Temporal Logic objectives on Markov decision "
@@ -65,9 +71,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"stlverify {__version__}")
     commands = parser.add_subparsers(title="commands", metavar="COMMAND", parser_class=Parser)
     for subcommand in SUBCOMMANDS:
+        if only is not None and _name(subcommand) != only:
+            continue
         # looked up on each build, so that a test may replace a module's run
         subcommand.add(commands).set_defaults(run=subcommand.run, render=subcommand.render)
     return parser
+
+
+def _name(subcommand) -> str:
+    """A subcommand module's command name (its module's own name)."""
+    return subcommand.__name__.rpartition(".")[2]
 
 
 def _one_line(error: BaseException) -> str:
@@ -99,7 +112,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 ok, 2 bad input, 1 internal error)."""
     args = None
     try:
-        args = build_parser().parse_args(argv)
+        words = list(sys.argv[1:] if argv is None else argv)
+        named = words[0] if words and words[0] in {_name(c) for c in SUBCOMMANDS} else None
+        args = build_parser(only=named).parse_args(words)
         if not hasattr(args, "run"):
             raise UsageError("expected a command (see stlverify --help)")
         result = args.run(args)
