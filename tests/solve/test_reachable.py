@@ -63,11 +63,18 @@ def random_mdp(rng: np.random.Generator, S: int, A: int) -> MDP:
 
 @st.composite
 def cases(draw):
-    seed = draw(st.integers(0, 2**32 - 1))
-    rng = np.random.default_rng(seed)
-    mdp = random_mdp(rng, draw(st.integers(2, 9)), draw(st.integers(1, 3)))
-    formula = draw(fragment_formulas(("x", "y"), max_subformulas=2, max_bound=3))
-    return mdp, formula, draw(st.integers(0, mdp.n_states - 1))
+    # steered: of up to 4 draws, the first whose Pmax from its start is strictly between 0
+    # and 1 (by the every-state induction); the tests still assert the share they see, which
+    # at some hypothesis seeds fell to 15 % unsteered
+    for _ in range(4):
+        seed = draw(st.integers(0, 2**32 - 1))
+        rng = np.random.default_rng(seed)
+        mdp = random_mdp(rng, draw(st.integers(2, 9)), draw(st.integers(1, 3)))
+        formula = draw(fragment_formulas(("x", "y"), max_subformulas=2, max_bound=3))
+        s0 = draw(st.integers(0, mdp.n_states - 1))
+        if is_strict(solve_satisfaction(exact_product(mdp, formula), s0).probability):
+            break
+    return mdp, formula, s0
 
 
 def explicit_layers(product, start):
