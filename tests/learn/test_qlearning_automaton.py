@@ -135,7 +135,10 @@ def test_the_reward_is_one_exactly_where_the_monitor_accepts_on_reading_the_stat
 def test_the_optimum_read_at_first_occurrence_is_stationary_and_attains_pmax(mdp, formula):
     product = AutomatonProduct(mdp, formula)
     s0 = mdp.initial
-    best = solve_probability(product, s0)
+    # every state's optimum: a monitor state first met at t by some MDP states may be met
+    # later in others the start does not reach at t, where a reached-only table holds only
+    # each state's first enabled action (the engine's default off its reached states)
+    best = solve_probability(product, s0, every_state=True)
     # the solver's time-indexed table, read at the first time each monitor state occurs
     T = product.horizon
     S, M = product.shape
