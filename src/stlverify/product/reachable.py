@@ -791,9 +791,21 @@ class StepPlan:
     def sums(self, next_values: np.ndarray) -> np.ndarray:
         """``Q`` of every slot of every code, ``(E, n)`` (0 in a slot beyond a code's
         available actions)."""
-        x = self._accepted.copy()  # 1 where accepted on entering, else 0 …
-        if len(next_values):
-            x[self.next_codes] = next_values  # … and layer t + 1's values where undecided
+        # x: 1 where accepted on entering, else 0 (the local model's array over every local
+        # code, n_local · W) … and layer t + 1's values where undecided: written into that
+        # array for the product and put back after it, not a copy of it per step (with a
+        # counter monitor of many states the copy cost more than the step)
+        x = self._accepted
+        saved = x[self.next_codes] if len(next_values) else None
+        if saved is not None:
+            x[self.next_codes] = next_values
+        try:
+            return self._sums(x)
+        finally:
+            if saved is not None:
+                x[self.next_codes] = saved
+
+    def _sums(self, x: np.ndarray) -> np.ndarray:
         if not self.pick:
             return self.matrix.dot(x, self.fast).reshape(self.width, -1)
         if self.W == 1:

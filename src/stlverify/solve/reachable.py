@@ -53,6 +53,7 @@ from stlverify.product.reachable import (
 __all__ = [
     "COMPILED_FROM_CODES",
     "SCIPY_FROM_CODES",
+    "SCIPY_FROM_ENTRIES",
     "EvaluationCache",
     "ReachablePolicy",
     "ReachableValue",
@@ -83,6 +84,15 @@ COMPILED_FROM_CODES = 30_000_000
 #: load 2, gather F[0,200], 1.3 M: 0.36-0.41 / 0.47-0.51; grid U[0,200], 0.76 M: 0.40-0.44 /
 #: 0.59-0.71.
 SCIPY_FROM_CODES = 3_000_000
+
+#: … or once the layers explored, settled ones included, hold this many entries of their
+#: padded rows (codes × successors × action slots): what every backward step sums, plan or
+#: no plan. Measured in fresh processes at load 1 (solve seconds, numpy's bincount / scipy):
+#: the 200 x 200 grid world's G[0,100] (F[0,20] A & F[0,20] B) (bench_storm issue-200-h20;
+#: 9.5 M states, 342 M entries, almost all in settled layers), 2.1 / 0.9; csma D=6,W=10
+#: F[0,100] (148 M) keeps numpy's (above: 0.58-0.61 / 0.64-0.66), grid N=317 U[0,400]
+#: (205 M) takes scipy's.
+SCIPY_FROM_ENTRIES = 180_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -309,11 +319,16 @@ class _Passes:
         self.plan: StepPlan | None = None
         self.used_kernel = False
         self.work = 0  # product states in layers that are not copies of the one before
+        self.entries = 0  # padded-row entries of every layer explored
         local.compiled = self.compiled
 
     def count(self, n_codes: int, settled: bool = False) -> None:
         """Count a layer of `n_codes` explored (`settled`: a copy of the one before, whose
         backward steps share their plan, so the twins redo only the sums there)."""
+        # every layer's backward sums cost its entries, a settled one's too
+        self.entries += n_codes * self.local.width * max(self.local.slots, 1)
+        if self.entries >= SCIPY_FROM_ENTRIES:
+            self.local.fast_sums = True
         if settled:
             return
         self.work += n_codes
