@@ -1,4 +1,4 @@
-"""Distinct values and distinct rows of integer and boolean arrays, without ``np.unique``.
+"""Distinct values and rows of arrays without ``np.unique``, and the engine's integer types.
 
 NumPy 2's ``np.unique`` imports ``numpy.ma`` on its first call, which costs a fresh process
 10–20 ms — as much as a small model's whole solve. The solve path numbers a model's label
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["distinct", "distinct_rows", "first_of_runs"]
+__all__ = ["choice_type", "code_type", "distinct", "distinct_rows", "first_of_runs"]
 
 #: Boolean rows of up to this many columns are numbered by packing each into an int64 …
 PACKED_COLUMNS = 62
@@ -88,3 +88,27 @@ def distinct_rows(truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         inverse[order] = np.cumsum(first) - 1
     rows = ((values[:, None] >> shifts) & 1).astype(bool)
     return rows, inverse.astype(np.int64)
+
+
+def code_type(n_states: int, width: int):
+    """The integer type of the engine's local codes ``ℓ · W + i``: int32 where every code of
+    `n_states` MDP states and `width` monitor positions fits (``S · W < 2³¹``), else int64.
+
+    Examples
+    --------
+    >>> code_type(100_000, 400).__name__, code_type(2**30, 4).__name__
+    ('int32', 'int64')
+    """
+    return np.int32 if n_states * max(width, 1) < 2**31 else np.int64
+
+
+def choice_type(n_actions: int):
+    """The integer type of the actions a policy keeps: int8 for at most 127 actions, else
+    int16.
+
+    Examples
+    --------
+    >>> choice_type(12).__name__, choice_type(300).__name__
+    ('int8', 'int16')
+    """
+    return np.int8 if n_actions <= 127 else np.int16

@@ -44,6 +44,7 @@ import sys
 
 import numpy as np
 
+from stlverify.arrays import choice_type, code_type, distinct
 from stlverify.budget import MemoryBudget
 from stlverify.mdp.rows import rows_bytes
 
@@ -61,48 +62,6 @@ __all__ = [
     "layer_backup_twin",
     "layer_evaluate_twin",
 ]
-
-def code_type(n_states: int, width: int):
-    """The integer type of the local codes ``ℓ · W + i``: int32 where every code of `n_states`
-    MDP states and `width` monitor positions fits (``S · W < 2³¹``), else int64.
-
-    Examples
-    --------
-    >>> code_type(100_000, 400).__name__, code_type(2**30, 4).__name__
-    ('int32', 'int64')
-    """
-    return np.int32 if n_states * max(width, 1) < 2**31 else np.int64
-
-
-def choice_type(n_actions: int):
-    """The integer type of the actions a policy keeps: int8 for at most 127 actions, else
-    int16.
-
-    Examples
-    --------
-    >>> choice_type(12).__name__, choice_type(300).__name__
-    ('int8', 'int16')
-    """
-    return np.int8 if n_actions <= 127 else np.int16
-
-
-def distinct(values: np.ndarray) -> np.ndarray:
-    """The distinct integers of `values`, ascending (``np.unique`` without its import of
-    ``numpy.ma``, which costs a fresh process about 15 ms).
-
-    Examples
-    --------
-    >>> distinct(np.array([3, 1, 3, 2])).tolist()
-    [1, 2, 3]
-    """
-    ordered = np.sort(values)
-    if len(ordered) < 2:
-        return ordered
-    keep = np.empty(len(ordered), bool)
-    keep[0] = True
-    np.not_equal(ordered[1:], ordered[:-1], out=keep[1:])
-    return ordered[keep]
-
 
 def _state_graph(mdp) -> tuple[np.ndarray, np.ndarray] | None:
     """Every ``(state, successor)`` pair of some action, read in bulk from the model's own

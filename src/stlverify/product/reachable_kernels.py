@@ -20,7 +20,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from stlverify.product.reachable import choice_type
+from stlverify.arrays import choice_type
 
 __all__ = ["PARALLEL_FROM", "choice_rows", "forward_step", "layer_backup", "layer_evaluate"]
 
