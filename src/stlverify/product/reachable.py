@@ -44,7 +44,7 @@ import sys
 
 import numpy as np
 
-from stlverify.arrays import choice_type, code_type, distinct
+from stlverify.arrays import choice_type, code_type, distinct, first_of_runs
 from stlverify.budget import MemoryBudget
 from stlverify.mdp.rows import rows_bytes
 
@@ -70,12 +70,21 @@ def _state_graph(mdp) -> tuple[np.ndarray, np.ndarray] | None:
     graph the reachable solve never reads."""
     choice_of = getattr(mdp, "_choice_of", None)
     if choice_of is not None:  # a ChoiceMDP: Storm's layout, states -> choices -> branches
-        branches = np.asarray(mdp._branches, np.int64)
-        n_choices = len(branches) - 1
+        branches = np.asarray(mdp._branches)
+        n_states, n_choices = choice_of.shape[1], len(branches) - 1
+        offered = choice_of >= 0
+        first = np.where(offered, choice_of, n_choices).min(axis=0)
+        end = first + offered.sum(axis=0)
+        if first[0] == 0 and end[-1] == n_choices and np.array_equal(first[1:], end[:-1]):
+            # each state's choices are consecutive, in the order of states (as Storm numbers
+            # them), and so are their entries: one repeat over the states
+            degree = (branches[end] - branches[first]).astype(np.int64)
+            index = code_type(n_states, 1)
+            return np.repeat(np.arange(n_states, dtype=index), degree), np.asarray(mdp._targets)
         state_of_choice = np.zeros(n_choices, np.int64)
-        actions, states = np.nonzero(choice_of >= 0)
+        actions, states = np.nonzero(offered)
         state_of_choice[choice_of[actions, states]] = states
-        sources = np.repeat(state_of_choice, np.diff(branches))
+        sources = np.repeat(state_of_choice, np.diff(branches.astype(np.int64)))
         return sources, np.asarray(mdp._targets, np.int64)
     if not getattr(mdp, "transitions_built", True):
         return None
@@ -106,12 +115,8 @@ def steps_to(mdp, goal: np.ndarray, limit: int) -> np.ndarray | None:
     graph = _state_graph(mdp)
     if graph is None:
         return None
-    sources, targets = graph
     S = len(goal)
-    order = np.argsort(targets, kind="stable")
-    predecessors = sources[order]
-    start = np.zeros(S + 1, np.int64)
-    np.cumsum(np.bincount(targets, minlength=S), out=start[1:])
+    predecessors, start = _predecessors(*graph, S)
     steps = np.full(S, limit + 1, np.int64)
     frontier = np.flatnonzero(goal)
     steps[frontier] = 0
@@ -127,6 +132,30 @@ def steps_to(mdp, goal: np.ndarray, limit: int) -> np.ndarray | None:
         steps[found] = k
         frontier = found
     return steps
+
+
+def _predecessors(sources: np.ndarray, targets: np.ndarray,
+                  n_states: int) -> tuple[np.ndarray, np.ndarray]:
+    """The graph reversed, each ``(state, successor)`` pair once: the predecessors of state
+    s are ``predecessors[start[s]:start[s + 1]]``, ascending.
+
+    Each pair is packed into one integer, successor above state, and the integers sorted
+    (32-bit ones where both fit in 16 bits: NumPy sorts those fastest).
+    """
+    bits = max(int(n_states - 1).bit_length(), 1)
+    if 2 * bits <= 32:
+        keys = np.left_shift(targets.astype(np.uint32), np.uint32(bits))
+        keys |= sources.astype(np.uint32)
+    else:
+        bits = 32
+        keys = np.left_shift(targets.astype(np.int64), 32)
+        keys |= sources.astype(np.int64)
+    keys.sort()
+    keys = keys[first_of_runs(keys)]  # a pair of several choices or actions once
+    predecessors = (keys & ((1 << bits) - 1)).astype(code_type(n_states, 1))
+    start = np.zeros(n_states + 1, np.int64)
+    np.cumsum(np.bincount(keys >> bits, minlength=n_states), out=start[1:])
+    return predecessors, start
 
 
 class LocalModel:
@@ -684,6 +713,7 @@ class StepPlan:
         self._actions = None  # and their actions
         self._local_class = local.local_class
         self._accepted = local.accepted(decision, W)
+        self._own: np.ndarray | None = None  # a settled plan's own copy of _accepted
 
     def _take(self, local) -> None:
         """The matrix of the codes' own rows (row ``k · n + i``: slot k of code i)."""
@@ -701,15 +731,18 @@ class StepPlan:
 
     def settle(self, local) -> None:
         """Called when the plan serves another step (a settled window): from now on it sums
-        the codes' own rows only."""
+        the codes' own rows only, and writes layer t + 1's values into its own copy of the
+        accepted codes' ones (the same codes every step: no copy or restore per step)."""
         if self.pick:
             self._take(local)
+        if self._own is None:
+            self._own = self._accepted.copy()
 
     @property
     def nbytes(self) -> int:
         """Bytes the plan's own arrays hold (not the local model's table it may share)."""
         own = 0 if self.matrix is self.table.matrix else self.matrix.nbytes
-        for array in (self._picked, self._m, self._accepted):  # (accepted: maybe shared)
+        for array in (self._picked, self._m, self._accepted, self._own):  # (accepted: shared)
             if array is not None:
                 own += array.nbytes
         for array, shared in ((self.enabled, self.table.enabled),
@@ -754,6 +787,9 @@ class StepPlan:
         # code, n_local · W) … and layer t + 1's values where undecided: written into that
         # array for the product and put back after it, not a copy of it per step (with a
         # counter monitor of many states the copy cost more than the step)
+        if self._own is not None:  # a settled plan: its own copy, the same codes each step
+            self._own[self.next_codes] = next_values
+            return self._sums(self._own)
         x = self._accepted
         saved = x[self.next_codes] if len(next_values) else None
         if saved is not None:
@@ -768,7 +804,8 @@ class StepPlan:
         if not self.pick:
             return self.matrix.dot(x, self.fast).reshape(self.width, -1)
         if self.W == 1:
-            return self.matrix.dot(x, self.fast).reshape(self.width, -1)[:, self.ell]
+            # (take, not [:, ell], whose result NumPy lays out column by column)
+            return self.matrix.dot(x, self.fast).reshape(self.width, -1).take(self.ell, axis=1)
         # Y[k · n_local + ℓ, j] = Σ P · V(successor, j); code (ℓ, i) reads j = its next position
         sums = self.matrix.dot(x.reshape(self.table.n_local, self.W), True)
         if self._picked is None:
@@ -793,7 +830,7 @@ class StepPlan:
         q = self.sums(next_values)
         n = len(self.codes)
         out = np.zeros((n, local.n_actions))
-        actions = self.table.actions if self.whole else self.table.actions[:, self.ell]
+        actions = self.table.actions if self.whole else self.table.actions.take(self.ell, axis=1)
         for k in range(self.width):  # a loop over action slots
             has = np.flatnonzero(actions[k] >= 0)
             out[has, actions[k][has]] = q[k][has]
@@ -804,27 +841,24 @@ class StepPlan:
         slot attaining it: slots ascend with the actions)."""
         q = self.sums(next_values)
         n = len(self.codes)
-        # every available action enabled and maximising: slot 0 is every code's first
-        # candidate, and a slot beyond a code's actions sums to 0, never above it
-        plain = maximise and self.table.all_enabled
-        if plain:
-            best = q[0].copy()
+        if self._actions is None:  # the slots' actions, gathered once per plan
+            self._actions = self.table.actions if self.whole else self.table.actions.take(self.ell, axis=1)
+        if maximise and self.table.all_enabled:
+            # every available action is enabled, and a slot beyond a code's actions sums to
+            # 0, never above an available one: the first slot of the largest sum
+            masked = q
         else:
-            best = np.full(n, -np.inf if maximise else np.inf)
             if self.enabled is None:
                 self.enabled = (self.table.enabled if self.whole else
-                                self.table.enabled[:, self.ell])
-        if self._actions is None:  # the slots' actions, gathered once per plan
-            self._actions = self.table.actions if self.whole else self.table.actions[:, self.ell]
-        choice = self._actions[0].copy()
-        better = np.empty(n, bool)
-        for k in range(1 if plain else 0, self.width):  # a loop over action slots
-            row = q[k]
-            np.greater(row, best, out=better) if maximise else np.less(row, best, out=better)
-            if not plain:
-                better &= self.enabled[k]
-            np.copyto(best, row, where=better)
-            np.copyto(choice, self._actions[k], where=better)
+                                self.table.enabled.take(self.ell, axis=1))
+            masked = np.where(self.enabled, q, -np.inf if maximise else np.inf)
+        best = masked.max(axis=0) if maximise else masked.min(axis=0)
+        # the action of the lowest slot attaining it: from the last slot down
+        choice = self._actions[self.width - 1]
+        for k in range(self.width - 2, -1, -1):  # a loop over action slots
+            choice = np.where(masked[k] == best, self._actions[k], choice)
+        if self.width == 1:
+            choice = choice.copy()
         return best, choice
 
 
