@@ -95,6 +95,12 @@ SCIPY_FROM_CODES = 3_000_000
 SCIPY_FROM_ENTRIES = 180_000_000
 
 
+#: The forward search runs unpruned until its work (successors listed) passes this share of
+#: the model's transitions, then starts again, pruned by Storm's step-bounded Prob0 analysis
+#: (:func:`_latest_layers`), which reads every transition once.
+PRUNE_AFTER = 0.25
+
+
 @dataclass(frozen=True, eq=False)
 class ReachableValue:
     """Problem 1's value from one initial product state, computed over its reachable part.
@@ -480,7 +486,8 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
     # pruning leaves out has value 0, and so has it in the layer): search without first, and
     # only if the search's work passes the graph's size start again, pruned.
     graph = max(int(getattr(mdp, "n_transitions", 0) or 0), 1)
-    layers = _search(monitor, local, passes, budget, s0, ell0, i0, None, give_up_after=graph)
+    layers = _search(monitor, local, passes, budget, s0, ell0, i0, None,
+                     give_up_after=PRUNE_AFTER * graph)
     if layers is not None:
         return layers, passes, monitor
     latest = _latest_layers(mdp, monitor, budget)
