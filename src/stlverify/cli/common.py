@@ -260,8 +260,17 @@ def load_world(args: argparse.Namespace, signals=None, terminal=None):
             stop["action_names"] = False
             if getattr(args, "init", None) is None:  # from the initial state: built only as
                 stop["terminal"] = terminal  # far as the formula needs
+        meanwhile = _import_solver
+        if terminal is not None:
+            def meanwhile():  # noqa: F811  (a solve's monitor too, built while Storm builds)
+                _import_solver()
+                formula = terminal() if callable(terminal) else terminal
+                if formula is not None:
+                    from stlverify.product.automaton import compile_ahead
+
+                    compile_ahead(formula)
         mdp = load(path, constants, max_input_size=args.max_input_size, signals=signals,
-                   timeout=timeout, meanwhile=_import_solver, **stop, **memory_budget(args))
+                   timeout=timeout, meanwhile=meanwhile, **stop, **memory_budget(args))
     elif args.grid is not None:
         from stlverify.mdp.gridworld import GridWorld
 

@@ -78,6 +78,11 @@ _BYTES_PER_NODE = 500
 _BYTES_PER_JUNCTION = 500  # a memoised ∧/∨: its frozenset of operands and dictionary entry
 
 
+#: How many built monitors :meth:`CompiledMonitor.shared` keeps.
+SHARED = 4
+_shared: dict[tuple, CompiledMonitor] = {}
+
+
 class Verdict(IntEnum):
     """What a monitor state says about the trajectory read so far."""
 
@@ -285,6 +290,57 @@ class CompiledMonitor:
             ).astype(np.int8)
         self._store = store
         self._finish(residuals, successors, block, block_verdict)
+
+    @classmethod
+    def shared(
+        cls,
+        formula: Formula | str,
+        classes: np.ndarray | Sequence[Sequence[bool]] | None = None,
+        *,
+        minimise: bool = True,
+        memory_budget: int = DEFAULT_MEMORY_BUDGET,
+        max_states: int = DEFAULT_MAX_STATES,
+    ) -> CompiledMonitor:
+        """The monitor ``CompiledMonitor(formula, classes, ...)`` builds, built once.
+
+        A built monitor is never changed, so one built already for the same formula, letters
+        and minimisation (the latest :data:`SHARED` of them are kept) is returned instead of
+        building it again, if it fits `memory_budget` and `max_states`; else it is built
+        as by the constructor, which raises what the constructor raises. The command line
+        builds a formula's monitor over every letter while Storm builds the model, and the
+        product takes it if the model has every letter.
+
+        Examples
+        --------
+        >>> first = CompiledMonitor.shared("F[0,3] g > 0.5")
+        >>> CompiledMonitor.shared("F[0,3] g > 0.5", [[False], [True]]) is first
+        True
+        """
+        formula = _as_formula(formula)
+        n_atoms = len(atoms_of(formula))
+        table = (all_label_classes(n_atoms, memory_budget) if classes is None
+                 else np.asarray(classes))
+        key = (formula, bool(minimise), table.shape, table.astype(bool).tobytes())
+        kept = _shared.get(key)
+        if kept is None or not kept._fits(memory_budget, max_states):
+            kept = cls(formula, table, minimise=minimise, memory_budget=memory_budget,
+                       max_states=max_states)
+        _shared.pop(key, None)
+        _shared[key] = kept  # the latest last
+        while len(_shared) > SHARED:
+            del _shared[next(iter(_shared))]
+        return kept
+
+    def _fits(self, memory_budget: int, max_states: int) -> bool:
+        """Whether building this monitor again would pass `memory_budget` and `max_states`
+        (its final estimate, :meth:`_check_size`)."""
+        store, n_letters = self._store, self._store.n_letters
+        needed = (
+            self.n_residuals * n_letters * _BYTES_PER_STATE_LETTER
+            + store.n_nodes * (n_letters * _BYTES_PER_NODE_LETTER + _BYTES_PER_NODE)
+            + store.n_junctions * _BYTES_PER_JUNCTION
+        )
+        return needed <= memory_budget and self.n_residuals <= max_states
 
     # -- construction --------------------------------------------------------------------------
 

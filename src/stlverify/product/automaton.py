@@ -26,12 +26,13 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 from functools import cached_property
 
 import numpy as np
 
 from stlverify.budget import DEFAULT_MEMORY_BUDGET, MemoryBudget, model_bytes
-from stlverify.errors import ModelError, SizeError, StlVerifyError
+from stlverify.errors import FragmentError, ModelError, SizeError, StlVerifyError
 from stlverify.lazy import lazy_module
 from stlverify.mdp.model import MDP
 from stlverify.monitors.compiled import CompiledMonitor, Verdict, atom_truth, label_classes
@@ -41,7 +42,7 @@ from stlverify.stl.ast import Formula
 
 sp = lazy_module("scipy.sparse")  # loaded on first use: see stlverify.lazy
 
-__all__ = ["AutomatonProduct"]
+__all__ = ["AHEAD_ATOMS", "AutomatonProduct", "compile_ahead"]
 
 
 def _as_formula(formula: Formula | str) -> Formula:
@@ -52,6 +53,40 @@ def _as_formula(formula: Formula | str) -> Formula:
     if not isinstance(formula, Formula):
         raise StlVerifyError(f"formula: expected a Formula or its text, got {formula!r}")
     return formula
+
+
+#: A formula of at most this many atoms has its monitor built ahead (:func:`compile_ahead`),
+#: over its ``2**n`` letters. One: a model has both letters of one atom unless the atom is
+#: constant on it, while two atoms often exclude a letter (a goal that is never a hazard),
+#: and then the monitor over all four is built for nothing (gather N=100,B=5's
+#: ``x < 4.5 U[0,400] success > 0.5`` took 25 ms longer so, its build being shorter).
+AHEAD_ATOMS = 1
+
+
+def compile_ahead(formula: Formula | str) -> None:
+    """Build the compiled monitor of `formula` over every letter of its atoms, for a product
+    built later on a model that has every letter (:meth:`CompiledMonitor.shared`).
+
+    Work that needs no model: the command line does it while Storm builds the model. Nothing
+    is built for a formula of the paper's fragment (solved on its counter monitor), with more
+    than :data:`AHEAD_ATOMS` atoms, or whose monitor is too large to build under the default
+    budget (the product, built on the model, then says so).
+
+    Examples
+    --------
+    >>> compile_ahead("F[0,3] G[0,2] g > 0.5 | G[0,4] g > 0.5")
+    >>> monitor = CompiledMonitor.shared("F[0,3] G[0,2] g > 0.5 | G[0,4] g > 0.5")  # built
+    """
+    from stlverify.stl.fragment import as_decomposition
+
+    formula = _as_formula(formula)
+    try:
+        as_decomposition(formula)
+    except FragmentError:
+        if len(atoms_of(formula)) <= AHEAD_ATOMS:
+            with contextlib.suppress(StlVerifyError):  # the product says what it is
+                CompiledMonitor.shared(formula)
+        return
 
 
 class AutomatonProduct:
@@ -138,7 +173,7 @@ class AutomatonProduct:
                     f"of {self.formula}), got {truth.dtype} of shape {truth.shape}"
                 )
         classes, class_of = label_classes(truth)
-        self.monitor = CompiledMonitor(
+        self.monitor = CompiledMonitor.shared(
             self.formula, classes, minimise=minimise, memory_budget=budget.limit - budget.used
         )
         M, L = self.monitor.n_states, self.monitor.n_classes

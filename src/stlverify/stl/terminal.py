@@ -215,7 +215,7 @@ def _from_monitor(formula: Formula, atoms: tuple[Predicate, ...],
     if not any(store.is_constant(node) for node in store.successors(store.add_formula(formula))):
         return None
     try:
-        monitor = CompiledMonitor(formula, letters, max_states=max_states)
+        monitor = CompiledMonitor.shared(formula, letters, max_states=max_states)
     except SizeError:
         return None
     return terminal_letters(monitor).tolist()
