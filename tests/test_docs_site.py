@@ -16,10 +16,11 @@ import stlverify
 
 ROOT = Path(__file__).resolve().parents[1]
 API = ROOT / "docs" / "api"
-# Modules without a page in the API reference: the command line (the package and its
-# subcommand modules, documented by --help and docs/cli.md) and the compiled kernels behind
-# the solvers and the learner.
-UNDOCUMENTED = {"stlverify.cli", "stlverify.product.kernels", "stlverify.learn.kernels"}
+# Modules without a page in the API reference: the command line (the package, its
+# subcommand modules and the script's entry, documented by --help and docs/cli.md) and the
+# compiled kernels behind the solvers and the learner.
+UNDOCUMENTED = {"stlverify.cli", "stlverify.command", "stlverify.product.kernels",
+                "stlverify.learn.kernels"}
 
 
 def _documented_modules():

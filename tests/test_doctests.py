@@ -15,6 +15,7 @@ OPTIONAL = {
     "stlverify.storm": "stormpy",
     "stlverify.mdp.prism": "stormpy",
     "stlverify.mdp.umb": "stormpy",
+    "stlverify.mdp.builder": "stormpy",
     "stlverify.envs": "gymnasium",
 }
 

@@ -380,29 +380,34 @@ def load_prism(
     with tempfile.TemporaryDirectory() as folder:
         copy = Path(folder) / "model.prism"
         copy.write_text(text, encoding="utf-8")
+        job = {"kind": "prism", "copy": str(copy), "values": values, "where": where}
+        return _build(job, Path(folder), signals, memory_budget, timeout, meanwhile, terminal,
+                      action_names=action_names)
 
-        def describe(stormpy):  # in the builder's process
-            try:
-                program = stormpy.parse_prism_program(
-                    str(copy), prism_compatibility=True, simplify=False
-                )
-            except RuntimeError as error:
-                raise ModelError(f"{where}: {_storm_message(error)}") from None
-            _check_model_type(program.model_type.name, where)
-            program = _define(program, stormpy, values, where)
-            labels = {label.name for label in program.labels}
-            variables = {variable.name for variable in program.variables}
-            clash = sorted(labels & variables)
-            if clash:
-                raise ModelError(
-                    f"{where}: label {clash[0]!r} has the name of a variable: both would be "
-                    f"the signal {clash[0]!r}; rename one of them"
-                )
-            dtmc = program.model_type.name == "DTMC"
-            return program, _Source(where, labels, variables, frozenset(), dtmc)
 
-        return _build(describe, where, Path(folder), signals, memory_budget, timeout,
-                      meanwhile, terminal, action_names=action_names)
+def _prism_description(copy: str, values: Mapping[str, Any], where: str):
+    """How the builder's process describes a PRISM program (`copy`, with the constants'
+    `values`): Storm's program and its :class:`_Source`."""
+
+    def describe(stormpy):
+        try:
+            program = stormpy.parse_prism_program(copy, prism_compatibility=True, simplify=False)
+        except RuntimeError as error:
+            raise ModelError(f"{where}: {_storm_message(error)}") from None
+        _check_model_type(program.model_type.name, where)
+        program = _define(program, stormpy, values, where)
+        labels = {label.name for label in program.labels}
+        variables = {variable.name for variable in program.variables}
+        clash = sorted(labels & variables)
+        if clash:
+            raise ModelError(
+                f"{where}: label {clash[0]!r} has the name of a variable: both would be "
+                f"the signal {clash[0]!r}; rename one of them"
+            )
+        dtmc = program.model_type.name == "DTMC"
+        return program, _Source(where, labels, variables, frozenset(), dtmc)
+
+    return describe
 
 
 def load_jani(
@@ -428,10 +433,22 @@ def load_jani(
     where = os.fspath(path)
     text = read_text(path, what="JANI file", error=ModelError, max_input_size=max_input_size)
     values = parse_constants(constants)
+    with tempfile.TemporaryDirectory() as folder:
+        copy = Path(folder) / "model.jani"
+        copy.write_text(text, encoding="utf-8")
+        job = {"kind": "jani", "copy": str(copy), "values": values, "where": where}
+        return _build(job, Path(folder), signals, memory_budget, timeout, meanwhile, terminal,
+                      action_names=action_names)
 
-    def describe(stormpy):  # in the builder's process
+
+def _jani_description(copy: str, values: Mapping[str, Any], where: str):
+    """How the builder's process describes a JANI model (`copy`): Storm's model and its
+    :class:`_Source`, the transient variables as labels."""
+
+    def describe(stormpy):
         try:
-            model, _ = stormpy.parse_jani_model_from_string(text)
+            model, _ = stormpy.parse_jani_model_from_string(
+                Path(copy).read_text(encoding="utf-8"))
         except RuntimeError as error:
             raise ModelError(f"{where}: {_storm_message(error)}") from None
         _check_model_type(model.model_type.name, where)
@@ -444,9 +461,37 @@ def load_jani(
         return model, _Source(where, set(transient), variables, transient,
                               model.model_type.name == "DTMC")
 
-    with tempfile.TemporaryDirectory() as folder:
-        return _build(describe, where, Path(folder), signals, memory_budget, timeout,
-                      meanwhile, terminal, action_names=action_names)
+    return describe
+
+
+_DESCRIPTIONS = {"prism": _prism_description, "jani": _jani_description}
+
+
+def _description(job: Mapping[str, Any]):
+    return _DESCRIPTIONS[job["kind"]](job["copy"], job["values"], job["where"])
+
+
+def _job_json(job: Mapping[str, Any]) -> dict | None:
+    """`job` as JSON for a builder started before it (:mod:`stlverify.mdp.builder`): the
+    constants as ``[kind, text]``; None if one is of a type without an exact text (a value
+    given from Python, such as a float)."""
+    values = {}
+    for name, value in job["values"].items():
+        if isinstance(value, bool):
+            values[name] = ["bool", value]
+        elif isinstance(value, int):
+            values[name] = ["int", str(value)]
+        elif isinstance(value, Fraction):
+            values[name] = ["fraction", f"{value.numerator}/{value.denominator}"]
+        else:
+            return None
+    return {**job, "values": values}
+
+
+def _job_from_json(data: Mapping[str, Any]) -> dict:
+    kinds = {"bool": bool, "int": int, "fraction": Fraction}
+    values = {name: kinds[kind](text) for name, (kind, text) in data["values"].items()}
+    return {**data, "values": values}
 
 
 def _check_model_type(kind: str, where: str) -> None:
@@ -493,76 +538,82 @@ class _Source:
         )
 
 
-def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
-           meanwhile=None, terminal=None, action_names=True) -> MDP:
+def _build(job: Mapping[str, Any], folder: Path, signals, memory_budget, timeout,
+           meanwhile=None, terminal=None, action_names=True, early=True) -> MDP:
     """Build the explicit model (in a child process, under the limits), read it as an MDP.
 
-    Storm is imported, and the file parsed and described (``describe(stormpy)``: the model
-    description and its :class:`_Source`) in the child too, so that this process need not
-    import stormpy at all, and its own work (`meanwhile`) overlaps all of Storm's. A callable
-    `signals` (and `terminal`) is that work too: called here while the child parses, the
-    answer (the signals, and the terminal condition of :mod:`stlverify.stl.terminal`) is
-    sent to the child through a pipe before the build starts."""
+    Storm is imported, and the file parsed and described (:func:`_description` of `job`:
+    the model description and its :class:`_Source`) in the child too, so that this process
+    need not import stormpy at all, and its own work (`meanwhile`) overlaps all of Storm's.
+    The child is the one the ``stlverify`` script started (:mod:`stlverify.mdp.builder`;
+    with `early`, if one waits and `job` has a JSON form), sent `job` as data, else one
+    forked now. A callable `signals` (and `terminal`) is that work too: called here while the
+    child parses, the answer (the signals, and the terminal condition of
+    :mod:`stlverify.stl.terminal`) is sent to the child through a pipe before the build
+    starts."""
+    where = job["where"]
     info, stop_file = folder / "source.json", folder / "terminal.txt"
+    data = _job_json(job) if early and hasattr(os, "fork") else None
+    child = None
+    if data is not None:
+        from stlverify.mdp import builder
+
+        child = builder.take()
     later = (callable(signals) or callable(terminal)) and hasattr(os, "fork")
     condition = None
     if not later:
         signals, condition = _asked(signals, terminal)
-    ends = os.pipe() if later else None
-    unclosed = set(ends or ())
+    # the pipe the signals go through: the early child's job pipe, or one made now
+    ends = (None, child.job) if child is not None else os.pipe() if later else None
+    unclosed = {end for end in ends or () if end is not None}
 
     def close(end: int) -> None:
         if end in unclosed:
             unclosed.discard(end)
             os.close(end)
 
-    def build():
+    def build():  # in a child forked now
         import stormpy
 
-        wanted_signals = signals
-        stop = None if condition is None else condition.as_json()
-        if ends is not None:  # the child: the signals come from this process's parent
+        if ends is not None:  # the signals come from this process's parent
             close(ends[1])
+        stop = None if condition is None else condition.as_json()
         with _quiet(stormpy):
-            description, source = describe(stormpy)
-            info.write_text(source.as_json(), encoding="utf-8")
-            if ends is not None:
-                wanted_signals, stop = _receive(ends[0], where)
-                close(ends[0])
-            _, valuations = source.wanted(wanted_signals)
-            stopping = None if stop is None else _terminal_formula(stormpy, description, stop)
-            if stopping is None:
-                options = stormpy.BuilderOptions()
-            else:  # Storm's builder makes the states of F's atomic expression terminal
-                options = stormpy.BuilderOptions([stopping[0]])
-                stop_file.write_text(stopping[1], encoding="utf-8")
-            if valuations:
-                options.set_build_state_valuations()
-            if not source.dtmc and action_names:
-                options.set_build_choice_labels()
-            options.set_build_all_labels()
-            return stormpy.build_model(description, options=options)
+            return _storm_model(stormpy, _description(job), folder, where,
+                                ends[0] if later else None, signals, stop, action_names)
 
     def work() -> None:  # here, while the child parses and builds
         nonlocal signals, condition
         if ends is not None:
-            close(ends[0])
+            if ends[0] is not None:
+                close(ends[0])
             try:
-                signals, condition = _asked(signals, terminal)
-                data = json.dumps({
-                    "signals": signals,
-                    "terminal": None if condition is None else condition.as_json(),
-                }).encode("utf-8")
-                with contextlib.suppress(BrokenPipeError):  # the child failed: it says why
-                    while data:
-                        data = data[os.write(ends[1], data):]
+                if later:
+                    signals, condition = _asked(signals, terminal)
+                    sent = json.dumps({
+                        "signals": signals,
+                        "terminal": None if condition is None else condition.as_json(),
+                    }).encode("utf-8")
+                    with contextlib.suppress(BrokenPipeError):  # the child failed: it says why
+                        while sent:
+                            sent = sent[os.write(ends[1], sent):]
             finally:
                 close(ends[1])
         if meanwhile is not None:
             meanwhile()
 
     try:
-        archive = build_limits(build, folder, where, memory_budget, timeout, work)
+        if child is not None:
+            budget = _budget(memory_budget)
+            _check_timeout(timeout)
+            child.send({
+                "job": data, "folder": str(folder), "budget": budget, "later": later,
+                "signals": None if later else signals,
+                "stop": None if later or condition is None else condition.as_json(),
+                "action_names": action_names,
+            })
+            child = (child.pid, child.done)
+        archive = build_limits(build, folder, where, memory_budget, timeout, work, child)
     finally:
         for end in list(unclosed):  # build_limits stopped before `work` (a bad timeout)
             close(end)
@@ -588,7 +639,53 @@ def _build(describe, where: str, folder: Path, signals, memory_budget, timeout,
     # Storm reads otherwise than the engine): the whole model, as without `terminal`
     archive.unlink()
     stop_file.unlink()
-    return _build(describe, where, folder, signals, memory_budget, timeout)
+    return _build(job, folder, signals, memory_budget, timeout, early=False)
+
+
+def _storm_model(stormpy, describe, folder: Path, where: str, receive: int | None, signals,
+                 stop: str | None, action_names: bool):
+    """In the builder's process: describe the model (its :class:`_Source` written into
+    `folder`), take the signals and terminal condition (from the pipe `receive`, else
+    `signals` and `stop`), and build it with Storm."""
+    description, source = describe(stormpy)
+    (folder / "source.json").write_text(source.as_json(), encoding="utf-8")
+    if receive is not None:
+        signals, stop = _receive(receive, where)
+        os.close(receive)
+    _, valuations = source.wanted(signals)
+    stopping = None if stop is None else _terminal_formula(stormpy, description, stop)
+    if stopping is None:
+        options = stormpy.BuilderOptions()
+    else:  # Storm's builder makes the states of F's atomic expression terminal
+        options = stormpy.BuilderOptions([stopping[0]])
+        (folder / "terminal.txt").write_text(stopping[1], encoding="utf-8")
+    if valuations:
+        options.set_build_state_valuations()
+    if not source.dtmc and action_names:
+        options.set_build_choice_labels()
+    options.set_build_all_labels()
+    return stormpy.build_model(description, options=options)
+
+
+def _serve(message: Mapping[str, Any], receive: int) -> int:
+    """The early child's work (:mod:`stlverify.mdp.builder`): build `message`'s job as a
+    child forked by :func:`build_limits` would, reading the signals after it from `receive`
+    where they come later. Returns the child's exit status."""
+    job = _job_from_json(message["job"])
+    folder, where = Path(message["folder"]), job["where"]
+    later = bool(message["later"])
+    if not later:
+        os.close(receive)
+
+    def build():
+        import stormpy
+
+        with _quiet(stormpy):
+            return _storm_model(stormpy, _description(job), folder, where,
+                                receive if later else None, message["signals"],
+                                message["stop"], bool(message["action_names"]))
+
+    return _child_build(build, folder, where, int(message["budget"]))
 
 
 def _asked(signals, terminal):
@@ -789,6 +886,7 @@ def build_limits(
     memory_budget: int | None = None,
     timeout: float | None = None,
     meanwhile: Callable[[], Any] | None = None,
+    child: tuple[int, int] | None = None,
 ) -> Path:
     """Run Storm's `build` in a child process under a memory limit and a timeout.
 
@@ -817,6 +915,10 @@ def build_limits(
     meanwhile : callable, optional
         Called here while the child builds (before the build, without ``fork``); the
         timeout counts from the fork, so its time is the child's too.
+    child : tuple of int, optional
+        A child already building (the ``stlverify`` script's, :mod:`stlverify.mdp.builder`,
+        sent its job as data): its pid and the read end of a pipe that closes when it exits.
+        `build` is then not called, and the timeout counts from now.
 
     Returns
     -------
@@ -830,37 +932,29 @@ def build_limits(
     ModelError
         If Storm cannot build the model, or builds one of an unsupported type.
     """
-    budget = DEFAULT_MEMORY_BUDGET if memory_budget is None else check_budget(memory_budget)
-    if timeout is not None and not (isinstance(timeout, int | float) and timeout > 0
-                                    and math.isfinite(timeout)):
-        raise StlVerifyError(f"timeout: expected a positive number of seconds, got {timeout!r}")
+    budget = _budget(memory_budget)
+    _check_timeout(timeout)
     folder = Path(folder)
-    archive, failure = folder / "model.umb", folder / "failure.txt"
-    if not hasattr(os, "fork"):
+    archive = folder / "model.umb"
+    if child is None and not hasattr(os, "fork"):
         if meanwhile is not None:
             meanwhile()
         _build_and_write(build, archive, where)
         return archive
     started = time.monotonic()
-    read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:  # the child: never returns into the caller's code
-        status = _CHILD_FAILED
-        try:
-            os.close(read_end)
-            with contextlib.suppress(ImportError):
-                import stormpy  # noqa: F401  (its libraries are not the build's allocations)
-            _limit_address_space(budget)
+    if child is not None:
+        pid, read_end = child
+    else:
+        read_end, write_end = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: never returns into the caller's code
+            status = _CHILD_FAILED
             try:
-                _build_and_write(build, archive, where)
-                status = 0
-            except MemoryError:
-                status = _CHILD_OUT_OF_MEMORY
-            except StlVerifyError as error:
-                failure.write_text(str(error), encoding="utf-8")
-        finally:
-            os._exit(status)
-    os.close(write_end)
+                os.close(read_end)
+                status = _child_build(build, folder, where, budget)
+            finally:
+                os._exit(status)
+        os.close(write_end)
     try:
         if meanwhile is not None:
             meanwhile()
@@ -886,7 +980,8 @@ def build_limits(
             f"(the timeout; {format_bytes(peak)} of memory by then); --timeout raises the limit"
         )
     code = os.waitstatus_to_exitcode(status)
-    if code == 0:
+    failure = folder / "failure.txt"
+    if code == 0 and archive.exists():
         return archive
     if code == _CHILD_FAILED and failure.exists():
         raise ModelError(failure.read_text(encoding="utf-8"))
@@ -901,6 +996,32 @@ def build_limits(
 
 _CHILD_FAILED = 3
 _CHILD_OUT_OF_MEMORY = 4
+
+
+def _budget(memory_budget: int | None) -> int:
+    return DEFAULT_MEMORY_BUDGET if memory_budget is None else check_budget(memory_budget)
+
+
+def _check_timeout(timeout: float | None) -> None:
+    if timeout is not None and not (isinstance(timeout, int | float) and timeout > 0
+                                    and math.isfinite(timeout)):
+        raise StlVerifyError(f"timeout: expected a positive number of seconds, got {timeout!r}")
+
+
+def _child_build(build: Callable[[], Any], folder: Path, where: str, budget: int) -> int:
+    """In the builder's process: stormpy imported, the address space limited to what it holds
+    plus `budget`, `build` run and its model written into `folder`; the exit status."""
+    with contextlib.suppress(ImportError):
+        import stormpy  # noqa: F401  (its libraries are not the build's allocations)
+    _limit_address_space(budget)
+    try:
+        _build_and_write(build, folder / "model.umb", where)
+        return 0
+    except MemoryError:
+        return _CHILD_OUT_OF_MEMORY
+    except StlVerifyError as error:
+        (folder / "failure.txt").write_text(str(error), encoding="utf-8")
+        return _CHILD_FAILED
 
 
 def _limit_address_space(budget: int) -> None:
