@@ -74,6 +74,32 @@ def test_the_first_load_takes_the_early_builder_and_forks_no_other(tmp_path):
     assert int(outcome.stdout) > 1
 
 
+def test_a_builder_killed_before_its_job_is_replaced_by_one_forked_then(tmp_path):
+    script = tmp_path / "probe.py"
+    script.write_text(textwrap.dedent(f"""
+        import os, signal, time
+        from stlverify.mdp import builder
+        from stlverify.mdp.prism import load_prism
+        builder.start()
+        os.kill(builder._started.pid, signal.SIGKILL)
+        time.sleep(0.2)
+        print(load_prism({str(GATHER)!r}, "N=3,B=2", signals=["success"]).n_states)
+    """))
+    outcome = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                             timeout=120)
+    assert outcome.returncode == 0, outcome.stderr
+    assert int(outcome.stdout) == storm_states(GATHER, "N=3,B=2")
+
+
+def storm_states(path: Path, constants: str) -> int:
+    """The states of Storm's whole build of `path`, without stlverify."""
+    import stormpy
+
+    program = stormpy.parse_prism_program(str(path), prism_compatibility=True)
+    program, _ = stormpy.instantiate_constants(program, constants)
+    return stormpy.build_model(program).nr_states
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--constants", "N=3,B=x"], r"constants: B: expected a number"),
     (["--constants", "N=3"], r"undefined constant B \(int\)"),

@@ -563,6 +563,21 @@ def _build(job: Mapping[str, Any], folder: Path, signals, memory_budget, timeout
     condition = None
     if not later:
         signals, condition = _asked(signals, terminal)
+    if child is not None:
+        budget = _budget(memory_budget)
+        _check_timeout(timeout)
+        try:
+            child.send({
+                "job": data, "folder": str(folder), "budget": budget, "later": later,
+                "signals": None if later else signals,
+                "stop": None if later or condition is None else condition.as_json(),
+                "action_names": action_names,
+            })
+        except OSError:  # it is gone (killed from outside): a child forked now instead
+            os.close(child.job)
+            os.close(child.done)
+            os.waitpid(child.pid, 0)
+            child = None
     # the pipe the signals go through: the early child's job pipe, or one made now
     ends = (None, child.job) if child is not None else os.pipe() if later else None
     unclosed = {end for end in ends or () if end is not None}
@@ -603,17 +618,8 @@ def _build(job: Mapping[str, Any], folder: Path, signals, memory_budget, timeout
             meanwhile()
 
     try:
-        if child is not None:
-            budget = _budget(memory_budget)
-            _check_timeout(timeout)
-            child.send({
-                "job": data, "folder": str(folder), "budget": budget, "later": later,
-                "signals": None if later else signals,
-                "stop": None if later or condition is None else condition.as_json(),
-                "action_names": action_names,
-            })
-            child = (child.pid, child.done)
-        archive = build_limits(build, folder, where, memory_budget, timeout, work, child)
+        archive = build_limits(build, folder, where, memory_budget, timeout, work,
+                               None if child is None else (child.pid, child.done))
     finally:
         for end in list(unclosed):  # build_limits stopped before `work` (a bad timeout)
             close(end)
