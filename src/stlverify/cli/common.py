@@ -288,7 +288,11 @@ def load_world(args: argparse.Namespace, signals=None, terminal=None):
 
 
 def _import_solver() -> None:
-    """What every subcommand runs next, imported while Storm's builder runs in its child."""
+    """What every subcommand runs next, imported while Storm's builder runs in its child:
+    the solvers, and the reader of the archive the child writes."""
+    import tarfile  # noqa: F401  (read_umb's, imported where it reads)
+
+    import stlverify.mdp.umb  # noqa: F401
     import stlverify.problem  # noqa: F401
 
 

@@ -57,7 +57,6 @@ import re
 import select
 import signal
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from fractions import Fraction
@@ -377,6 +376,8 @@ def load_prism(
     where = os.fspath(path)
     text = read_text(path, what="PRISM file", error=ModelError, max_input_size=max_input_size)
     values = parse_constants(constants)
+    import tempfile  # here, not at the top: the builder's process never needs it
+
     with tempfile.TemporaryDirectory() as folder:
         copy = Path(folder) / "model.prism"
         copy.write_text(text, encoding="utf-8")
@@ -433,6 +434,8 @@ def load_jani(
     where = os.fspath(path)
     text = read_text(path, what="JANI file", error=ModelError, max_input_size=max_input_size)
     values = parse_constants(constants)
+    import tempfile
+
     with tempfile.TemporaryDirectory() as folder:
         copy = Path(folder) / "model.jani"
         copy.write_text(text, encoding="utf-8")
@@ -846,14 +849,25 @@ def _actions(umb: UmbModel, dtmc: bool) -> tuple[list[str], np.ndarray]:
     Choice ``c`` of state ``s`` goes to the action of its label, the k-th choice of one label
     in a state to that label's k-th action (``go``, ``go#2``)."""
     S, C = umb.n_states, umb.n_choices
-    choice_state = np.repeat(np.arange(S, dtype=np.int64),
-                             np.diff(umb.state_to_choices).astype(np.int64))
+    counts = np.diff(umb.state_to_choices).astype(np.int64)
+    choice_state = np.repeat(np.arange(S, dtype=np.int64), counts)
+    index = np.int32 if C < 2**31 - 1 else np.int64
     if dtmc or umb.choice_action is None:
-        label = np.zeros(C, np.int64)
-        base = [DTMC_ACTION if dtmc else UNLABELLED]
-    else:
-        label = umb.choice_action.astype(np.int64)
-        base = [name if name else UNLABELLED for name in umb.action_names]
+        # one name for every choice: the k-th choice of each state is action k, named as
+        # below ("[]", "[]#2", …), the actions sorted by name; one scatter, not a mask per k
+        base = DTMC_ACTION if dtmc else UNLABELLED
+        rank = np.arange(C, dtype=np.int64)
+        rank -= np.repeat(np.asarray(umb.state_to_choices[:-1], np.int64), counts)
+        K = int(rank.max()) + 1 if C else 1
+        names = [base if k == 0 else f"{base}#{k + 1}" for k in range(K)]
+        order = sorted(range(K), key=names.__getitem__)
+        row = np.empty(K, np.int64)
+        row[order] = np.arange(K)
+        choice_of = np.full((K, S), -1, index)
+        choice_of[row[rank], choice_state] = np.arange(C, dtype=index)
+        return [names[k] for k in order], choice_of
+    label = umb.choice_action.astype(np.int64)
+    base = [name if name else UNLABELLED for name in umb.action_names]
     pieces: dict[str, np.ndarray] = {}  # action name -> its choices, in order of state
     for code, name in enumerate(base):
         choices = np.flatnonzero(label == code)
@@ -872,7 +886,6 @@ def _actions(umb: UmbModel, dtmc: bool) -> tuple[list[str], np.ndarray]:
             pieces[_action_name(pieces, name if k == 0 else f"{name}#{k + 1}")] = \
                 choices[rank == k]
     actions = sorted(pieces)
-    index = np.int32 if C < 2**31 - 1 else np.int64
     choice_of = np.full((len(actions), S), -1, index)
     for a, name in enumerate(actions):
         choice_of[a, choice_state[pieces[name]]] = pieces[name]

@@ -49,7 +49,6 @@ import io
 import json
 import mmap
 import os
-import tarfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -116,6 +115,8 @@ def read_umb(
     ModelError
         For an archive this reader does not understand.
     """
+    import tarfile  # here: the builder's process writes archives, and never needs it
+
     path = Path(path)
     with open(path, "rb") as handle:
         # the archive mapped, not read: the arrays are views of its pages, and the members a
