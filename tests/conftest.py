@@ -10,6 +10,8 @@ and "Problems 1 and 3"), using nothing from stlverify's monitors, products or so
 - :func:`flag_policy_value`: a flag policy's ``Pr[Φ]``, by the sum over its trajectories;
 - :class:`Tally`: the share of property-test draws that are non-trivial, asserted per module;
 - :func:`storm_value`: Storm's own value of a property, as written, on a PRISM file;
+- :func:`choice_model`: a random dense model and the same model in Storm's layout of
+  choices (:class:`~stlverify.mdp.choices.ChoiceMDP`);
 - :func:`extra`: the one way a test imports an optional dependency: skipped without it, except
   under CI (``CI`` or ``STLVERIFY_REQUIRE_EXTRAS=1`` set), where a missing extra fails;
   :func:`needs` likewise for a feature of an installed extra.
@@ -686,3 +688,38 @@ def robust_every_state(model, formula, initial=None, maximise=True, pessimistic=
         values = decide(decomposition, t, product.sat, best)
     S0, M0 = product.decode(product.initial_state(initial))
     return float(values[S0, M0]), values
+
+
+# ---------------------------------------------------------------------------------------------
+# Models in Storm's layout
+
+
+def choice_model(rng, S, A, storm_order=False, max_support=4):
+    """A random dense ``(A, S, S)`` model with some actions disabled (every state offers one),
+    the enabled mask ``(S, A)``, and the same model as a ChoiceMDP: its choices numbered
+    state by state, as Storm numbers them (`storm_order`), or in a random order, which
+    nothing may rely on; each choice's support 1 to `max_support` states."""
+    from stlverify.mdp.choices import ChoiceMDP
+
+    P = np.zeros((A, S, S))
+    enabled = rng.random((S, A)) < 0.6
+    enabled[np.arange(S), rng.integers(0, A, S)] = True
+    pairs = [(a, s) for s in range(S) for a in range(A) if enabled[s, a]]
+    order = np.arange(len(pairs)) if storm_order else rng.permutation(len(pairs))
+    choice_of = np.full((A, S), -1, np.int64)
+    branches, targets, probabilities = [0], [], []
+    for c, k in enumerate(order):
+        a, s = pairs[k]
+        choice_of[a, s] = c
+        support = np.sort(rng.choice(S, rng.integers(1, min(S, max_support) + 1),
+                                     replace=False))
+        weights = rng.random(len(support)) + 0.1
+        weights /= weights.sum()
+        P[a, s, support] = weights
+        targets += support.tolist()
+        probabilities += weights.tolist()
+        branches.append(len(targets))
+    model = ChoiceMDP(choice_of, np.array(branches), np.array(targets),
+                      np.array(probabilities), {"x": np.arange(S, dtype=float)},
+                      tuple(f"a{i}" for i in range(A)), initial=0)
+    return P, enabled, model

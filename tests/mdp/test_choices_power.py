@@ -10,41 +10,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import choice_model
 
-from stlverify.mdp.choices import ChoiceMDP
 from stlverify.mdp.model import MDP
-
-
-def random_model(rng, S, A):
-    """A dense (A, S, S) array with some actions disabled, and its choice arrays."""
-    P = np.zeros((A, S, S))
-    enabled = rng.random((S, A)) < 0.6
-    enabled[np.arange(S), rng.integers(0, A, S)] = True  # every state offers an action
-    pairs = [(a, s) for s in range(S) for a in range(A) if enabled[s, a]]
-    order = rng.permutation(len(pairs))  # choice numbers in a random order
-    choice_of = np.full((A, S), -1, np.int64)
-    branches, targets, probabilities = [0], [], []
-    for c, k in enumerate(order):
-        a, s = pairs[k]
-        choice_of[a, s] = c
-        support = np.sort(rng.choice(S, rng.integers(1, min(S, 4) + 1), replace=False))
-        weights = rng.random(len(support)) + 0.1
-        weights /= weights.sum()
-        P[a, s, support] = weights
-        targets += support.tolist()
-        probabilities += weights.tolist()
-        branches.append(len(targets))
-    model = ChoiceMDP(choice_of, np.array(branches), np.array(targets),
-                      np.array(probabilities), {"x": np.arange(S, dtype=float)},
-                      tuple(f"a{i}" for i in range(A)), initial=0)
-    return P, enabled, model
 
 
 @pytest.mark.parametrize("seed", range(8))
 def test_the_rows_and_matrices_are_the_dense_models(seed):
     rng = np.random.default_rng(seed)
     S, A = int(rng.integers(2, 9)), int(rng.integers(2, 4))
-    P, enabled, model = random_model(rng, S, A)
+    P, enabled, model = choice_model(rng, S, A)
     assert model.enabled.tolist() == enabled.tolist()
     assert model.n_transitions == int((P > 0).sum())
     plain = MDP([P[a] for a in range(A)], {"x": np.arange(S, dtype=float)},

@@ -372,18 +372,8 @@ def load_prism(
     states; the build runs in a child process under the memory limit and the timeout
     (:func:`build_limits`).
     """
-    _require_stormpy()
-    where = os.fspath(path)
-    text = read_text(path, what="PRISM file", error=ModelError, max_input_size=max_input_size)
-    values = parse_constants(constants)
-    import tempfile  # here, not at the top: the builder's process never needs it
-
-    with tempfile.TemporaryDirectory() as folder:
-        copy = Path(folder) / "model.prism"
-        copy.write_text(text, encoding="utf-8")
-        job = {"kind": "prism", "copy": str(copy), "values": values, "where": where}
-        return _build(job, Path(folder), signals, memory_budget, timeout, meanwhile, terminal,
-                      action_names=action_names)
+    return _load("prism", path, constants, max_input_size, signals, memory_budget, timeout,
+                 meanwhile, terminal, action_names)
 
 
 def _prism_description(copy: str, values: Mapping[str, Any], where: str):
@@ -430,16 +420,26 @@ def load_jani(
     :func:`load_prism`; `terminal` stops the build only for a formula whose atoms read
     the model's (non-transient) variables, not its labels.
     """
+    return _load("jani", path, constants, max_input_size, signals, memory_budget, timeout,
+                 meanwhile, terminal, action_names)
+
+
+def _load(kind: str, path, constants, max_input_size, signals, memory_budget, timeout,
+          meanwhile, terminal, action_names) -> MDP:
+    """:func:`load_prism` (`kind` ``"prism"``) or :func:`load_jani`: the file read within
+    its size limit and copied into a private folder, the constants parsed, the model built
+    from the copy (:func:`_build`)."""
+    import tempfile  # here, not at the top: the builder's process never needs it
+
     _require_stormpy()
     where = os.fspath(path)
-    text = read_text(path, what="JANI file", error=ModelError, max_input_size=max_input_size)
+    text = read_text(path, what=f"{kind.upper()} file", error=ModelError,
+                     max_input_size=max_input_size)
     values = parse_constants(constants)
-    import tempfile
-
     with tempfile.TemporaryDirectory() as folder:
-        copy = Path(folder) / "model.jani"
+        copy = Path(folder) / f"model.{kind}"
         copy.write_text(text, encoding="utf-8")
-        job = {"kind": "jani", "copy": str(copy), "values": values, "where": where}
+        job = {"kind": kind, "copy": str(copy), "values": values, "where": where}
         return _build(job, Path(folder), signals, memory_budget, timeout, meanwhile, terminal,
                       action_names=action_names)
 
