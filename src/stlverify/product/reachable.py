@@ -86,13 +86,20 @@ def _state_graph(mdp) -> tuple[np.ndarray, np.ndarray] | None:
         state_of_choice[choice_of[actions, states]] = states
         sources = np.repeat(state_of_choice, np.diff(branches.astype(np.int64)))
         return sources, np.asarray(mdp._targets, np.int64)
-    if not getattr(mdp, "transitions_built", True):
+    if not _in_bulk(mdp):
         return None
     sources, targets = [], []
     for matrix in mdp.transitions:  # a loop over actions
         sources.append(np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr)))
         targets.append(matrix.indices.astype(np.int64))
     return np.concatenate(sources), np.concatenate(targets)
+
+
+def _in_bulk(mdp) -> bool:
+    """Whether `mdp` holds its transitions as arrays (a Storm-built model's choices, or CSR
+    matrices built), not computing them on demand (a grid world's geometry)."""
+    return getattr(mdp, "_choice_of", None) is not None or getattr(mdp, "transitions_built",
+                                                                    True)
 
 
 def steps_to(mdp, goal: np.ndarray, limit: int) -> np.ndarray | None:
@@ -311,12 +318,27 @@ class LocalModel:
         """The local numbers of MDP `states`, ``-1`` for those not met."""
         return self._local_of[np.asarray(states, np.int64)]
 
-    def expand(self, local: np.ndarray) -> None:
-        """Read the rows of the local states `local` not read yet, numbering their successors."""
+    #: A search with L layers left reads the rows of every state not read yet at once where
+    #: they are fewer than L times this: a batch of rows costs a few dozen NumPy calls
+    #: (0.15-0.25 ms) and a state's row about 1.2-2.6 µs in bulk, so a search that would
+    #: read the rest a layer at a time costs more (gather N=100,B=5's until over 400 steps,
+    #: its 6,001 states met in 186 batches: 26 ms, against 8 ms at once).
+    READ_ALL_PER_LAYER = 100
+
+    def expand(self, local: np.ndarray, layers_left: int | None = None) -> None:
+        """Read the rows of the local states `local` not read yet, numbering their successors;
+        with `layers_left` (the layers a forward search has still to explore), every state's
+        where that costs less (:attr:`READ_ALL_PER_LAYER`)."""
         local = np.asarray(local, np.int64)
         todo = distinct(local[~self.expanded[local]])
         if not len(todo):
             return
+        S = self.mdp.n_states
+        if layers_left is not None and _in_bulk(self.mdp) and (
+                S - int(self.expanded[: self.n_local].sum())
+                < layers_left * self.READ_ALL_PER_LAYER):
+            self.add(np.arange(S))  # the states not met yet, numbered in the order of states
+            todo = np.flatnonzero(~self.expanded[: self.n_local])
         scratch = self._read_bytes(len(todo))
         if self.budget is not None and scratch:
             self.budget.reserve(scratch, f"reading the choices of {len(todo)} MDP states")

@@ -517,7 +517,7 @@ def _search(monitor, local, passes, budget, s0, ell0, i0, latest, give_up_after=
             passes.count(len(codes), settled=True)
             work += len(codes) * local.width
         else:
-            local.expand(codes // W)
+            local.expand(codes // W, layers_left=T - t + 1)
             if budget is not None:
                 budget.reserve(len(codes) * local.width * 16,
                                f"layer {t} of the forward search ({len(codes)} product states)")
