@@ -157,3 +157,39 @@ def test_a_command_that_loads_nothing_exits_at_once():
     outcome = command("solve", "--prism", str(GATHER), "--help")
     assert outcome.returncode == 0 and "--prism" in outcome.stdout
 
+
+
+def test_the_script_leaves_fast_but_runs_exit_handlers_and_waits_for_threads(tmp_path):
+    """The script exits without the interpreter's teardown (stlverify.command._leave): the
+    output and the exit handlers still come, and a thread still running keeps it to the
+    normal exit, which waits for the thread."""
+    script = tmp_path / "probe.py"
+    script.write_text(textwrap.dedent(f"""
+        import atexit, sys, threading, time
+        from pathlib import Path
+        folder = Path({str(tmp_path)!r})
+        atexit.register(lambda: (folder / "handler").write_text("ran"))
+        if sys.argv[1] == "thread":
+            def late():
+                time.sleep(0.5)
+                (folder / "thread").write_text("done")
+            threading.Thread(target=late).start()
+        sys.argv = ["stlverify", "solve", "--grid", "6x6", "--spec",
+                    "F[0,6] G[0,1] (x>4 & y>4)", "--init", "1.5,1.5", "--json"]
+        from stlverify.command import main
+        sys.exit(main())
+    """))
+    from stlverify.mdp.gridworld import GridWorld
+    from stlverify.solve import max_satisfaction
+
+    world = GridWorld(6, 6)
+    here = max_satisfaction(world, "F[0,6] G[0,1] (x>4 & y>4)", world.cell_of(1.5, 1.5))
+    for mode in ("alone", "thread"):
+        outcome = subprocess.run([sys.executable, str(script), mode], capture_output=True,
+                                 text=True, timeout=120)
+        assert outcome.returncode == 0, outcome.stderr
+        # the whole JSON arrived: the answer this process computes
+        assert json.loads(outcome.stdout)["probability"] == here.probability
+        assert (tmp_path / "handler").read_text() == "ran"
+        (tmp_path / "handler").unlink()
+    assert (tmp_path / "thread").read_text() == "done"
