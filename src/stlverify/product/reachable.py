@@ -57,6 +57,7 @@ __all__ = [
     "choice_type",
     "code_type",
     "distinct",
+    "holds_graph",
     "steps_to",
     "forward_step_twin",
     "layer_backup_twin",
@@ -86,7 +87,7 @@ def _state_graph(mdp) -> tuple[np.ndarray, np.ndarray] | None:
         state_of_choice[choice_of[actions, states]] = states
         sources = np.repeat(state_of_choice, np.diff(branches.astype(np.int64)))
         return sources, np.asarray(mdp._targets, np.int64)
-    if not _in_bulk(mdp):
+    if not holds_graph(mdp):
         return None
     sources, targets = [], []
     for matrix in mdp.transitions:  # a loop over actions
@@ -95,9 +96,18 @@ def _state_graph(mdp) -> tuple[np.ndarray, np.ndarray] | None:
     return np.concatenate(sources), np.concatenate(targets)
 
 
-def _in_bulk(mdp) -> bool:
+def holds_graph(mdp) -> bool:
     """Whether `mdp` holds its transitions as arrays (a Storm-built model's choices, or CSR
-    matrices built), not computing them on demand (a grid world's geometry)."""
+    matrices built), not computing them on demand (a grid world's geometry): what
+    :func:`steps_to` and reading every state's rows at once need.
+
+    Examples
+    --------
+    >>> from stlverify.mdp.gridworld import GridWorld
+    >>> from stlverify.mdp.model import MDP
+    >>> holds_graph(GridWorld(6, 6)), holds_graph(MDP([[[1.0]]], {}))
+    (False, True)
+    """
     return getattr(mdp, "_choice_of", None) is not None or getattr(mdp, "transitions_built",
                                                                     True)
 
@@ -334,7 +344,7 @@ class LocalModel:
         if not len(todo):
             return
         S = self.mdp.n_states
-        if layers_left is not None and _in_bulk(self.mdp) and (
+        if layers_left is not None and holds_graph(self.mdp) and (
                 S - int(self.expanded[: self.n_local].sum())
                 < layers_left * self.READ_ALL_PER_LAYER):
             self.add(np.arange(S))  # the states not met yet, numbered in the order of states

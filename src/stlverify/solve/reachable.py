@@ -45,6 +45,7 @@ from stlverify.product.reachable import (
     code_type,
     StepPlan,
     forward_step_twin,
+    holds_graph,
     steps_to,
     layer_backup_twin,
     layer_evaluate_twin,
@@ -479,7 +480,7 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
             layers.append(_every_code(local, monitor, t).astype(code))
             passes.count(len(layers[-1]))
         return layers, passes, monitor
-    if not (prune and decisions):
+    if not (prune and decisions and holds_graph(mdp)):  # (a grid world's graph is not held)
         return _search(monitor, local, passes, budget, s0, ell0, i0, None), passes, monitor
     # Storm's Prob0 analysis (_latest_layers) reads the whole model's graph. A search that
     # stays smaller than that graph costs less unpruned (its values are the same: a state the
