@@ -37,12 +37,19 @@ def main() -> int:
            for argument in sys.argv[1:]):
         from stlverify.mdp.builder import start
 
-        start()
+        start(_serve)
     from stlverify.cli import main as command
 
     status = command()
     _leave(status)
     return status
+
+
+def _serve(job: dict, receive: int) -> int:
+    """The early builder's work, in its process: the loader's own code, imported there."""
+    from stlverify.mdp.prism import serve_early_job
+
+    return serve_early_job(job, receive)
 
 
 def _leave(status: int) -> None:

@@ -56,7 +56,8 @@ def test_the_first_load_takes_the_early_builder_and_forks_no_other(tmp_path):
     script.write_text(textwrap.dedent(f"""
         import os, sys
         from stlverify.mdp import builder
-        builder.start()
+        from stlverify.mdp.prism import serve_early_job
+        builder.start(serve_early_job)
         forks = []
         fork = os.fork
         os.fork = lambda: forks.append(1) or fork()
@@ -79,8 +80,8 @@ def test_a_builder_killed_before_its_job_is_replaced_by_one_forked_then(tmp_path
     script.write_text(textwrap.dedent(f"""
         import os, signal, time
         from stlverify.mdp import builder
-        from stlverify.mdp.prism import load_prism
-        builder.start()
+        from stlverify.mdp.prism import load_prism, serve_early_job
+        builder.start(serve_early_job)
         os.kill(builder._started.pid, signal.SIGKILL)
         time.sleep(0.2)
         print(load_prism({str(GATHER)!r}, "N=3,B=2", signals=["success"]).n_states)
@@ -131,7 +132,8 @@ def test_a_command_that_fails_before_its_build_leaves_no_builder_behind(tmp_path
     script.write_text(textwrap.dedent(f"""
         import sys
         from stlverify.mdp import builder
-        builder.start()
+        from stlverify.mdp.prism import serve_early_job
+        builder.start(serve_early_job)
         print(builder._started.pid, flush=True)
         from stlverify.cli import main
         sys.exit(main(["solve", "--prism", {str(GATHER)!r}, "--constants", "N=3,B=2",

@@ -8,7 +8,7 @@ forks that child as its first step (:func:`start`), before it imports the comman
 its arguments name ``--prism`` or ``--jani``. The child imports stormpy and waits for its job,
 which the first load sends as data (the model's file, its constants, the build's options);
 what that load would have done in a child forked then, this one does (the same code:
-:func:`stlverify.mdp.prism._serve`). A command that never loads the model closes the pipe by
+:func:`stlverify.mdp.prism.serve_early_job`). A command that never loads the model closes the pipe by
 exiting, and the child exits too.
 
 Nothing here imports more than the standard library's ``os`` and ``json``: the fork comes
@@ -17,11 +17,11 @@ before anything else is loaded.
 Examples
 --------
 >>> import pathlib, tempfile
->>> from stlverify.mdp.prism import load_prism
+>>> from stlverify.mdp.prism import load_prism, serve_early_job
 >>> coin = pathlib.Path(tempfile.mkdtemp()) / "coin.prism"
 >>> _ = coin.write_text("dtmc module coin x : [0..1] init 0; "
 ...                     "[] x = 0 -> 0.5 : (x' = 1) + 0.5 : true; endmodule")
->>> start()                      # the child imports stormpy meanwhile
+>>> start(serve_early_job)       # the child imports stormpy meanwhile
 >>> load_prism(coin).n_states    # the first load builds there
 2
 >>> take() is None               # and took it
@@ -57,9 +57,18 @@ class EarlyBuilder:
 _started: EarlyBuilder | None = None
 
 
-def start() -> None:
+def start(serve) -> None:
     """Fork the builder child now (where ``fork`` exists; once). The child reads nothing from
-    the terminal and writes nothing to it."""
+    the terminal and writes nothing to it.
+
+    Parameters
+    ----------
+    serve : callable
+        ``serve(job, receive)``, run in the child with the job the first load sends and the
+        read end of the pipe the signals follow on; its exit status
+        (:func:`stlverify.mdp.prism.serve_early_job`, passed in by the script, so that this
+        module imports nothing of stlverify's).
+    """
     global _started
     if _started is not None or not hasattr(os, "fork"):
         return
@@ -82,9 +91,7 @@ def start() -> None:
             if message is None:  # the command loaded no model
                 status = 0
             else:
-                from stlverify.mdp.prism import _serve
-
-                status = _serve(message, job_read)
+                status = serve(message, job_read)
         finally:
             os._exit(status)
     os.close(job_read)

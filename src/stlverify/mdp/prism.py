@@ -676,7 +676,7 @@ def _storm_model(stormpy, describe, folder: Path, where: str, receive: int | Non
     return stormpy.build_model(description, options=options)
 
 
-def _serve(message: Mapping[str, Any], receive: int) -> int:
+def serve_early_job(message: Mapping[str, Any], receive: int) -> int:
     """The early child's work (:mod:`stlverify.mdp.builder`): build `message`'s job as a
     child forked by :func:`build_limits` would, reading the signals after it from `receive`
     where they come later. Returns the child's exit status."""
