@@ -49,3 +49,27 @@ def test_steps_to_is_the_fewest_steps_to_the_goal(layout):
         far += any(2 <= k <= limit for k in expected)
         cut += max(expected) == limit + 1
     assert far >= 12 and cut >= 12, (far, cut)
+
+
+def test_a_search_reads_every_row_at_once_only_where_the_budget_leaves_room():
+    """LocalModel.expand(layers_left=) reads every state's rows in one batch where that is
+    cheaper, but not past half of what the budget has left: a search that meets few states
+    of a large model keeps to the rows it meets."""
+    from stlverify.budget import MemoryBudget
+    from stlverify.product.reachable import LocalModel
+
+    rng = np.random.default_rng(7)
+    _, _, model = choice_model(rng, 400, 3, storm_order=True)
+    classes = np.zeros(model.n_states, np.int64)
+    roomy = LocalModel(model, classes, 1, MemoryBudget(2**30))
+    roomy.add(np.array([0]))
+    roomy.expand(np.array([0]), layers_left=100)
+    assert roomy.expanded[: roomy.n_local].all() and roomy.n_local == model.n_states
+    tight = LocalModel(model, classes, 1, MemoryBudget(300_000))
+    tight.add(np.array([0]))
+    tight.expand(np.array([0]), layers_left=100)
+    assert int(tight.expanded.sum()) == 1 and tight.n_local < model.n_states
+    few = LocalModel(model, classes, 1, MemoryBudget(2**30))
+    few.add(np.array([0]))
+    few.expand(np.array([0]), layers_left=3)  # 3 layers left: 300 rows at most, 399 unread
+    assert int(few.expanded.sum()) == 1

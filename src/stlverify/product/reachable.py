@@ -343,11 +343,8 @@ class LocalModel:
         todo = distinct(local[~self.expanded[local]])
         if not len(todo):
             return
-        S = self.mdp.n_states
-        if layers_left is not None and holds_graph(self.mdp) and (
-                S - int(self.expanded[: self.n_local].sum())
-                < layers_left * self.READ_ALL_PER_LAYER):
-            self.add(np.arange(S))  # the states not met yet, numbered in the order of states
+        if layers_left is not None and self._read_all_pays(layers_left):
+            self.add(np.arange(self.mdp.n_states))  # the states not met, in their order
             todo = np.flatnonzero(~self.expanded[: self.n_local])
         scratch = self._read_bytes(len(todo))
         if self.budget is not None and scratch:
@@ -379,6 +376,21 @@ class LocalModel:
         self._version += 1
         if self.budget is not None:
             self.budget.release(n_bytes * 2)
+
+    def _read_all_pays(self, layers_left: int) -> bool:
+        """Whether reading every state's rows now costs less than a batch per layer left
+        (:attr:`READ_ALL_PER_LAYER`), the model holding its graph, and fits in half of what
+        the budget has left: a search that reaches few of a large model's states must not be
+        refused for the rows of the others."""
+        S = self.mdp.n_states
+        unread = S - int(self.expanded[: self.n_local].sum())
+        if unread >= layers_left * self.READ_ALL_PER_LAYER or not holds_graph(self.mdp):
+            return False
+        if self.budget is None:
+            return True
+        needed = (self._bytes(S, self.width, self.slots) - self.nbytes
+                  + 2 * self._read_bytes(unread))
+        return needed <= (self.budget.limit - self.budget.used) / 2
 
     def step_rows(self) -> LocalRows:
         """The rows of the states expanded so far as one sparse matrix (:class:`LocalRows`),
