@@ -60,3 +60,13 @@ def test_formulas_of_the_fragment_and_of_several_atoms_are_not_built_ahead():
     assert not compiled._shared
     compile_ahead("F[0,4] g > 0.5")
     assert len(compiled._shared) == 1
+
+
+def test_a_large_monitor_is_not_kept(monkeypatch):
+    from stlverify.monitors import compiled
+
+    spec = "G[0,30] (g > 0.5 -> F[0,5] h > 0.5)"
+    monkeypatch.setattr(compiled, "SHARED_BYTES", 1)  # every monitor is "large"
+    first = CompiledMonitor.shared(spec)
+    assert CompiledMonitor.shared(spec) is not first
+    assert same_tables(CompiledMonitor.shared(spec), first)

@@ -78,8 +78,11 @@ _BYTES_PER_NODE = 500
 _BYTES_PER_JUNCTION = 500  # a memoised ∧/∨: its frozenset of operands and dictionary entry
 
 
-#: How many built monitors :meth:`CompiledMonitor.shared` keeps.
+#: How many built monitors :meth:`CompiledMonitor.shared` keeps, each of at most
+#: :data:`SHARED_BYTES` (its construction's estimate): a large monitor is not held on after
+#: its product is gone, and building one again costs little beside its product.
 SHARED = 4
+SHARED_BYTES = 32 * 2**20
 _shared: dict[tuple, CompiledMonitor] = {}
 
 
@@ -326,21 +329,25 @@ class CompiledMonitor:
             kept = cls(formula, table, minimise=minimise, memory_budget=memory_budget,
                        max_states=max_states)
         _shared.pop(key, None)
-        _shared[key] = kept  # the latest last
-        while len(_shared) > SHARED:
-            del _shared[next(iter(_shared))]
+        if kept._built_bytes() <= SHARED_BYTES:
+            _shared[key] = kept  # the latest last
+            while len(_shared) > SHARED:
+                del _shared[next(iter(_shared))]
         return kept
 
-    def _fits(self, memory_budget: int, max_states: int) -> bool:
-        """Whether building this monitor again would pass `memory_budget` and `max_states`
-        (its final estimate, :meth:`_check_size`)."""
+    def _built_bytes(self) -> int:
+        """What building this monitor was estimated to take (:meth:`_check_size`'s final
+        estimate)."""
         store, n_letters = self._store, self._store.n_letters
-        needed = (
+        return (
             self.n_residuals * n_letters * _BYTES_PER_STATE_LETTER
             + store.n_nodes * (n_letters * _BYTES_PER_NODE_LETTER + _BYTES_PER_NODE)
             + store.n_junctions * _BYTES_PER_JUNCTION
         )
-        return needed <= memory_budget and self.n_residuals <= max_states
+
+    def _fits(self, memory_budget: int, max_states: int) -> bool:
+        """Whether building this monitor again would pass `memory_budget` and `max_states`."""
+        return self._built_bytes() <= memory_budget and self.n_residuals <= max_states
 
     # -- construction --------------------------------------------------------------------------
 

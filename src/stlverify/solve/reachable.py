@@ -456,7 +456,8 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
     can no longer be satisfied in time is left out of its layer (:func:`_latest_layers`): its
     value is 0, which is what the passes read for a successor not in the next layer. The
     pruning reads the whole model's graph, so it is done only for a search whose work (the
-    successors it lists) passes the graph's size; a smaller search is kept whole.
+    successors it lists) passes :data:`PRUNE_AFTER` of the graph's size, and only where the
+    model holds its graph (not a grid world's geometry); a smaller search is kept whole.
     """
     monitor = (product if isinstance(product, MonitorLayers)
                else monitor_layers(product, decisions))
@@ -483,9 +484,9 @@ def _explore(product, start: int, budget, compiled, decisions: bool = True,
     if not (prune and decisions and holds_graph(mdp)):  # (a grid world's graph is not held)
         return _search(monitor, local, passes, budget, s0, ell0, i0, None), passes, monitor
     # Storm's Prob0 analysis (_latest_layers) reads the whole model's graph. A search that
-    # stays smaller than that graph costs less unpruned (its values are the same: a state the
-    # pruning leaves out has value 0, and so has it in the layer): search without first, and
-    # only if the search's work passes the graph's size start again, pruned.
+    # stays small against that graph costs less unpruned (its values are the same: a state
+    # the pruning leaves out has value 0, and so has it in the layer): search without first,
+    # and only if the search's work passes PRUNE_AFTER of the graph start again, pruned.
     graph = max(int(getattr(mdp, "n_transitions", 0) or 0), 1)
     layers = _search(monitor, local, passes, budget, s0, ell0, i0, None,
                      give_up_after=PRUNE_AFTER * graph)
