@@ -74,8 +74,13 @@ def compile_ahead(formula: Formula | str) -> None:
 
     Examples
     --------
-    >>> compile_ahead("F[0,3] G[0,2] g > 0.5 | G[0,4] g > 0.5")
-    >>> monitor = CompiledMonitor.shared("F[0,3] G[0,2] g > 0.5 | G[0,4] g > 0.5")  # built
+    >>> from stlverify.mdp.model import MDP
+    >>> spec = "F[0,3] G[0,2] g > 0.5 | G[0,4] g > 0.5"
+    >>> compile_ahead(spec)
+    >>> ahead = CompiledMonitor.shared(spec)
+    >>> chain = MDP([[[0.0, 1.0], [1.0, 0.0]]], {"g": [0.0, 1.0]}, initial=0)  # both letters
+    >>> AutomatonProduct(chain, spec).monitor is ahead
+    True
     """
     from stlverify.stl.fragment import as_decomposition
 
